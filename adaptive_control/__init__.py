@@ -1,0 +1,12 @@
+"""adaptive_control: adaptive tracking control of robot arms (Arteaga & Tang 2002).
+
+The maths is ROS-free and importable from a notebook:
+
+- :mod:`adaptive_control.model` -- the Reyes-Kelly two-link arm, regressors ``Y_a``, ``Y_f``;
+- :mod:`adaptive_control.trajectory` -- the paper's desired trajectory;
+- :mod:`adaptive_control.laws` -- Arteaga-Tang, Yao-Tomizuka and Tomei laws;
+- :mod:`adaptive_control.simulate` -- the reference closed-loop simulator.
+
+ROS 2 nodes live in :mod:`adaptive_control.nodes` and :mod:`sim_plant`.
+"""
+__version__ = '0.1.0'

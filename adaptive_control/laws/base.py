@@ -1,0 +1,177 @@
+"""The interface every adaptive law implements, and the gains the three laws share.
+
+A law is a discrete-time controller object driven once per sample::
+
+    law.reset(q0, q_dot0)                         # at t = 0, or at a law swap
+    tau = law.update(t, q, q_dot, ref, dt, tau_applied)
+
+``update`` first advances the law's internal states over the last period ``dt`` (``dt = 0``
+on the first call) using the signals of this sample, then returns the commanded torque for
+this sample. ``tau_applied`` is the torque that acted on the arm during the last period (after
+saturation); ``None`` means "the torque I commanded last time". ``theta_hat`` and the named
+``signals()`` are read-only views of the law's state, for publishing and for carrying
+``theta_hat`` over when the law is swapped.
+
+Each law also has a continuous-time form (:meth:`AdaptiveLaw.ct_initial` and
+:meth:`AdaptiveLaw.ct_rhs`) so the reference simulator can integrate plant and law together
+with ``scipy.integrate.solve_ivp``, as the paper's simulation did.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Callable, ClassVar
+
+import numpy as np
+
+from ..model import N_JOINTS, N_PARAMS
+from ..params import as_vector
+from ..trajectory import Reference
+
+
+@dataclass(frozen=True)
+class CommonGains:
+    """Gains and bounds shared by the three laws (SPEC 8).
+
+    Parameters
+    ----------
+    K_p : (2,) array
+        Diagonal of ``K_p`` (> 0).
+    Lambda : (2,) array
+        Diagonal of ``Lambda`` (> 0).
+    gamma0 : (9,) array
+        ``gamma_i(0)``: ``Gamma(0) = diag(gamma0)`` (> 0).
+    theta_hat0 : (9,) array
+        Initial estimate ``theta_hat(0)``.
+    m, M : (9,) arrays
+        Known bounds ``m_i <= theta_i <= M_i`` (``m_i <= M_i``).
+    """
+
+    K_p: np.ndarray
+    Lambda: np.ndarray
+    gamma0: np.ndarray
+    theta_hat0: np.ndarray
+    m: np.ndarray
+    M: np.ndarray
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'CommonGains':
+        """From flat parameters ``K_p``, ``Lambda``, ``gamma0``, ``theta_hat0``, ``bounds.*``."""
+        out = cls(
+            K_p=np.array(as_vector('K_p', p['K_p'], N_JOINTS, positive=True)),
+            Lambda=np.array(as_vector('Lambda', p['Lambda'], N_JOINTS, positive=True)),
+            gamma0=np.array(as_vector('gamma0', p['gamma0'], N_PARAMS, positive=True)),
+            theta_hat0=np.array(as_vector('theta_hat0', p['theta_hat0'], N_PARAMS)),
+            m=np.array(as_vector('bounds.m', p['bounds.m'], N_PARAMS)),
+            M=np.array(as_vector('bounds.M', p['bounds.M'], N_PARAMS)),
+        )
+        bad = np.nonzero(out.m > out.M)[0]
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"parameter 'bounds.m': m[{i}] = {out.m[i]} > M[{i}] = {out.M[i]}")
+        return out
+
+    @property
+    def theta_M(self) -> float:
+        """``theta_M = ||M - m||`` (used by laws B and C)."""
+        return float(np.linalg.norm(self.M - self.m))
+
+
+class AdaptiveLaw(ABC):
+    """Base class of the three laws; see the module docstring for the calling protocol."""
+
+    #: registry name used by the ``law`` parameter
+    name: ClassVar[str]
+    #: names of the entries of :meth:`signals`, in order
+    signal_names: ClassVar[tuple[str, ...]]
+
+    def __init__(self, common: CommonGains, v_c: float):
+        self.common = common
+        self.v_c = float(v_c)
+        self._theta_hat = common.theta_hat0.astype(float).copy()
+        self._tau = np.zeros(N_JOINTS)
+        self._signals = np.zeros(len(self.signal_names))
+
+    # --- state access --------------------------------------------------------------------
+    @property
+    def theta_hat(self) -> np.ndarray:
+        """Current parameter estimate (a copy)."""
+        return self._theta_hat.copy()
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Last commanded torque (a copy)."""
+        return self._tau.copy()
+
+    def signals(self) -> np.ndarray:
+        """Internal signals of the last update, ordered as :attr:`signal_names` (a copy)."""
+        return self._signals.copy()
+
+    def signal_dict(self) -> dict[str, float]:
+        """:meth:`signals` as a name -> value mapping."""
+        return dict(zip(self.signal_names, self._signals.tolist()))
+
+    # --- discrete time -------------------------------------------------------------------
+    def reset(self, q, q_dot, theta_hat=None) -> None:
+        """Restart the law at the state ``(q, q_dot)``.
+
+        ``theta_hat`` (default ``common.theta_hat0``) is the estimate to start from; a law swap
+        passes the previous law's estimate. Every other internal state takes its initial value.
+        """
+        self._theta_hat = np.array(self.common.theta_hat0 if theta_hat is None else theta_hat,
+                                   dtype=float)
+        if self._theta_hat.shape != (N_PARAMS,) or not np.all(np.isfinite(self._theta_hat)):
+            raise ValueError(f'theta_hat must be 9 finite numbers, got {self._theta_hat}')
+        self._tau = np.zeros(N_JOINTS)
+        self._signals.fill(0.0)
+        self._reset_states(np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float))
+
+    @abstractmethod
+    def _reset_states(self, q: np.ndarray, q_dot: np.ndarray) -> None:
+        """Set the law's own internal states to their initial values."""
+
+    @abstractmethod
+    def update(self, t: float, q, q_dot, ref: Reference, dt: float,
+               tau_applied=None) -> np.ndarray:
+        """Advance the internal states over ``dt`` and return the torque at this sample."""
+
+    # --- continuous time (reference simulator) ----------------------------------------------
+    @abstractmethod
+    def ct_initial(self, q, q_dot) -> np.ndarray:
+        """Initial continuous-time state vector (``theta_hat`` first, then the law's own)."""
+
+    @abstractmethod
+    def ct_rhs(self, t: float, x: np.ndarray, q, q_dot, ref: Reference,
+               apply: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous-time law: ``(tau_applied, x_dot)``.
+
+        ``apply`` maps the commanded torque to the applied one (saturation or identity); laws
+        that filter the torque need the applied torque inside their own dynamics.
+        """
+
+    def ct_theta_hat(self, x: np.ndarray) -> np.ndarray:
+        """``theta_hat`` part of a continuous-time state vector."""
+        return x[:N_PARAMS]
+
+    def ct_signals(self, t: float, x: np.ndarray, q, q_dot, ref: Reference) -> np.ndarray:
+        """Signals (as :meth:`signals`) at a continuous-time state; default: zeros."""
+        return np.zeros(len(self.signal_names))
+
+    # --- shared helpers ----------------------------------------------------------------------
+    def _held_torque(self, tau_applied) -> np.ndarray:
+        if tau_applied is None:
+            return self._tau
+        return np.asarray(tau_applied, dtype=float)
+
+
+def sliding_variable(common: CommonGains, q, q_dot, ref: Reference):
+    """``q_tilde, q_tilde_dot, q_r_dot, q_r_ddot, s`` for ``q_r_dot = q_d_dot - Lambda q_tilde``.
+
+    ``s = q_dot - q_r_dot = q_tilde_dot + Lambda q_tilde`` (paper Section III).
+    """
+    q_tilde = q - ref.q_d
+    q_tilde_dot = q_dot - ref.q_d_dot
+    q_r_dot = ref.q_d_dot - common.Lambda * q_tilde
+    q_r_ddot = ref.q_d_ddot - common.Lambda * q_tilde_dot
+    s = q_dot - q_r_dot
+    return q_tilde, q_tilde_dot, q_r_dot, q_r_ddot, s

@@ -1,0 +1,149 @@
+"""Parameter files: one ROS 2 style YAML configures both the ROS graph and the offline tools.
+
+A file has the layout ``node_name: {ros__parameters: {...}}`` with the wildcard section ``/**``
+applying to every node, exactly as ``--ros-args --params-file`` reads it. Nested mappings are
+flattened to dotted names (``arteaga_tang.rho1``), which is how ROS 2 names them too.
+
+The shipped files live in ``config/`` (installed to ``share/adaptive_control/config``);
+:func:`default_params_file` finds them in a colcon install, a pip install or the source tree.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+PACKAGE = 'adaptive_control'
+DEFAULT_FILE = 'paper.yaml'
+NODES = ('sim_plant', 'adaptive_controller')
+
+
+def config_dir() -> Path:
+    """Directory holding the shipped parameter files.
+
+    Looked up in order: ``$ADAPTIVE_CONTROL_CONFIG_DIR``; the ament index (colcon install);
+    ``<sys.prefix>/share/adaptive_control/config`` (pip install); the source tree.
+    """
+    candidates = []
+    env = os.environ.get('ADAPTIVE_CONTROL_CONFIG_DIR')
+    if env:
+        candidates.append(Path(env))
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory(PACKAGE)) / 'config')
+    except Exception:  # not on an ament prefix path: fall through to the next candidate
+        pass
+    candidates.append(Path(sys.prefix) / 'share' / PACKAGE / 'config')
+    candidates.append(Path(__file__).resolve().parent.parent / 'config')
+    for c in candidates:
+        if (c / DEFAULT_FILE).is_file():
+            return c
+    raise FileNotFoundError(
+        f'cannot find the {PACKAGE} config directory (looked in: '
+        + ', '.join(str(c) for c in candidates) + '); set ADAPTIVE_CONTROL_CONFIG_DIR')
+
+
+def default_params_file() -> Path:
+    """The shipped file with the paper's Section IV values."""
+    return config_dir() / DEFAULT_FILE
+
+
+def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
+    for key, value in tree.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, Mapping):
+            _flatten(name, value, out)
+        else:
+            out[name] = value
+
+
+def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller'
+                ) -> dict[str, Any]:
+    """Read a ROS 2 parameter file and return ``node``'s parameters as a flat dict.
+
+    The wildcard section ``/**`` is applied first, then the node's own section, so a node
+    section overrides shared values, as in ROS 2.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        If the file is missing, is not valid YAML, or has no ``ros__parameters`` for ``node``;
+        the message names the file.
+    """
+    path = Path(path) if path is not None else default_params_file()
+    if not path.is_file():
+        raise FileNotFoundError(f'parameter file not found: {path}')
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{path}: not valid YAML: {exc}') from exc
+    if not isinstance(doc, Mapping):
+        raise ValueError(f'{path}: expected a mapping of node names to ros__parameters')
+    out: dict[str, Any] = {}
+    found = False
+    for section in ('/**', node, '/' + node):
+        body = doc.get(section)
+        if body is None:
+            continue
+        if not isinstance(body, Mapping) or not isinstance(body.get('ros__parameters'), Mapping):
+            raise ValueError(f'{path}: section {section!r} has no ros__parameters mapping')
+        _flatten('', body['ros__parameters'], out)
+        found = True
+    if not found:
+        raise ValueError(f'{path}: no parameters for node {node!r} (nor a /** section)')
+    return out
+
+
+def merged_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller'
+                  ) -> dict[str, Any]:
+    """Shipped defaults overlaid with ``path`` (which may set only some parameters)."""
+    params = load_params(None, node)
+    if path is not None:
+        params.update(load_params(path, node))
+    return params
+
+
+# --- validation helpers shared by every config dataclass -------------------------------------
+
+def as_vector(name: str, value: Any, length: int | None = None, *, positive: bool = False,
+              nonnegative: bool = False) -> list[float]:
+    """Check ``value`` is a finite real vector (of ``length``); raise ValueError naming it."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    try:
+        vec = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError(f'parameter {name!r}: expected a list of numbers, got {value!r}') from None
+    if any(isinstance(v, bool) for v in value):
+        raise ValueError(f'parameter {name!r}: expected numbers, got a boolean')
+    if length is not None and len(vec) != length:
+        raise ValueError(f'parameter {name!r}: expected {length} values, got {len(vec)}')
+    for v in vec:
+        if not math.isfinite(v):
+            raise ValueError(f'parameter {name!r}: value {v} is not finite')
+        if positive and v <= 0.0:
+            raise ValueError(f'parameter {name!r}: must be > 0, got {v}')
+        if nonnegative and v < 0.0:
+            raise ValueError(f'parameter {name!r}: must be >= 0, got {v}')
+    return vec
+
+
+def as_scalar(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
+              greater_than: float | None = None) -> float:
+    """Check ``value`` is a finite real number; raise ValueError naming the parameter."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f'parameter {name!r}: expected a number, got {value!r}')
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f'parameter {name!r}: value {v} is not finite')
+    if positive and v <= 0.0:
+        raise ValueError(f'parameter {name!r}: must be > 0, got {v}')
+    if nonnegative and v < 0.0:
+        raise ValueError(f'parameter {name!r}: must be >= 0, got {v}')
+    if greater_than is not None and v <= greater_than:
+        raise ValueError(f'parameter {name!r}: must be > {greater_than}, got {v}')
+    return v

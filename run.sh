@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# adaptive_control's own commands on a plain Python machine (no ROS install needed).
+#
+#   bash run.sh demo [--mode lockstep|realtime] [--duration S] [--out DIR]
+#       the main job: the three laws through the ROS nodes, bags, comparison report and plots
+#   bash run.sh test [pytest args]
+#       the test suite (unit, process-level ROS tests, bag round trips)
+#   bash run.sh bench            the benchmarks (prints a table, writes JSON)
+#   bash run.sh <cmd> [args]     any `adaptive-control` subcommand (simulate, compare, bag, ...)
+#
+# The first call creates .venv/ inside the checkout and installs the pinned dependencies
+# (ROS 2 Jazzy rclpy + Fast DDS wheels from PyPI, numpy, scipy, mcap, matplotlib); later calls
+# only reinstall this package. Everything runs from the installed package, not the source tree.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$here"
+venv="$here/.venv"
+py=${PYTHON:-python3}
+
+log() { printf '[run.sh] %s\n' "$*" >&2; }
+
+if [ ! -x "$venv/bin/python" ]; then
+  log "creating $venv"
+  if ! "$py" -m venv "$venv" 2>/dev/null; then
+    if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+      log "python3-venv missing: installing it with apt-get"
+      apt-get update -qq && apt-get install -y -qq python3-venv python3-pip >/dev/null
+      rm -rf "$venv"; "$py" -m venv "$venv"
+    else
+      log "error: '$py -m venv' failed; install python3-venv"; exit 1
+    fi
+  fi
+fi
+
+req_sum=$(cat requirements.txt constraints.txt | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$venv/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
+  log "installing pinned dependencies (first run takes about a minute)"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
+  echo "$req_sum" > "$venv/.requirements.sha256"
+fi
+# A regular (non-editable) install: it also installs share/ (config, ament index marker).
+"$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
+  --force-reinstall . >/dev/null
+
+# ROS environment of a sourced install, for this venv.
+export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export ROS_LOG_DIR="${ROS_LOG_DIR:-$here/out/ros_log}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$venv/share/adaptive_control/config/fastdds_profile.xml}"
+export PATH="$venv/bin:$PATH"
+export MPLBACKEND=Agg
+
+cmd="${1:-demo}"; shift || true
+case "$cmd" in
+  test)  exec "$venv/bin/pytest" -c "$here/pytest.ini" "$@" ;;
+  bench) exec "$venv/bin/python" "$here/benchmarks/run_all.py" "$@" ;;
+  *)     exec "$venv/bin/adaptive-control" "$cmd" "$@" ;;
+esac
