@@ -92,6 +92,20 @@ class AdaptiveLaw(ABC):
         self._tau = np.zeros(N_JOINTS)
         self._signals = np.zeros(len(self.signal_names))
 
+    # --- construction from parameters -----------------------------------------------------
+    @classmethod
+    @abstractmethod
+    def from_params(cls, p: dict) -> 'AdaptiveLaw':
+        """Build from flat ROS-style parameters; ``ValueError`` names a bad parameter."""
+
+    @abstractmethod
+    def configure(self, p: dict) -> None:
+        """Apply new gains from flat parameters, keeping every internal state.
+
+        Atomic: the whole set is validated first; on ``ValueError`` nothing changes.
+        ``theta_hat0`` is not applied (it is an initial condition, see :meth:`reset`).
+        """
+
     # --- state access --------------------------------------------------------------------
     @property
     def theta_hat(self) -> np.ndarray:
