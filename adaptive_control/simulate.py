@@ -1,0 +1,251 @@
+"""Reference closed-loop simulator: the two-link arm and one adaptive law, without ROS.
+
+Two modes:
+
+- **sampled** (default, the controller at ``rate`` Hz): exactly the protocol of the ROS graph
+  in lock-step -- at sample ``k`` (stamp ``k * period_ns``) the law sees ``(q, q_dot)`` and the
+  torque applied during the previous period, returns ``tau``; the plant holds ``tau`` (after
+  saturation) for one period, integrated by :class:`~adaptive_control.plant.Plant`. A lock-step
+  run through ROS reproduces these numbers to round-off.
+- **continuous**: plant and law states in one ``scipy.integrate.solve_ivp`` (the paper's
+  simulation as published); the output is sampled at ``rate``.
+
+Command line (also ``adaptive-control simulate``)::
+
+    python -m adaptive_control.simulate --law arteaga_tang --duration 10 --rate 1000 --out DIR
+        [--continuous] [--saturate] [--params FILE.yaml]
+
+writes ``DIR/timeseries.csv``, ``DIR/summary.json`` (metrics) and ``DIR/fig1.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .laws import LAW_NAMES, make_law
+from .model import ArmParams, forward_dynamics
+from .params import as_vector, merged_params
+from .plant import Plant, period_ns, seconds
+from .run import Run
+from .trajectory import Trajectory
+
+
+def load_setup(params_file=None):
+    """Controller and plant parameters (flat dicts) from a params file over the defaults."""
+    return (merged_params(params_file, 'adaptive_controller'),
+            merged_params(params_file, 'sim_plant'))
+
+
+def simulate(law_name: str, params: dict | None = None, duration: float = 10.0,
+             rate: float = 1000.0, *, saturate: bool = False, continuous: bool = False,
+             plant_params: dict | None = None, substeps: int | None = None,
+             rtol: float = 1e-7, atol: float = 1e-9, method: str = 'LSODA',
+             max_step: float = np.inf) -> Run:
+    """Run law ``law_name`` in closed loop with the arm for ``duration`` seconds.
+
+    Parameters
+    ----------
+    law_name : str
+        One of :data:`~adaptive_control.laws.LAW_NAMES`.
+    params, plant_params : dict, optional
+        Flat controller / plant parameters (default: the shipped ``config/paper.yaml``).
+    duration : float
+        Simulated time (s); samples at ``t = k / rate`` for ``k = 0 .. round(duration rate)``.
+    rate : float
+        Controller rate (Hz); in continuous mode, the output sampling rate.
+    saturate : bool
+        Apply the actuator limits ``tau_max``.
+    continuous : bool
+        Integrate plant and law together with ``solve_ivp`` instead of sampling the law.
+    substeps : int, optional
+        Plant RK4 sub-steps per period (default: the ``substeps`` plant parameter).
+    rtol, atol, method, max_step
+        ``solve_ivp`` settings of the continuous mode.
+    """
+    if law_name not in LAW_NAMES:
+        raise ValueError(f"unknown law {law_name!r}; choose one of {', '.join(LAW_NAMES)}")
+    if params is None or plant_params is None:
+        p_ctrl, p_plant = load_setup()
+        params = params if params is not None else p_ctrl
+        plant_params = plant_params if plant_params is not None else p_plant
+    arm = ArmParams.from_params(plant_params)
+    traj = Trajectory.from_params(params)
+    law = make_law(law_name, params)
+    q0 = np.array(as_vector('q0', plant_params.get('q0', [0.0, 0.0]), 2))
+    q_dot0 = np.array(as_vector('q_dot0', plant_params.get('q_dot0', [0.0, 0.0]), 2))
+    n = int(round(duration * rate)) + 1
+    wall = time.perf_counter()
+    if continuous:
+        run = _continuous(law, arm, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
+                          max_step)
+    else:
+        sub = int(substeps if substeps is not None else plant_params.get('substeps', 10))
+        run = _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, sub)
+    run.meta.update(law=law_name, rate=rate, duration=duration, saturate=saturate,
+                    mode='continuous' if continuous else 'sampled',
+                    wall_time_s=time.perf_counter() - wall)
+    return run
+
+
+def _empty(n, n_signals):
+    return {k: np.zeros((n, 2)) for k in ('q', 'q_dot', 'q_d', 'q_d_dot', 'tau', 'tau_applied')
+            } | {'theta_hat': np.zeros((n, 9)), 'signals': np.zeros((n, n_signals))}
+
+
+def _make_run(law, arm, t, rows) -> Run:
+    return Run(law=law.name, t=t, q=rows['q'], q_dot=rows['q_dot'], q_d=rows['q_d'],
+               q_d_dot=rows['q_d_dot'], tau=rows['tau'], tau_applied=rows['tau_applied'],
+               theta_hat=rows['theta_hat'], theta=np.array(arm.theta, dtype=float),
+               tau_max=np.array(arm.tau_max, dtype=float),
+               signals={name: rows['signals'][:, i] for i, name in enumerate(law.signal_names)})
+
+
+def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
+    plant = Plant(arm, q0, q_dot0, substeps=substeps, saturate=saturate)
+    T_ns = period_ns(rate)
+    rows = _empty(n, len(law.signal_names))
+    t = np.zeros(n)
+    effort = np.zeros(2)
+    prev_ns = 0
+    for k in range(n):
+        ns = k * T_ns
+        tk = seconds(ns)
+        q, q_dot = plant.q.copy(), plant.q_dot.copy()
+        if k == 0:
+            law.reset(q, q_dot)
+            dt = 0.0
+        else:
+            dt = seconds(ns - prev_ns)
+        prev_ns = ns
+        ref = traj.evaluate(tk)
+        tau = law.update(tk, q, q_dot, ref, dt, tau_applied=effort)
+        t[k] = tk
+        rows['q'][k], rows['q_dot'][k] = q, q_dot
+        rows['q_d'][k], rows['q_d_dot'][k] = ref.q_d, ref.q_d_dot
+        rows['tau'][k] = tau
+        rows['theta_hat'][k] = law.theta_hat
+        rows['signals'][k] = law.signals()
+        if not np.all(np.isfinite(tau)) or not np.all(np.isfinite(q)):
+            # diverged: keep what was computed, mark the rest NaN
+            for key in rows:
+                rows[key][k + 1:] = np.nan
+            rows['tau_applied'][k:] = np.nan
+            t[k + 1:] = seconds(T_ns) * np.arange(k + 1, n)
+            break
+        effort = plant.step(tau, seconds(T_ns))
+        rows['tau_applied'][k] = effort
+    return _make_run(law, arm, t, rows)
+
+
+def _continuous(law, arm, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
+                max_step) -> Run:
+    from scipy.integrate import solve_ivp
+
+    law.reset(q0, q_dot0)
+    x_law0 = law.ct_initial(q0, q_dot0)
+    theta = tuple(float(v) for v in arm.theta)
+    tau_max = np.asarray(arm.tau_max, dtype=float)
+
+    def apply(tau):
+        return np.clip(tau, -tau_max, tau_max) if saturate else tau
+
+    def rhs(t, x):
+        q, q_dot = x[0:2], x[2:4]
+        ref = traj.evaluate(t)
+        tau_a, x_dot_law = law.ct_rhs(t, x[4:], q, q_dot, ref, apply)
+        out = np.empty_like(x)
+        out[0:2] = q_dot
+        out[2:4] = forward_dynamics(theta, q, q_dot, tau_a, arm.v_c)
+        out[4:] = x_dot_law
+        return out
+
+    T = 1.0 / rate
+    t_eval = np.arange(n) * T
+    x0 = np.concatenate([q0, q_dot0, x_law0])
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval, rtol=rtol,
+                    atol=atol, max_step=max_step)
+    rows = _empty(n, len(law.signal_names))
+    for key in rows:
+        rows[key][:] = np.nan
+    m = sol.y.shape[1]
+    for k in range(m):
+        x = sol.y[:, k]
+        tk = sol.t[k]
+        q, q_dot = x[0:2], x[2:4]
+        ref = traj.evaluate(tk)
+        tau_a, _ = law.ct_rhs(tk, x[4:], q, q_dot, ref, apply)
+        tau_cmd, _ = law.ct_rhs(tk, x[4:], q, q_dot, ref, lambda v: v)
+        rows['q'][k], rows['q_dot'][k] = q, q_dot
+        rows['q_d'][k], rows['q_d_dot'][k] = ref.q_d, ref.q_d_dot
+        rows['tau'][k], rows['tau_applied'][k] = tau_cmd, tau_a
+        rows['theta_hat'][k] = law.ct_theta_hat(x[4:])
+        rows['signals'][k] = law.ct_signals(tk, x[4:], q, q_dot, ref)
+    run = _make_run(law, arm, t_eval, rows)
+    run.meta.update(solver=method, rtol=rtol, atol=atol, nfev=int(sol.nfev),
+                    solver_status=int(sol.status), solver_message=str(sol.message))
+    return run
+
+
+def save(run: Run, out_dir, plots: bool = True) -> dict:
+    """Write ``timeseries.csv``, ``run.npz``, ``summary.json`` and ``fig1.png`` to ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    run.to_csv(out / 'timeseries.csv')
+    run.save_npz(out / 'run.npz')
+    summary = {'meta': run.meta}
+    try:
+        from .compare import metrics as metrics_mod
+        summary['metrics'] = metrics_mod.compute(run)
+    except ImportError:  # the comparison package is optional for the simulator
+        summary['metrics'] = {}
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=_json_default))
+    if plots:
+        from .compare import plots as plots_mod
+        plots_mod.fig1([run], out / 'fig1.png')
+    return summary
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='adaptive-control simulate',
+                                 description='Offline closed-loop simulation of one law.')
+    ap.add_argument('--law', choices=LAW_NAMES, default='arteaga_tang')
+    ap.add_argument('--duration', type=float, default=10.0, help='simulated seconds')
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument('--rate', type=float, default=1000.0, help='controller rate (Hz)')
+    g.add_argument('--continuous', action='store_true',
+                   help='plant and law in one solve_ivp (output sampled at 1 kHz)')
+    ap.add_argument('--params', help='ROS 2 params YAML (same file as for the nodes)')
+    ap.add_argument('--saturate', action='store_true', help='apply actuator limits')
+    ap.add_argument('--out', required=True, help='output directory')
+    args = ap.parse_args(argv)
+    try:
+        p_ctrl, p_plant = load_setup(args.params)
+        run = simulate(args.law, p_ctrl, args.duration, args.rate, saturate=args.saturate,
+                       continuous=args.continuous, plant_params=p_plant)
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    summary = save(run, args.out)
+    m = summary.get('metrics', {})
+    print(f"{args.law}: {run.meta['mode']} {args.duration:g} s in {run.meta['wall_time_s']:.1f} s"
+          f" wall; ||theta_tilde(end)|| = {run.theta_tilde_norm[-1]:.4g}; wrote {args.out}")
+    if m:
+        print(json.dumps(m, indent=1, default=_json_default)[:2000])
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
