@@ -37,7 +37,7 @@ def sgn_c(v: float, v_c: float) -> float:
     """Coulomb sign: ``tanh(v / v_c)``, or the exact sign (``sgn(0) = 0``) when ``v_c == 0``."""
     if v_c > 0.0:
         return math.tanh(v / v_c)
-    return (v > 0.0) - (v < 0.0)
+    return float(v > 0.0) - float(v < 0.0)
 
 
 @dataclass(frozen=True)
@@ -126,8 +126,8 @@ def forward_dynamics(theta, q, q_dot, tau, v_c: float) -> tuple[float, float]:
         sg1 = math.tanh(v1 / v_c)
         sg2 = math.tanh(v2 / v_c)
     else:
-        sg1 = (v1 > 0.0) - (v1 < 0.0)
-        sg2 = (v2 > 0.0) - (v2 < 0.0)
+        sg1 = float(v1 > 0.0) - float(v1 < 0.0)
+        sg2 = float(v2 > 0.0) - float(v2 < 0.0)
     # right-hand side tau - C q_dot - D q_dot - f_c - g
     b1 = (tau[0] + t2s2 * v2 * v1 + t2s2 * (v1 + v2) * v2 - t6 * v1 - t8 * sg1
           - t4 * math.sin(q1) - t5 * s12)
@@ -211,9 +211,24 @@ def Y_2(q, q_dot, v_c: float, out: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
-def first_order_gain(lambda_f: float, dt: float) -> float:
-    """``1 - exp(-lambda_f dt)``: exact discretisation gain of ``x_dot = lambda_f (u - x)``."""
-    return -math.expm1(-lambda_f * dt)
+def hold_weights(a: float, T: float) -> tuple[float, float, float]:
+    """Exact step of ``x_dot = -a x + u(t)`` over ``T`` with ``u`` linear from ``u0`` to ``u1``.
+
+    Returns ``(e, w0, w1)`` with ``x(T) = e x(0) + w0 u0 + w1 u1`` (first-order hold;
+    ``w0 + w1 = (1 - e) / a`` is the zero-order-hold gain). ``a >= 0``; small ``a T`` uses
+    the series of the phi-functions to avoid cancellation.
+    """
+    aT = a * T
+    e = math.exp(-aT)
+    if aT < 1e-3:
+        # phi1 = (1 - e) / aT, phi2 = (aT - (1 - e)) / aT^2, by their Taylor series
+        phi1 = 1.0 - aT / 2.0 + aT * aT / 6.0 - aT ** 3 / 24.0
+        phi2 = 0.5 - aT / 6.0 + aT * aT / 24.0 - aT ** 3 / 120.0
+    else:
+        one_e = -math.expm1(-aT)
+        phi1 = one_e / aT
+        phi2 = (aT - one_e) / (aT * aT)
+    return e, T * (phi1 - phi2), T * phi2
 
 
 class FilteredRegressor:
@@ -224,8 +239,11 @@ class FilteredRegressor:
     ``Y_f theta = tau_f`` holds for every torque history (``tau_f(0) = 0``). ``tau`` must be
     the torque actually applied (after saturation).
 
-    Discrete time uses the exact first-order step ``x+ = x + (1 - exp(-lambda_f T)) (u - x)``
-    with the input held over the step (zero-order hold).
+    Discretisation (exact first-order steps): the torque is piecewise constant (the plant holds
+    it), so ``tau_f`` uses the exact zero-order-hold step ``x+ = x + (1 - exp(-lambda_f T))
+    (tau - x)``; ``Y_1`` and ``Y_2`` vary continuously between samples, so ``w_1`` and ``w_2``
+    use the exact first-order-hold step (:func:`hold_weights`), which keeps the identity
+    ``Y_f theta = tau_f`` to O(T^2) instead of O(T).
 
     Parameters
     ----------
@@ -238,37 +256,48 @@ class FilteredRegressor:
     def __init__(self, lambda_f: float, v_c: float):
         self.lambda_f = as_scalar('lambda_f', lambda_f, positive=True)
         self.v_c = float(v_c)
-        self.w_1 = np.zeros((N_JOINTS, N_PARAMS))
-        self.w_2 = np.zeros((N_JOINTS, N_PARAMS))
+        shape = (N_JOINTS, N_PARAMS)
+        self.w_1 = np.zeros(shape)
+        self.w_2 = np.zeros(shape)
         self.tau_f = np.zeros(N_JOINTS)
-        self.Y_f = np.zeros((N_JOINTS, N_PARAMS))
-        self._Y_1 = np.zeros((N_JOINTS, N_PARAMS))
-        self._Y_2 = np.zeros((N_JOINTS, N_PARAMS))
+        self.Y_f = np.zeros(shape)
+        self._Y_1 = np.zeros(shape)
+        self._Y_2 = np.zeros(shape)
+        self._Y_1_prev = np.zeros(shape)
+        self._Y_2_prev = np.zeros(shape)
 
-    def reset(self, q, q_dot) -> None:
-        """Initial conditions at t = 0: ``w_1 = Y_1(q, q_dot)``, ``w_2 = 0``, ``tau_f = 0``."""
+    def reset(self, q, q_dot) -> np.ndarray:
+        """Initial conditions at a first sample: ``w_1 = Y_1``, ``w_2 = 0``, ``tau_f = 0``.
+
+        Returns ``Y_f`` (zero) at that sample.
+        """
         Y_1(q, q_dot, self._Y_1)
         Y_2(q, q_dot, self.v_c, self._Y_2)
         self.w_1[:] = self._Y_1
         self.w_2.fill(0.0)
         self.tau_f.fill(0.0)
-        self._output()
+        return self._output()
 
-    def step(self, dt: float, tau_applied) -> None:
-        """Advance the filters over ``dt`` with the inputs of the previous sample held.
+    def update(self, dt: float, q, q_dot, tau_applied) -> np.ndarray:
+        """Advance over the last period ``dt`` to the new sample ``(q, q_dot)``; return ``Y_f``.
 
-        ``Y_1`` and ``Y_2`` are those of the last :meth:`sample`; ``tau_applied`` is the
-        torque that acted on the arm during the step.
+        ``tau_applied`` is the torque that acted during that period. The returned array is
+        this object's buffer: copy it to keep it.
         """
-        k = first_order_gain(self.lambda_f, dt)
-        self.w_1 += k * (self._Y_1 - self.w_1)
-        self.w_2 += k * (self._Y_2 - self.w_2)
-        self.tau_f += k * (np.asarray(tau_applied, dtype=float) - self.tau_f)
-
-    def sample(self, q, q_dot) -> np.ndarray:
-        """Take the new measurement; return ``Y_f`` at this sample (a view, do not modify)."""
+        self._Y_1, self._Y_1_prev = self._Y_1_prev, self._Y_1
+        self._Y_2, self._Y_2_prev = self._Y_2_prev, self._Y_2
         Y_1(q, q_dot, self._Y_1)
         Y_2(q, q_dot, self.v_c, self._Y_2)
+        if dt > 0.0:
+            lf = self.lambda_f
+            e, w0, w1 = hold_weights(lf, dt)
+            for w, prev, new in ((self.w_1, self._Y_1_prev, self._Y_1),
+                                 (self.w_2, self._Y_2_prev, self._Y_2)):
+                w *= e
+                w += (lf * w0) * prev
+                w += (lf * w1) * new
+            self.tau_f *= e
+            self.tau_f += (1.0 - e) * np.asarray(tau_applied, dtype=float)
         return self._output()
 
     def _output(self) -> np.ndarray:
