@@ -1,0 +1,76 @@
+"""The project's main job: the three laws through the ROS graph, recorded, then compared.
+
+``adaptive-control demo [--mode lockstep|realtime] [--duration S] [--params FILE] --out DIR``
+
+For each law in turn it runs ``adaptive-control bringup`` (sim_plant + adaptive_controller +
+recorder, real processes on an isolated localhost graph), which leaves a rosbag2 directory in
+``DIR/bags/<law>/``; then it decodes the bags and writes the comparison report to
+``DIR/report/`` (``report.md``, ``metrics.csv``, ``metrics.json``, ``fig1.png``, ...).
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .laws import LAW_NAMES
+
+
+def _bringup_cmd(law, args, bag_dir) -> list[str]:
+    cmd = [sys.executable, '-m', 'adaptive_control.cli', 'bringup', '--mode', args.mode,
+           '--law', law, '--duration', str(args.duration), '--record', str(bag_dir)]
+    if args.params:
+        cmd += ['--params', str(args.params)]
+    return cmd
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='adaptive-control demo', description=__doc__.split('\n')[0])
+    ap.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    ap.add_argument('--duration', type=float, default=10.0, help='simulated seconds per law')
+    ap.add_argument('--laws', nargs='+', choices=LAW_NAMES, default=list(LAW_NAMES))
+    ap.add_argument('--params', help='ROS 2 params YAML for plant and controller')
+    ap.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
+    args = ap.parse_args(argv)
+    if args.duration <= 0:
+        ap.error('--duration must be > 0')
+    out = Path(args.out).resolve()
+    bags = out / 'bags'
+    bags.mkdir(parents=True, exist_ok=True)
+    t_start = time.monotonic()
+    failed = []
+    for i, law in enumerate(args.laws, 1):
+        bag_dir = bags / law
+        if bag_dir.exists():
+            shutil.rmtree(bag_dir)
+        print(f'[demo] ({i}/{len(args.laws)}) {law}: {args.mode}, {args.duration:g} s simulated '
+              f'-> {bag_dir}', flush=True)
+        t0 = time.monotonic()
+        code = subprocess.call(_bringup_cmd(law, args, bag_dir))
+        print(f'[demo] {law}: bringup exited {code} after {time.monotonic() - t0:.1f} s',
+              flush=True)
+        if code != 0 or not bag_dir.is_dir():
+            failed.append(law)
+    recorded = [bags / law for law in args.laws if (bags / law).is_dir()]
+    if not recorded:
+        print('[demo] error: no bag was recorded', file=sys.stderr)
+        return 1
+    print(f'[demo] comparing {len(recorded)} bags', flush=True)
+    from .compare import report
+    cmd = [str(b) for b in recorded] + ['--out', str(out / 'report')]
+    if args.params:
+        cmd += ['--params', str(args.params)]
+    code = report.main(cmd)
+    print(f'[demo] done in {time.monotonic() - t_start:.1f} s: report {out / "report" / "report.md"}'
+          f', bags {bags}', flush=True)
+    if failed:
+        print(f'[demo] error: bringup failed for {", ".join(failed)}', file=sys.stderr)
+        return 1
+    return int(code or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
