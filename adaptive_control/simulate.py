@@ -130,16 +130,27 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
         rows['tau'][k] = tau
         rows['theta_hat'][k] = law.theta_hat
         rows['signals'][k] = law.signals()
-        if not np.all(np.isfinite(tau)) or not np.all(np.isfinite(q)):
-            # diverged: keep what was computed, mark the rest NaN
+        diverged = not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q)))
+        if not diverged:
+            try:
+                effort = plant.step(tau, seconds(T_ns))
+                diverged = not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.q_dot)))
+            except (ValueError, OverflowError, ZeroDivisionError):  # math domain error on inf
+                diverged = True
+        if diverged:
+            # keep what was computed, mark the rest NaN: divergence is a result, not a crash
             for key in rows:
                 rows[key][k + 1:] = np.nan
             rows['tau_applied'][k:] = np.nan
             t[k + 1:] = seconds(T_ns) * np.arange(k + 1, n)
+            diverged_at = tk
             break
-        effort = plant.step(tau, seconds(T_ns))
         rows['tau_applied'][k] = effort
-    return _make_run(law, arm, t, rows)
+    else:
+        diverged_at = None
+    run = _make_run(law, arm, t, rows)
+    run.meta['diverged_at'] = diverged_at
+    return run
 
 
 def _continuous(law, arm, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
