@@ -32,6 +32,9 @@ if [ ! -x "$venv/bin/python" ]; then
   fi
 fi
 
+# One install at a time: concurrent `run.sh` calls share the venv.
+exec 9>"$venv/.install.lock"
+flock 9
 req_sum=$(cat requirements.txt constraints.txt | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$venv/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
   log "installing pinned dependencies (first run takes about a minute)"
@@ -42,6 +45,7 @@ fi
 # A regular (non-editable) install: it also installs share/ (config, ament index marker).
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
   --force-reinstall . >/dev/null
+flock -u 9
 
 # ROS environment of a sourced install, for this venv.
 export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"

@@ -61,12 +61,13 @@ def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
             out[name] = value
 
 
-def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller'
-                ) -> dict[str, Any]:
+def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller',
+                required: bool = True) -> dict[str, Any]:
     """Read a ROS 2 parameter file and return ``node``'s parameters as a flat dict.
 
     The wildcard section ``/**`` is applied first, then the node's own section, so a node
-    section overrides shared values, as in ROS 2.
+    section overrides shared values, as in ROS 2. With ``required=False`` a file with no
+    section for ``node`` gives an empty dict (a file that configures only the other node).
 
     Raises
     ------
@@ -93,7 +94,7 @@ def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_con
             raise ValueError(f'{path}: section {section!r} has no ros__parameters mapping')
         _flatten('', body['ros__parameters'], out)
         found = True
-    if not found:
+    if not found and required:
         raise ValueError(f'{path}: no parameters for node {node!r} (nor a /** section)')
     return out
 
@@ -103,7 +104,7 @@ def merged_params(path: str | os.PathLike | None = None, node: str = 'adaptive_c
     """Shipped defaults overlaid with ``path`` (which may set only some parameters)."""
     params = load_params(None, node)
     if path is not None:
-        params.update(load_params(path, node))
+        params.update(load_params(path, node, required=False))
     return params
 
 
