@@ -3,14 +3,52 @@
 Shared by the reference simulator and the ``sim_plant`` node, so a lock-step run through ROS
 and an offline run integrate the very same numbers. Also home of the time base both use:
 times are integer nanoseconds (as in ``header.stamp``), converted to seconds by one function.
+
+Speed: one 1 kHz period is 10 RK4 sub-steps, i.e. 40 evaluations of the dynamics, done by
+:func:`~adaptive_control.model.rk4_hold` in plain scalar Python (about 40-70 us on the 2-core
+development machine). Setting the environment variable ``ADAPTIVE_CONTROL_JIT=1`` compiles the
+same function with numba (when it is installed; it is not a dependency) at the first
+:class:`Plant`: a few microseconds per period, bit-identical results (IEEE arithmetic, no
+fast-math, the same libm), at the cost of importing numba (about 1 s) and compiling once per
+installation (a few seconds; cached on disk). One difference: on a diverged state (``inf``)
+the compiled ``math.cos`` returns NaN where Python raises ``ValueError``; the simulator
+treats both as divergence.
 """
 from __future__ import annotations
 
+import os
+import warnings
+
 import numpy as np
 
-from .model import ArmParams, forward_dynamics
+from .model import ArmParams, rk4_hold
 
 NS_PER_S = 1_000_000_000
+
+#: environment variable that switches on the numba-compiled integrator (value ``1``)
+JIT_ENV = 'ADAPTIVE_CONTROL_JIT'
+_kernel = None
+
+
+def integrator():
+    """The function that integrates one period: :func:`~adaptive_control.model.rk4_hold`,
+    numba-compiled when ``ADAPTIVE_CONTROL_JIT=1`` and numba is importable (decided once)."""
+    global _kernel
+    if _kernel is None:
+        kernel = rk4_hold
+        if os.environ.get(JIT_ENV, '').strip() == '1':
+            try:
+                import numba
+            except ImportError:
+                warnings.warn(f'{JIT_ENV}=1 but numba is not installed: using the Python '
+                              'integrator', RuntimeWarning, stacklevel=2)
+            else:
+                kernel = numba.njit(cache=True, nogil=True)(rk4_hold)
+                # compile now (or load the cache), not inside the first period
+                kernel((2.0, 0.0, 1.0) + (0.0,) * 6, 1e-3, (0.0, 0.0), 1e-4, 1,
+                       0.0, 0.0, 0.0, 0.0)
+        _kernel = kernel
+    return _kernel
 
 
 def period_ns(rate_hz: float) -> int:
@@ -58,6 +96,8 @@ class Plant:
         self.q = np.array(q0, dtype=float)
         self.q_dot = np.array(q_dot0, dtype=float)
         self.tau_applied = np.zeros(2)
+        self._tau_max = tuple(float(v) for v in np.broadcast_to(arm.tau_max, (2,)))
+        self._integrate = integrator()
 
     def set_theta(self, theta) -> None:
         """Change the true parameters (e.g. a payload step) from now on."""
@@ -68,35 +108,33 @@ class Plant:
 
     def apply(self, tau) -> np.ndarray:
         """The torque that reaches the joints for a commanded ``tau`` (saturation)."""
-        tau = np.asarray(tau, dtype=float)
+        t1, t2 = self._saturated(tau)
+        return np.array([t1, t2])
+
+    def _saturated(self, tau) -> tuple[float, float]:
+        """``apply`` as two Python floats (``np.clip`` semantics, NaN passes through)."""
+        t1, t2 = tau
+        t1, t2 = float(t1), float(t2)
         if self.saturate:
-            return np.clip(tau, -self.arm.tau_max, self.arm.tau_max)
-        return tau.copy()
+            m1, m2 = self._tau_max
+            # np.clip(x, -m, m) = minimum(maximum(x, -m), m); NaN stays NaN
+            t1 = min(max(t1, -m1), m1) if t1 == t1 else t1
+            t2 = min(max(t2, -m2), m2) if t2 == t2 else t2
+        return t1, t2
 
     def step(self, tau, dt: float) -> np.ndarray:
-        """Hold ``tau`` (after saturation) for ``dt`` seconds; return the applied torque."""
-        tau_a = self.apply(tau)
+        """Hold ``tau`` (after saturation) for ``dt`` seconds; return the applied torque.
+
+        The RK4 stages are written out in scalar code (:func:`~adaptive_control.model.rk4_hold`),
+        with exactly the arithmetic of :func:`~adaptive_control.model.forward_dynamics`.
+        """
+        tau_t = self._saturated(tau)
+        tau_a = np.array(tau_t)
         self.tau_applied = tau_a
-        th, v_c = self.theta, self.arm.v_c
-        tau_t = (float(tau_a[0]), float(tau_a[1]))
-        h = dt / self.substeps
         q1, q2 = float(self.q[0]), float(self.q[1])
         v1, v2 = float(self.q_dot[0]), float(self.q_dot[1])
-        for _ in range(self.substeps):
-            a1 = forward_dynamics(th, (q1, q2), (v1, v2), tau_t, v_c)
-            b_q = (q1 + 0.5 * h * v1, q2 + 0.5 * h * v2)
-            b_v = (v1 + 0.5 * h * a1[0], v2 + 0.5 * h * a1[1])
-            a2 = forward_dynamics(th, b_q, b_v, tau_t, v_c)
-            c_q = (q1 + 0.5 * h * b_v[0], q2 + 0.5 * h * b_v[1])
-            c_v = (v1 + 0.5 * h * a2[0], v2 + 0.5 * h * a2[1])
-            a3 = forward_dynamics(th, c_q, c_v, tau_t, v_c)
-            d_q = (q1 + h * c_v[0], q2 + h * c_v[1])
-            d_v = (v1 + h * a3[0], v2 + h * a3[1])
-            a4 = forward_dynamics(th, d_q, d_v, tau_t, v_c)
-            q1 += h / 6.0 * (v1 + 2.0 * b_v[0] + 2.0 * c_v[0] + d_v[0])
-            q2 += h / 6.0 * (v2 + 2.0 * b_v[1] + 2.0 * c_v[1] + d_v[1])
-            v1 += h / 6.0 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
-            v2 += h / 6.0 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
+        q1, q2, v1, v2 = self._integrate(self.theta, float(self.arm.v_c), tau_t,
+                                         dt / self.substeps, self.substeps, q1, q2, v1, v2)
         self.q = np.array([q1, q2])
         self.q_dot = np.array([v1, v2])
         return tau_a
