@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -130,11 +131,11 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
         rows['tau'][k] = tau
         rows['theta_hat'][k] = law.theta_hat
         rows['signals'][k] = law.signals()
-        diverged = not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q)))
+        diverged = not all(map(math.isfinite, tau.tolist() + q.tolist()))
         if not diverged:
             try:
                 effort = plant.step(tau, seconds(T_ns))
-                diverged = not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.q_dot)))
+                diverged = not all(map(math.isfinite, plant.q.tolist() + plant.q_dot.tolist()))
             except (ValueError, OverflowError, ZeroDivisionError):  # math domain error on inf
                 diverged = True
         if diverged:
