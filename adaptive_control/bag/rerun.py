@@ -1,0 +1,191 @@
+"""Re-run an adaptive law offline on a recorded JointState stream and compare torques.
+
+The recorded states are fed to a fresh law exactly as the controller node feeds it (the
+controller protocol, :mod:`adaptive_control.nodes.controller`)::
+
+    first state:  law.reset(q, q_dot);  dt = 0
+    otherwise:    dt = seconds(ns_k - ns_{k-1})
+    tau_k = law.update(t_k, q, q_dot, trajectory.evaluate(t_k), dt, tau_applied=effort_k)
+
+with ``t_k = seconds(ns_k)`` from ``header.stamp`` and joints mapped by name
+(``joint_names``). Each recorded torque is paired with the state it answered: by the
+``stamp`` entry of the controller's ``internals`` message published with it when the bag has
+one per torque, else with the latest state received before the torque. Repeated stamps (a
+lock-step plant re-publishing a state) are fed once.
+
+ROS-free: messages are decoded with ``mcap_ros2`` from the definitions stored in the bag.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..laws import make_law
+from ..params import merged_params
+from ..plant import seconds, stamp_ns
+from ..trajectory import Trajectory
+from .reader import BagProblem, BagReader
+
+STATE_TOPIC = '/joint_states'
+TORQUE_TOPIC = '/joint_torques'
+INTERNALS_TOPIC = '/adaptive_controller/internals'
+
+
+@dataclass
+class RerunResult:
+    """Torques of the re-run law against the recorded ones."""
+
+    law: str
+    states: int
+    compared: int
+    pairing: str                          # 'internals stamp' | 'receive order'
+    max_abs: np.ndarray                   # (2,) max |tau - tau_recorded| per joint
+    rms: np.ndarray                       # (2,)
+    max_abs_recorded: np.ndarray          # (2,) max |tau_recorded|, for scale
+    worst_stamp_ns: int | None
+    unmatched_torques: int
+    problems: list[BagProblem] = field(default_factory=list)
+    tau: np.ndarray | None = None         # (M, 2) re-run torques of the compared samples
+    tau_recorded: np.ndarray | None = None
+    stamps_ns: np.ndarray | None = None
+
+    def as_dict(self) -> dict:
+        return {'law': self.law, 'states': self.states, 'compared': self.compared,
+                'pairing': self.pairing, 'max_abs': self.max_abs.tolist(),
+                'rms': self.rms.tolist(), 'max_abs_recorded': self.max_abs_recorded.tolist(),
+                'worst_stamp_ns': self.worst_stamp_ns,
+                'unmatched_torques': self.unmatched_torques,
+                'problems': [str(p) for p in self.problems]}
+
+    def text(self) -> str:
+        lines = [f're-ran {self.law} on {self.states} states; compared {self.compared} '
+                 f'recorded torques (paired by {self.pairing}, {self.unmatched_torques} '
+                 'unmatched)']
+        for j in range(len(self.max_abs)):
+            lines.append(f'  joint {j + 1}: max |tau - tau_recorded| = {self.max_abs[j]:.3e} N m,'
+                         f' rms = {self.rms[j]:.3e} N m (max |tau_recorded| = '
+                         f'{self.max_abs_recorded[j]:.3e} N m)')
+        if self.worst_stamp_ns is not None:
+            lines.append(f'  largest difference at t = {seconds(self.worst_stamp_ns):.6f} s')
+        return '\n'.join(lines)
+
+
+def _index(names, joint_names) -> list[int]:
+    names = list(names)
+    try:
+        return [names.index(n) for n in joint_names]
+    except ValueError:
+        raise ValueError(f'JointState names {names} do not contain the joints '
+                         f'{list(joint_names)} (parameter joint_names)') from None
+
+
+def _labels(layout) -> list[str]:
+    dims = getattr(layout, 'dim', None) or []
+    return dims[0].label.split(',') if dims and dims[0].label else []
+
+
+def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_TOPIC,
+              torque_topic: str = TORQUE_TOPIC, internals_topic: str = INTERNALS_TOPIC,
+              keep_series: bool = False) -> RerunResult:
+    """Feed the bag's ``state_topic`` into law ``law_name`` and compare with ``torque_topic``.
+
+    Parameters
+    ----------
+    bag : path
+        Bag directory or ``.mcap`` file.
+    law_name : str
+        One of :data:`adaptive_control.laws.LAW_NAMES`.
+    params_file : path, optional
+        ROS 2 params file overlaid on the shipped defaults (``adaptive_controller`` section).
+
+    Raises
+    ------
+    ValueError
+        Unknown law, bad parameters, no states in the bag, joints missing.
+    """
+    p = merged_params(params_file, 'adaptive_controller')
+    law = make_law(law_name, p)
+    trajectory = Trajectory.from_params(p)
+    joint_names = [str(n) for n in p.get('joint_names', ('joint1', 'joint2'))]
+    reader = BagReader(bag)
+    states = []        # (stamp_ns, log_time, q, q_dot, effort)
+    torques = []       # (log_time, tau)
+    internal_stamps = []
+    seen = set()
+    index = None
+    for m, msg in reader.decoded_messages([state_topic, torque_topic, internals_topic]):
+        if m.topic == state_topic:
+            ns = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if ns in seen:
+                continue
+            seen.add(ns)
+            if index is None:
+                index = _index(msg.name, joint_names)
+            pos = np.asarray(msg.position, float)
+            vel = np.asarray(msg.velocity, float)
+            eff = np.asarray(msg.effort, float) if len(msg.effort) else np.zeros(len(pos))
+            states.append((ns, m.log_time, pos[index], vel[index], eff[index]))
+        elif m.topic == torque_topic:
+            torques.append((m.log_time, np.asarray(msg.data, float)[:len(joint_names)]))
+        else:
+            labels = _labels(msg.layout)
+            if 'stamp' in labels:   # t_k = seconds(ns_k) of the state it answered
+                internal_stamps.append(int(round(msg.data[labels.index('stamp')] * 1e9)))
+    if not states:
+        raise ValueError(f'{bag}: no {state_topic} messages to re-run the law on')
+    states.sort(key=lambda s: s[0])
+    tau_by_stamp = {}
+    prev = None
+    for ns, _, q, q_dot, effort in states:
+        if prev is None:
+            law.reset(q, q_dot)
+            dt = 0.0
+        else:
+            dt = seconds(ns - prev)
+        t = seconds(ns)
+        tau_by_stamp[ns] = np.asarray(law.update(t, q, q_dot, trajectory.evaluate(t), dt,
+                                                 tau_applied=effort), float)
+        prev = ns
+    # pair each recorded torque with the stamp of the state it answered
+    if internal_stamps and len(internal_stamps) == len(torques):
+        pairing = 'internals stamp'
+        pairs = [(s, tau) for s, (_, tau) in zip(internal_stamps, torques)]
+    else:
+        pairing = 'receive order'
+        by_arrival = sorted((lt, ns) for ns, lt, *_ in states)
+        pairs = []
+        j = -1
+        for lt, tau in torques:
+            while j + 1 < len(by_arrival) and by_arrival[j + 1][0] <= lt:
+                j += 1
+            if j >= 0:
+                pairs.append((by_arrival[j][1], tau))
+    compared_ns, ours, theirs = [], [], []
+    used = set()
+    for ns, tau in pairs:
+        if ns in tau_by_stamp and ns not in used:
+            used.add(ns)
+            compared_ns.append(ns)
+            ours.append(tau_by_stamp[ns])
+            theirs.append(tau)
+    n_j = len(joint_names)
+    if ours:
+        ours_a, theirs_a = np.vstack(ours), np.vstack(theirs)
+        diff = np.abs(ours_a - theirs_a)
+        max_abs, rms = diff.max(axis=0), np.sqrt((diff ** 2).mean(axis=0))
+        worst = int(compared_ns[int(np.argmax(diff.max(axis=1)))])
+        scale = np.abs(theirs_a).max(axis=0)
+    else:
+        ours_a = theirs_a = np.zeros((0, n_j))
+        max_abs = rms = scale = np.full(n_j, np.nan)
+        worst = None
+    return RerunResult(
+        law=law_name, states=len(states), compared=len(ours), pairing=pairing,
+        max_abs=max_abs, rms=rms, max_abs_recorded=scale, worst_stamp_ns=worst,
+        unmatched_torques=len(torques) - len(ours), problems=list(reader.problems),
+        tau=ours_a if keep_series else None, tau_recorded=theirs_a if keep_series else None,
+        stamps_ns=np.asarray(compared_ns) if keep_series else None)
+
+
+__all__ = ['RerunResult', 'rerun_law']

@@ -1,0 +1,361 @@
+"""The ``recorder`` node: record topics, serialized, into a rosbag2 MCAP bag directory.
+
+A thin node over :class:`adaptive_control.bag.writer.BagWriter` (format, chunking and crash
+safety are described there). Per topic of the ``topics`` list, as soon as it has a publisher
+(the graph is polled every ``poll_period`` s, default 0.1, so topics that appear later are
+picked up; what was published before the subscription matched is not in the bag), the
+node subscribes with ``raw=True`` -- no deserialization -- and writes each message with its
+receive time (``time.time_ns()`` in the callback) as log and publish time. The subscription
+asks for what every publisher offers (reliable if all publishers are reliable, transient-local
+if all are), KEEP_LAST ``queue_depth`` (default 10000, 2 s of a 5 kHz topic: a recorder
+starved of CPU for a while catches up instead of dropping); the publishers' offered QoS and
+type hash go into the bag.
+
+Lost messages are counted two ways, logged at the end and stored in ``metadata.yaml``
+``custom_data``:
+
+- ``stamp_gaps``: missing samples in each ``sensor_msgs/JointState`` stream (the plant stamps
+  sample ``k`` with ``k * period``, so a jump of ``n`` periods means ``n - 1`` lost states);
+  the first stamp is reported too (> 0: the subscription matched after the stream began);
+- ``message_lost``: the middleware's message-lost events of each subscription (Fast DDS
+  reports the samples a reliable writer no longer had when the recorder asked for them).
+
+Receive-side sequence numbers are not available: rclpy 7.1's EventsExecutor fails on
+callbacks that take a MessageInfo (SystemError), so the message info is not requested. The
+same executor sometimes misses a "message ready" event; a periodic sweep takes what is left
+in the queues (see :meth:`RecorderNode._sweep`).
+
+Parameters: ``output`` (bag directory, required; refused if it exists unless ``overwrite``),
+``topics`` (string list), ``overwrite`` (bool), ``chunk_duration`` (s, <= 1),
+``compression`` (none | lz4 | zstd), ``queue_depth``, ``poll_period``.
+
+Exit codes: 0 after SIGINT/SIGTERM with the bag closed; 2 bad parameters or the bag cannot be
+created (the message names the path); 1 the bag could not be written (e.g. disk full: the file
+is cut at its last complete chunk and ``metadata.yaml`` describes what it holds).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..bag import qos as qos_mod
+from ..bag.definitions import type_hash
+from ..bag.drops import StampGaps
+from ..bag.reader import message_class
+from ..bag.writer import BagError, BagWriteError, BagWriter
+from .common import run_node_with_loop
+
+NODE_NAME = 'recorder'
+DEFAULT_TOPICS = ['/joint_states', '/joint_torques', '/adaptive_controller/theta_hat',
+                  '/adaptive_controller/reference', '/adaptive_controller/internals',
+                  '/diagnostics', '/parameter_events', '/clock']
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+EXIT_WRITE_FAILED = 1
+#: at shutdown, take queued messages for at most this long (s)
+CLOSE_SWEEP_SECONDS = 1.0
+
+
+def request_qos(offers: list, depth: int) -> QoSProfile:
+    """The subscription QoS that connects to every offer (rosbag2's ``adapt_request_to_offers``)."""
+    reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    transient = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                     for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=int(depth),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+
+
+class _Topic:
+    """Book-keeping of one recorded topic."""
+
+    def __init__(self, name: str, type_name: str):
+        self.name = name
+        self.type_name = type_name
+        self.received = 0
+        self.swept = 0
+        self.lost_events = 0
+        self.callback = None
+        self.gaps = StampGaps() if type_name == JOINT_STATE else None
+        self.subscription = None
+
+
+class RecorderNode(Node):
+    """See the module docstring."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self._declare()
+        if not p['output']:
+            raise ValueError("parameter 'output' is required: the bag directory to create "
+                             '(--ros-args -p output:=DIR)')
+        if not p['topics']:
+            raise ValueError("parameter 'topics': no topic to record")
+        if p['queue_depth'] < 1:
+            raise ValueError(f"parameter 'queue_depth': must be >= 1, got {p['queue_depth']}")
+        if not p['poll_period'] > 0.0:
+            raise ValueError(f"parameter 'poll_period': must be > 0, got {p['poll_period']}")
+        self.wanted = [self.resolve_topic_name(t) for t in p['topics']]
+        self.queue_depth = int(p['queue_depth'])
+        try:
+            self.bag = BagWriter(p['output'], overwrite=p['overwrite'],
+                                 chunk_duration=p['chunk_duration'],
+                                 compression=p['compression'])
+        except BagError as exc:
+            raise ValueError(str(exc)) from None
+        self.topics: dict[str, _Topic] = {}
+        self._reported: set[str] = set()
+        self.exit_code = 0
+        self.failed = False
+        self._closed = False
+        self._t_start = time.monotonic()
+        self.poll_timer = self.create_timer(float(p['poll_period']), self._poll)
+        self.flush_timer = self.create_timer(self.bag.chunk_duration / 4.0, self._flush_tick)
+        self.get_logger().info(f'recording to {self.bag.bag_dir}: ' + ', '.join(self.wanted))
+        self._poll()
+
+    def _declare(self) -> dict:
+        string_array = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY,
+                                           description='topics to record', read_only=True)
+        specs = {
+            'output': ('', 'bag directory to create (required)'),
+            'overwrite': (False, 'replace an existing bag directory'),
+            'chunk_duration': (0.5, 'close a chunk after this many seconds (<= 1): the most a '
+                               'crash can lose'),
+            'compression': ('none', 'chunk compression: none | lz4 | zstd'),
+            'queue_depth': (10000, 'KEEP_LAST depth of every subscription'),
+            'poll_period': (0.1, 'look for new topics this often (s)'),
+        }
+        out = {}
+        self.declare_parameter('topics', list(DEFAULT_TOPICS), string_array)
+        out['topics'] = [str(t) for t in self.get_parameter('topics').value]
+        for name, (default, text) in specs.items():
+            self.declare_parameter(name, default,
+                                   ParameterDescriptor(description=text, read_only=True))
+            out[name] = self.get_parameter(name).value
+        return out
+
+    # --- discovery --------------------------------------------------------------------------
+    def _report_once(self, key: str, text: str) -> None:
+        if key not in self._reported:
+            self._reported.add(key)
+            self.get_logger().warn(text)
+
+    def _poll(self) -> None:
+        if self.failed:
+            return
+        available = dict(self.get_topic_names_and_types())
+        for name in self.wanted:
+            if name in self.topics or name not in available:
+                continue
+            types = available[name]
+            if len(types) > 1:
+                self._report_once(f'types:{name}', f'topic {name} has several types {types}: '
+                                  f'recording {types[0]}')
+            self._subscribe(name, types[0])
+
+    def _subscribe(self, name: str, type_name: str) -> None:
+        try:
+            msg_type = message_class(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            self._report_once(f'type:{name}', f'topic {name}: type {type_name} is not installed '
+                              f'here ({exc}); not recording it')
+            return
+        infos = self.get_publishers_info_by_topic(name)
+        if not infos:
+            return   # only subscribers so far: wait for a publisher (its QoS is needed)
+        offers = [i.qos_profile for i in infos]
+        local_hash = type_hash(type_name)
+        remote = infos[0].topic_type_hash
+        remote_hash = str(remote) if getattr(remote, 'version', 0) else ''
+        if remote_hash and local_hash and remote_hash != local_hash:
+            self._report_once(f'hash:{name}', f'topic {name}: the publisher type hash '
+                              f'{remote_hash} differs from the installed {type_name} '
+                              f'({local_hash}); the stored definition may not match')
+        try:
+            self.bag.add_topic(name, type_name, [qos_mod.from_rclpy(q) for q in offers],
+                               remote_hash or local_hash)
+        except BagWriteError as exc:
+            self._on_write_error(exc)
+            return
+        topic = _Topic(name, type_name)
+        events = SubscriptionEventCallbacks(message_lost=self._lost_callback(topic))
+        topic.callback = self._message_callback(topic)
+        topic.subscription = self.create_subscription(
+            msg_type, name, topic.callback, request_qos(offers, self.queue_depth),
+            raw=True, event_callbacks=events)
+        self.topics[name] = topic
+        self.get_logger().info(f'subscribed to {name} [{type_name}]')
+
+    def _message_callback(self, topic: _Topic):
+        write = self.bag.write
+        name = topic.name
+        gaps = topic.gaps
+        clock = time.time_ns
+
+        def on_message(data: bytes) -> None:
+            if self.failed:
+                return
+            topic.received += 1
+            try:
+                write(name, data, clock())
+            except BagError as exc:
+                self._on_write_error(exc)
+                return
+            if gaps is not None:
+                gaps.add_message(data)
+        return on_message
+
+    def _lost_callback(self, topic: _Topic):
+        def on_lost(info) -> None:
+            topic.lost_events += int(getattr(info, 'total_count_change', 0) or 0)
+        return on_lost
+
+    def _sweep(self) -> int:
+        """Take what waits in the subscriptions' queues without an executor event.
+
+        rclpy 7.1's EventsExecutor sometimes misses a "message ready" event when several
+        messages arrive together; those messages then sit in the reader's queue until the
+        next one arrives -- for the last messages of a run, forever (measured: 1-2 messages
+        per lock-step run still queued 1.5 s after the last one arrived; before this sweep a
+        run lost its last ~200 JointStates that way). So every flush tick, and before the bag
+        is closed, each subscription is emptied with ``take_message`` directly.
+        """
+        n = 0
+        for topic in self.topics.values():
+            sub = topic.subscription
+            # bounded: messages that keep arriving must not hold the node here (a sweep at
+            # shutdown while publishers go on would never end otherwise)
+            for _ in range(self.queue_depth):
+                if sub is None or self.failed:
+                    break
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                except Exception:   # the subscription is being destroyed (shutdown)
+                    break
+                if taken is None:
+                    break
+                topic.swept += 1
+                n += 1
+                topic.callback(taken[0])
+        return n
+
+    def _flush_tick(self) -> None:
+        if self.failed:
+            return
+        self._sweep()
+        try:
+            self.bag.maybe_flush()
+        except BagError as exc:
+            self._on_write_error(exc)
+
+    def _on_write_error(self, exc: Exception) -> None:
+        if self.failed:
+            return
+        self.failed = True
+        self.exit_code = EXIT_WRITE_FAILED
+        self.get_logger().error(f'recording stopped: {exc}')
+        for topic in self.topics.values():
+            if topic.subscription is not None:
+                self.destroy_subscription(topic.subscription)
+                topic.subscription = None
+
+    # --- results ----------------------------------------------------------------------------
+    def drop_report(self) -> dict:
+        """Per topic: received, written, stamp gaps, message-lost events."""
+        written = self.bag.counts()
+        out = {}
+        for name, t in self.topics.items():
+            entry = {'received': t.received, 'written': written.get(name, 0),
+                     'message_lost': t.lost_events, 'swept': t.swept}
+            if t.gaps is not None:
+                entry['stamp_gaps'] = t.gaps.as_dict()
+            out[name] = entry
+        return out
+
+    def custom_data(self) -> dict:
+        report = self.drop_report()
+        missing = sum(e.get('stamp_gaps', {}).get('missing', 0) for e in report.values())
+        lost = sum(e['message_lost'] for e in report.values())
+        data = {'recorder': 'adaptive_control', 'dropped_stamp_gaps': str(missing),
+                'dropped_message_lost_events': str(lost),
+                'swept_messages': str(sum(e['swept'] for e in report.values())),
+                'recorded_for_s': f'{time.monotonic() - self._t_start:.3f}'}
+        for name, e in report.items():
+            if 'stamp_gaps' in e:
+                g = e['stamp_gaps']
+                data[f'stamp_gaps{name}'] = (f"first_ns={g['first_ns']} "
+                                             f"missing={g['missing']} gaps={g['gaps']} "
+                                             f"repeated={g['repeated']} "
+                                             f"backwards={g['backwards']} "
+                                             f"period_ns={g['period_ns']}")
+        if self.failed and self.bag.failure is not None:
+            data['write_error'] = str(self.bag.failure)
+        return data
+
+    def _log(self, level: str, text: str) -> None:
+        """Log through the node while ROS is up, else to stderr (no rosout after shutdown)."""
+        if self.context.ok():
+            getattr(self.get_logger(), level)(text)
+        else:
+            print(f'[{level.upper()}] [{NODE_NAME}]: {text}', file=sys.stderr, flush=True)
+
+    def close(self) -> int:
+        """Close the bag (idempotent); returns the exit code."""
+        if self._closed:
+            return self.exit_code
+        self._closed = True
+        for timer in (self.poll_timer, self.flush_timer):
+            timer.cancel()
+        deadline = time.monotonic() + CLOSE_SWEEP_SECONDS
+        while not self.failed and self._sweep() and time.monotonic() < deadline:
+            pass
+        custom = self.custom_data()
+        try:
+            meta = self.bag.close(custom)
+        except BagError as exc:
+            self._log('error', str(exc))
+            self.exit_code = EXIT_WRITE_FAILED
+            return self.exit_code
+        lines = [f'bag {self.bag.bag_dir} closed: {meta.message_count} messages, '
+                 f'{meta.duration_ns * 1e-9:.3f} s, {self.bag.committed_bytes} bytes; '
+                 f"lost: {custom['dropped_stamp_gaps']} by stamp gaps, "
+                 f"{custom['dropped_message_lost_events']} by message-lost events"]
+        for name, e in self.drop_report().items():
+            gaps = e.get('stamp_gaps')
+            extra = (f", stamp gaps missing {gaps['missing']}, first stamp "
+                     f"{gaps['first_ns'] * 1e-9:.6f} s" if gaps and gaps['count'] else '')
+            lines.append(f"  {name}: received {e['received']}, written {e['written']}, "
+                         f"message-lost {e['message_lost']}{extra}, taken by the sweep "
+                         f"{e['swept']}")
+        self._log('info', '\n'.join(lines))
+        return self.exit_code
+
+    def run(self, executor) -> int:
+        """Spin until SIGINT/SIGTERM or a write failure, then close the bag; the exit code."""
+        executor.add_node(self)
+        try:
+            while rclpy.ok() and not self.failed:
+                executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            executor.remove_node(self)
+        return self.close()
+
+
+def main(args=None) -> int:
+    """Entry point of the ``recorder`` executable."""
+    return run_node_with_loop(RecorderNode, args, node_name=NODE_NAME)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
