@@ -16,4 +16,11 @@
       </builtin>
     </rtps>
   </participant>
+  <!-- Reliable writers re-announce every 50 ms (default 3 s), so a sample the transport drops
+       is repaired within one heartbeat instead of seconds later. -->
+  <data_writer profile_name="adaptive_control_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
