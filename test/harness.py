@@ -1,0 +1,375 @@
+"""Process-level ROS 2 test harness (a small launch_testing substitute).
+
+``launch_testing`` and ``ros2 launch`` are not on PyPI, so the tests start the real installed
+executables as subprocesses with this module, on an isolated ``ROS_DOMAIN_ID`` with discovery
+restricted to localhost and the project's Fast DDS profile (fast initial announcements), and
+talk to them from an rclpy node inside the test process.
+
+Stable API (used by every process-level test; see ``conftest.py`` for the fixtures):
+
+- :func:`ros_env` -- environment of an isolated ROS graph;
+- :class:`RosProcess` -- one child process, own process group, output to a log file;
+- :func:`spin_until`, :func:`wait_for_topic` -- spin a test node until something holds;
+- :func:`executable` -- path of an installed console script;
+- :func:`allocate_domain` -- a domain id no other pytest process on this machine holds.
+"""
+from __future__ import annotations
+
+import fcntl
+import itertools
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+PACKAGE = 'adaptive_control'
+#: ROS_DOMAIN_IDs people use by hand (run.sh's default 42; the engineers' manual ranges):
+#: a test on one of these could see a stray node (seen: a foreign subscriber let the plant
+#: start before the test's own reader had matched)
+MANUAL_DOMAIN_IDS = frozenset([42, *range(10, 60)])
+#: domain ids handed to tests: 1..101 without the manual ones
+DOMAIN_IDS = tuple(d for d in range(1, 102) if d not in MANUAL_DOMAIN_IDS)
+_counter = itertools.count()
+_LOCK_DIR = Path(tempfile.gettempdir()) / 'adaptive_control_test_domains'
+
+
+def venv_prefix() -> Path:
+    """Prefix of the running interpreter's environment (the venv the package is installed in)."""
+    return Path(sys.prefix)
+
+
+def executable(name: str) -> str:
+    """Path of the installed console script ``name`` (the venv's ``bin/``, else ``PATH``).
+
+    Raises
+    ------
+    FileNotFoundError
+        If no such script is installed.
+    """
+    candidate = venv_prefix() / 'bin' / name
+    if candidate.is_file() and os.access(candidate, os.X_OK):
+        return str(candidate)
+    found = shutil.which(name)
+    if found:
+        return found
+    raise FileNotFoundError(f'executable {name!r} is not installed in {candidate.parent} '
+                            'nor on PATH (reinstall the package: bash run.sh test)')
+
+
+def fastdds_profile() -> str:
+    """The installed Fast DDS profile (``share/adaptive_control/config/fastdds_profile.xml``)."""
+    path = venv_prefix() / 'share' / PACKAGE / 'config' / 'fastdds_profile.xml'
+    if not path.is_file():
+        raise FileNotFoundError(f'{path} is missing: the package is not installed in {sys.prefix}')
+    return str(path)
+
+
+def ros_env(domain_id: int, log_dir) -> dict:
+    """``os.environ`` copy for a process of an isolated ROS graph on ``domain_id``.
+
+    Sets ``ROS_DOMAIN_ID``, ``ROS_LOG_DIR`` (created), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``,
+    ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the installed profile), ``AMENT_PREFIX_PATH`` (the
+    venv first) and ``PYTHONUNBUFFERED=1``.
+    """
+    log_dir = Path(log_dir)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    prefix = str(venv_prefix())
+    ament = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    if prefix not in ament:
+        ament.insert(0, prefix)
+    env.update({
+        'ROS_DOMAIN_ID': str(int(domain_id)),
+        'ROS_LOG_DIR': str(log_dir),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'FASTRTPS_DEFAULT_PROFILES_FILE': fastdds_profile(),
+        'AMENT_PREFIX_PATH': os.pathsep.join(ament),
+        'PYTHONUNBUFFERED': '1',
+    })
+    env.pop('ROS_STATIC_PEERS', None)
+    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; the range above replaces it
+    return env
+
+
+class DomainLease:
+    """A ROS domain id held exclusively (``flock``) by this process until :meth:`release`."""
+
+    def __init__(self, domain_id: int, handle):
+        self.domain_id = domain_id
+        self._handle = handle
+
+    def release(self) -> None:
+        if self._handle is not None:
+            fcntl.flock(self._handle, fcntl.LOCK_UN)
+            self._handle.close()
+            self._handle = None
+
+
+def allocate_domain() -> DomainLease:
+    """A domain id unique per test: derived from the pid and a counter, locked machine-wide.
+
+    The first candidate is ``DOMAIN_IDS[(pid * 37 + counter) % len]``; a candidate another
+    pytest process holds (a ``flock`` on a file under the temp dir) is skipped.
+    """
+    _LOCK_DIR.mkdir(exist_ok=True)
+    n = len(DOMAIN_IDS)
+    start = os.getpid() * 37 + next(_counter)
+    for k in range(n):
+        domain = DOMAIN_IDS[(start + k) % n]
+        handle = open(_LOCK_DIR / f'{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return DomainLease(domain, handle)
+    raise RuntimeError(f'no free ROS domain id among {len(DOMAIN_IDS)} (all held by other '
+                       'test processes)')
+
+
+class RosProcess:
+    """A child process in its own process group, stdout and stderr to a log file.
+
+    Parameters
+    ----------
+    cmd : list of str
+        The command; ``cmd[0]`` without a ``/`` is resolved with :func:`executable`.
+    env : dict, optional
+        Environment (usually :func:`ros_env`).
+    log_path : path
+        File receiving stdout and stderr.
+    cwd : path, optional
+        Working directory.
+    """
+
+    def __init__(self, cmd: Sequence[str], *, env: dict | None = None, log_path,
+                 cwd=None, name: str | None = None):
+        cmd = [str(c) for c in cmd]
+        if cmd and os.sep not in cmd[0]:
+            cmd[0] = self._resolve(cmd[0])
+        self.cmd = cmd
+        self.name = name or Path(cmd[0]).name
+        self.log_path = Path(log_path)
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._log = open(self.log_path, 'wb')
+        self.started = time.monotonic()
+        self.popen = subprocess.Popen(cmd, env=env, cwd=cwd, stdin=subprocess.DEVNULL,
+                                      stdout=self._log, stderr=subprocess.STDOUT,
+                                      start_new_session=True)
+
+    @staticmethod
+    def _resolve(name: str, patience: float = 20.0) -> str:
+        # Another session's `run.sh` may be reinstalling the package this very moment (its
+        # scripts vanish for a few seconds): wait for them rather than fail.
+        deadline = time.monotonic() + patience
+        while True:
+            try:
+                return executable(name)
+            except FileNotFoundError:
+                if time.monotonic() > deadline:
+                    return name  # Popen reports it
+                time.sleep(0.5)
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    @property
+    def returncode(self) -> int | None:
+        """Exit code (negative: killed by that signal), ``None`` while running."""
+        return self.popen.poll()
+
+    def running(self) -> bool:
+        return self.popen.poll() is None
+
+    def wait(self, timeout: float | None = None) -> int | None:
+        """Wait for exit; return the exit code, or ``None`` on timeout."""
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def send_signal(self, sig: int) -> None:
+        if self.popen.poll() is None:
+            try:
+                os.kill(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send ``sig`` to the process and wait; SIGKILL the group after ``timeout``.
+
+        Returns the exit code (``-9`` if it had to be killed).
+        """
+        self.send_signal(sig)
+        return self.finish(timeout)
+
+    def finish(self, timeout: float = 10.0) -> int:
+        """Wait up to ``timeout`` s for exit, then SIGKILL the group; return the exit code."""
+        code = self.wait(timeout)
+        if code is None:
+            self.kill()
+            code = self.popen.wait()
+        self._reap_group()
+        return code
+
+    def kill(self) -> None:
+        """SIGKILL the whole process group (the process and anything it started)."""
+        try:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            self.popen.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            pass
+        self._close_log()
+
+    def _reap_group(self) -> None:
+        # Nothing started by the process may outlive it (e.g. bringup's children).
+        try:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self._close_log()
+
+    def _close_log(self) -> None:
+        if not self._log.closed:
+            self._log.flush()
+            self._log.close()
+
+    def output(self) -> str:
+        """Everything the process wrote so far (stdout and stderr interleaved)."""
+        if not self._log.closed:
+            self._log.flush()
+        try:
+            return self.log_path.read_text(errors='replace')
+        except FileNotFoundError:
+            return ''
+
+    def wait_for_output(self, text: str, timeout: float) -> bool:
+        """Wait until ``text`` appears in :meth:`output` (or the process exits)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if not self.running():
+                return text in self.output()
+            time.sleep(0.05)
+        return False
+
+    def __repr__(self) -> str:
+        return f'RosProcess({self.name!r}, pid={self.pid}, returncode={self.returncode})'
+
+
+# --- the test process's own node ---------------------------------------------------------
+
+def make_executor(context):
+    """The test node's executor: EventsExecutor (keeps up with 1 kHz topics; its
+    ``spin_once`` works, ``spin()`` hangs on this stack), else SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+
+
+def make_test_node(name: str, domain_id: int):
+    """An rclpy Node on its own Context (initialised on ``domain_id``), with an executor.
+
+    Destroy it with :func:`destroy_test_node`.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    rclpy.init(context=context, domain_id=int(domain_id),
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(name, context=context)
+    node.executor = make_executor(context)
+    return node
+
+
+def destroy_test_node(node) -> None:
+    """Destroy a node made by :func:`make_test_node` and shut its context down."""
+    context = node.context
+    executor = node.executor
+    if executor is not None:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    context.try_shutdown()
+
+
+def spin_until(node, predicate: Callable[[], bool], timeout: float,
+               period: float = 0.01) -> bool:
+    """Spin ``node`` (``spin_once`` loop) until ``predicate()`` is true or ``timeout`` s pass.
+
+    Returns the final value of ``predicate()``.
+    """
+    executor = node.executor
+    if executor is None:
+        executor = make_executor(node.context)
+        node.executor = executor
+    deadline = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return True
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return bool(predicate())
+        executor.spin_once(timeout_sec=min(period, remaining))
+
+
+def spin_for(node, seconds: float) -> None:
+    """Spin ``node`` for ``seconds``."""
+    spin_until(node, lambda: False, seconds)
+
+
+def wait_for_topic(node, name: str, timeout: float, *, subscribers: bool = False) -> bool:
+    """Wait until ``name`` has a publisher (or a subscriber) in the graph ``node`` sees."""
+    count = node.count_subscribers if subscribers else node.count_publishers
+    return spin_until(node, lambda: count(name) > 0, timeout, period=0.05)
+
+
+def wait_for_node(node, name: str, timeout: float) -> bool:
+    """Wait until a node called ``name`` (no namespace) is in the graph."""
+    return spin_until(node, lambda: name in node.get_node_names(), timeout, period=0.05)
+
+
+#: QoS for observing the 1 kHz topics (reliable, depth 1000: nothing lost if briefly slow)
+def observe_qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def collect(node, msg_type, topic: str, qos=None) -> list:
+    """Subscribe ``topic`` on ``node`` (default QoS :func:`observe_qos`); returns the list the
+    messages are appended to."""
+    qos = observe_qos() if qos is None else qos
+    received: list = []
+    node.create_subscription(msg_type, topic, received.append, qos)
+    return received
+
+
+def call_service(node, srv_type, name: str, request, timeout: float = 10.0):
+    """Call service ``name`` from ``node`` and return the response (``TimeoutError`` if none)."""
+    client = node.create_client(srv_type, name)
+    try:
+        if not spin_until(node, client.service_is_ready, timeout, period=0.05):
+            raise TimeoutError(f'service {name} not available after {timeout} s')
+        future = client.call_async(request)
+        if not spin_until(node, future.done, timeout):
+            raise TimeoutError(f'service {name} did not answer within {timeout} s')
+        return future.result()
+    finally:
+        node.destroy_client(client)

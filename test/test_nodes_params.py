@@ -1,0 +1,196 @@
+"""Laws and gains by ROS parameter through the real parameter services (issue 3 item 3).
+
+- a runtime law swap (rcl_interfaces/SetParameters) takes effect at the next sample, carries
+  theta_hat over and gives exactly the torque the new law implies at that state;
+- invalid values are rejected with a reason the caller sees, and nothing changes;
+- atomic multi-parameter updates apply whole or not at all;
+- a bad params file fails at start-up naming the parameter and the file (exit code 2).
+"""
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+
+import harness
+
+pytestmark = [pytest.mark.ros]
+
+CTRL = '/adaptive_controller'
+
+
+def _param(name, value):
+    from rclpy.parameter import Parameter
+    return Parameter(name, value=value).to_parameter_msg()
+
+
+def set_params(node, params: dict, atomically=False):
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+    msgs = [_param(k, v) for k, v in params.items()]
+    if atomically:
+        res = harness.call_service(node, SetParametersAtomically,
+                                   f'{CTRL}/set_parameters_atomically',
+                                   SetParametersAtomically.Request(parameters=msgs))
+        return [res.result]
+    res = harness.call_service(node, SetParameters, f'{CTRL}/set_parameters',
+                               SetParameters.Request(parameters=msgs))
+    return list(res.results)
+
+
+def get_params(node, names):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    res = harness.call_service(node, GetParameters, f'{CTRL}/get_parameters',
+                               GetParameters.Request(names=list(names)))
+    return [parameter_value_to_python(v) for v in res.values]
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@pytest.mark.slow
+def test_runtime_law_swap_and_rejected_values(launch, ros_node):
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from adaptive_control.laws import make_law
+    from adaptive_control.nodes.common import labels_of
+    from adaptive_control.params import merged_params
+    from adaptive_control.plant import seconds
+    from adaptive_control.trajectory import Trajectory
+
+    theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat')
+    internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals')
+    torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques')
+    states = harness.collect(ros_node, JointState, '/joint_states')
+    ctrl = launch('controller', name='controller')
+    plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',
+                   name='sim_plant')
+    assert harness.spin_until(ros_node, lambda: len(theta) > 150, 60), (plant.output(),
+                                                                         ctrl.output())
+
+    # --- rejected values: the reason names the problem; nothing changes ----------------------
+    bad = [
+        ({'law': 'no_such_law'}, 'unknown law'),
+        ({'arteaga_tang.rho1': 2.0}, 'rho1'),                # range allows 2.0; the law: > 2
+        ({'arteaga_tang.rho1': 1.0}, 'rho1'),                # the descriptor range
+        ({'bounds.m': [0.0, 0.0, 0.0]}, 'bounds.m'),
+        ({'K_p': [-1.0, 50.0]}, 'K_p'),
+        ({'trajectory.k_e': [0.0, 1.8]}, 'trajectory.k_e'),
+        ({'arteaga_tang.lambda': 'fast'}, 'type'),
+        ({'tomei.k_s': float('nan')}, 'k_s'),
+    ]
+    for values, needle in bad:
+        (res,) = set_params(ros_node, values)
+        assert not res.successful, values
+        assert needle in res.reason, (values, res.reason)
+    # atomic: one bad value rejects the whole set
+    (res,) = set_params(ros_node, {'K_p': [100.0, 40.0], 'Lambda': [0.0, 1.0]}, atomically=True)
+    assert not res.successful and 'Lambda' in res.reason
+    assert get_params(ros_node, ['law', 'K_p']) == ['arteaga_tang', [150.0, 50.0]]
+
+    # --- the swap -----------------------------------------------------------------------------
+    (res,) = set_params(ros_node, {'law': 'tomei'})
+    assert res.successful, res.reason
+    assert get_params(ros_node, ['law']) == ['tomei']
+    p = merged_params(None, 'adaptive_controller')
+    tomei_labels = list(make_law('tomei', p).signal_names)
+    n_before = len(internals)
+    assert harness.spin_until(
+        ros_node, lambda: any(labels_of(m.layout)[:len(tomei_labels)] == tomei_labels
+                              for m in internals[n_before:]) and len(theta) > len(internals) - 5
+        and len(internals) > n_before + 50, 30), plant.output()
+    # a gain of the new law, changed atomically with a common gain
+    (res,) = set_params(ros_node, {'tomei.k_s': 10.0, 'K_p': [140.0, 45.0]}, atomically=True)
+    assert res.successful, res.reason
+    assert get_params(ros_node, ['tomei.k_s', 'K_p']) == [10.0, [140.0, 45.0]]
+    harness.spin_for(ros_node, 0.3)
+    assert plant.stop(signal.SIGINT) == 0, plant.output()
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+    assert 'law swaps 1' in ctrl.output()
+
+    # the sample of the swap: first internals message with the new law's labels
+    j = next(i for i, m in enumerate(internals)
+             if labels_of(m.layout)[:len(tomei_labels)] == tomei_labels)
+    assert j > 100
+    i_stamp = labels_of(internals[j].layout).index('stamp')
+    stamps = [round(m.data[labels_of(m.layout).index('stamp')] * 1e9) for m in internals]
+    assert stamps == [k * 1_000_000 for k in range(len(stamps))]  # none lost, in order
+    theta_hat = np.array([m.data for m in theta[:len(internals)]])
+    # theta_hat carries over: the new law starts from the old estimate
+    np.testing.assert_allclose(theta_hat[j], theta_hat[j - 1], rtol=0, atol=1e-12)
+    assert np.linalg.norm(theta_hat[j - 1]) > 1e-3
+    # the torque at the swap is exactly the new law's, reset at that state
+    ns_j = round(internals[j].data[i_stamp] * 1e9)
+    state = next(m for m in states if _stamp_ns(m) == ns_j)
+    law = make_law('tomei', p)
+    q, q_dot = np.array(state.position), np.array(state.velocity)
+    law.reset(q, q_dot, theta_hat=theta_hat[j - 1])
+    t = seconds(ns_j)
+    tau = law.update(t, q, q_dot, Trajectory.from_params(p).evaluate(t), 0.0,
+                     tau_applied=np.array(state.effort))
+    np.testing.assert_allclose(np.array(torques[j].data), tau, rtol=0, atol=1e-9)
+
+
+def test_parameter_descriptors(launch, ros_node):
+    from rcl_interfaces.msg import ParameterType
+    from rcl_interfaces.srv import DescribeParameters, ListParameters
+
+    from adaptive_control.params import merged_params
+
+    ctrl = launch('controller', name='controller')
+    assert harness.wait_for_node(ros_node, 'adaptive_controller', 20), ctrl.output()
+    names = harness.call_service(ros_node, ListParameters, f'{CTRL}/list_parameters',
+                                 ListParameters.Request()).result.names
+    expected = set(merged_params(None, 'adaptive_controller'))
+    assert expected <= set(names), expected - set(names)
+    res = harness.call_service(ros_node, DescribeParameters, f'{CTRL}/describe_parameters',
+                               DescribeParameters.Request(names=['arteaga_tang.rho1', 'law',
+                                                                 'K_p']))
+    rho1, law, k_p = res.descriptors
+    assert 'rho' in rho1.description and rho1.floating_point_range
+    assert rho1.floating_point_range[0].from_value == 2.0
+    assert 'arteaga_tang' in law.description and law.type == ParameterType.PARAMETER_STRING
+    assert k_p.type == ParameterType.PARAMETER_DOUBLE_ARRAY and k_p.description
+    assert ctrl.stop(signal.SIGINT) == 0
+
+
+BAD_FILES = [
+    # (node, yaml text, strings the error must contain)
+    ('controller', 'adaptive_controller:\n  ros__parameters:\n    arteaga_tang:\n'
+                   '      rho1: 1.5\n', ['arteaga_tang.rho1']),
+    ('controller', 'adaptive_controller:\n  ros__parameters:\n    arteaga_tang:\n'
+                   '      rho1: 2.0\n', ['arteaga_tang.rho1', '> 2']),
+    ('controller', 'adaptive_controller:\n  ros__parameters:\n    law: pid\n', ["'law'", 'pid']),
+    ('controller', 'adaptive_controller:\n  ros__parameters:\n    K_p: [1.0, 2.0, 3.0]\n',
+     ['K_p']),
+    ('controller', 'adaptive_controller:\n  ros__parameters:\n    rate: 1000\n', ['rate']),
+    ('controller', 'adaptive_controller:\n  ros__parameters:\n    law: [unclosed\n', []),
+    ('sim_plant', 'sim_plant:\n  ros__parameters:\n    mode: turbo\n', ["'mode'", 'turbo']),
+    ('sim_plant', 'sim_plant:\n  ros__parameters:\n    q0: [0.0]\n', ["'q0'"]),
+    ('sim_plant', '/**:\n  ros__parameters:\n    tau_max: [150.0, -1.0]\n', ['tau_max']),
+]
+
+
+@pytest.mark.parametrize('exe,text,needles', BAD_FILES,
+                         ids=[f'{e}-{i}' for i, (e, _, _) in enumerate(BAD_FILES)])
+def test_bad_params_file_fails_at_startup(launch, tmp_path, exe, text, needles):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    proc = launch(exe, '--ros-args', '--params-file', str(path), name=exe)
+    code = proc.wait(30)
+    out = proc.output()
+    assert code == 2, out
+    assert 'error:' in out and str(path) in out, out
+    for needle in needles:
+        assert needle in out, out
+    assert 'Traceback' not in out, out
+
+
+def test_missing_params_file(launch, tmp_path):
+    path = tmp_path / 'nowhere.yaml'
+    proc = launch('controller', '--ros-args', '--params-file', str(path), name='controller')
+    assert proc.wait(30) == 2
+    assert str(path) in proc.output() and 'Traceback' not in proc.output()
