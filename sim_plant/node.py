@@ -1,0 +1,449 @@
+"""The ``sim_plant`` node: the simulated two-link arm on the ROS graph.
+
+A thin wrapper over :class:`adaptive_control.plant.Plant` (the integrator the offline
+simulator uses too). Sample ``k`` has ``header.stamp = k * period_ns(rate)`` (simulated
+time); ``effort`` is the torque *applied* (after saturation) during the period that ended at
+that stamp, zeros at sample 0.
+
+Modes (parameter ``mode``):
+
+- ``realtime`` -- a 1 kHz wall timer; each tick integrates the latest torque received over
+  one period and publishes the new state. No torque for ``torque_timeout`` seconds -> zero
+  torque and a warning. Per tick the node counts ticks without a new torque (``missed``)
+  and extra torques (``late``); both are in its diagnostics.
+- ``lockstep`` -- publish ``/clock`` and state ``k``, wait for the torque answering it,
+  ``Plant.step(tau, dt)``, repeat as fast as the graph allows. Exactly the protocol of
+  :func:`adaptive_control.simulate.simulate`, so the numbers equal the offline run.
+
+Start-up: before sample 0 the node waits (``wait_for_controller`` seconds) until a node that
+subscribes the state topic also publishes the torque topic, both endpoints are matched and
+``min_subscribers`` readers of the state topic are matched (e.g. 2 with a recorder).
+In lock-step, a state whose torque has not come within ``lockstep_retry`` seconds is
+published again (the controller answers a repeated stamp with the torque it already computed).
+
+Topics (remappable): publishes ``joint_states`` (sensor_msgs/JointState), ``clock``
+(rosgraph_msgs/Clock, lock-step only), ``diagnostics``; subscribes ``joint_torques``
+(std_msgs/Float64MultiArray, labels ``tau_1,tau_2``).
+
+``duration > 0``: after sample ``N = round(duration * rate)`` (``N + 1`` samples, like the
+simulator) the node logs a summary and exits 0.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from adaptive_control.model import N_PARAMS, ArmParams
+from adaptive_control.nodes.common import (QOS_STREAM, describe, labels_of, ok,
+                                           run_node_with_loop, startup_error, sweep,
+                                           wait_for_all_acked)
+from adaptive_control.params import as_scalar, as_vector, merged_params
+from adaptive_control.plant import NS_PER_S, Plant, period_ns, seconds
+
+NODE_NAME = 'sim_plant'
+MODES = ('realtime', 'lockstep')
+TORQUE_LABELS = ['tau_1', 'tau_2']
+
+
+def extra_defaults(base: dict) -> dict:
+    """Parameters of the node that are not in config/paper.yaml, with their defaults."""
+    return {
+        'mode': 'realtime',
+        'duration': 0.0,
+        'noise.seed': 0,
+        'noise.position_std': 0.0,
+        'noise.velocity_std': 0.0,
+        'payload.time': -1.0,
+        'payload.theta': [float(v) for v in base['model.theta']],
+        'torque_timeout': 0.02,
+        'wait_for_controller': 30.0,
+        'min_subscribers': 1,
+        'lockstep_retry': 2.0,
+    }
+
+
+def plant_defaults() -> dict:
+    """Every parameter of the node with its default (config/paper.yaml + :func:`extra_defaults`)."""
+    base = merged_params(None, NODE_NAME)
+    base.update({k: v for k, v in extra_defaults(base).items() if k not in base})
+    return base
+
+
+class PlantConfig:
+    """Validated configuration of the node (ROS-free; ``ValueError`` names the parameter)."""
+
+    def __init__(self, p: dict):
+        self.arm = ArmParams.from_params(p)
+        self.rate = as_scalar('rate', p['rate'], positive=True)
+        self.period_ns = period_ns(self.rate)
+        self.q0 = as_vector('q0', p['q0'], 2)
+        self.q_dot0 = as_vector('q_dot0', p['q_dot0'], 2)
+        self.saturate = bool(p['saturate'])
+        self.substeps = int(p['substeps'])
+        if self.substeps < 1:
+            raise ValueError(f"parameter 'substeps': must be >= 1, got {self.substeps}")
+        self.mode = str(p['mode'])
+        if self.mode not in MODES:
+            raise ValueError(f"parameter 'mode': expected one of {', '.join(MODES)}, "
+                             f'got {self.mode!r}')
+        self.duration = as_scalar('duration', p['duration'], nonnegative=True)
+        self.n_last = int(round(self.duration * self.rate)) if self.duration > 0 else None
+        self.noise_seed = int(p['noise.seed'])
+        self.position_std = as_scalar('noise.position_std', p['noise.position_std'],
+                                      nonnegative=True)
+        self.velocity_std = as_scalar('noise.velocity_std', p['noise.velocity_std'],
+                                      nonnegative=True)
+        self.payload_time = as_scalar('payload.time', p['payload.time'])
+        self.payload_theta = as_vector('payload.theta', p['payload.theta'], N_PARAMS)
+        self.torque_timeout = as_scalar('torque_timeout', p['torque_timeout'], nonnegative=True)
+        self.wait_for_controller = as_scalar('wait_for_controller', p['wait_for_controller'],
+                                             nonnegative=True)
+        self.min_subscribers = int(p['min_subscribers'])
+        self.lockstep_retry = as_scalar('lockstep_retry', p['lockstep_retry'], positive=True)
+        self.joint_names = list(self.arm.joint_names)
+
+    def make_plant(self) -> Plant:
+        return Plant(self.arm, self.q0, self.q_dot0, substeps=self.substeps,
+                     saturate=self.saturate)
+
+
+def _percentiles_us(values_ns) -> tuple[float, float, float]:
+    if not values_ns:
+        return (math.nan, math.nan, math.nan)
+    a = np.asarray(values_ns, dtype=float) * 1e-3
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
+
+
+class SimPlantNode(Node):
+    """See the module docstring."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        defaults = plant_defaults()
+        for name, value in defaults.items():
+            self.declare_parameter(name, value, describe(name, value, read_only=True))
+        values = {name: self._plain(self.get_parameter(name).value) for name in defaults}
+        try:
+            self.cfg = PlantConfig(values)
+        except ValueError as exc:
+            raise startup_error(exc) from None
+        cfg = self.cfg
+        self.plant = cfg.make_plant()
+        self.rng = np.random.default_rng(cfg.noise_seed)
+        self.k = 0
+        self.tau_cmd = np.zeros(2)
+        self.effort = np.zeros(2)          # applied during the period ending at sample k
+        self.torque_seq = 0                # torques received (valid or not)
+        self.torque_rejects = 0
+        self.last_torque_time = None       # monotonic s of the last torque
+        self.payload_done = cfg.payload_time < 0.0
+        self.done = False
+        # statistics
+        self.tick_periods_ns: list[int] = []
+        self.latencies_ns: list[int] = []  # state published -> its torque received
+        self._unanswered: int | None = None  # publish time (monotonic ns) of the last state
+        self._diag_latency_start = 0
+        self.missed = 0                    # real time: ticks without a new torque
+        self.late = 0                      # real time: extra torques in one tick
+        self.timeouts = 0                  # real time: ticks with zero torque (torque_timeout)
+        self.retries = 0                   # lock-step: states published again
+        self.published = 0
+        self._seq_at_tick = 0
+        self._last_tick_ns = None
+        self._t_start = None
+        self._diag_last = (time.monotonic(), 0)
+
+        self.state_pub = self.create_publisher(JointState, 'joint_states', QOS_STREAM)
+        self.clock_pub = (self.create_publisher(Clock, 'clock', QOS_STREAM)
+                          if cfg.mode == 'lockstep' else None)
+        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.torque_sub = self.create_subscription(Float64MultiArray, 'joint_torques',
+                                                   self._on_torque, QOS_STREAM)
+        self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._msg = JointState()
+        self._msg.name = cfg.joint_names
+        self.get_logger().info(
+            f'{cfg.mode} at {cfg.rate:g} Hz, duration '
+            f"{cfg.duration:g} s{' (forever)' if cfg.n_last is None else ''}, "
+            f'saturate={cfg.saturate}, substeps={cfg.substeps}; publishing '
+            f'{self.state_pub.topic_name}, torques from {self.torque_sub.topic_name}')
+
+    @staticmethod
+    def _plain(value):
+        if hasattr(value, 'tolist'):
+            return value.tolist()
+        if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
+            return list(value)
+        return value
+
+    # --- torque input ------------------------------------------------------------------------
+    def _on_torque(self, msg: Float64MultiArray) -> None:
+        now_ns = time.monotonic_ns()
+        self.torque_seq += 1
+        self.last_torque_time = now_ns * 1e-9
+        if self._unanswered is not None:
+            # first torque after the newest state: its latency (exact when one state is in
+            # flight, as in lock-step; a controller that is behind answers older states)
+            self.latencies_ns.append(now_ns - self._unanswered)
+            self._unanswered = None
+        labels = labels_of(msg.layout)
+        data = msg.data
+        if (labels and labels != TORQUE_LABELS) or len(data) != 2 \
+                or not all(math.isfinite(v) for v in data):
+            self.torque_rejects += 1
+            self.tau_cmd = np.zeros(2)
+            self.get_logger().error(
+                f'invalid torque (labels {labels}, data {list(data)}): applying zero torque',
+                throttle_duration_sec=1.0)
+            return
+        self.tau_cmd = np.array(data, dtype=float)
+
+    # --- state output ------------------------------------------------------------------------
+    def _publish_state(self) -> None:
+        ns = self.k * self.cfg.period_ns
+        sec, nanosec = divmod(ns, NS_PER_S)
+        stamp = Time(sec=int(sec), nanosec=int(nanosec))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=stamp))
+        q, q_dot = self.plant.q, self.plant.q_dot
+        if self.cfg.position_std > 0.0:
+            q = q + self.rng.normal(0.0, self.cfg.position_std, 2)
+        if self.cfg.velocity_std > 0.0:
+            q_dot = q_dot + self.rng.normal(0.0, self.cfg.velocity_std, 2)
+        msg = self._msg
+        msg.header.stamp = stamp
+        msg.position = [float(q[0]), float(q[1])]
+        msg.velocity = [float(q_dot[0]), float(q_dot[1])]
+        msg.effort = [float(self.effort[0]), float(self.effort[1])]
+        self.state_pub.publish(msg)
+        self._unanswered = time.monotonic_ns()
+        self.published += 1
+
+    def _advance(self, tau) -> None:
+        """Integrate over the period starting at sample k (payload change first), k += 1."""
+        t_k = seconds(self.k * self.cfg.period_ns)
+        if not self.payload_done and t_k >= self.cfg.payload_time:
+            self.plant.set_theta(self.cfg.payload_theta)
+            self.payload_done = True
+            self.get_logger().info(f'payload change at t = {t_k:.6f} s: theta := '
+                                   f'{self.cfg.payload_theta}')
+        self.effort = self.plant.step(tau, seconds(self.cfg.period_ns))
+        self.k += 1
+
+    # --- start-up --------------------------------------------------------------------------------
+    def controller_ready(self) -> bool:
+        """A node subscribes the states and publishes torques; endpoints are matched."""
+        if self.state_pub.get_subscription_count() < max(1, self.cfg.min_subscribers):
+            return False
+        if self.torque_sub.get_publisher_count() < 1:
+            return False
+        subs = {(i.node_namespace, i.node_name)
+                for i in self.get_subscriptions_info_by_topic(self.state_pub.topic_name)}
+        pubs = {(i.node_namespace, i.node_name)
+                for i in self.get_publishers_info_by_topic(self.torque_sub.topic_name)}
+        return bool(subs & pubs)
+
+    def _spin_for(self, executor, seconds_: float) -> None:
+        end = time.monotonic() + seconds_
+        while ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+
+    def _drain_torques(self, executor, quiet: float = 0.1, limit: float = 1.0) -> None:
+        """Receive the torques still in flight (for the statistics) before exiting."""
+        end = time.monotonic() + limit
+        while ok() and time.monotonic() < end:
+            if time.monotonic() - (self.last_torque_time or 0.0) > quiet:
+                return
+            executor.spin_once(timeout_sec=0.02)
+
+    def _wait_for_controller(self, executor) -> bool:
+        limit = self.cfg.wait_for_controller
+        if limit <= 0.0:
+            return True
+        end = time.monotonic() + limit
+        while ok() and time.monotonic() < end:
+            if self.controller_ready():
+                self._spin_for(executor, 0.25)  # let the other side's matching settle
+                self.get_logger().info('controller connected: starting at sample 0')
+                return True
+            executor.spin_once(timeout_sec=0.05)
+        return False
+
+    # --- the two modes ----------------------------------------------------------------------
+    def run(self, executor) -> int:
+        """Main loop (called by :func:`run_node_with_loop`); returns the exit code."""
+        executor.add_node(self)
+        try:
+            ready = self._wait_for_controller(executor)
+            if not ok():
+                return 0
+            if not ready:
+                if self.cfg.mode == 'lockstep':
+                    self.get_logger().error(
+                        f'no controller after {self.cfg.wait_for_controller:g} s (nothing '
+                        f'subscribes {self.state_pub.topic_name} and publishes '
+                        f'{self.torque_sub.topic_name}): giving up')
+                    return 1
+                self.get_logger().warn(f'no controller after {self.cfg.wait_for_controller:g}'
+                                       ' s: running with zero torque')
+            self._t_start = time.monotonic()
+            if self.cfg.mode == 'lockstep':
+                self._run_lockstep(executor)
+            else:
+                self._run_realtime(executor)
+            if self.done:
+                self._drain_torques(executor)
+                # every reader (controller, recorder) gets the last states before we exit
+                wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 2.0)
+                self.get_logger().info('duration reached: ' + self.summary())
+                self._summarised = True
+            return 0
+        finally:
+            executor.remove_node(self)
+
+    def _finished(self) -> bool:
+        return self.cfg.n_last is not None and self.k > self.cfg.n_last
+
+    def _run_lockstep(self, executor) -> None:
+        retry = self.cfg.lockstep_retry
+        while ok():
+            seq0 = self.torque_seq
+            self._publish_state()
+            next_retry = time.monotonic() + retry
+            while self.torque_seq == seq0:
+                executor.spin_once(timeout_sec=0.005)
+                if not ok():
+                    return
+                if self.torque_seq == seq0:  # a missed "message ready" event?
+                    sweep(self.torque_sub, self._on_torque)
+                if self.torque_seq == seq0 and time.monotonic() > next_retry:
+                    self.retries += 1
+                    self.get_logger().warn(f'lock-step: no torque for sample {self.k} after '
+                                           f'{retry:g} s; publishing it again',
+                                           throttle_duration_sec=5.0)
+                    self.published -= 1
+                    self._publish_state()
+                    next_retry = time.monotonic() + retry
+            self._advance(self.tau_cmd)
+            if self._finished():
+                self.done = True
+                return
+
+    def _run_realtime(self, executor) -> None:
+        self._publish_state()
+        self._last_tick_ns = time.monotonic_ns()
+        self._seq_at_tick = self.torque_seq
+        if self.last_torque_time is None:
+            self.last_torque_time = time.monotonic()
+        timer = self.create_timer(seconds(self.cfg.period_ns), self._tick)
+        try:
+            while ok() and not self.done:
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            self.destroy_timer(timer)
+
+    def _tick(self) -> None:
+        if self.done:
+            return
+        now_ns = time.monotonic_ns()
+        self.tick_periods_ns.append(now_ns - self._last_tick_ns)
+        self._last_tick_ns = now_ns
+        new = self.torque_seq - self._seq_at_tick
+        self._seq_at_tick = self.torque_seq
+        if new == 0:
+            self.missed += 1
+        elif new > 1:
+            self.late += new - 1
+        tau = self.tau_cmd
+        timeout = self.cfg.torque_timeout
+        if timeout > 0.0 and time.monotonic() - self.last_torque_time > timeout:
+            tau = np.zeros(2)
+            self.timeouts += 1
+            self.get_logger().warn(f'no torque for more than {timeout * 1e3:g} ms: applying '
+                                   'zero torque', throttle_duration_sec=1.0)
+        self._advance(tau)
+        if self._finished():
+            self.done = True
+            return
+        self._publish_state()
+
+    # --- statistics -----------------------------------------------------------------------------
+    def summary(self) -> str:
+        wall = time.monotonic() - self._t_start if self._t_start else 0.0
+        text = (f'{self.published} states (sim time {seconds(self.k * self.cfg.period_ns):.3f}'
+                f' s) in {wall:.3f} s wall ({self.published / wall if wall else 0:.0f} '
+                f'steps/s); torques received {self.torque_seq}, rejected {self.torque_rejects}')
+        l50, l99, lmax = _percentiles_us(self.latencies_ns)
+        text += (f'; state->torque latency p50 {l50:.1f} us, p99 {l99:.1f} us, '
+                 f'max {lmax:.1f} us')
+        if self.cfg.mode == 'realtime':
+            p50, p99, pmax = _percentiles_us(self.tick_periods_ns)
+            text += (f'; tick period p50 {p50:.1f} us, p99 {p99:.1f} us, max {pmax:.1f} us; '
+                     f'ticks without a new torque {self.missed}, extra torques {self.late}, '
+                     f'torque timeouts {self.timeouts}')
+        else:
+            text += f'; re-published states {self.retries}'
+        return text
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        t_last, n_last = self._diag_last
+        rate = (self.published - n_last) / (now - t_last) if now > t_last else 0.0
+        self._diag_last = (now, self.published)
+        periods = self.tick_periods_ns[-2000:]
+        p50, p99, pmax = _percentiles_us(periods)
+        l50, l99, lmax = _percentiles_us(self.latencies_ns[self._diag_latency_start:])
+        self._diag_latency_start = len(self.latencies_ns)
+        level = DiagnosticStatus.OK
+        message = 'running' if self._t_start else 'waiting for the controller'
+        if self.timeouts or self.torque_rejects:
+            level = DiagnosticStatus.WARN
+            message = 'torque timeouts or invalid torques'
+        values = {
+            'mode': self.cfg.mode, 'sample': self.k, 'sim_time': seconds(self.k *
+                                                                       self.cfg.period_ns),
+            'states_published': self.published, 'steps_per_s': round(rate, 1),
+            'torques_received': self.torque_seq, 'torques_rejected': self.torque_rejects,
+            'ticks_without_torque': self.missed, 'extra_torques': self.late,
+            'torque_timeouts': self.timeouts, 'lockstep_retries': self.retries,
+            'tick_period_p50_us': p50, 'tick_period_p99_us': p99, 'tick_period_max_us': pmax,
+            'latency_p50_us': l50, 'latency_p99_us': l99, 'latency_max_us': lmax,
+        }
+        status = DiagnosticStatus(level=level, name=f'{self.get_name()}: simulation',
+                                  message=message, hardware_id=self.get_name(),
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in
+                                          values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+        if len(self.tick_periods_ns) > 2_000_000:
+            del self.tick_periods_ns[:1_000_000]
+        if len(self.latencies_ns) > 2_000_000:
+            del self.latencies_ns[:1_000_000]
+            self._diag_latency_start = len(self.latencies_ns)
+
+    def close(self) -> None:
+        if self._t_start is not None and not self.done:
+            wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 1.0)
+        if self._t_start is not None and not getattr(self, '_summarised', False):
+            # plain stderr: rosout may be gone
+            print(f'[INFO] [{self.get_name()}]: stopped: {self.summary()}', file=sys.stderr,
+                  flush=True)
+
+
+def main(args=None) -> int:
+    """Entry point of the ``sim_plant`` executable."""
+    return run_node_with_loop(SimPlantNode, args, node_name=NODE_NAME, graceful=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
