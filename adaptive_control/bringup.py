@@ -1,0 +1,342 @@
+"""``adaptive-control bringup``: start sim_plant + controller (+ recorder) in one go.
+
+``ros2 launch`` is not on PyPI, so this is the small launcher of the PyPI install (a
+``launch/bringup.launch.py`` ships for full ROS installs)::
+
+    adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--params FILE]
+                             [--duration S] [--record DIR [--overwrite]] [--domain-id N]
+                             [--log-dir DIR] [--quiet]
+
+The children run with an isolated environment: ``ROS_DOMAIN_ID`` (``--domain-id``, else
+``$ROS_DOMAIN_ID``, else the project's default 42), discovery restricted to localhost
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set) and the project's Fast DDS profile
+(fast initial announcements). Each child is in its own process group (a Ctrl-C reaches only
+this command, which then stops the children in order) and writes to ``<log-dir>/<name>.log``.
+
+Order: recorder (with ``--record``), controller, plant; the plant waits until the controller
+(and the recorder) subscribe before sample 0. Progress (simulated time, steps/s) is read from
+the plant's ``/diagnostics``. When the plant has run ``--duration`` simulated seconds it exits;
+then the controller and the recorder get SIGINT (the recorder closes the bag). With
+``--duration 0`` it runs until Ctrl-C / SIGTERM. Exit code 0 only if every child exited 0;
+1 if one failed (its log tail is printed); 2 for bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .laws import LAW_NAMES
+from .params import config_dir, load_params
+
+DEFAULT_DOMAIN_ID = 42
+STOP_TIMEOUT = 15.0
+#: controller outputs the recorder must subscribe before the plant starts
+RECORDED_BEFORE_START = ('/joint_torques', '/adaptive_controller/theta_hat',
+                         '/adaptive_controller/reference', '/adaptive_controller/internals')
+MODULES = {'sim_plant': 'sim_plant.node', 'controller': 'adaptive_control.nodes.controller',
+           'recorder': 'adaptive_control.nodes.recorder'}
+
+
+def executable(name: str) -> list[str]:
+    """Command prefix running the installed executable ``name`` of this package.
+
+    Looked up in this interpreter's ``bin/``, ``lib/adaptive_control`` of the ament prefix
+    (colcon install), ``PATH``; else ``python -m <module>``.
+    """
+    candidates = [Path(sys.prefix) / 'bin' / name]
+    try:
+        from ament_index_python.packages import get_package_prefix
+        candidates.append(Path(get_package_prefix('adaptive_control')) / 'lib' /
+                          'adaptive_control' / name)
+    except Exception:  # not on an ament prefix path
+        pass
+    for c in candidates:
+        if c.is_file() and os.access(c, os.X_OK):
+            return [str(c)]
+    found = shutil.which(name)
+    if found:
+        return [found]
+    return [sys.executable, '-m', MODULES[name]]
+
+
+def graph_env(domain_id: int, log_dir: Path, base: dict | None = None) -> dict:
+    """Environment of the isolated graph (see the module docstring)."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(int(domain_id))
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    profile = config_dir() / 'fastdds_profile.xml'
+    if profile.is_file():
+        env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile))
+    ament = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    if sys.prefix not in ament:
+        ament.append(sys.prefix)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(ament)
+    env.setdefault('ROS_LOG_DIR', str(log_dir / 'ros'))
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+class Child:
+    """A node process: own process group, output to ``<log_dir>/<name>.log``."""
+
+    def __init__(self, name: str, cmd: list[str], env: dict, log_dir: Path):
+        self.name = name
+        self.cmd = cmd
+        self.log_path = log_dir / f'{name}.log'
+        self._log = open(self.log_path, 'wb')
+        self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+
+    @property
+    def returncode(self):
+        return self.proc.poll()
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
+        """SIGINT, wait, then SIGKILL the group; return the exit code."""
+        if self.proc.poll() is None:
+            try:
+                self.proc.send_signal(signal.SIGINT)
+            except ProcessLookupError:
+                pass
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                print(f'[bringup] {self.name} did not stop within {timeout:g} s: killing it',
+                      file=sys.stderr)
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+    def output(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def tail(self, lines: int = 15) -> str:
+        return '\n'.join(self.output().splitlines()[-lines:])
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog='adaptive-control bringup',
+                                 description='Start sim_plant + controller (+ recorder), run, '
+                                             'stop cleanly.')
+    ap.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    ap.add_argument('--law', choices=LAW_NAMES, default=None,
+                    help='adaptive law (default: the params file\'s, arteaga_tang)')
+    ap.add_argument('--params', help='ROS 2 params file for both nodes (over the defaults)')
+    ap.add_argument('--duration', type=float, default=10.0,
+                    help='simulated seconds (0 = until Ctrl-C; default 10)')
+    ap.add_argument('--record', metavar='DIR', help='record a bag into DIR (recorder node)')
+    ap.add_argument('--overwrite', action='store_true', help='replace an existing bag DIR')
+    ap.add_argument('--domain-id', type=int, default=None,
+                    help=f'ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})')
+    ap.add_argument('--log-dir', help='where the nodes\' logs go (default: a new temp dir)')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    return ap.parse_args(argv)
+
+
+def _check(args) -> str | None:
+    """Argument errors that argparse cannot see (None if fine)."""
+    if args.duration < 0:
+        return f'--duration must be >= 0, got {args.duration:g}'
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        return f'--domain-id must be in 0..232, got {args.domain_id}'
+    if args.params:
+        for node in ('sim_plant', 'adaptive_controller'):
+            try:
+                load_params(args.params, node)
+            except FileNotFoundError as exc:
+                return str(exc)
+            except ValueError as exc:
+                if 'no parameters for node' not in str(exc):
+                    return str(exc)
+    if args.record and Path(args.record).exists() and not args.overwrite:
+        return f'{args.record} exists (use --overwrite to replace it)'
+    return None
+
+
+class Progress:
+    """Reads the plant's ``/diagnostics`` to show simulated time and speed (optional)."""
+
+    def __init__(self, domain_id: int):
+        self.sim_time = None
+        self.steps_per_s = None
+        self.node = None
+        try:
+            import rclpy
+            from diagnostic_msgs.msg import DiagnosticArray
+            from rclpy.context import Context
+            from rclpy.signals import SignalHandlerOptions
+
+            self.context = Context()
+            rclpy.init(context=self.context, domain_id=domain_id,
+                       signal_handler_options=SignalHandlerOptions.NO)
+            self.node = rclpy.create_node('bringup_progress', context=self.context)
+            self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+            from rclpy.experimental import EventsExecutor
+            self.executor = EventsExecutor(context=self.context)
+            self.executor.add_node(self.node)
+        except Exception as exc:  # progress is a convenience: never fail the run for it
+            print(f'[bringup] (no progress display: {exc})', file=sys.stderr)
+            self.node = None
+
+    def wait_for_subscriber(self, node_name: str, topics, timeout: float, alive) -> bool:
+        """Wait until node ``node_name`` subscribes every topic of ``topics``."""
+        if self.node is None:
+            time.sleep(min(timeout, 3.0))
+            return True
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and alive():
+            if all(any(i.node_name == node_name
+                       for i in self.node.get_subscriptions_info_by_topic(t)) for t in topics):
+                return True
+            self.spin(0.1)
+        return False
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            if st.name.endswith(': simulation'):
+                values = {kv.key: kv.value for kv in st.values}
+                try:
+                    self.sim_time = float(values.get('sim_time', 'nan'))
+                    self.steps_per_s = float(values.get('steps_per_s', 'nan'))
+                except ValueError:
+                    pass
+
+    def spin(self, timeout: float) -> None:
+        if self.node is None:
+            time.sleep(timeout)
+            return
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(0.0, end - time.monotonic()))
+
+    def close(self) -> None:
+        if self.node is not None:
+            self.executor.remove_node(self.node)
+            self.node.destroy_node()
+            self.context.try_shutdown()
+            self.node = None
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    problem = _check(args)
+    if problem:
+        print(f'adaptive-control bringup: error: {problem}', file=sys.stderr)
+        return 2
+    domain = args.domain_id
+    if domain is None:
+        domain = int(os.environ.get('ROS_DOMAIN_ID', DEFAULT_DOMAIN_ID) or DEFAULT_DOMAIN_ID)
+    log_dir = Path(args.log_dir) if args.log_dir else Path(
+        tempfile.mkdtemp(prefix='adaptive_control_bringup_'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = graph_env(domain, log_dir)
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                                            'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' in env:
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = env['FASTRTPS_DEFAULT_PROFILES_FILE']
+
+    params = ['--params-file', str(Path(args.params).resolve())] if args.params else []
+    plant_cmd = executable('sim_plant') + ['--ros-args', *params, '-p', f'mode:={args.mode}',
+                                           '-p', f'duration:={float(args.duration)}']
+    ctrl_cmd = executable('controller') + ['--ros-args', *params]
+    if args.law:
+        ctrl_cmd += ['-p', f'law:={args.law}']
+    children: list[Child] = []
+    stop_requested = []
+
+    def on_signal(signum, _frame):
+        stop_requested.append(signum)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(f'[bringup] {args.mode}, law {args.law or "(params file)"}, duration '
+          f'{args.duration:g} s, ROS_DOMAIN_ID={domain}; logs in {log_dir}', flush=True)
+    progress = None
+    failed: list[str] = []
+    try:
+        if args.record:
+            rec_cmd = executable('recorder') + [
+                '--ros-args', '-p', f'output:={Path(args.record).resolve()}']
+            if args.overwrite:
+                rec_cmd += ['-p', 'overwrite:=true']
+            plant_cmd += ['-p', 'min_subscribers:=2']
+            children.append(Child('recorder', rec_cmd, env, log_dir))
+        children.append(Child('controller', ctrl_cmd, env, log_dir))
+        progress = Progress(domain)
+        if args.record:
+            # the recorder picks topics up from the graph: let it subscribe the controller's
+            # outputs before the plant starts sample 0, so the bag holds the whole run
+            ok = progress.wait_for_subscriber(
+                'recorder', RECORDED_BEFORE_START, 30.0,
+                alive=lambda: all(c.returncode is None for c in children) and
+                not stop_requested)
+            if not ok and all(c.returncode is None for c in children) and not stop_requested:
+                print('[bringup] warning: the recorder has not subscribed '
+                      f'{", ".join(RECORDED_BEFORE_START)} after 30 s', file=sys.stderr)
+        children.append(Child('sim_plant', plant_cmd, env, log_dir))
+        plant = children[-1]
+        last_print = 0.0
+        last_shown = None
+        while not stop_requested:
+            progress.spin(0.1)
+            if plant.returncode is not None:
+                break
+            early = [c for c in children if c is not plant and c.returncode is not None]
+            if early:
+                failed.extend(c.name for c in early)
+                print(f'[bringup] {early[0].name} exited early (code {early[0].returncode})',
+                      file=sys.stderr)
+                break
+            now = time.monotonic()
+            if not args.quiet and progress.sim_time is not None and \
+                    progress.sim_time != last_shown and now - last_print >= 1:
+                last_print, last_shown = now, progress.sim_time
+                total = f' / {args.duration:g}' if args.duration > 0 else ''
+                print(f'[bringup] t = {progress.sim_time:.2f}{total} s '
+                      f'({progress.steps_per_s:.0f} steps/s)', flush=True)
+    finally:
+        if progress is not None:
+            progress.close()
+        # plant first (if still running), then controller, recorder last (closes the bag)
+        codes = {}
+        for child in sorted(children, key=lambda c: ('sim_plant', 'controller',
+                                                     'recorder').index(c.name)):
+            codes[child.name] = child.stop()
+        for s, h in old.items():
+            signal.signal(s, h)
+    for name, code in codes.items():
+        if code != 0 and name not in failed:
+            failed.append(name)
+    for child in children:
+        for line in child.output().splitlines():
+            if any(k in line for k in ('duration reached', 'run summary', 'stopped:',
+                                       'bag closed', 'recorded')):
+                print(f'[bringup] {child.name}: {line.strip()}')
+    summary = ', '.join(f'{n} {c}' for n, c in codes.items())
+    if failed:
+        for child in children:
+            if child.name in failed:
+                print(f'[bringup] --- last lines of {child.log_path} ---\n{child.tail()}',
+                      file=sys.stderr)
+        print(f'[bringup] FAILED: exit codes {summary}', file=sys.stderr)
+        return 1
+    print(f'[bringup] done: exit codes {summary}' +
+          (f'; bag in {args.record}' if args.record else ''), flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
