@@ -45,7 +45,7 @@ def load_setup(params_file=None):
 def simulate(law_name: str, params: dict | None = None, duration: float = 10.0,
              rate: float = 1000.0, *, saturate: bool = False, continuous: bool = False,
              plant_params: dict | None = None, substeps: int | None = None,
-             rtol: float = 1e-7, atol: float = 1e-9, method: str = 'LSODA',
+             rtol: float = 1e-7, atol: float = 1e-9, method: str = 'BDF',
              max_step: float = np.inf) -> Run:
     """Run law ``law_name`` in closed loop with the arm for ``duration`` seconds.
 
@@ -66,7 +66,10 @@ def simulate(law_name: str, params: dict | None = None, duration: float = 10.0,
     substeps : int, optional
         Plant RK4 sub-steps per period (default: the ``substeps`` plant parameter).
     rtol, atol, method, max_step
-        ``solve_ivp`` settings of the continuous mode.
+        ``solve_ivp`` settings of the continuous mode. The closed loops are stiff (Arteaga-Tang's
+        ``rho`` reaches 1e4, Yao-Tomizuka's ``tau_a`` is a gain ~1e4 on ``s``): the implicit
+        BDF finishes 10 s of any law in well under a minute, LSODA did not finish
+        Yao-Tomizuka in 20 minutes.
     """
     if law_name not in LAW_NAMES:
         raise ValueError(f"unknown law {law_name!r}; choose one of {', '.join(LAW_NAMES)}")
