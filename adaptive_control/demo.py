@@ -6,6 +6,11 @@ For each law in turn it runs ``adaptive-control bringup`` (sim_plant + adaptive_
 recorder, real processes on an isolated localhost graph), which leaves a rosbag2 directory in
 ``DIR/bags/<law>/``; then it decodes the bags and writes the comparison report to
 ``DIR/report/`` (``report.md``, ``metrics.csv``, ``metrics.json``, ``fig1.png``, ...).
+
+``--continuous-reference`` also solves each closed loop in continuous time offline (the
+paper's simulation as published, ``solve_ivp`` BDF) and writes that comparison to
+``DIR/report_continuous/``: the 1 kHz sampled-data graph and the continuous-time laws side
+by side (laws B and C behave very differently in the two, see SPEC 9).
 """
 from __future__ import annotations
 
@@ -34,6 +39,8 @@ def main(argv=None) -> int:
     ap.add_argument('--laws', nargs='+', choices=LAW_NAMES, default=list(LAW_NAMES))
     ap.add_argument('--params', help='ROS 2 params YAML for plant and controller')
     ap.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
+    ap.add_argument('--continuous-reference', action='store_true',
+                    help='also compare the laws in continuous time (offline, ~1 min more)')
     args = ap.parse_args(argv)
     if args.duration <= 0:
         ap.error('--duration must be > 0')
@@ -64,12 +71,36 @@ def main(argv=None) -> int:
     if args.params:
         cmd += ['--params', str(args.params)]
     code = report.main(cmd)
+    if args.continuous_reference:
+        code = max(int(code or 0), _continuous_reference(args, out))
     print(f'[demo] done in {time.monotonic() - t_start:.1f} s: report {out / "report" / "report.md"}'
           f', bags {bags}', flush=True)
     if failed:
         print(f'[demo] error: bringup failed for {", ".join(failed)}', file=sys.stderr)
         return 1
     return int(code or 0)
+
+
+def _continuous_reference(args, out: Path) -> int:
+    """Continuous-time runs of every law, saved as ``run.npz``, and their comparison."""
+    from .compare import report
+    from .simulate import load_setup, simulate
+    p_ctrl, p_plant = load_setup(args.params)
+    saturate = bool(p_plant.get('saturate', True))
+    files = []
+    for law in args.laws:
+        t0 = time.monotonic()
+        run = simulate(law, p_ctrl, args.duration, plant_params=p_plant, saturate=saturate,
+                       continuous=True)
+        path = out / 'reference' / f'{law}.npz'
+        path.parent.mkdir(parents=True, exist_ok=True)
+        run.save_npz(path)
+        files.append(str(path))
+        print(f'[demo] continuous-time {law}: {time.monotonic() - t0:.1f} s -> {path}', flush=True)
+    cmd = files + ['--out', str(out / 'report_continuous')]
+    if args.params:
+        cmd += ['--params', str(args.params)]
+    return int(report.main(cmd) or 0)
 
 
 if __name__ == '__main__':
