@@ -247,3 +247,28 @@ def test_unknown_type_is_reported_and_skipped(launch, ros_node, ros_env_dict, tm
     assert ros_node.count_subscribers('/cmd_vel') == 0      # not subscribed, not crashed
     assert rec.stop(signal.SIGINT) == 0, rec.output()
     assert BagReader(bag).scan().counts() == {'/joint_states': 100, '/joint_torques': 100}
+
+
+def test_only_gap_topics_count_as_drops(launch, ros_node, tmp_path):
+    """A JointState stream with gaps on purpose (a controller skipping stale states publishes
+    its reference only for the states it answers) is reported per topic, not as drops."""
+    from adaptive_control.nodes.common import QOS_STREAM
+    bag = tmp_path / 'bag'
+    rec = _recorder(launch, bag, topics=('/joint_states', '/joint_torques', '/reference'))
+    pubs = control_publishers(ros_node, depth=1000)
+    ref = ros_node.create_publisher(JointState, '/reference', QOS_STREAM)
+    assert wait_recorder_subscribed(ros_node, list(pubs) + [ref]), rec.output()
+    skipped = 0
+    for k in range(200):
+        pubs[0].publish(joint_state(k))
+        pubs[1].publish(torque(k))
+        if k % 10 == 5:
+            skipped += 1
+        else:
+            ref.publish(joint_state(k))
+        spin_until(ros_node, lambda: False, 0.002)
+    spin_until(ros_node, lambda: False, 1.0)
+    assert rec.stop(signal.SIGINT) == 0, rec.output()
+    meta = read_metadata(bag)
+    assert meta.custom_data['dropped_stamp_gaps'] == '0', meta.custom_data
+    assert f'missing={skipped}' in meta.custom_data['stamp_gaps/reference']

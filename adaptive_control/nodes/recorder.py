@@ -104,6 +104,7 @@ class RecorderNode(Node):
             raise ValueError(f"parameter 'poll_period': must be > 0, got {p['poll_period']}")
         self.wanted = [self.resolve_topic_name(t) for t in p['topics']]
         self.queue_depth = int(p['queue_depth'])
+        self.gap_topics = {self.resolve_topic_name(t) for t in p['gap_topics']}
         try:
             self.bag = BagWriter(p['output'], overwrite=p['overwrite'],
                                  chunk_duration=p['chunk_duration'],
@@ -136,6 +137,12 @@ class RecorderNode(Node):
         out = {}
         self.declare_parameter('topics', list(DEFAULT_TOPICS), string_array)
         out['topics'] = [str(t) for t in self.get_parameter('topics').value]
+        self.declare_parameter('gap_topics', ['/joint_states'], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='JointState streams published at every sample, whose stamp gaps count '
+                        'as drops (other streams, e.g. a controller that skips stale states on '
+                        'purpose, still report their gaps per topic)'))
+        out['gap_topics'] = [str(t) for t in self.get_parameter('gap_topics').value]
         for name, (default, text) in specs.items():
             self.declare_parameter(name, default,
                                    ParameterDescriptor(description=text, read_only=True))
@@ -283,7 +290,8 @@ class RecorderNode(Node):
 
     def custom_data(self) -> dict:
         report = self.drop_report()
-        missing = sum(e.get('stamp_gaps', {}).get('missing', 0) for e in report.values())
+        missing = sum(e.get('stamp_gaps', {}).get('missing', 0) for name, e in report.items()
+                      if name in self.gap_topics)
         lost = sum(e['message_lost'] for e in report.values())
         data = {'recorder': 'adaptive_control', 'dropped_stamp_gaps': str(missing),
                 'dropped_message_lost_events': str(lost),
