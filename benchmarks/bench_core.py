@@ -58,6 +58,9 @@ from adaptive_control.model import ArmParams, forward_dynamics, rk4_hold
 from adaptive_control.plant import Plant
 from adaptive_control.trajectory import Reference, Trajectory
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import fmt, load_average  # noqa: E402
+
 #: targets of issue 2 item 7 / issue 6
 TARGETS = {'simulator_x_real_time': 20.0}
 
@@ -146,10 +149,6 @@ def stats_us(ns) -> dict:
             'max_us': float(us.max()), 'mean_us': float(us.mean()), 'n': int(us.size)}
 
 
-def load_average() -> dict:
-    one, five, fifteen = os.getloadavg()
-    return {'1min': round(one, 2), '5min': round(five, 2), '15min': round(fifteen, 2),
-            'cpus': os.cpu_count()}
 
 
 def _setup():
@@ -368,12 +367,9 @@ def run(quick: bool = False, duration: float | None = None, steps: int | None = 
 
 # --- output ---------------------------------------------------------------------------------
 
-def _f(v, fmt='{:.1f}') -> str:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return '-'
-    return fmt.format(v) if math.isfinite(v) else '-'
+
+def _f(v, spec='{:.1f}'):
+    return fmt(v, spec)
 
 
 def table_rows(res: dict) -> list[tuple]:

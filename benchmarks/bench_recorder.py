@@ -40,6 +40,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ros import (Proc, _attempt, _clean, choose_domain, cpu_percent,  # noqa: E402
                        executable, load_average, params_file, release_domain, ros_env)
 
+from common import fmt  # noqa: E402
+
+
 TOPIC = '/bench/joint_states'
 PERIOD_NS = 1_000_000
 DEFAULT_RATES = (1000, 2000, 5000, 10000, 20000)
@@ -344,12 +347,9 @@ def run(rates=DEFAULT_RATES, step_seconds: float = 3.0, pause: float = 1.0,
     return out
 
 
-def _f(v, fmt='{:.0f}'):
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return '-'
-    return fmt.format(v) if math.isfinite(v) else '-'
+
+def _f(v, spec='{:.0f}'):
+    return fmt(v, spec)
 
 
 def format_table(res: dict) -> str:

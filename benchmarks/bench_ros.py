@@ -82,6 +82,9 @@ from pathlib import Path
 import numpy as np
 import psutil
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import fmt, load_average  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 ECHO_SCRIPT = HERE / 'echo_node.py'
 PACKAGE = 'adaptive_control'
@@ -178,11 +181,6 @@ def ros_env(domain_id: int, log_dir) -> dict:
     return env
 
 
-def load_average() -> dict:
-    """``uptime``'s load averages and the core count, stored with every number."""
-    one, five, fifteen = os.getloadavg()
-    return {'1min': round(one, 2), '5min': round(five, 2), '15min': round(fifteen, 2),
-            'cpus': os.cpu_count()}
 
 
 def choose_domain(domain: int | None = None) -> tuple[int, object | None]:
@@ -1204,12 +1202,9 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
     return out
 
 
-def _f(v, fmt='{:.1f}'):
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return '-'
-    return fmt.format(v) if math.isfinite(v) else '-'
+
+def _f(v, spec='{:.1f}'):
+    return fmt(v, spec)
 
 
 def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:

@@ -43,6 +43,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from common import fmt, load_average  # noqa: E402
+
 DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 
 #: (result key, module name) in the order they run
@@ -50,10 +52,6 @@ MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('ros', 'bench_ros'),
            ('recorder', 'bench_recorder'))
 
 
-def load_average() -> dict:
-    one, five, fifteen = os.getloadavg()
-    return {'1min': round(one, 2), '5min': round(five, 2), '15min': round(fifteen, 2),
-            'cpus': os.cpu_count()}
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:
@@ -111,12 +109,9 @@ def run_module(key: str, name: str, args) -> dict:
 
 # --- one table ---------------------------------------------------------------------------------
 
-def _f(v, fmt='{:.1f}'):
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return '-'
-    return fmt.format(v) if math.isfinite(v) else '-'
+
+def _f(v, spec='{:.1f}'):
+    return fmt(v, spec)
 
 
 def rows_laws(res: dict) -> list[tuple]:
