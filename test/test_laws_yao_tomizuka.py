@@ -6,46 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from adaptive_control import model
 from adaptive_control.laws import make_law
 from adaptive_control.laws.yao_tomizuka import YaoTomizuka, matrix_norm
-from adaptive_control.model import ArmParams
 from adaptive_control.params import merged_params
-from adaptive_control.plant import Plant
-from adaptive_control.trajectory import Reference, Trajectory
-
-THETA = np.array([2.351, 0.084, 0.102, 38.465, 1.825, 2.288, 0.175, 7.6095, 1.734])
+from lawtest_support import THETA, closed_loop, inverse_model, ref_of  # noqa: F401
 
 
 @pytest.fixture
 def params():
     return merged_params()
-
-
-def ref_of(q_d, q_d_dot, q_d_ddot) -> Reference:
-    return Reference(np.array(q_d, float), np.array(q_d_dot, float), np.array(q_d_ddot, float))
-
-
-def closed_loop(law, p, duration, rate=1000.0, saturate=True):
-    """Sampled closed loop with the plant; yields ``(k, t, q, q_dot, ref, tau)`` per sample."""
-    arm = ArmParams.from_params(p)
-    traj = Trajectory.from_params(p)
-    plant = Plant(arm, saturate=saturate)
-    dt = 1.0 / rate
-    law.reset(plant.q, plant.q_dot)
-    for k in range(int(round(duration * rate)) + 1):
-        t = k * dt
-        ref = traj.evaluate(t)
-        q, q_dot = plant.q.copy(), plant.q_dot.copy()
-        tau = law.update(t, q, q_dot, ref, dt if k else 0.0, plant.tau_applied)
-        yield k, t, q, q_dot, ref, tau
-        plant.step(tau, dt)
-
-
-def inverse_model(theta, q, q_dot, v, a, v_c):
-    """``H(theta) a + C v + D v + f_c(q_dot) + g`` from the model matrices (not from ``Y``)."""
-    return (model.H(theta, q) @ a + model.C(theta, q, q_dot) @ v + model.D(theta) @ v
-            + model.f_c(theta, q_dot, v_c) + model.g(theta, q))
 
 
 def regressor_transpose_times(s, q, q_dot, v, a, v_c):
