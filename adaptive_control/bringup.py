@@ -5,13 +5,21 @@
 
     adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--params FILE]
                              [--duration S] [--record DIR [--overwrite]] [--domain-id N]
-                             [--log-dir DIR] [--quiet]
+                             [--log-dir DIR] [--quiet] [--keystore DIR]
 
 The children run with an isolated environment: ``ROS_DOMAIN_ID`` (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else the project's default 42), discovery restricted to localhost
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set) and the project's Fast DDS profile
 (fast initial announcements). Each child is in its own process group (a Ctrl-C reaches only
 this command, which then stops the children in order) and writes to ``<log-dir>/<name>.log``.
+The controller is told the mode (``watchdog.mode``: its watchdog publishes no torque unasked
+in lock-step, see :mod:`adaptive_control.nodes.controller`).
+
+``--keystore DIR`` runs every node in its SROS2 enclave ``/adaptive_control/<node>``
+(``ROS_SECURITY_KEYSTORE=DIR``, ``ROS_SECURITY_ENABLE=true``, ``ROS_SECURITY_STRATEGY=Enforce``
+unless set, ``--ros-args --enclave ...``); the enclaves must exist (``ros2 security
+create_enclave DIR /adaptive_control/<node>``), else it stops before starting anything. This
+needs an RMW built with DDS Security, i.e. a full ROS install: see ``docs/security.md``.
 
 Order: recorder (with ``--record``), controller, plant; the plant waits until the controller
 (and the recorder) subscribe before sample 0. Progress (simulated time, steps/s) is read from
@@ -36,6 +44,11 @@ from .laws import LAW_NAMES
 from .params import config_dir, load_params
 
 DEFAULT_DOMAIN_ID = 42
+#: SROS2 enclave of each node (and of this command's own progress node) with ``--keystore``
+ENCLAVES = {'sim_plant': '/adaptive_control/sim_plant',
+            'controller': '/adaptive_control/adaptive_controller',
+            'recorder': '/adaptive_control/recorder',
+            'bringup': '/adaptive_control/bringup'}
 STOP_TIMEOUT = 15.0
 #: controller outputs the recorder must subscribe before the plant starts
 RECORDED_BEFORE_START = ('/joint_torques', '/adaptive_controller/theta_hat',
@@ -66,11 +79,16 @@ def executable(name: str) -> list[str]:
     return [sys.executable, '-m', MODULES[name]]
 
 
-def graph_env(domain_id: int, log_dir: Path, base: dict | None = None) -> dict:
+def graph_env(domain_id: int, log_dir: Path, base: dict | None = None,
+              keystore: str | None = None) -> dict:
     """Environment of the isolated graph (see the module docstring)."""
     env = dict(os.environ if base is None else base)
     env['ROS_DOMAIN_ID'] = str(int(domain_id))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if keystore:
+        env['ROS_SECURITY_KEYSTORE'] = str(Path(keystore).resolve())
+        env['ROS_SECURITY_ENABLE'] = 'true'
+        env.setdefault('ROS_SECURITY_STRATEGY', 'Enforce')
     profile = config_dir() / 'fastdds_profile.xml'
     if profile.is_file():
         env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile))
@@ -144,7 +162,17 @@ def parse_args(argv):
                     help=f'ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})')
     ap.add_argument('--log-dir', help='where the nodes\' logs go (default: a new temp dir)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    ap.add_argument('--keystore', metavar='DIR',
+                    help='SROS2 keystore: run each node in its enclave /adaptive_control/<node> '
+                         '(needs a ROS install with DDS Security; docs/security.md)')
     return ap.parse_args(argv)
+
+
+def missing_enclaves(keystore: str, names) -> list[str]:
+    """Enclaves of ``names`` (keys of :data:`ENCLAVES`) that ``keystore`` lacks."""
+    root = Path(keystore) / 'enclaves'
+    return [ENCLAVES[n] for n in names
+            if not (root / ENCLAVES[n].lstrip('/')).is_dir()]
 
 
 def _check(args) -> str | None:
@@ -164,13 +192,22 @@ def _check(args) -> str | None:
                     return str(exc)
     if args.record and Path(args.record).exists() and not args.overwrite:
         return f'{args.record} exists (use --overwrite to replace it)'
+    if args.keystore:
+        if not Path(args.keystore).is_dir():
+            return f'--keystore {args.keystore}: no such directory'
+        nodes = ['sim_plant', 'controller', 'bringup'] + (['recorder'] if args.record else [])
+        missing = missing_enclaves(args.keystore, nodes)
+        if missing:
+            return (f'--keystore {args.keystore}: missing enclave(s) {", ".join(missing)} '
+                    f'(create them with: ros2 security create_enclave {args.keystore} '
+                    f'<enclave>)')
     return None
 
 
 class Progress:
     """Reads the plant's ``/diagnostics`` to show simulated time and speed (optional)."""
 
-    def __init__(self, domain_id: int):
+    def __init__(self, domain_id: int, enclave: str | None = None):
         self.sim_time = None
         self.steps_per_s = None
         self.node = None
@@ -181,7 +218,8 @@ class Progress:
             from rclpy.signals import SignalHandlerOptions
 
             self.context = Context()
-            rclpy.init(context=self.context, domain_id=domain_id,
+            rclpy.init(args=['bringup', '--ros-args', '--enclave', enclave] if enclave else None,
+                       context=self.context, domain_id=domain_id,
                        signal_handler_options=SignalHandlerOptions.NO)
             self.node = rclpy.create_node('bringup_progress', context=self.context)
             self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
@@ -243,16 +281,24 @@ def main(argv=None) -> int:
     log_dir = Path(args.log_dir) if args.log_dir else Path(
         tempfile.mkdtemp(prefix='adaptive_control_bringup_'))
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = graph_env(domain, log_dir)
+    env = graph_env(domain, log_dir, keystore=args.keystore)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
                                             'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
-    if 'FASTRTPS_DEFAULT_PROFILES_FILE' in env:
-        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = env['FASTRTPS_DEFAULT_PROFILES_FILE']
+    for key in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_SECURITY_KEYSTORE',
+                'ROS_SECURITY_ENABLE', 'ROS_SECURITY_STRATEGY'):
+        if key in env:
+            os.environ[key] = env[key]
+
+    def enclave(name: str) -> list[str]:
+        return ['--enclave', ENCLAVES[name]] if args.keystore else []
 
     params = ['--params-file', str(Path(args.params).resolve())] if args.params else []
-    plant_cmd = executable('sim_plant') + ['--ros-args', *params, '-p', f'mode:={args.mode}',
+    plant_cmd = executable('sim_plant') + ['--ros-args', *enclave('sim_plant'), *params,
+                                           '-p', f'mode:={args.mode}',
                                            '-p', f'duration:={float(args.duration)}']
-    ctrl_cmd = executable('controller') + ['--ros-args', *params]
+    # the controller's watchdog must know the mode: in lock-step it sends no torque unasked
+    ctrl_cmd = executable('controller') + ['--ros-args', *enclave('controller'), *params,
+                                           '-p', f'watchdog.mode:={args.mode}']
     if args.law:
         ctrl_cmd += ['-p', f'law:={args.law}']
     children: list[Child] = []
@@ -263,19 +309,24 @@ def main(argv=None) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     print(f'[bringup] {args.mode}, law {args.law or "(params file)"}, duration '
-          f'{args.duration:g} s, ROS_DOMAIN_ID={domain}; logs in {log_dir}', flush=True)
+          f'{args.duration:g} s, ROS_DOMAIN_ID={domain}, discovery '
+          f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}'
+          + (f', SROS2 keystore {env["ROS_SECURITY_KEYSTORE"]} '
+             f'({env["ROS_SECURITY_STRATEGY"]})' if args.keystore else '')
+          + f'; logs in {log_dir}', flush=True)
     progress = None
     failed: list[str] = []
     try:
         if args.record:
             rec_cmd = executable('recorder') + [
-                '--ros-args', '-p', f'output:={Path(args.record).resolve()}']
+                '--ros-args', *enclave('recorder'), '-p',
+                f'output:={Path(args.record).resolve()}']
             if args.overwrite:
                 rec_cmd += ['-p', 'overwrite:=true']
             plant_cmd += ['-p', 'min_subscribers:=2']
             children.append(Child('recorder', rec_cmd, env, log_dir))
         children.append(Child('controller', ctrl_cmd, env, log_dir))
-        progress = Progress(domain)
+        progress = Progress(domain, ENCLAVES['bringup'] if args.keystore else None)
         if args.record:
             # the recorder picks topics up from the graph: let it subscribe the controller's
             # outputs before the plant starts sample 0, so the bag holds the whole run

@@ -27,6 +27,14 @@ Topics (remappable): publishes ``joint_states`` (sensor_msgs/JointState), ``cloc
 
 ``duration > 0``: after sample ``N = round(duration * rate)`` (``N + 1`` samples, like the
 simulator) the node logs a summary and exits 0.
+
+Safe behaviour when the controller dies (issue 5 item 6): in real time the plant applies zero
+torque ``torque_timeout`` (20 ms) after the last torque and keeps doing so until torques come
+again (a restarted controller takes over at the current state); in lock-step it waits for the
+torque (re-publishing the state every ``lockstep_retry``), so the simulated arm does not move.
+A torque that is not two finite values labelled ``tau_1,tau_2`` is rejected (zero torque,
+counted). Unknown or mistyped parameter overrides fail at start-up, naming the parameter and
+the file (exit code 2).
 """
 from __future__ import annotations
 
@@ -43,8 +51,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from adaptive_control.model import N_PARAMS, ArmParams
-from adaptive_control.nodes.common import (QOS_STREAM, describe, labels_of, ok,
-                                           run_node_with_loop, startup_error, sweep,
+from adaptive_control.nodes.common import (QOS_STREAM, check_overrides, describe, labels_of,
+                                           ok, run_node_with_loop, startup_error, sweep,
                                            wait_for_all_acked)
 from adaptive_control.params import as_scalar, as_vector, merged_params
 from adaptive_control.plant import NS_PER_S, Plant, period_ns, seconds
@@ -129,6 +137,10 @@ class SimPlantNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         defaults = plant_defaults()
+        try:
+            check_overrides(self, defaults)  # unknown or mistyped overrides: fail, name them
+        except ValueError as exc:
+            raise startup_error(exc) from None
         for name, value in defaults.items():
             self.declare_parameter(name, value, describe(name, value, read_only=True))
         values = {name: self._plain(self.get_parameter(name).value) for name in defaults}

@@ -369,10 +369,15 @@ def run_node_with_loop(factory: Callable[[], Node], args=None, node_name: str | 
             spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:
+    except RuntimeError as exc:
+        if node is None:
+            # rcl could not create the node (e.g. SROS2 enforced with an RMW built without
+            # DDS Security, or a broken keystore): a clear error, not a traceback
+            print(f'error: cannot create the node: {exc}', file=sys.stderr)
+            code = 1
         # EventsExecutor.spin_once can raise while SIGINT/SIGTERM shuts the context down
         # ("Unable to convert call argument '0' to Python object"): that is a clean stop.
-        if rclpy.ok():
+        elif rclpy.ok():
             raise
     except ParameterException as exc:
         print(f'error: {startup_error(exc, argv)}', file=sys.stderr)
@@ -392,3 +397,131 @@ def run_node_with_loop(factory: Callable[[], Node], args=None, node_name: str | 
         if rclpy.ok():
             rclpy.try_shutdown()
     return code
+
+
+# --- unknown and mistyped parameters ----------------------------------------------------------
+
+#: parameters rclpy itself declares on every node, and prefixes it interprets: never unknown
+ROS_BUILTIN_PARAMETERS = frozenset(['use_sim_time', 'start_type_description_service'])
+ROS_BUILTIN_PREFIXES = ('qos_overrides.',)
+
+
+def _own_sections(doc, node: Node) -> dict:
+    """Flat parameters of the sections of a params file that name ``node`` (not ``/**``)."""
+    from ..params import _flatten
+    names = {node.get_name(), node.get_fully_qualified_name()}
+    out: dict = {}
+    if not isinstance(doc, dict):
+        return out
+    for key, body in doc.items():
+        key = str(key)
+        if key == '/**':
+            continue
+        bare = key[:-len('/**')] if key.endswith('/**') else key
+        if bare in names or bare.lstrip('/') in names or key.endswith('/' + node.get_name()):
+            if isinstance(body, dict) and isinstance(body.get('ros__parameters'), dict):
+                _flatten('', body['ros__parameters'], out)
+    return out
+
+
+def _type_name(t) -> str:
+    return t.name.lower().replace('_array', ' array')
+
+
+def _shown(value) -> str:
+    if isinstance(value, (str, bool, int, float)):
+        return repr(value)
+    try:
+        return repr(list(value))
+    except TypeError:
+        return repr(value)
+
+
+def check_overrides(node: Node, defaults: dict, args=None) -> None:
+    """Reject overrides (params files, ``-p``) that ``node`` does not declare, or whose type
+    differs from the declared default's.
+
+    rclpy ignores an override for an undeclared parameter silently (a typo such as
+    ``arteaga_tang.rho_1`` would leave the default in force) and reports a wrong type with a
+    message that names no file. Here the ``ValueError`` names the parameter, where it was
+    given (the params file, or the command line) and, for a typo, the closest known names.
+    Names in a ``/**`` section are exempt from the unknown check (that section is shared by
+    every node: the recorder's parameters are not the controller's).
+    """
+    import difflib
+
+    import yaml
+    from rclpy.parameter import Parameter
+
+    overrides = getattr(node, '_parameter_overrides', {}) or {}
+    from ..params import _flatten
+    own: list[tuple[str, dict]] = []
+    shared: list[tuple[str, dict]] = []
+    for path in params_files(args):
+        try:
+            with open(path) as f:
+                doc = yaml.safe_load(f)
+        except (OSError, yaml.YAMLError):
+            continue  # reported by check_params_files / rcl
+        own.append((path, _own_sections(doc, node)))
+        body = doc.get('/**') if isinstance(doc, dict) else None
+        flat: dict = {}
+        if isinstance(body, dict) and isinstance(body.get('ros__parameters'), dict):
+            _flatten('', body['ros__parameters'], flat)
+        shared.append((path, flat))
+
+    def where(name: str) -> tuple[str, bool]:
+        """(where ``name`` was given, whether only in a shared ``/**`` section)."""
+        for path, params in reversed(own):  # the node's own section wins, as in rcl
+            if name in params:
+                return f'params file {path}', False
+        for path, params in reversed(shared):
+            if name in params:
+                return f'the /** section of params file {path}', True
+        return 'the command line (-p)', False
+
+    for name, param in overrides.items():
+        if name in ROS_BUILTIN_PARAMETERS or name.startswith(ROS_BUILTIN_PREFIXES):
+            continue
+        source, only_shared = where(name)
+        if name not in defaults:
+            if only_shared:
+                continue
+            close = difflib.get_close_matches(name, list(defaults), n=3, cutoff=0.75)
+            hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ''
+            raise ValueError(f'unknown parameter {name!r} in {source}: {node.get_name()} '
+                             f'has no such parameter{hint}')
+        expected = Parameter.Type.from_parameter_value(defaults[name])
+        got = getattr(param, 'type_', None)
+        if got is not None and got != expected and got != Parameter.Type.NOT_SET:
+            hint = ''
+            if expected in (Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY) and got in (
+                    Parameter.Type.INTEGER, Parameter.Type.INTEGER_ARRAY):
+                hint = ' (write 1.0, not 1)'
+            raise ValueError(f'parameter {name!r} in {source}: expected a '
+                             f'{_type_name(expected)}{hint}, got a {_type_name(got)} '
+                             f'{_shown(param.value)}')
+
+
+# --- descriptors of the safety parameters (issue 5) -------------------------------------------
+
+PARAM_DOCS.update({
+    'input_limits.max_stamp_gap': ('reject a joint state whose stamp jumps more than this (s) '
+                                   'ahead of the last accepted one (>= 2 periods)',
+                                   (0.0, 1.0e9)),
+    'watchdog.timeout': ('real time: no valid joint state for this long (s, wall clock) -> '
+                         'publish safe_torque and an ERROR diagnostic', (1.0e-4, 3600.0)),
+    'watchdog.lockstep_timeout': ('lock-step: no joint state for this long (s) -> ERROR '
+                                  'diagnostic only (the plant waits for us; no torque is sent '
+                                  'unasked)', (1.0e-3, 3600.0)),
+    'watchdog.mode': ('auto (lock-step if /clock is published) | realtime | lockstep', None),
+    'safe_torque': ('torque published by the watchdog and in FAULT (N m, |.| <= tau_max)',
+                    None),
+    'clip_torque': ('clip the published torque to [-tau_max, tau_max] (the law\'s demand is in '
+                    'the internals tau_cmd_1, tau_cmd_2)', None),
+    'guard.theta_hat_max': ('divergence guard: FAULT if max |theta_hat_i| exceeds this',
+                            (0.0, 1.0e300)),
+    'guard.s_max': ('divergence guard: FAULT if |s_i| exceeds this (rad/s)', (0.0, 1.0e300)),
+    'guard.rho_max': ('divergence guard: FAULT if the robust gain rho (Arteaga-Tang, eq. (9)) '
+                      'exceeds this', (0.0, 1.0e300)),
+})

@@ -7,9 +7,22 @@ problem, and a counter per kind of rejection (published in the diagnostics):
 - ``names``      -- missing, duplicated or unknown joint names;
 - ``length``     -- position/velocity/effort lengths that do not match ``name``;
 - ``non_finite`` -- NaN or Inf in position, velocity or effort;
-- ``limits``     -- absolute values beyond the configured :class:`InputLimits`;
+- ``limits``     -- absolute values beyond the configured :class:`InputLimits`, and stamps
+  out of range (negative, or ``nanosec >= 1e9``: the trajectory is not defined before t = 0);
 - ``duplicate``  -- the stamp of the last accepted sample again;
-- ``stamp_order``-- a stamp older than the last accepted sample.
+- ``stamp_order``-- a stamp older than the last accepted sample, or one that jumps ahead by
+  more than ``input_limits.max_stamp_gap`` (a single bad stamp must not make every later
+  good sample look old, nor be integrated over by the law).
+
+The stamp checks compare with the last accepted sample of the current *stream*. A source
+that was restarted (its stamps begin again at 0) or whose clock jumped would be rejected
+forever; so while the controller's watchdog is not armed or has tripped it passes
+``allow_restart=True``: an out-of-order stamp is still rejected, but remembered, and if the
+next sample continues it (a later stamp, at most ``max_stamp_gap`` ahead) a new stream starts
+there (``Sample.restarted``). Two consistent samples are needed, so a single replayed or
+bogus stamp never restarts anything. In lock-step, where a restarted plant publishes its
+sample 0 and waits for the answer, the controller passes ``restart_immediately=True`` once
+its watchdog has tripped: the first valid sample starts the new stream.
 
 It works on plain sequences (``msg.name``, ``msg.position``, ...) so it is tested without ROS.
 """
@@ -34,25 +47,40 @@ class InvalidSample(ValueError):
 
 @dataclass(frozen=True)
 class InputLimits:
-    """Largest plausible absolute position (rad), velocity (rad/s) and effort (N m)."""
+    """Largest plausible absolute position (rad), velocity (rad/s), effort (N m), and the
+    largest forward step between two stamps of a stream (s)."""
 
     position: float = math.inf
     velocity: float = math.inf
     effort: float = math.inf
+    max_stamp_gap: float = math.inf
 
     def __post_init__(self):
-        for name in ('position', 'velocity', 'effort'):
-            v = float(getattr(self, name))
+        for name in ('position', 'velocity', 'effort', 'max_stamp_gap'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"parameter 'input_limits.{name}': expected a number, "
+                                 f'got {value!r}')
+            v = float(value)
             if not v > 0.0:  # also rejects NaN
                 raise ValueError(f"parameter 'input_limits.{name}': must be > 0, got {v}")
             object.__setattr__(self, name, v)
+        gap = self.max_stamp_gap
+        object.__setattr__(self, '_max_gap_ns', None if math.isinf(gap) else round(gap * 1e9))
+
+    @property
+    def max_gap_ns(self) -> int | None:
+        """``max_stamp_gap`` in ns (None: unlimited)."""
+        return self._max_gap_ns
 
     @classmethod
     def from_params(cls, p: dict) -> 'InputLimits':
-        """From ``input_limits.position``, ``.velocity``, ``.effort`` (missing = unlimited)."""
+        """From ``input_limits.position``, ``.velocity``, ``.effort``, ``.max_stamp_gap``
+        (missing = unlimited)."""
         return cls(position=p.get('input_limits.position', math.inf),
                    velocity=p.get('input_limits.velocity', math.inf),
-                   effort=p.get('input_limits.effort', math.inf))
+                   effort=p.get('input_limits.effort', math.inf),
+                   max_stamp_gap=p.get('input_limits.max_stamp_gap', math.inf))
 
 
 @dataclass
@@ -63,6 +91,7 @@ class Sample:
     q: np.ndarray
     q_dot: np.ndarray
     effort: np.ndarray | None  # None when the message carried no effort
+    restarted: bool = False    # the first sample of a new stream (see the module docstring)
 
 
 @dataclass
@@ -87,10 +116,12 @@ class JointStateValidator:
         self.joint_names = tuple(self.joint_names)
         self._index = None
         self._index_key = None
+        self._candidate_ns = None  # an out-of-order stamp that may start a new stream
 
     def reset(self) -> None:
         """Forget the last stamp (e.g. after a restart of the plant)."""
         self.last_ns = None
+        self._candidate_ns = None
 
     @property
     def rejected(self) -> int:
@@ -114,7 +145,8 @@ class JointStateValidator:
         self._index_key, self._index = key, index
         return index
 
-    def _check(self, names, position, velocity, effort, ns: int) -> Sample:
+    def _check(self, names, position, velocity, effort, ns: int, nanosec: int | None,
+               allow_restart: bool, extra_gap_ns: int, immediately: bool) -> Sample:
         n = len(names)
         if n == 0:
             raise InvalidSample('names', 'no joint names')
@@ -139,22 +171,55 @@ class JointStateValidator:
                 if abs(v) > bound:
                     raise InvalidSample('limits', f'{label} {vals} beyond the limit {bound:g} '
                                                   f'(input_limits.{label})')
+        if ns < 0 or (nanosec is not None and not 0 <= nanosec < 1_000_000_000):
+            raise InvalidSample('limits', f'stamp {ns} ns (nanosec {nanosec}) out of range: '
+                                          'stamps are >= 0 with nanosec < 1e9')
+        restarted = False
         if self.last_ns is not None:
             if ns == self.last_ns:
                 raise InvalidSample('duplicate', f'duplicate stamp {ns} ns')
+            gap_ns = self.limits.max_gap_ns
+            if gap_ns is not None:
+                gap_ns += max(0, int(extra_gap_ns))
+            problem = None
             if ns < self.last_ns:
-                raise InvalidSample('stamp_order', f'stamp {ns} ns older than the last '
-                                                   f'accepted {self.last_ns} ns')
+                problem = f'stamp {ns} ns older than the last accepted {self.last_ns} ns'
+            elif gap_ns is not None and ns - self.last_ns > gap_ns:
+                problem = (f'stamp {ns} ns jumps ahead of the last accepted {self.last_ns} ns '
+                           f'by {(ns - self.last_ns) * 1e-9:.6g} s, more than '
+                           f'input_limits.max_stamp_gap = {self.limits.max_stamp_gap:g} s'
+                           + (f' (+ {extra_gap_ns * 1e-9:g} s of states skipped)'
+                              if extra_gap_ns else ''))
+            if problem is not None:
+                cand = self._candidate_ns
+                if allow_restart and (immediately or cand is not None and cand < ns and (
+                        gap_ns is None or ns - cand <= gap_ns)):
+                    restarted = True   # two consistent samples: a new stream starts here
+                else:
+                    self._candidate_ns = ns if allow_restart else None
+                    raise InvalidSample('stamp_order', problem)
         return Sample(ns=ns, q=np.array(q), q_dot=np.array(q_dot),
-                      effort=None if e is None else np.array(e))
+                      effort=None if e is None else np.array(e), restarted=restarted)
 
-    def check(self, names, position, velocity, effort, ns: int) -> Sample:
-        """Return the accepted :class:`Sample`, or raise :class:`InvalidSample` (counted)."""
+    def check(self, names, position, velocity, effort, ns: int, nanosec: int | None = None,
+              allow_restart: bool = False, extra_gap_ns: int = 0,
+              restart_immediately: bool = False) -> Sample:
+        """Return the accepted :class:`Sample`, or raise :class:`InvalidSample` (counted).
+
+        ``nanosec``: the stamp's ``nanosec`` field (range-checked when given);
+        ``allow_restart``: an out-of-order stamp continued by the next sample starts a new
+        stream (see the module docstring); ``extra_gap_ns``: allowance added to
+        ``max_stamp_gap`` (the states the caller skipped on purpose);
+        ``restart_immediately``: with ``allow_restart``, the first out-of-order sample
+        already starts the new stream.
+        """
         try:
-            sample = self._check(names, position, velocity, effort, int(ns))
+            sample = self._check(names, position, velocity, effort, int(ns), nanosec,
+                                 allow_restart, extra_gap_ns, restart_immediately)
         except InvalidSample as exc:
             self.counts[exc.kind] += 1
             raise
         self.last_ns = sample.ns
+        self._candidate_ns = None
         self.accepted += 1
         return sample
