@@ -41,7 +41,7 @@ def generate_launch_description():
         }])
     controller = Node(
         package='adaptive_control', executable='controller', name='adaptive_controller',
-        output='screen', parameters=[params_file, {'law': law}])
+        output='screen', parameters=[params_file, {'law': law, 'watchdog.mode': mode}])
     recorder = Node(
         package='adaptive_control', executable='recorder', name='recorder', output='screen',
         parameters=[{'output': record}], condition=IfCondition(recording))

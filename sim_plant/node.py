@@ -52,7 +52,8 @@ from std_msgs.msg import Float64MultiArray
 
 from adaptive_control.model import N_PARAMS, ArmParams
 from adaptive_control.nodes.common import (QOS_STREAM, check_overrides, describe, labels_of,
-                                           ok, run_node_with_loop, startup_error, sweep,
+                                           ok, percentiles_us, run_node_with_loop,
+                                           samples_ns, startup_error, sweep,
                                            wait_for_all_acked)
 from adaptive_control.params import as_scalar, as_vector, merged_params
 from adaptive_control.plant import NS_PER_S, Plant, period_ns, seconds
@@ -124,12 +125,6 @@ class PlantConfig:
                      saturate=self.saturate)
 
 
-def _percentiles_us(values_ns) -> tuple[float, float, float]:
-    if not values_ns:
-        return (math.nan, math.nan, math.nan)
-    a = np.asarray(values_ns, dtype=float) * 1e-3
-    return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
-
 
 class SimPlantNode(Node):
     """See the module docstring."""
@@ -160,8 +155,8 @@ class SimPlantNode(Node):
         self.payload_done = cfg.payload_time < 0.0
         self.done = False
         # statistics
-        self.tick_periods_ns: list[int] = []
-        self.latencies_ns: list[int] = []  # state published -> its torque received
+        self.tick_periods_ns = samples_ns()
+        self.latencies_ns = samples_ns()  # state published -> its torque received
         self._unanswered: int | None = None  # publish time (monotonic ns) of the last state
         self._diag_latency_start = 0
         self.missed = 0                    # real time: ticks without a new torque
@@ -394,11 +389,11 @@ class SimPlantNode(Node):
         text = (f'{self.published} states (sim time {seconds(self.k * self.cfg.period_ns):.3f}'
                 f' s) in {wall:.3f} s wall ({self.published / wall if wall else 0:.0f} '
                 f'steps/s); torques received {self.torque_seq}, rejected {self.torque_rejects}')
-        l50, l99, lmax = _percentiles_us(self.latencies_ns)
+        l50, l99, lmax = percentiles_us(self.latencies_ns)
         text += (f'; state->torque latency p50 {l50:.1f} us, p99 {l99:.1f} us, '
                  f'max {lmax:.1f} us')
         if self.cfg.mode == 'realtime':
-            p50, p99, pmax = _percentiles_us(self.tick_periods_ns)
+            p50, p99, pmax = percentiles_us(self.tick_periods_ns)
             text += (f'; tick period p50 {p50:.1f} us, p99 {p99:.1f} us, max {pmax:.1f} us; '
                      f'ticks without a new torque {self.missed}, extra torques {self.late}, '
                      f'torque timeouts {self.timeouts}')
@@ -412,8 +407,8 @@ class SimPlantNode(Node):
         rate = (self.published - n_last) / (now - t_last) if now > t_last else 0.0
         self._diag_last = (now, self.published)
         periods = self.tick_periods_ns[-2000:]
-        p50, p99, pmax = _percentiles_us(periods)
-        l50, l99, lmax = _percentiles_us(self.latencies_ns[self._diag_latency_start:])
+        p50, p99, pmax = percentiles_us(periods)
+        l50, l99, lmax = percentiles_us(self.latencies_ns[self._diag_latency_start:])
         self._diag_latency_start = len(self.latencies_ns)
         level = DiagnosticStatus.OK
         message = 'running' if self._t_start else 'waiting for the controller'

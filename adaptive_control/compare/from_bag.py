@@ -429,6 +429,14 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
     def same_tau(a, b):
         return list(a[1].data) == list(b[1].data)
 
+    # Torques the controller's watchdog published on its own (no state answered; marked by a
+    # second layout dimension) are not samples: drop them before pairing by order.
+    n_before = len(got['torques'])
+    got['torques'] = [(lt, m) for lt, m in got['torques']
+                      if not any(d.label == 'watchdog_safe_torque' for d in m.layout.dim[1:])]
+    if len(got['torques']) != n_before:
+        notes.append(f"{names['torques']}: {n_before - len(got['torques'])} watchdog safe "
+                     'torque(s) left out')
     tau_idx = _align_ordered(names['torques'], got['torques'], ref_log,
                              np.array([lt for lt, _ in got['torques']], dtype=np.int64),
                              notes, repeat_logs, same_tau)

@@ -525,3 +525,25 @@ PARAM_DOCS.update({
     'guard.rho_max': ('divergence guard: FAULT if the robust gain rho (Arteaga-Tang, eq. (9)) '
                       'exceeds this', (0.0, 1.0e300)),
 })
+
+
+def samples_ns():
+    """A compact record of per-sample durations in ns (8 bytes each, not a list of ints).
+
+    The nodes keep every sample of a run for their end-of-run percentiles; a Python list costs
+    ~36 bytes per int and grew the plant's RSS 5.7 % between 10 s and 60 s at 1 kHz.
+    """
+    from array import array
+    return array('q')
+
+
+def percentiles_us(values_ns) -> tuple[float, float, float]:
+    """p50, p99 and max of durations in ns, in microseconds; NaN when there are none."""
+    import math
+
+    import numpy as np
+    if len(values_ns) == 0:
+        return (math.nan, math.nan, math.nan)
+    a = np.asarray(values_ns, dtype=float) * 1e-3
+    p50, p99 = np.percentile(a, [50, 99])
+    return float(p50), float(p99), float(a.max())

@@ -96,7 +96,6 @@ import math
 import sys
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -110,8 +109,8 @@ from ..params import as_scalar, merged_params
 from ..plant import period_ns, seconds, stamp_ns
 from ..trajectory import Trajectory
 from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, check_overrides, declared_overrides,
-                     describe, labelled_layout, ok, run_node_with_loop, startup_error, sweep,
-                     wait_for_all_acked)
+                     describe, labelled_layout, ok, percentiles_us, run_node_with_loop,
+                     samples_ns, startup_error, sweep, wait_for_all_acked)
 from .safety import (FAULT, OK, SAFETY_DEFAULTS, STALE, DivergenceGuard, RateLimiter,
                      SafetyConfig, Watchdog, clip_torque)
 from .validation import REJECT_KINDS, InputLimits, InvalidSample, JointStateValidator
@@ -188,14 +187,6 @@ def _plain(value):
         return value
 
 
-def _pct(values) -> tuple[float, float, float]:
-    """p50, p99, max of ``values`` (ns) in microseconds; NaN when empty."""
-    if len(values) == 0:
-        return (math.nan, math.nan, math.nan)
-    a = np.asarray(values, dtype=float) * 1e-3
-    p50, p99 = np.percentile(a, [50, 99])
-    return float(p50), float(p99), float(a.max())
-
 
 class TimingStats:
     """Per-sample timing records (ns): a window (reset at each report) and the whole run.
@@ -207,7 +198,7 @@ class TimingStats:
 
     def __init__(self):
         self.window = {k: [] for k in self.KEYS}
-        self.run = {k: [] for k in self.KEYS}
+        self.run = {k: samples_ns() for k in self.KEYS}
         self.deadline_misses = 0
         self.window_misses = 0
         self.samples = 0
@@ -236,7 +227,7 @@ class TimingStats:
     def summary(self, with_count: bool = True) -> str:
         parts = [f'{self.samples} samples'] if with_count else []
         for key, label in (('compute', 'compute time'), ('period', 'input period')):
-            p50, p99, pmax = _pct(self.run[key])
+            p50, p99, pmax = percentiles_us(self.run[key])
             parts.append(f'{label} p50 {p50:.1f} us p99 {p99:.1f} us max {pmax:.1f} us')
         pct = 100.0 * self.deadline_misses / self.samples if self.samples else 0.0
         parts.append(f'deadline misses {self.deadline_misses} ({pct:.2f} %)')
@@ -773,8 +764,8 @@ class AdaptiveControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         w = self.stats.take_window()
-        c50, c99, cmax = _pct(w['compute'])
-        p50, p99, pmax = _pct(w['period'])
+        c50, c99, cmax = percentiles_us(w['compute'])
+        p50, p99, pmax = percentiles_us(w['period'])
         n = len(w['compute'])
         total = self.stats.samples
         miss_pct = 100.0 * self.stats.deadline_misses / total if total else 0.0
