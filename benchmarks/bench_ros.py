@@ -73,7 +73,6 @@ import re
 import shutil
 import signal
 import struct
-import subprocess
 import sys
 import tempfile
 import time
@@ -84,6 +83,9 @@ import psutil
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import fmt, load_average  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
+from harness import RosProcess, ros_env  # noqa: E402,F401  (the test suite's harness)
 
 HERE = Path(__file__).resolve().parent
 ECHO_SCRIPT = HERE / 'echo_node.py'
@@ -157,28 +159,6 @@ def executable(name: str, wait: float = 20.0) -> str:
         time.sleep(0.5)
 
 
-def ros_env(domain_id: int, log_dir) -> dict:
-    """Environment of an isolated localhost ROS graph on ``domain_id`` (as test/harness.py)."""
-    log_dir = Path(log_dir)
-    log_dir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
-    prefix = str(venv_prefix())
-    ament = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    if prefix not in ament:
-        ament.insert(0, prefix)
-    profile = share_dir() / 'config' / 'fastdds_profile.xml'
-    env.update({
-        'ROS_DOMAIN_ID': str(int(domain_id)),
-        'ROS_LOG_DIR': str(log_dir),
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-        'AMENT_PREFIX_PATH': os.pathsep.join(ament),
-        'PYTHONUNBUFFERED': '1',
-    })
-    if profile.is_file():
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
-    env.pop('ROS_STATIC_PEERS', None)
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    return env
 
 
 
@@ -214,23 +194,14 @@ def release_domain(handle) -> None:
         handle.close()
 
 
-class Proc:
-    """A node process in its own process group, output to a log file, sampled with psutil."""
+class Proc(RosProcess):
+    """A node process (the test harness's :class:`RosProcess`: own process group, output to a
+    log file, SIGINT then SIGKILL of the group on stop), sampled with psutil."""
 
     def __init__(self, name: str, cmd: list[str], env: dict, log_dir: Path):
-        self.name = name
-        self.cmd = [str(c) for c in cmd]
-        self.log_path = Path(log_dir) / f'{name}.log'
-        self._log = open(self.log_path, 'wb')
-        self.popen = subprocess.Popen(self.cmd, env=env, stdin=subprocess.DEVNULL,
-                                      stdout=self._log, stderr=subprocess.STDOUT,
-                                      start_new_session=True)
+        super().__init__(cmd, env=env, log_path=Path(log_dir) / f'{name}.log', name=name)
         self.ps = psutil.Process(self.popen.pid)
         self.samples: list[tuple[int, float, int]] = []   # (monotonic ns, cpu s, rss bytes)
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
 
     def running(self) -> bool:
         return self.popen.poll() is None
@@ -246,53 +217,6 @@ class Proc:
         s = (time.monotonic_ns(), cpu.user + cpu.system, rss)
         self.samples.append(s)
         return s
-
-    def wait(self, timeout: float) -> int | None:
-        try:
-            return self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT, wait ``timeout`` s, then SIGKILL the process group; the exit code."""
-        if self.popen.poll() is None:
-            try:
-                os.kill(self.popen.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-        code = self.wait(timeout)
-        if code is None:
-            self.kill()
-            code = self.popen.wait()
-        try:   # nothing it started may outlive it
-            os.killpg(self.popen.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        self._close()
-        return code
-
-    def kill(self) -> None:
-        try:
-            os.killpg(self.popen.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        try:
-            self.popen.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            pass
-        self._close()
-
-    def _close(self) -> None:
-        if not self._log.closed:
-            self._log.close()
-
-    def output(self) -> str:
-        if not self._log.closed:
-            self._log.flush()
-        try:
-            return self.log_path.read_text(errors='replace')
-        except FileNotFoundError:
-            return ''
 
     def tail(self, n: int = 15) -> str:
         return '\n'.join(self.output().splitlines()[-n:])
