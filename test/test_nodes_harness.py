@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 import sys
 
 import pytest
@@ -95,5 +96,13 @@ def test_kill_takes_the_whole_group(launch):
     assert proc.running()
     proc.kill()
     assert proc.returncode == -signal.SIGKILL
+    # the group's other member (the background sleep) is reaped by init: allow it a moment
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.02)
     with pytest.raises(ProcessLookupError):
         os.killpg(proc.pid, 0)
