@@ -110,6 +110,14 @@ def merged_params(path: str | os.PathLike | None = None, node: str = 'adaptive_c
 
 # --- validation helpers shared by every config dataclass -------------------------------------
 
+def require(p: Mapping[str, Any], name: str) -> Any:
+    """``p[name]``, or a ValueError naming the missing parameter."""
+    try:
+        return p[name]
+    except KeyError:
+        raise ValueError(f'parameter {name!r}: missing') from None
+
+
 def as_vector(name: str, value: Any, length: int | None = None, *, positive: bool = False,
               nonnegative: bool = False) -> list[float]:
     """Check ``value`` is a finite real vector (of ``length``); raise ValueError naming it."""

@@ -189,3 +189,10 @@ def test_reset_carries_theta_hat(setup):
     assert np.all(law.Z == 0)
     with pytest.raises(ValueError):
         law.reset(np.zeros(2), np.zeros(2), theta_hat=[np.nan] * 9)
+
+
+@pytest.mark.parametrize('key', ['arteaga_tang.rho1', 'K_p', 'bounds.M', 'model.v_c'])
+def test_missing_parameter_is_named(setup, key):
+    p, _ = setup
+    with pytest.raises(ValueError, match=f"'{key}': missing"):
+        ArteagaTang.from_params({k: v for k, v in p.items() if k != key})

@@ -75,7 +75,7 @@ import numpy as np
 from scipy.linalg import LinAlgError, lapack
 
 from ..model import N_JOINTS, N_PARAMS, FilteredRegressor, Y, hold_weights
-from ..params import as_scalar, as_vector
+from ..params import as_scalar, as_vector, require
 from ..trajectory import Reference
 from .base import AdaptiveLaw, CommonGains, sliding_variable
 
@@ -105,21 +105,22 @@ class ArteagaTangGains:
     def from_params(cls, p: dict, common: CommonGains) -> 'ArteagaTangGains':
         """Validate ``arteaga_tang.*`` parameters against the common bounds ``m``, ``M``."""
         k = 'arteaga_tang.'
-        rho1 = as_scalar(k + 'rho1', p[k + 'rho1'], greater_than=2.0)
-        gamma_d = np.array(as_vector(k + 'gamma_d', p[k + 'gamma_d'], N_PARAMS, positive=True))
+        rho1 = as_scalar(k + 'rho1', require(p, k + 'rho1'), greater_than=2.0)
+        gamma_d = np.array(as_vector(k + 'gamma_d', require(p, k + 'gamma_d'), N_PARAMS,
+                                     positive=True))
         bad = np.nonzero(gamma_d > common.gamma0)[0]
         if bad.size:
             i = int(bad[0])
             raise ValueError(f"parameter '{k}gamma_d': gamma_d[{i}] = {gamma_d[i]} exceeds "
                              f"gamma0[{i}] = {common.gamma0[i]} (need gamma(0) >= gamma_d > 0)")
-        kappa = np.array(as_vector(k + 'kappa', p[k + 'kappa'], N_PARAMS))
+        kappa = np.array(as_vector(k + 'kappa', require(p, k + 'kappa'), N_PARAMS))
         if np.any(kappa <= 1.0):
             raise ValueError(f"parameter '{k}kappa': every kappa_i must be > 1, got "
                              f'{kappa.tolist()}')
-        l_margin = as_scalar(k + 'l_margin', p[k + 'l_margin'], positive=True)
-        L_margin = as_scalar(k + 'L_margin', p[k + 'L_margin'], positive=True)
-        u_margin = as_scalar(k + 'u_margin', p[k + 'u_margin'], positive=True)
-        U_margin = as_scalar(k + 'U_margin', p[k + 'U_margin'], positive=True)
+        l_margin = as_scalar(k + 'l_margin', require(p, k + 'l_margin'), positive=True)
+        L_margin = as_scalar(k + 'L_margin', require(p, k + 'L_margin'), positive=True)
+        u_margin = as_scalar(k + 'u_margin', require(p, k + 'u_margin'), positive=True)
+        U_margin = as_scalar(k + 'U_margin', require(p, k + 'U_margin'), positive=True)
         if L_margin <= l_margin:
             raise ValueError(f"parameter '{k}L_margin': need L < l, i.e. L_margin "
                              f'({L_margin}) > l_margin ({l_margin})')
@@ -127,15 +128,15 @@ class ArteagaTangGains:
             raise ValueError(f"parameter '{k}U_margin': need u < U, i.e. U_margin "
                              f'({U_margin}) > u_margin ({u_margin})')
         return cls(
-            lambda_f=as_scalar(k + 'lambda_f', p[k + 'lambda_f'], positive=True),
-            eps1=as_scalar(k + 'eps1', p[k + 'eps1'], positive=True),
-            eps2=as_scalar(k + 'eps2', p[k + 'eps2'], positive=True),
+            lambda_f=as_scalar(k + 'lambda_f', require(p, k + 'lambda_f'), positive=True),
+            eps1=as_scalar(k + 'eps1', require(p, k + 'eps1'), positive=True),
+            eps2=as_scalar(k + 'eps2', require(p, k + 'eps2'), positive=True),
             rho1=rho1,
-            rho2=as_scalar(k + 'rho2', p[k + 'rho2'], positive=True),
-            lambda2=as_scalar(k + 'lambda2', p[k + 'lambda2'], positive=True),
-            lam=as_scalar(k + 'lambda', p[k + 'lambda'], nonnegative=True),
+            rho2=as_scalar(k + 'rho2', require(p, k + 'rho2'), positive=True),
+            lambda2=as_scalar(k + 'lambda2', require(p, k + 'lambda2'), positive=True),
+            lam=as_scalar(k + 'lambda', require(p, k + 'lambda'), nonnegative=True),
             gamma_d=gamma_d,
-            a=np.array(as_vector(k + 'a', p[k + 'a'], N_PARAMS, nonnegative=True)),
+            a=np.array(as_vector(k + 'a', require(p, k + 'a'), N_PARAMS, nonnegative=True)),
             kappa=kappa,
             L=common.m - L_margin, l=common.m - l_margin,
             u=common.M + u_margin, U=common.M + U_margin,
@@ -234,7 +235,7 @@ class ArteagaTang(AdaptiveLaw):
     def from_params(cls, p: dict) -> 'ArteagaTang':
         common = CommonGains.from_params(p)
         gains = ArteagaTangGains.from_params(p, common)
-        return cls(common, gains, as_scalar('model.v_c', p['model.v_c'], nonnegative=True))
+        return cls(common, gains, as_scalar('model.v_c', require(p, 'model.v_c'), nonnegative=True))
 
     def configure(self, p: dict) -> None:
         common = CommonGains.from_params(p)

@@ -25,7 +25,7 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from ..model import N_JOINTS, N_PARAMS
-from ..params import as_vector
+from ..params import as_vector, require
 from ..trajectory import Reference
 
 
@@ -58,12 +58,12 @@ class CommonGains:
     def from_params(cls, p: dict) -> 'CommonGains':
         """From flat parameters ``K_p``, ``Lambda``, ``gamma0``, ``theta_hat0``, ``bounds.*``."""
         out = cls(
-            K_p=np.array(as_vector('K_p', p['K_p'], N_JOINTS, positive=True)),
-            Lambda=np.array(as_vector('Lambda', p['Lambda'], N_JOINTS, positive=True)),
-            gamma0=np.array(as_vector('gamma0', p['gamma0'], N_PARAMS, positive=True)),
-            theta_hat0=np.array(as_vector('theta_hat0', p['theta_hat0'], N_PARAMS)),
-            m=np.array(as_vector('bounds.m', p['bounds.m'], N_PARAMS)),
-            M=np.array(as_vector('bounds.M', p['bounds.M'], N_PARAMS)),
+            K_p=np.array(as_vector('K_p', require(p, 'K_p'), N_JOINTS, positive=True)),
+            Lambda=np.array(as_vector('Lambda', require(p, 'Lambda'), N_JOINTS, positive=True)),
+            gamma0=np.array(as_vector('gamma0', require(p, 'gamma0'), N_PARAMS, positive=True)),
+            theta_hat0=np.array(as_vector('theta_hat0', require(p, 'theta_hat0'), N_PARAMS)),
+            m=np.array(as_vector('bounds.m', require(p, 'bounds.m'), N_PARAMS)),
+            M=np.array(as_vector('bounds.M', require(p, 'bounds.M'), N_PARAMS)),
         )
         bad = np.nonzero(out.m > out.M)[0]
         if bad.size:

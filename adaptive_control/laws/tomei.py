@@ -71,16 +71,10 @@ from typing import Callable
 import numpy as np
 
 from ..model import N_JOINTS, N_PARAMS, Y
-from ..params import as_scalar
+from ..params import as_scalar, require
 from ..trajectory import Reference
 from .base import AdaptiveLaw, CommonGains
 
-
-def _param(p: dict, name: str):
-    try:
-        return p[name]
-    except KeyError:
-        raise ValueError(f'parameter {name!r}: missing') from None
 
 
 class Tomei(AdaptiveLaw):
@@ -115,14 +109,11 @@ class Tomei(AdaptiveLaw):
     # --- parameters ------------------------------------------------------------------------
     @staticmethod
     def _validate(p: dict) -> tuple[CommonGains, float, float, float, float]:
-        try:
-            common = CommonGains.from_params(p)
-        except KeyError as exc:
-            raise ValueError(f'parameter {exc.args[0]!r}: missing') from None
+        common = CommonGains.from_params(p)
         v_c = as_scalar('model.v_c', p.get('model.v_c', 1e-3), nonnegative=True)
-        k_s = as_scalar('tomei.k_s', _param(p, 'tomei.k_s'), positive=True)
-        k_y = as_scalar('tomei.k_y', _param(p, 'tomei.k_y'), positive=True)
-        eps = as_scalar('tomei.eps', _param(p, 'tomei.eps'), positive=True)
+        k_s = as_scalar('tomei.k_s', require(p, 'tomei.k_s'), positive=True)
+        k_y = as_scalar('tomei.k_y', require(p, 'tomei.k_y'), positive=True)
+        eps = as_scalar('tomei.eps', require(p, 'tomei.eps'), positive=True)
         return common, v_c, k_s, k_y, eps
 
     @classmethod

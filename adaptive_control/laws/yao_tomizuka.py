@@ -55,7 +55,7 @@ from typing import Callable
 import numpy as np
 
 from ..model import N_JOINTS, N_PARAMS, Y
-from ..params import as_scalar
+from ..params import as_scalar, require
 from ..trajectory import Reference
 from .base import AdaptiveLaw, CommonGains
 
@@ -78,12 +78,6 @@ def matrix_norm(Y_a: np.ndarray, kind: str) -> float:
     half = 0.5 * (a - c)
     return math.sqrt(max(0.5 * (a + c) + math.sqrt(half * half + b * b), 0.0))
 
-
-def _param(p: dict, name: str):
-    try:
-        return p[name]
-    except KeyError:
-        raise ValueError(f'parameter {name!r}: missing') from None
 
 
 def _norm_kind(value) -> str:
@@ -127,13 +121,10 @@ class YaoTomizuka(AdaptiveLaw):
     # --- parameters ------------------------------------------------------------------------
     @staticmethod
     def _validate(p: dict) -> tuple[CommonGains, float, float, float, str]:
-        try:
-            common = CommonGains.from_params(p)
-        except KeyError as exc:
-            raise ValueError(f'parameter {exc.args[0]!r}: missing') from None
+        common = CommonGains.from_params(p)
         v_c = as_scalar('model.v_c', p.get('model.v_c', 1e-3), nonnegative=True)
-        delta = as_scalar('yao_tomizuka.delta', _param(p, 'yao_tomizuka.delta'), nonnegative=True)
-        eps = as_scalar('yao_tomizuka.eps', _param(p, 'yao_tomizuka.eps'), positive=True)
+        delta = as_scalar('yao_tomizuka.delta', require(p, 'yao_tomizuka.delta'), nonnegative=True)
+        eps = as_scalar('yao_tomizuka.eps', require(p, 'yao_tomizuka.eps'), positive=True)
         norm = _norm_kind(p.get('yao_tomizuka.norm', 'fro'))
         return common, v_c, delta, eps, norm
 
