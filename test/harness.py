@@ -293,7 +293,9 @@ def make_test_node(name: str, domain_id: int):
     rclpy.init(context=context, domain_id=int(domain_id),
                signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(name, context=context)
-    node.executor = make_executor(context)
+    # rclpy keeps only a weak reference to a node's executor: hold it, or it is collected
+    node._test_executor = make_executor(context)
+    node.executor = node._test_executor
     return node
 
 
@@ -317,6 +319,7 @@ def spin_until(node, predicate: Callable[[], bool], timeout: float,
     executor = node.executor
     if executor is None:
         executor = make_executor(node.context)
+        node._test_executor = executor
         node.executor = executor
     deadline = time.monotonic() + timeout
     while True:
