@@ -314,8 +314,18 @@ def spin_until(node, predicate: Callable[[], bool], timeout: float,
                period: float = 0.01) -> bool:
     """Spin ``node`` (``spin_once`` loop) until ``predicate()`` is true or ``timeout`` s pass.
 
+    Each round also takes messages whose "ready" event the EventsExecutor missed (rclpy 7.1,
+    see :func:`adaptive_control.nodes.common.sweep`, as the nodes do): without it the last
+    messages of a burst can wait in the reader queue for good.
     Returns the final value of ``predicate()``.
     """
+    from adaptive_control.nodes.common import sweep
+
+    def ready() -> bool:
+        for sub in list(node.subscriptions):
+            sweep(sub, sub.callback)
+        return predicate()
+
     executor = node.executor
     if executor is None:
         executor = make_executor(node.context)
@@ -323,11 +333,11 @@ def spin_until(node, predicate: Callable[[], bool], timeout: float,
         node.executor = executor
     deadline = time.monotonic() + timeout
     while True:
-        if predicate():
+        if ready():
             return True
         remaining = deadline - time.monotonic()
         if remaining <= 0:
-            return bool(predicate())
+            return bool(ready())
         executor.spin_once(timeout_sec=min(period, remaining))
 
 

@@ -15,15 +15,7 @@ CTRL = '/adaptive_controller'
 MS = 1_000_000
 
 
-def _spin_until(node, predicate, timeout, period=0.01):
-    """``harness.spin_until`` that also takes messages whose executor event was missed."""
-    from adaptive_control.nodes.common import sweep
-
-    def swept():
-        for sub in list(node.subscriptions):
-            sweep(sub, sub.callback)
-        return predicate()
-    return harness.spin_until(node, swept, timeout, period)
+_spin_until = harness.spin_until
 
 
 def _stamp_ns(msg):

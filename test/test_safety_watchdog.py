@@ -31,21 +31,10 @@ def _stamp_ns(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def spin_until(node, predicate, timeout: float, period: float = 0.01) -> bool:
-    """:func:`harness.spin_until`, also taking messages whose "ready" event the
-    EventsExecutor missed (rclpy 7.1; see ``adaptive_control.nodes.common.sweep``): without
-    it the last messages of a burst can wait in the reader queue for good."""
-    from adaptive_control.nodes.common import sweep
-
-    def swept():
-        for sub in list(node.subscriptions):
-            sweep(sub, sub.callback)
-        return predicate()
-    return harness.spin_until(node, swept, timeout, period)
+spin_until = harness.spin_until
 
 
-def spin_for(node, seconds: float) -> None:
-    spin_until(node, lambda: False, seconds)
+spin_for = harness.spin_for
 
 
 def _timed(node, msg_type, topic, qos=None):
