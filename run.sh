@@ -45,6 +45,9 @@ fi
 # A regular (non-editable) install: it also installs share/ (config, ament index marker).
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
   --force-reinstall . >/dev/null
+# Compile the numba kernels into their on-disk cache now (a few seconds after each install),
+# so that no node process compiles while a test or the demo waits for it.
+"$venv/bin/python" -c 'import adaptive_control.jit as j; j.warm_up()'
 flock -u 9
 
 # ROS environment of a sourced install, for this venv.

@@ -5,48 +5,36 @@ and an offline run integrate the very same numbers. Also home of the time base b
 times are integer nanoseconds (as in ``header.stamp``), converted to seconds by one function.
 
 Speed: one 1 kHz period is 10 RK4 sub-steps, i.e. 40 evaluations of the dynamics, done by
-:func:`~adaptive_control.model.rk4_hold` in plain scalar Python (about 40-70 us on the 2-core
-development machine). Setting the environment variable ``ADAPTIVE_CONTROL_JIT=1`` compiles the
-same function with numba (when it is installed; it is not a dependency) at the first
-:class:`Plant`: a few microseconds per period, bit-identical results (IEEE arithmetic, no
-fast-math, the same libm), at the cost of importing numba (about 1 s) and compiling once per
-installation (a few seconds; cached on disk). One difference: on a diverged state (``inf``)
-the compiled ``math.cos`` returns NaN where Python raises ``ValueError``; the simulator
-treats both as divergence.
+:func:`~adaptive_control.model.rk4_hold`, plain scalar code: about 75 us per period as Python,
+about 15 us compiled by numba (:mod:`adaptive_control.jit`: the default when numba is
+installed; ``ADAPTIVE_CONTROL_JIT=0`` turns it off), with bit-identical results (IEEE
+arithmetic, no fast-math, the same libm). One difference: on a diverged state (``inf``) the
+compiled ``math.cos`` returns NaN where Python raises ``ValueError``; the simulator treats both
+as divergence.
 """
 from __future__ import annotations
 
-import os
-import warnings
-
 import numpy as np
 
+from . import jit
+from .jit import JIT_ENV  # noqa: F401  (re-exported: the switch's name)
 from .model import ArmParams, rk4_hold
 
 NS_PER_S = 1_000_000_000
 
-#: environment variable that switches on the numba-compiled integrator (value ``1``)
-JIT_ENV = 'ADAPTIVE_CONTROL_JIT'
 _kernel = None
 
 
 def integrator():
     """The function that integrates one period: :func:`~adaptive_control.model.rk4_hold`,
-    numba-compiled when ``ADAPTIVE_CONTROL_JIT=1`` and numba is importable (decided once)."""
+    numba-compiled when :func:`adaptive_control.jit.enabled` (decided once per process)."""
     global _kernel
     if _kernel is None:
-        kernel = rk4_hold
-        if os.environ.get(JIT_ENV, '').strip() == '1':
-            try:
-                import numba
-            except ImportError:
-                warnings.warn(f'{JIT_ENV}=1 but numba is not installed: using the Python '
-                              'integrator', RuntimeWarning, stacklevel=2)
-            else:
-                kernel = numba.njit(cache=True, nogil=True)(rk4_hold)
-                # compile now (or load the cache), not inside the first period
-                kernel((2.0, 0.0, 1.0) + (0.0,) * 6, 1e-3, (0.0, 0.0), 1e-4, 1,
-                       0.0, 0.0, 0.0, 0.0)
+        kernel = jit.compile_kernel(rk4_hold) or rk4_hold
+        if kernel is not rk4_hold:
+            # compile now (or load the cache), not inside the first period
+            kernel((2.0, 0.0, 1.0) + (0.0,) * 6, 1e-3, (0.0, 0.0), 1e-4, 1,
+                   0.0, 0.0, 0.0, 0.0)
         _kernel = kernel
     return _kernel
 

@@ -13,7 +13,9 @@ Usage::
     python benchmarks/bench_laws.py [--steps 10000] [--source arteaga_tang] [--json FILE]
 
 or ``from bench_laws import run; results = run(steps=10000)`` (``benchmarks/run_all.py``).
-Targets (issue 2): Arteaga-Tang p50 <= 40 us, p99 <= 100 us on the 2-core machine.
+Targets (issue 2): Arteaga-Tang p50 <= 40 us, p99 <= 100 us on the 2-core machine. With numba
+installed the Arteaga-Tang step is the compiled kernel (same results); ``ADAPTIVE_CONTROL_JIT=0``
+times the Python form.
 """
 from __future__ import annotations
 
@@ -33,7 +35,8 @@ try:
 except ImportError:  # run from a source checkout without an install
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from adaptive_control.laws import LAW_NAMES, make_law
+from adaptive_control import jit
+from adaptive_control.laws import LAW_NAMES, law_class, make_law
 from adaptive_control.model import ArmParams
 from adaptive_control.params import merged_params
 from adaptive_control.plant import Plant
@@ -135,7 +138,8 @@ def run(steps: int = 10000, source: str = 'arteaga_tang', rate: float = 1000.0,
     out = {'laws': results, 'steps': steps, 'rate': rate, 'warmup': warmup, 'source': source,
            'saturate': saturate, 'targets': TARGETS, 'meets_targets': meets,
            'python': platform.python_version(), 'machine': platform.machine(),
-           'load_avg': load}
+           'load_avg': load, 'backend': jit.backend(),
+           'law_classes': {n: law_class(n).__name__ for n in laws}}
     if verbose:
         print(format_table(out))
     return out
@@ -145,7 +149,8 @@ def format_table(res: dict) -> str:
     """The result of :func:`run` as a text table."""
     sat = ', saturated' if res['saturate'] else ''
     lines = [f"law step cost, {res['steps']} steps at {res['rate']:g} Hz replaying a "
-             f"{res['source']} closed loop{sat} (us); load average {res['load_avg']:.2f}",
+             f"{res['source']} closed loop{sat} (us); load average {res['load_avg']:.2f}; "
+             f"kernels: {res.get('backend', '?')} ({jit.JIT_ENV}=0 for the Python forms)",
              f"{'law':<14} {'p50':>8} {'p99':>8} {'max':>9} {'mean':>8}  target"]
     for name, r in res['laws'].items():
         target = TARGETS.get(name)

@@ -19,12 +19,15 @@ _CLASSES = {'arteaga_tang': 'ArteagaTang', 'yao_tomizuka': 'YaoTomizuka', 'tomei
 
 
 def law_class(name: str) -> type[AdaptiveLaw]:
-    """The class implementing law ``name``."""
+    """The class implementing law ``name``: its compiled form when the module has one and
+    the kernels are compiled in this process (:mod:`adaptive_control.jit`; same results)."""
     if name not in _CLASSES:
         raise ValueError(f"parameter 'law': unknown law {name!r}; choose one of "
                          + ', '.join(LAW_NAMES))
     module = importlib.import_module(f'{__name__}.{name}')
-    return getattr(module, _CLASSES[name])
+    compiled = getattr(module, 'compiled_class', None)
+    fast = compiled() if compiled is not None else None
+    return fast if fast is not None else getattr(module, _CLASSES[name])
 
 
 def make_law(name: str, params: dict) -> AdaptiveLaw:

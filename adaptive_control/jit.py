@@ -1,0 +1,150 @@
+"""Optional numba compilation of the 1 kHz kernels (the plant's integrator, the Arteaga-Tang step).
+
+The kernels are plain scalar Python that numba compiles to machine code. numba is optional:
+without it every kernel runs as Python (or the law's numpy form runs), with bit-identical
+results, because the compiled code does the same IEEE operations in the same order (numba
+compiles without fast-math, so no reassociation and no fused multiply-add), calls the same libm
+and, for LAPACK, the very routines ``scipy.linalg.lapack`` wraps (through the function pointers
+``scipy.linalg.cython_lapack`` exports). ``test/test_jit.py`` checks the identity.
+
+Switch: the environment variable ``ADAPTIVE_CONTROL_JIT``
+
+- unset or ``auto``: compile when numba is importable (the default);
+- ``1``: compile; a warning when numba is missing, then the Python code;
+- ``0``: never compile.
+
+The decision is taken once per process (:func:`enabled`). Compiled kernels are cached on disk
+(numba's ``cache=True``: next to the installed module, or under ``NUMBA_CACHE_DIR``), so only
+the first process after an install pays the compile (a few seconds); later ones load the cache.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import warnings
+
+#: environment variable that selects the compiled kernels (``auto`` | ``1`` | ``0``)
+JIT_ENV = 'ADAPTIVE_CONTROL_JIT'
+
+_state: dict = {}
+
+
+def _numba():
+    """The numba module if it should be used (decided once per process), else ``None``."""
+    if 'numba' not in _state:
+        choice = os.environ.get(JIT_ENV, 'auto').strip().lower() or 'auto'
+        if choice not in ('auto', '0', '1'):
+            warnings.warn(f'{JIT_ENV}={choice!r} is not one of auto, 1, 0: taken as auto',
+                          RuntimeWarning, stacklevel=3)
+            choice = 'auto'
+        module = None
+        if choice != '0':
+            try:
+                import numba as module
+            except ImportError:
+                if choice == '1':
+                    warnings.warn(f'{JIT_ENV}=1 but numba is not installed: the Python code '
+                                  'runs (same results, slower)', RuntimeWarning, stacklevel=3)
+        _state['numba'] = module
+    return _state['numba']
+
+
+def enabled() -> bool:
+    """Whether the kernels are compiled in this process."""
+    return _numba() is not None
+
+
+def backend() -> str:
+    """``'numba <version>'`` or ``'python'``: which code runs the kernels (for reports)."""
+    nb = _numba()
+    return f'numba {nb.__version__}' if nb is not None else 'python'
+
+
+def compile_kernel(fn):
+    """``fn`` compiled by numba (``nopython``, cached, no GIL), or ``None`` when disabled."""
+    nb = _numba()
+    if nb is None:
+        return None
+    return nb.njit(cache=True, nogil=True)(fn)
+
+
+# --- for kernel modules that exist only compiled (imported only when :func:`enabled`) -----------
+
+def njit(fn):
+    """Decorator: compile ``fn`` with numba (``nopython``, cached on disk, no GIL)."""
+    import numba
+    return numba.njit(cache=True, nogil=True)(fn)
+
+
+def _capsule_address(name: str) -> int:
+    """Address of LAPACK routine ``name`` in ``scipy.linalg.cython_lapack``."""
+    from scipy.linalg import cython_lapack
+
+    capsule = cython_lapack.__pyx_capi__[name]
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype = ctypes.c_char_p
+    get_name.argtypes = [ctypes.py_object]
+    get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+    get_pointer.restype = ctypes.c_void_p
+    get_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    return get_pointer(capsule, get_name(capsule))
+
+
+def lapack_symbol(name: str, n_args: int):
+    """LAPACK routine ``name`` of scipy as an external function compiled code can call.
+
+    The routine is the one behind ``scipy.linalg.lapack.<name>`` (the function pointer that
+    ``scipy.linalg.cython_lapack`` exports), registered under a symbol name so that the
+    compiled caller can be cached on disk. Every argument is a pointer (the Fortran
+    convention: characters as ``char *``, integers as ``int *``): pass ``pointer(array, i)``.
+    """
+    import llvmlite.binding as llvm
+    from numba import types
+
+    symbol = f'adaptive_control_lapack_{name}'
+    llvm.add_symbol(symbol, _capsule_address(name))
+    return types.ExternalFunction(symbol, types.void(*([types.voidptr] * n_args)))
+
+
+def _make_pointer():
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def pointer(typingctx, array, index):
+        """``void *`` to element ``index`` of a contiguous ``array`` (compiled code only)."""
+        if not isinstance(array, types.Array) or not isinstance(index, types.Integer):
+            return None
+
+        def codegen(context, builder, signature, args):
+            ary = context.make_array(signature.args[0])(context, builder, args[0])
+            ptr = cgutils.gep(builder, ary.data, args[1])
+            return builder.bitcast(ptr, cgutils.voidptr_t)
+
+        return types.voidptr(array, index), codegen
+
+    return pointer
+
+
+def __getattr__(name):
+    # ``pointer`` is built on first use, so that importing this module never imports numba
+    if name == 'pointer':
+        _state.setdefault('pointer', _make_pointer())
+        return _state['pointer']
+    raise AttributeError(name)
+
+
+def warm_up() -> str:
+    """Compile every kernel (or load it from the disk cache) and return :func:`backend`.
+
+    ``run.sh`` calls this after installing the package, so that the first node process does
+    not spend seconds compiling.
+    """
+    if enabled():
+        from .laws import arteaga_tang
+        from .plant import integrator
+
+        integrator()
+        arteaga_tang.compiled_class()
+    return backend()
