@@ -101,8 +101,12 @@ class Plant:
 
     def _saturated(self, tau) -> tuple[float, float]:
         """``apply`` as two Python floats (``np.clip`` semantics, NaN passes through)."""
-        t1, t2 = tau
-        t1, t2 = float(t1), float(t2)
+        if tau.__class__ is np.ndarray and tau.shape == (2,):
+            t1, t2 = tau.tolist()             # (the usual case: the cheapest conversion)
+            t1, t2 = float(t1), float(t2)
+        else:
+            t1, t2 = tau
+            t1, t2 = float(t1), float(t2)
         if self.saturate:
             m1, m2 = self._tau_max
             # np.clip(x, -m, m) = minimum(maximum(x, -m), m); NaN stays NaN
@@ -119,8 +123,9 @@ class Plant:
         tau_t = self._saturated(tau)
         tau_a = np.array(tau_t)
         self.tau_applied = tau_a
-        q1, q2 = float(self.q[0]), float(self.q[1])
-        v1, v2 = float(self.q_dot[0]), float(self.q_dot[1])
+        q1, q2 = self.q.tolist()
+        v1, v2 = self.q_dot.tolist()
+        q1, q2, v1, v2 = float(q1), float(q2), float(v1), float(v2)   # (q may be set as ints)
         q1, q2, v1, v2 = self._integrate(self.theta, float(self.arm.v_c), tau_t,
                                          dt / self.substeps, self.substeps, q1, q2, v1, v2)
         self.q = np.array([q1, q2])

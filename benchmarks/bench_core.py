@@ -8,9 +8,10 @@ is shared and its speed moves with the load (recorded before and after):
   1 kHz), p50/p99/max us over the torques and states of an Arteaga-Tang closed loop. Floor:
   the reference formulation of the same RK4 -- one :func:`~adaptive_control.model.
   forward_dynamics` call per stage, tuples in between, ``np.clip`` saturation -- on the same
-  inputs; the two must agree bit for bit (``identical``). When numba is importable, the
-  numba-compiled integrator (``ADAPTIVE_CONTROL_JIT=1``) is timed too, with its compile time
-  and the same bit-for-bit check.
+  inputs; the two must agree bit for bit (``identical``). ``Plant.step`` runs the
+  numba-compiled integrator when :func:`adaptive_control.jit.enabled` (the default with numba
+  installed; ``ADAPTIVE_CONTROL_JIT=0`` for the Python one); the bare compiled integrator is
+  timed too, with its compile time and the same bit-for-bit check.
 - ``trajectory``: one :meth:`Trajectory.evaluate <adaptive_control.trajectory.Trajectory.
   evaluate>` over the run's sample times; floor: the per-joint loop form of the same formulas
   (module docstring of :mod:`adaptive_control.trajectory`), bit-for-bit check.
@@ -52,6 +53,7 @@ try:
 except ImportError:  # run from a source checkout without an install
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from adaptive_control import jit
 from adaptive_control import simulate as simulate_mod
 from adaptive_control.laws import LAW_NAMES
 from adaptive_control.model import ArmParams, forward_dynamics, rk4_hold
@@ -245,7 +247,7 @@ def bench_plant(steps: int, arm: ArmParams, torques: np.ndarray, states: np.ndar
 
 
 def _bench_plant_jit(theta, v_c, substeps, dt, torques, states) -> dict:
-    """The numba-compiled integrator (``ADAPTIVE_CONTROL_JIT=1``), if numba is importable."""
+    """The numba-compiled integrator (:mod:`adaptive_control.jit`), if numba is importable."""
     try:
         t0 = time.perf_counter()
         import numba
@@ -324,7 +326,7 @@ def run(quick: bool = False, duration: float | None = None, steps: int | None = 
     dict
         ``{'simulator': {law: {'x_real_time', 'us_per_sample', ...}, 'floor': {...}},
         'plant': {...}, 'trajectory': {...}, 'compare': {...}, 'targets', 'meets_targets',
-        'load_start', 'load_end', 'python', 'numpy', 'machine', 'jit_env'}``; a part that
+        'load_start', 'load_end', 'python', 'numpy', 'machine', 'jit_env', 'backend'}``; a part that
         fails has ``{'error': message}``.
     """
     duration = float(duration if duration is not None else (1.0 if quick else 10.0))
@@ -333,7 +335,7 @@ def run(quick: bool = False, duration: float | None = None, steps: int | None = 
         raise ValueError(f'duration must be > 0 and steps >= 1, got {duration}, {steps}')
     res = {'load_start': load_average(), 'python': platform.python_version(),
            'numpy': np.__version__, 'machine': platform.machine(), 'duration_s': duration,
-           'steps': steps, 'jit_env': os.environ.get('ADAPTIVE_CONTROL_JIT', '')}
+           'steps': steps, 'jit_env': os.environ.get('ADAPTIVE_CONTROL_JIT', ''), 'backend': jit.backend()}
     p_ctrl, p_plant, arm, traj = _setup()
     sim = bench_simulator(duration, laws, p_ctrl, p_plant)
     runs = sim.pop('_runs')
@@ -442,7 +444,7 @@ def format_table(res: dict) -> str:
     ls, le = res['load_start'], res['load_end']
     lines = [f"core benchmarks: {res['duration_s']:g} s simulations, {res['steps']} timed steps;"
              f" python {res['python']}, numpy {res['numpy']}; load {ls['1min']} -> "
-             f"{le['1min']} ({ls['cpus']} cores)"]
+             f"{le['1min']} ({ls['cpus']} cores); kernels: {res.get('backend', '?')}"]
     lines += ['  '.join(s.ljust(w) for s, w in zip(r, widths)).rstrip() for r in rows]
     return '\n'.join(lines)
 
