@@ -28,6 +28,7 @@ setup(
             'adaptive-control = adaptive_control.cli:main',
             'controller = adaptive_control.nodes.controller:main',
             'sim_plant = sim_plant.node:main',
+            'composed = adaptive_control.nodes.composed:main',
             'recorder = adaptive_control.nodes.recorder:main',
             'replay = adaptive_control.nodes.replay:main',
         ],

@@ -5,7 +5,7 @@
 
     adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--params FILE]
                              [--duration S] [--record DIR [--overwrite]] [--domain-id N]
-                             [--log-dir DIR] [--quiet] [--keystore DIR]
+                             [--log-dir DIR] [--quiet] [--keystore DIR] [--composed]
 
 The children run with an isolated environment: ``ROS_DOMAIN_ID`` (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else the project's default 42), discovery restricted to localhost
@@ -27,6 +27,11 @@ the plant's ``/diagnostics``. When the plant has run ``--duration`` simulated se
 then the controller and the recorder get SIGINT (the recorder closes the bag). With
 ``--duration 0`` it runs until Ctrl-C / SIGTERM. Exit code 0 only if every child exited 0;
 1 if one failed (its log tail is printed); 2 for bad arguments.
+
+``--composed`` runs plant and controller as one process (the ``composed`` executable,
+:mod:`adaptive_control.nodes.composed`): the same nodes and topics, about twice the lock-step
+speed. The per-node overrides (mode, duration, law) then go in a params file in the log
+directory, because a ``-p`` override would reach both nodes.
 """
 from __future__ import annotations
 
@@ -39,6 +44,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 from .laws import LAW_NAMES
 from .params import config_dir, load_params
@@ -54,7 +61,8 @@ STOP_TIMEOUT = 15.0
 RECORDED_BEFORE_START = ('/joint_torques', '/adaptive_controller/theta_hat',
                          '/adaptive_controller/reference', '/adaptive_controller/internals')
 MODULES = {'sim_plant': 'sim_plant.node', 'controller': 'adaptive_control.nodes.controller',
-           'recorder': 'adaptive_control.nodes.recorder'}
+           'recorder': 'adaptive_control.nodes.recorder',
+           'composed': 'adaptive_control.nodes.composed'}
 
 
 def executable(name: str) -> list[str]:
@@ -162,10 +170,24 @@ def parse_args(argv):
                     help=f'ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})')
     ap.add_argument('--log-dir', help='where the nodes\' logs go (default: a new temp dir)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    ap.add_argument('--composed', action='store_true',
+                    help='sim_plant and controller in one process (the `composed` executable; '
+                         'about twice the lock-step speed)')
     ap.add_argument('--keystore', metavar='DIR',
                     help='SROS2 keystore: run each node in its enclave /adaptive_control/<node> '
                          '(needs a ROS install with DDS Security; docs/security.md)')
     return ap.parse_args(argv)
+
+
+def _override_args(values: dict, prefix: str = '') -> list[str]:
+    """``-p name:=value`` arguments for (nested) parameter values."""
+    out: list[str] = []
+    for key, value in values.items():
+        if isinstance(value, dict):
+            out += _override_args(value, f'{prefix}{key}.')
+        else:
+            out += ['-p', f'{prefix}{key}:={value}']
+    return out
 
 
 def missing_enclaves(keystore: str, names) -> list[str]:
@@ -192,6 +214,9 @@ def _check(args) -> str | None:
                     return str(exc)
     if args.record and Path(args.record).exists() and not args.overwrite:
         return f'{args.record} exists (use --overwrite to replace it)'
+    if args.keystore and args.composed:
+        return ('--composed runs two nodes in one process, i.e. in one SROS2 enclave: use '
+                'separate processes with --keystore')
     if args.keystore:
         if not Path(args.keystore).is_dir():
             return f'--keystore {args.keystore}: no such directory'
@@ -293,14 +318,21 @@ def main(argv=None) -> int:
         return ['--enclave', ENCLAVES[name]] if args.keystore else []
 
     params = ['--params-file', str(Path(args.params).resolve())] if args.params else []
+    # per node: the plant's mode and duration; the controller's watchdog must know the mode
+    # (in lock-step it sends no torque unasked)
+    plant_over = {'mode': args.mode, 'duration': float(args.duration),
+                  'min_subscribers': 2 if args.record else 1}
+    ctrl_over = {'watchdog': {'mode': args.mode}, **({'law': args.law} if args.law else {})}
     plant_cmd = executable('sim_plant') + ['--ros-args', *enclave('sim_plant'), *params,
-                                           '-p', f'mode:={args.mode}',
-                                           '-p', f'duration:={float(args.duration)}']
-    # the controller's watchdog must know the mode: in lock-step it sends no torque unasked
+                                           *_override_args(plant_over)]
     ctrl_cmd = executable('controller') + ['--ros-args', *enclave('controller'), *params,
-                                           '-p', f'watchdog.mode:={args.mode}']
-    if args.law:
-        ctrl_cmd += ['-p', f'law:={args.law}']
+                                           *_override_args(ctrl_over)]
+    if args.composed:
+        # one process: ``-p`` would reach both nodes, so the overrides go in a params file
+        over = log_dir / 'composed_overrides.yaml'
+        over.write_text(yaml.safe_dump({'sim_plant': {'ros__parameters': plant_over},
+                                        'adaptive_controller': {'ros__parameters': ctrl_over}}))
+        plant_cmd = executable('composed') + ['--ros-args', *params, '--params-file', str(over)]
     children: list[Child] = []
     stop_requested = []
 
@@ -323,9 +355,9 @@ def main(argv=None) -> int:
                 f'output:={Path(args.record).resolve()}']
             if args.overwrite:
                 rec_cmd += ['-p', 'overwrite:=true']
-            plant_cmd += ['-p', 'min_subscribers:=2']
             children.append(Child('recorder', rec_cmd, env, log_dir))
-        children.append(Child('controller', ctrl_cmd, env, log_dir))
+        if not args.composed:
+            children.append(Child('controller', ctrl_cmd, env, log_dir))
         progress = Progress(domain, ENCLAVES['bringup'] if args.keystore else None)
         if args.record:
             # the recorder picks topics up from the graph: let it subscribe the controller's
@@ -337,7 +369,8 @@ def main(argv=None) -> int:
             if not ok and all(c.returncode is None for c in children) and not stop_requested:
                 print('[bringup] warning: the recorder has not subscribed '
                       f'{", ".join(RECORDED_BEFORE_START)} after 30 s', file=sys.stderr)
-        children.append(Child('sim_plant', plant_cmd, env, log_dir))
+        children.append(Child('composed' if args.composed else 'sim_plant', plant_cmd, env,
+                              log_dir))
         plant = children[-1]
         last_print = 0.0
         last_shown = None
@@ -363,7 +396,7 @@ def main(argv=None) -> int:
             progress.close()
         # plant first (if still running), then controller, recorder last (closes the bag)
         codes = {}
-        for child in sorted(children, key=lambda c: ('sim_plant', 'controller',
+        for child in sorted(children, key=lambda c: ('composed', 'sim_plant', 'controller',
                                                      'recorder').index(c.name)):
             codes[child.name] = child.stop()
         for s, h in old.items():

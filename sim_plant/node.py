@@ -131,6 +131,9 @@ class SimPlantNode(Node):
 
     def __init__(self):
         super().__init__(NODE_NAME)
+        #: callables run when a wait for a torque saw nothing (composition: the other nodes
+        #: of this process sweep their own subscriptions, see adaptive_control.nodes.composed)
+        self.idle_hooks: list = []
         defaults = plant_defaults()
         try:
             check_overrides(self, defaults)  # unknown or mistyped overrides: fail, name them
@@ -332,6 +335,8 @@ class SimPlantNode(Node):
                     return
                 if self.torque_seq == seq0:  # a missed "message ready" event?
                     sweep(self.torque_sub, self._on_torque)
+                    for hook in self.idle_hooks:
+                        hook()
                 if self.torque_seq == seq0 and time.monotonic() > next_retry:
                     self.retries += 1
                     self.get_logger().warn(f'lock-step: no torque for sample {self.k} after '
@@ -355,6 +360,8 @@ class SimPlantNode(Node):
         try:
             while ok() and not self.done:
                 executor.spin_once(timeout_sec=0.1)
+                for hook in self.idle_hooks:
+                    hook()
         finally:
             self.destroy_timer(timer)
 

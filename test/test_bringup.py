@@ -42,6 +42,25 @@ def test_bringup_lockstep_runs_and_exits_0(launch, ros_domain, tmp_path):
 
 
 @pytest.mark.slow
+def test_bringup_composed_records_the_whole_run(launch, ros_domain, tmp_path):
+    """``--composed``: one process for plant and controller, the per-node options still
+    reach the right node (law, duration), and the recorder still sees every message."""
+    bag = tmp_path / 'bag'
+    proc = bringup(launch, ros_domain, '--composed', '--duration', '0.3', '--law', 'tomei',
+                   '--record', str(bag), '--log-dir', str(tmp_path / 'logs'))
+    assert proc.wait(120) == 0, proc.output()
+    out = proc.output()
+    assert 'done: exit codes composed 0, recorder 0' in out, out
+    assert '301 states' in out, out
+    assert 'law tomei' in (tmp_path / 'logs' / 'composed.log').read_text()
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    for topic in ('/joint_states', '/joint_torques', '/adaptive_controller/theta_hat'):
+        assert counts.get(topic) == 301, counts
+
+
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec('adaptive_control.nodes.recorder') is None,
                     reason='the recorder node is not installed')
 def test_bringup_records_the_whole_run(launch, ros_domain, tmp_path):
@@ -95,6 +114,7 @@ def test_bringup_reports_a_failing_node(launch, ros_domain, tmp_path):
     (['--mode', 'fast'], 'invalid choice'),
     (['--params', '/nonexistent/p.yaml'], '/nonexistent/p.yaml'),
     (['--duration', '-1'], '--duration'),
+    (['--composed', '--keystore', '/tmp'], 'one SROS2 enclave'),
 ])
 def test_bringup_bad_arguments(launch, ros_domain, args, needle):
     proc = bringup(launch, ros_domain, *args)

@@ -45,13 +45,27 @@ def _stamp_ns(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def run_lockstep(launch, ros_node, law: str, duration: float):
-    """Start controller + plant in lock-step, collect everything; return (data, procs)."""
+def run_lockstep(launch, ros_node, law: str, duration: float, composed_params=None):
+    """Start controller + plant in lock-step, collect everything; return (data, procs).
+
+    ``composed_params``: a path for a params file; then both nodes run as one process (the
+    ``composed`` executable) and the returned ``ctrl`` is that process too.
+    """
     data = _subscribe_all(ros_node)
-    ctrl = launch('controller', '--ros-args', '-p', f'law:={law}', name='controller')
-    # the test node observes /joint_states too: the plant waits for 2 matched readers
-    plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p',
-                   f'duration:={duration}', '-p', 'min_subscribers:=2', name='sim_plant')
+    if composed_params is not None:
+        # one process: per-node values in a params file (a -p override reaches both nodes)
+        composed_params.write_text(
+            'sim_plant:\n  ros__parameters:\n    mode: lockstep\n'
+            f'    duration: {float(duration)}\n    min_subscribers: 2\n'
+            f'adaptive_controller:\n  ros__parameters:\n    law: {law}\n')
+        plant = launch('composed', '--ros-args', '--params-file', str(composed_params),
+                       name='composed')
+        ctrl = plant
+    else:
+        ctrl = launch('controller', '--ros-args', '-p', f'law:={law}', name='controller')
+        # the test node observes /joint_states too: the plant waits for 2 matched readers
+        plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p',
+                       f'duration:={duration}', '-p', 'min_subscribers:=2', name='sim_plant')
     assert _wait_matched(ros_node), (ctrl.output(), plant.output())
     code = None
     n = int(round(duration * RATE)) + 1
@@ -67,15 +81,28 @@ def run_lockstep(launch, ros_node, law: str, duration: float):
 
 
 def test_lockstep_equals_reference_simulator(launch, ros_node):
-    from adaptive_control.model import PARAM_NAMES
-    from adaptive_control.nodes.common import labels_of
-    from adaptive_control.params import merged_params
-    from adaptive_control.simulate import simulate
-
     data, ctrl, plant, code = run_lockstep(launch, ros_node, 'arteaga_tang', DURATION)
     assert code == 0, plant.output()
     assert 'duration reached' in plant.output()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+    _assert_equals_simulator(data)
+
+
+def test_composed_lockstep_equals_reference_simulator(launch, ros_node, tmp_path):
+    """The same run with plant and controller in one process (``composed``); it exits 0 by
+    itself when the plant's duration is reached."""
+    data, _, proc, code = run_lockstep(launch, ros_node, 'arteaga_tang', DURATION,
+                                       composed_params=tmp_path / 'composed.yaml')
+    assert code == 0, proc.output()
+    assert 'duration reached' in proc.output() and 'run summary' in proc.output()
+    _assert_equals_simulator(data)
+
+
+def _assert_equals_simulator(data):
+    from adaptive_control.model import PARAM_NAMES
+    from adaptive_control.nodes.common import labels_of
+    from adaptive_control.params import merged_params
+    from adaptive_control.simulate import simulate
 
     p_ctrl = merged_params(None, 'adaptive_controller')
     p_plant = merged_params(None, 'sim_plant')

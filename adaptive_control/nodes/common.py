@@ -327,8 +327,7 @@ def startup_error(exc: Exception, args=None) -> ValueError:
     return ValueError(f'invalid parameter{where}: {text}')
 
 
-def run_node_with_loop(factory: Callable[[], Node], args=None, node_name: str | None = None,
-                       graceful: bool = False) -> int:
+def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = False) -> int:
     """Like :func:`run_node`, for nodes that may drive their own loop.
 
     Before ``rclpy.init`` the params files are checked (:func:`check_params_files`). A node
@@ -338,16 +337,26 @@ def run_node_with_loop(factory: Callable[[], Node], args=None, node_name: str | 
     :func:`_install_stop_handlers`; the node's loops must test :func:`ok`).
     ``ValueError``, ``FileNotFoundError`` and rclpy ``ParameterException`` from ``factory``
     print ``error: ...`` naming the parameter and file, exit code 2.
+
+    ``factory`` (and ``node_name``) may also be a sequence: several nodes in one process on
+    one executor (composition, as in ros2/examples' ``composed.py``); the last node with a
+    ``run`` method drives the loop, the others are added to its executor first. Nodes are
+    closed in reverse order.
     """
     from rclpy.exceptions import ParameterException
 
+    factories = list(factory) if isinstance(factory, (list, tuple)) else [factory]
+    if node_name is None:
+        names = []
+    else:
+        names = list(node_name) if isinstance(node_name, (list, tuple)) else [node_name]
     argv = list(sys.argv if args is None else args)
-    if node_name is not None:
-        try:
-            check_params_files(node_name, argv)
-        except ValueError as exc:
-            print(f'error: {exc}', file=sys.stderr)
-            return 2
+    try:
+        for name in names:
+            check_params_files(name, argv)
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
     try:
         if graceful:
             from rclpy.signals import SignalHandlerOptions
@@ -358,19 +367,26 @@ def run_node_with_loop(factory: Callable[[], Node], args=None, node_name: str | 
     except Exception as exc:  # rcl rejects the arguments or a params file it cannot parse
         print(f'error: cannot initialise ROS with these arguments: {exc}', file=sys.stderr)
         return 2
-    node = None
+    nodes: list = []
     code = 0
     try:
-        node = factory()
-        run = getattr(node, 'run', None)
-        if callable(run):
-            code = int(run(make_executor()) or 0)
+        for make in factories:
+            nodes.append(make())
+        drivers = [n for n in nodes if callable(getattr(n, 'run', None))]
+        if drivers:
+            executor = make_executor()
+            for n in nodes:
+                if n is not drivers[-1]:
+                    executor.add_node(n)
+            code = int(drivers[-1].run(executor) or 0)
+        elif len(nodes) == 1:
+            spin(nodes[0])
         else:
-            spin(node)
+            raise ValueError('several nodes in one process need one with a run() loop')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError as exc:
-        if node is None:
+        if len(nodes) < len(factories):
             # rcl could not create the node (e.g. SROS2 enforced with an RMW built without
             # DDS Security, or a broken keystore): a clear error, not a traceback
             print(f'error: cannot create the node: {exc}', file=sys.stderr)
@@ -386,7 +402,7 @@ def run_node_with_loop(factory: Callable[[], Node], args=None, node_name: str | 
         print(f'error: {exc}', file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, 'close', None)
             try:
                 if callable(close):
