@@ -29,8 +29,8 @@ then the controller and the recorder get SIGINT (the recorder closes the bag). W
 1 if one failed (its log tail is printed); 2 for bad arguments.
 
 ``--composed`` runs plant and controller as one process (the ``composed`` executable,
-:mod:`adaptive_control.nodes.composed`): the same nodes and topics, about twice the lock-step
-speed. The per-node overrides (mode, duration, law) then go in a params file in the log
+:mod:`adaptive_control.nodes.composed`): the same nodes and topics, no process boundary in
+the control loop (faster lock-step; ``benchmarks/bench_ros.py`` measures it). The per-node overrides (mode, duration, law) then go in a params file in the log
 directory, because a ``-p`` override would reach both nodes.
 """
 from __future__ import annotations
@@ -171,8 +171,8 @@ def parse_args(argv):
     ap.add_argument('--log-dir', help='where the nodes\' logs go (default: a new temp dir)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
     ap.add_argument('--composed', action='store_true',
-                    help='sim_plant and controller in one process (the `composed` executable; '
-                         'about twice the lock-step speed)')
+                    help='sim_plant and controller in one process (the `composed` executable: '
+                         'faster lock-step)')
     ap.add_argument('--keystore', metavar='DIR',
                     help='SROS2 keystore: run each node in its enclave /adaptive_control/<node> '
                          '(needs a ROS install with DDS Security; docs/security.md)')

@@ -3,10 +3,9 @@
 The same two nodes, topics, parameters and messages as the two executables, but in one
 process (ROS 2 composition; in rclpy, several nodes on one executor, as in ros2/examples'
 ``examples_rclpy_executors/composed.py``). A message between them then crosses no process
-boundary: Fast DDS delivers it inside the process, with no socket and no context switch. A
-lock-step step costs about half as much as between two processes, whose bare round trip on
-this machine (2 cores, rclpy 7.1 wheels) caps lock-step below 3000 steps/s with no work at
-all (``benchmarks/pingpong.py``). Other nodes (a recorder, a probe) still see every message
+boundary: Fast DDS delivers it inside the process, with no socket and no context switch.
+Between two processes the bare round trip alone (2 cores, rclpy 7.1 wheels) caps lock-step
+below 3000 steps/s with no work at all (``benchmarks/pingpong.py`` measures both). Other nodes (a recorder, a probe) still see every message
 on the graph.
 
 The plant drives the loop (its ``run``); the controller's callbacks run inside the plant's
