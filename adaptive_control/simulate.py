@@ -116,6 +116,12 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
     t = np.zeros(n)
     effort = np.zeros(2)
     prev_ns = 0
+    # the rows as locals (this loop runs 1000 times per simulated second)
+    r_q, r_q_dot, r_q_d, r_q_d_dot = rows['q'], rows['q_dot'], rows['q_d'], rows['q_d_dot']
+    r_tau, r_theta, r_sig, r_applied = (rows['tau'], rows['theta_hat'], rows['signals'],
+                                        rows['tau_applied'])
+    update, evaluate, isfinite = law.update, traj.evaluate, math.isfinite
+    T = seconds(T_ns)
     for k in range(n):
         ns = k * T_ns
         tk = seconds(ns)
@@ -126,19 +132,26 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
         else:
             dt = seconds(ns - prev_ns)
         prev_ns = ns
-        ref = traj.evaluate(tk)
-        tau = law.update(tk, q, q_dot, ref, dt, tau_applied=effort)
+        ref = evaluate(tk)
+        tau = update(tk, q, q_dot, ref, dt, tau_applied=effort)
         t[k] = tk
-        rows['q'][k], rows['q_dot'][k] = q, q_dot
-        rows['q_d'][k], rows['q_d_dot'][k] = ref.q_d, ref.q_d_dot
-        rows['tau'][k] = tau
-        rows['theta_hat'][k] = law.theta_hat
-        rows['signals'][k] = law.signals()
-        diverged = not all(map(math.isfinite, tau.tolist() + q.tolist()))
+        r_q[k] = q
+        r_q_dot[k] = q_dot
+        r_q_d[k] = ref.q_d
+        r_q_d_dot[k] = ref.q_d_dot
+        r_tau[k] = tau
+        r_theta[k] = law._theta_hat       # (copied into the row: no need for the copy)
+        r_sig[k] = law._signals
+        t1, t2 = tau.tolist()
+        q1, q2 = q.tolist()
+        diverged = not (isfinite(t1) and isfinite(t2) and isfinite(q1) and isfinite(q2))
         if not diverged:
             try:
-                effort = plant.step(tau, seconds(T_ns))
-                diverged = not all(map(math.isfinite, plant.q.tolist() + plant.q_dot.tolist()))
+                effort = plant.step(tau, T)
+                q1, q2 = plant.q.tolist()
+                v1, v2 = plant.q_dot.tolist()
+                diverged = not (isfinite(q1) and isfinite(q2) and isfinite(v1)
+                                and isfinite(v2))
             except (ValueError, OverflowError, ZeroDivisionError):  # math domain error on inf
                 diverged = True
         if diverged:
@@ -149,7 +162,7 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
             t[k + 1:] = seconds(T_ns) * np.arange(k + 1, n)
             diverged_at = tk
             break
-        rows['tau_applied'][k] = effort
+        r_applied[k] = effort
     else:
         diverged_at = None
     run = _make_run(law, arm, t, rows)

@@ -773,10 +773,15 @@ class ArteagaTangCompiled(ArteagaTang):
         if not dt > 0.0:
             return super().update(t, q, q_dot, ref, dt, tau_applied)
         held = self._tau if tau_applied is None else tau_applied
-        args = (_vec2(q), _vec2(q_dot), _vec2(ref.q_d), _vec2(ref.q_d_dot), _vec2(ref.q_d_ddot),
-                _vec2(held))
-        if any(a is None for a in args):  # not 2-vectors: the Python form raises the error
-            return super().update(t, q, q_dot, ref, dt, tau_applied)
+        args = (q, q_dot, ref.q_d, ref.q_d_dot, ref.q_d_ddot, held)
+        try:                           # the usual case: six float64 arrays of shape (2,)
+            fast = all([a.dtype is _F64 and a.shape == _SHAPE2 for a in args])
+        except AttributeError:
+            fast = False
+        if not fast:
+            args = tuple(_vec2(a) for a in args)
+            if any(a is None for a in args):  # not 2-vectors: the Python form raises the error
+                return super().update(t, q, q_dot, ref, dt, tau_applied)
         key = self._dt_key
         if key is None or key[0] != dt or key[1] != self.filt.lambda_f:
             self._set_period(dt)
