@@ -636,6 +636,24 @@ class ArteagaTang(AdaptiveLaw):
 
 
 
+def _array_property(array: str, start: int, stop: int | None = None, kind=None):
+    """An attribute stored in the float array ``self.<array>``: entries ``start:stop`` as a
+    list, or (``stop`` None) entry ``start`` converted by ``kind``."""
+    if stop is None:
+        def get(self):
+            return kind(getattr(self, array)[start])
+
+        def put(self, value):
+            getattr(self, array)[start] = float(value)
+    else:
+        def get(self):
+            return getattr(self, array)[start:stop].tolist()
+
+        def put(self, value):
+            getattr(self, array)[start:stop] = value
+    return property(get, put)
+
+
 class _ArrayFilteredRegressor(FilteredRegressor):
     """:class:`~adaptive_control.model.FilteredRegressor` with its state in one float array.
 
@@ -648,21 +666,11 @@ class _ArrayFilteredRegressor(FilteredRegressor):
         self.fs = np.zeros(40)
         super().__init__(lambda_f, v_c)
 
-    def _slot_list(start, stop):  # noqa: N805 (a property factory, used in the class body)
-        def get(self):
-            return self.fs[start:stop].tolist()
-
-        def put(self, value):
-            self.fs[start:stop] = value
-
-        return property(get, put)
-
-    _w1 = _slot_list(0, 5)
-    _w2 = _slot_list(5, 13)
-    _y1 = _slot_list(13, 18)
-    _y2 = _slot_list(18, 26)
-    yf = _slot_list(28, 40)
-    del _slot_list
+    _w1 = _array_property('fs', 0, 5)
+    _w2 = _array_property('fs', 5, 13)
+    _y1 = _array_property('fs', 13, 18)
+    _y2 = _array_property('fs', 18, 26)
+    yf = _array_property('fs', 28, 40)
 
     @property
     def _tf(self):
@@ -700,32 +708,13 @@ class ArteagaTangCompiled(ArteagaTang):
         super().__init__(common, gains, v_c)
 
     # the law's scalar states, as the Python form names them, stored in ``_xs``
-    def _x_list(start, stop):  # noqa: N805 (a property factory, used in the class body)
-        def get(self):
-            return self._xs[start:stop].tolist()
-
-        def put(self, value):
-            self._xs[start:stop] = value
-
-        return property(get, put)
-
-    def _x_item(index, kind):  # noqa: N805
-        def get(self):
-            return kind(self._xs[index])
-
-        def put(self, value):
-            self._xs[index] = float(value)
-
-        return property(get, put)
-
-    _r = _x_list(0, 9)
-    _Ytt = _x_list(9, 18)
-    _elapsed = _x_item(18, float)
-    _clips = _x_item(19, int)
-    _inside = _x_item(20, bool)
-    _slot = _x_item(21, int)
-    _sigma_nonzero = _x_item(22, bool)
-    del _x_list, _x_item
+    _r = _array_property('_xs', 0, 9)
+    _Ytt = _array_property('_xs', 9, 18)
+    _elapsed = _array_property('_xs', 18, kind=float)
+    _clips = _array_property('_xs', 19, kind=int)
+    _inside = _array_property('_xs', 20, kind=bool)
+    _slot = _array_property('_xs', 21, kind=int)
+    _sigma_nonzero = _array_property('_xs', 22, kind=bool)
 
     @property
     def _YtY(self):
