@@ -48,12 +48,26 @@ times of the plant's ``/clock`` (one small message per step, the probe's only 1 
 subscription; the node is started once the probe is matched with the plant), and the
 plant's own summary figure (``steps_per_s_plant``).
 
+Lock-step also runs plant and controller composed in one process (``composed``, the
+``composed`` executable): the same nodes and messages with no process boundary in the loop,
+read against the one-process ping-pong floor below.
+
+Transport floor (``transport_floor``, run right before the lock-step phases): the bare
+rclpy ping-pong of ``benchmarks/pingpong.py`` -- a plant-like JointState out, a
+Float64MultiArray back, the nodes' QoS, executor and ``spin_once`` loops, no maths, no
+plant -- ``pingpong_round_trips`` timed round trips (default: as many as lock-step steps)
+with the two nodes in two processes (``cross_process``: what a lock-step step costs at
+least, since plant and node are two processes) and in one process on one executor
+(``one_process``). The lock-step target row says which of these floors the 3000 steps/s
+target lies above (``vs_floor.lockstep_target_above``).
+
 ``--no-probe`` (``probe_loop=False``): real-time runs without the probe on the 1 kHz topics,
 described by the nodes' own summaries only; compare to see what the probe costs the loop.
 
 Usage::
 
     python benchmarks/bench_ros.py [--seconds 30] [--warmup 2] [--lockstep-steps 5000]
+                                   [--pingpong N] [--phases realtime,floor,lockstep]
                                    [--long] [--no-probe] [--domain N] [--json FILE]
                                    [--keep-logs DIR]
 
@@ -82,6 +96,7 @@ import numpy as np
 import psutil
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import pingpong  # noqa: E402
 from common import fmt, load_average  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
@@ -704,6 +719,17 @@ def _plant_cmd(pfile: str, mode: str, duration: float, min_subscribers: int) -> 
             '-p', f'min_subscribers:={int(min_subscribers)}']
 
 
+def _composed_cmd(pfile: str, law: str, duration: float, log_dir: Path) -> list[str]:
+    """The ``composed`` executable in lock-step (per-node values in a params file: a ``-p``
+    override would reach both nodes)."""
+    over = log_dir / 'composed_lockstep.yaml'
+    over.write_text(f'sim_plant:\n  ros__parameters:\n    mode: lockstep\n'
+                    f'    duration: {float(duration)!r}\n    min_subscribers: 1\n'
+                    f'adaptive_controller:\n  ros__parameters:\n    law: {law}\n')
+    return [executable('composed'), '--ros-args', '--params-file', pfile,
+            '--params-file', str(over)]
+
+
 def _stop_all(procs) -> dict:
     codes = {}
     for p in reversed(procs):
@@ -885,15 +911,23 @@ def lockstep_phase(target: str, steps: int, domain: int, log_dir: Path,
         # The plant first, and the node only once the probe's /clock reader is matched with
         # the plant's writer (the plant waits for the node, not for the probe; discovery of
         # the probe can otherwise take longer than a short run).
-        plant = Proc('sim_plant', _plant_cmd(pfile, 'lockstep', duration, 1), env, log_dir)
-        procs.append(plant)
+        if target == 'composed':
+            # plant and controller in one process; it starts at once (its controller is
+            # there), so the probe may miss the first steps: steps/s is over those it got
+            plant = tgt = Proc('composed', _composed_cmd(pfile, law, duration, log_dir), env,
+                               log_dir)
+            procs.append(plant)
+        else:
+            plant = Proc('sim_plant', _plant_cmd(pfile, 'lockstep', duration, 1), env, log_dir)
+            procs.append(plant)
         clock_sub = probe._takes[0][0]
         end = time.monotonic() + 25.0
         while time.monotonic() < end and plant.running() and clock_sub.get_publisher_count() < 1:
             probe.spin_once(0.02)
         res['probe_matched'] = clock_sub.get_publisher_count() > 0
-        tgt = Proc(target, _target_cmd(target, law, pfile), env, log_dir)
-        procs.append(tgt)
+        if target != 'composed':
+            tgt = Proc(target, _target_cmd(target, law, pfile), env, log_dir)
+            procs.append(tgt)
         limit = time.monotonic() + 120.0 + duration
         next_sample = 0.0
         while plant.running() and tgt.running() and time.monotonic() < limit:
@@ -948,7 +982,30 @@ def lockstep_phase(target: str, steps: int, domain: int, log_dir: Path,
         probe.close()
 
 
+def transport_floor_phase(round_trips: int, domain: int, log_dir: Path,
+                          warmup: int | None = None) -> dict:
+    """The bare ping-pong of ``pingpong.py``, cross-process and in one process.
+
+    ``{'cross_process': {...}, 'one_process': {...}}``, each with ``round_trips_per_s``,
+    ``rtt_us`` (p50/p99/max/n), ``exit_codes``, ``load_start``/``load_end``; ``error`` (the
+    first set-up's) when one failed.
+    """
+    if warmup is None:
+        warmup = max(50, min(500, int(round_trips) // 10))
+    res = pingpong.run(int(round_trips), int(warmup), domain=domain, log_dir=log_dir)
+    errors = [f'{k}: {v["error"]}' for k, v in res.items() if v.get('error')]
+    if errors:
+        res['error'] = '; '.join(errors)
+    return res
+
+
 # --- the whole benchmark ---------------------------------------------------------------------
+
+#: the phases of :func:`run`, in the order they run
+PHASES = ('realtime', 'floor', 'lockstep')
+#: what runs against the plant in lock-step: the echo floor, the controller (two processes),
+#: plant and controller composed in one process
+LOCKSTEP_TARGETS = ('echo', 'controller', 'composed')
 
 def _get(d: dict, *path, default=math.nan):
     for key in path:
@@ -965,8 +1022,9 @@ def _ratio(a, b):
         return math.nan
 
 
-def compare(rt: dict, ls: dict) -> dict:
-    """Controller against the echo floor: differences, ratios, targets."""
+def compare(rt: dict, ls: dict, floor: dict | None = None) -> dict:
+    """Controller against the echo floor (and lock-step against the ping-pong floors):
+    differences, ratios, targets."""
     e, c = rt.get('echo', {}), rt.get('controller', {})
     out: dict = {}
     for src, key in (('probe', 'latency_us'), ('plant', 'latency_plant_us'),
@@ -982,7 +1040,26 @@ def compare(rt: dict, ls: dict) -> dict:
     out['deadline_miss_percent_over_floor'] = (_get(c, 'deadline', 'miss_percent')
                                                - _get(e, 'deadline', 'miss_percent'))
     lc, le = ls.get('controller', {}), ls.get('echo', {})
+    lcomp = ls.get('composed', {})
     out['lockstep_ratio'] = _ratio(lc.get('steps_per_s'), le.get('steps_per_s'))
+    out['lockstep_composed_vs_pingpong_one_process_ratio'] = _ratio(
+        lcomp.get('steps_per_s'), _get(floor or {}, 'one_process', 'round_trips_per_s',
+                                       default=None))
+    # the lock-step target against every floor measured in this run (steps or round trips
+    # per second): the floors it lies above cannot be reached by any node in that set-up
+    floors = {'echo': le.get('steps_per_s')}
+    for key in ('cross_process', 'one_process'):
+        floors[f'pingpong_{key}'] = _get(floor or {}, key, 'round_trips_per_s', default=None)
+        out[f'lockstep_vs_pingpong_{key}_ratio'] = _ratio(lc.get('steps_per_s'),
+                                                          floors[f'pingpong_{key}'])
+        out[f'lockstep_echo_vs_pingpong_{key}_ratio'] = _ratio(le.get('steps_per_s'),
+                                                               floors[f'pingpong_{key}'])
+    known = {k: float(v) for k, v in floors.items()
+             if isinstance(v, (int, float)) and math.isfinite(v)}
+    out['lockstep_floors_per_s'] = known
+    out['lockstep_target_above'] = sorted(
+        (k for k, v in known.items() if TARGETS['lockstep_steps_per_s'] > v),
+        key=lambda k: known[k])
     # targets: the probe's stamp-matched latency (the plant matches torques to states in
     # order, which is wrong as soon as the controller loses a state); else the plant's
     lat_key = ('latency_probe_p50_over_floor_ms'
@@ -1000,6 +1077,8 @@ def compare(rt: dict, ls: dict) -> dict:
         'lost_messages': None if lost is None else lost <= TARGETS['lost_messages'],
         'lockstep_steps_per_s': _le(TARGETS['lockstep_steps_per_s'],
                                     lc.get('steps_per_s', math.nan)),
+        'lockstep_composed_steps_per_s': _le(TARGETS['lockstep_steps_per_s'],
+                                             lcomp.get('steps_per_s', math.nan)),
     }
     growth = [_get(c, 'rss_mb', n, 'growth_percent') for n in ('sim_plant', 'controller')]
     growth += [_get(e, 'rss_mb', n, 'growth_percent') for n in ('sim_plant', 'echo')]
@@ -1052,8 +1131,10 @@ def _attempt(phase, tries: int = 2) -> dict:
 def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 5000,
         long: bool = False, law: str = 'arteaga_tang', domain: int | None = None,
         keep_logs=None, verbose: bool = True, quick: bool = False,
-        probe_loop: bool = True) -> dict:
-    """Real-time loop and lock-step with the echo node and the controller; print a table.
+        probe_loop: bool = True, pingpong_round_trips: int | None = None,
+        phases=PHASES) -> dict:
+    """Real-time loop and lock-step with the echo node and the controller, and the bare
+    ping-pong transport floor; print a table.
 
     Parameters
     ----------
@@ -1062,8 +1143,8 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
     long : bool
         Real-time runs of at least 62 s, RSS at 10 s vs 60 s reported.
     quick : bool
-        A smoke run: 3 s real time, 500 lock-step steps (overrides ``seconds`` and
-        ``lockstep_steps``).
+        A smoke run: 3 s real time, 500 lock-step steps and ping-pong round trips (overrides
+        ``seconds``, ``lockstep_steps`` and ``pingpong_round_trips``).
     domain : int, optional
         ROS domain id (default ``ROS_DOMAIN_ID``, else 42).
     keep_logs : path, optional
@@ -1071,20 +1152,32 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
     probe_loop : bool
         False: no probe on the 1 kHz topics (only the nodes' own figures; shows what the
         probe costs the loop).
+    pingpong_round_trips : int, optional
+        Timed round trips of each ping-pong set-up (default ``lockstep_steps``).
+    phases : sequence of str
+        Which of :data:`PHASES` to run (``realtime``, ``floor``, ``lockstep``); default all.
 
     Returns
     -------
     dict
-        ``{'realtime': {'echo': {...}, 'controller': {...}}, 'lockstep': {'echo', 'controller'},
+        ``{'realtime': {'echo': {...}, 'controller': {...}}, 'transport_floor':
+        {'cross_process': {...}, 'one_process': {...}}, 'lockstep': {'echo', 'controller'},
         'vs_floor': {...}, 'targets', 'load_start', 'load_end', 'domain', 'seconds', ...}``.
         A phase that fails has an ``'error'`` entry (and its nodes' log tails).
     """
     if quick:
         seconds, lockstep_steps, warmup = 3.0, 500, 1.0
+        pingpong_round_trips = 500
     if long:
         seconds = max(float(seconds), 62.0 - warmup)
-    if seconds <= 0 or lockstep_steps < 1:
-        raise ValueError('seconds and lockstep_steps must be positive')
+    if pingpong_round_trips is None:
+        pingpong_round_trips = lockstep_steps
+    phases = tuple(phases)
+    unknown = [p for p in phases if p not in PHASES]
+    if unknown:
+        raise ValueError(f'unknown phase(s) {unknown}: expected some of {", ".join(PHASES)}')
+    if seconds <= 0 or lockstep_steps < 1 or pingpong_round_trips < 1:
+        raise ValueError('seconds, lockstep_steps and pingpong_round_trips must be positive')
     domain_id, lease = choose_domain(domain)
     tmp = None
     if keep_logs:
@@ -1095,20 +1188,26 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         log_root = Path(tmp)
     out: dict = {'seconds': float(seconds), 'warmup': float(warmup),
                  'lockstep_steps': int(lockstep_steps), 'law': law, 'long': bool(long),
-                 'probe_loop': bool(probe_loop),
+                 'probe_loop': bool(probe_loop), 'phases': list(phases),
+                 'pingpong_round_trips': int(pingpong_round_trips),
                  'domain': domain_id, 'domain_lease': lease is not None,
                  'load_start': load_average(), 'python': platform.python_version(),
-                 'targets': TARGETS, 'realtime': {}, 'lockstep': {}}
+                 'targets': TARGETS, 'realtime': {}, 'transport_floor': {}, 'lockstep': {}}
     rss_times = (10.0, 60.0)
     try:
-        for target in ('echo', 'controller'):
+        for target in ('echo', 'controller') if 'realtime' in phases else ():
             d = log_root / f'realtime_{target}'
             d.mkdir(parents=True, exist_ok=True)
             r = _attempt(lambda: realtime_phase(target, seconds, warmup, domain_id, d, law=law,
                                                 rss_times=rss_times, probe_loop=probe_loop))
             _add_plant_latency(r)
             out['realtime'][target] = r
-        for target in ('echo', 'controller'):
+        if 'floor' in phases:   # right before lock-step: the floors of the same minutes
+            d = log_root / 'transport_floor'
+            d.mkdir(parents=True, exist_ok=True)
+            out['transport_floor'] = _attempt(
+                lambda: transport_floor_phase(pingpong_round_trips, domain_id, d))
+        for target in LOCKSTEP_TARGETS if 'lockstep' in phases else ():
             d = log_root / f'lockstep_{target}'
             d.mkdir(parents=True, exist_ok=True)
             out['lockstep'][target] = _attempt(
@@ -1118,7 +1217,7 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
     out['load_end'] = load_average()
-    out['vs_floor'] = compare(out['realtime'], out['lockstep'])
+    out['vs_floor'] = compare(out['realtime'], out['lockstep'], out['transport_floor'])
     if keep_logs:
         out['logs'] = str(log_root)
     if verbose:
@@ -1137,6 +1236,8 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
     c = res.get('realtime', {}).get('controller', {})
     v = res.get('vs_floor', {})
     meets = v.get('meets_targets', {})
+    if not (e or c):                # the real-time phase was not run
+        return lockstep_rows(res)
 
     def ok(key):
         m = meets.get(key)
@@ -1211,12 +1312,57 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
         elif isinstance(rc, dict):
             rows.append((f'RSS {label} at end MB', _f(rc.get('end')),
                          _f(re_.get('end') if isinstance(re_, dict) else None), '', ''))
+    rows += lockstep_rows(res)
+    return rows
+
+
+#: names of the lock-step floors in the table
+_FLOOR_NAMES = {'echo': 'echo', 'pingpong_cross_process': 'bare ping-pong (cross-process)',
+                'pingpong_one_process': 'bare ping-pong (one process)'}
+
+
+def lockstep_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
+    """The lock-step rows: controller, echo, and the bare ping-pong floors of the same run.
+
+    The controller's row carries the target and the floors of this run it lies above (no
+    node can beat the bare round trip of its own set-up).
+    """
+    v = res.get('vs_floor', {})
+    meets = v.get('meets_targets', {})
     lc = res.get('lockstep', {}).get('controller', {})
     le = res.get('lockstep', {}).get('echo', {})
-    rows.append(('lock-step steps/s', _f(lc.get('steps_per_s'), '{:.0f}'),
-                 _f(le.get('steps_per_s'), '{:.0f}'),
-                 f"x{_f(v.get('lockstep_ratio'), '{:.2f}')}",
-                 f">= {TARGETS['lockstep_steps_per_s']:.0f}" + ok('lockstep_steps_per_s')))
+    fl = res.get('transport_floor', {}) or {}
+    m = meets.get('lockstep_steps_per_s')
+    target = f">= {TARGETS['lockstep_steps_per_s']:.0f}" + (
+        '' if m is None else (' ok' if m else ' MISSED'))
+    above = v.get('lockstep_target_above')
+    floors = v.get('lockstep_floors_per_s', {})
+    if above:
+        target += '; target above the ' + ', '.join(
+            f'{_FLOOR_NAMES.get(k, k)} floor ({_f(floors.get(k), "{:.0f}")}/s)' for k in above)
+    elif above is not None and floors:
+        target += '; below every floor of this run'
+    rows = [('lock-step steps/s: controller', _f(lc.get('steps_per_s'), '{:.0f}'), '',
+             f"x{_f(v.get('lockstep_ratio'), '{:.2f}')} of echo", target),
+            ('lock-step steps/s: echo', '', _f(le.get('steps_per_s'), '{:.0f}'), '', '')]
+    lcomp = res.get('lockstep', {}).get('composed', {})
+    if lcomp:
+        mc = meets.get('lockstep_composed_steps_per_s')
+        rows.append(('lock-step steps/s: composed (one process)',
+                     _f(lcomp.get('steps_per_s'), '{:.0f}'), '',
+                     f"x{_f(v.get('lockstep_composed_vs_pingpong_one_process_ratio'), '{:.2f}')}"
+                     ' of one-process ping-pong',
+                     f">= {TARGETS['lockstep_steps_per_s']:.0f}" +
+                     ('' if mc is None else (' ok' if mc else ' MISSED'))))
+    for key, label in (('cross_process', 'cross-process'), ('one_process', 'one process')):
+        f = fl.get(key) or {}
+        rtt = f.get('rtt_us') or {}
+        vs = (f"lock-step x{_f(v.get(f'lockstep_vs_pingpong_{key}_ratio'), '{:.2f}')}"
+              f" (echo x{_f(v.get(f'lockstep_echo_vs_pingpong_{key}_ratio'), '{:.2f}')})")
+        rows.append((f'bare ping-pong ({label}) round trips/s', '',
+                     _f(f.get('round_trips_per_s'), '{:.0f}'), vs if f else '', ''))
+        rows.append((f'bare ping-pong ({label}) RTT p50/p99 us', '',
+                     f"{_f(rtt.get('p50'))} / {_f(rtt.get('p99'))}", '', ''))
     return rows
 
 
@@ -1224,15 +1370,16 @@ def format_table(res: dict) -> str:
     """The result of :func:`run` as a text table."""
     ls, le = res.get('load_start', {}), res.get('load_end', {})
     lines = [f"ROS loop: {res.get('seconds', 0):g} s real time at 1 kHz (+{res.get('warmup', 0):g}"
-             f" s warm-up) and {res.get('lockstep_steps')} lock-step steps, law "
+             f" s warm-up), {res.get('lockstep_steps')} lock-step steps and "
+             f"{res.get('pingpong_round_trips')} ping-pong round trips, law "
              f"{res.get('law')}, domain {res.get('domain')}; load "
              f"{ls.get('1min')} -> {le.get('1min')} on {ls.get('cpus')} cores"]
     rows = [('metric', 'controller', 'echo floor', 'vs floor', 'target')] + table_rows(res)
     widths = [max(len(r[i]) for r in rows) for i in range(5)]
     for r in rows:
         lines.append('  '.join(s.ljust(w) for s, w in zip(r, widths)).rstrip())
-    for kind in ('realtime', 'lockstep'):
-        for target, r in res.get(kind, {}).items():
+    for kind in ('realtime', 'transport_floor', 'lockstep'):
+        for target, r in (res.get(kind) or {}).items():
             if isinstance(r, dict) and r.get('error'):
                 lines.append(f"{kind} {target}: ERROR {r['error']}")
                 for name, tail in (r.get('logs') or {}).items():
@@ -1258,6 +1405,10 @@ def main(argv=None) -> int:
     ap.add_argument('--seconds', type=float, default=30.0, help='measured real-time seconds')
     ap.add_argument('--warmup', type=float, default=2.0, help='uncounted first seconds')
     ap.add_argument('--lockstep-steps', type=int, default=5000)
+    ap.add_argument('--pingpong', type=int, metavar='N',
+                    help='bare ping-pong round trips per set-up (default: --lockstep-steps)')
+    ap.add_argument('--phases', default=','.join(PHASES),
+                    help=f'comma-separated subset of {",".join(PHASES)} (default all)')
     ap.add_argument('--long', action='store_true', help='>= 62 s runs, RSS at 10 s vs 60 s')
     ap.add_argument('--quick', action='store_true', help='smoke run (3 s, 500 steps)')
     ap.add_argument('--law', default='arteaga_tang')
@@ -1269,7 +1420,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     res = run(args.seconds, warmup=args.warmup, lockstep_steps=args.lockstep_steps,
               long=args.long, law=args.law, domain=args.domain, keep_logs=args.keep_logs,
-              quick=args.quick, probe_loop=not args.no_probe)
+              quick=args.quick, probe_loop=not args.no_probe,
+              pingpong_round_trips=args.pingpong,
+              phases=[p.strip() for p in args.phases.split(',') if p.strip()])
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(_clean(res), indent=2))

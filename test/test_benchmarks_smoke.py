@@ -125,7 +125,7 @@ def test_ros_loop_results_have_both_targets(quick_results):
         assert {'sim_plant', target, 'probe'} <= set(r['cpu_percent'])
         assert {'sim_plant', target} <= set(r['rss_mb'])
         assert {'1min', 'cpus'} <= set(r['load_start'])
-    for target in ('echo', 'controller'):
+    for target in ('echo', 'controller', 'composed'):
         r = ros['lockstep'][target]
         _no_error(r, f'lockstep {target}')
         assert set(r['exit_codes'].values()) == {0}
@@ -133,6 +133,36 @@ def test_ros_loop_results_have_both_targets(quick_results):
         assert r['steps_per_s'] is not None
     assert {'latency_probe_p50_over_floor_ms', 'lockstep_ratio', 'meets_targets'} \
         <= set(ros['vs_floor'])
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.ros
+@pytest.mark.slow
+def test_transport_floor_measured_in_the_same_run(quick_results):
+    """The bare ping-pong floors (pingpong.py) ran next to lock-step, every answer matched."""
+    doc, stdout = quick_results
+    ros = doc['results']['ros']['result']
+    floor = ros['transport_floor']
+    _no_error(floor, 'transport_floor')
+    for setup, procs in (('cross_process', {'ping', 'pong'}), ('one_process', {'ping'})):
+        r = floor[setup]
+        _no_error(r, f'transport_floor {setup}')
+        assert r['exit_codes'] == dict.fromkeys(procs, 0)
+        assert r['round_trips'] == ros['pingpong_round_trips'] > 0
+        assert r['answers'] >= r['round_trips'] + r['warmup']
+        assert r['wrong_answers'] == 0
+        assert r['rtt_us']['n'] == r['round_trips']
+        assert r['round_trips_per_s'] is not None
+        assert {'1min', 'cpus'} <= set(r['load_start'])
+    v = ros['vs_floor']
+    assert {'echo', 'pingpong_cross_process', 'pingpong_one_process'} \
+        <= set(v['lockstep_floors_per_s'])
+    assert isinstance(v['lockstep_target_above'], list)
+    for label in ('lock-step steps/s: controller', 'lock-step steps/s: echo',
+                  'lock-step steps/s: composed (one process)',
+                  'bare ping-pong (cross-process) round trips/s',
+                  'bare ping-pong (one process) round trips/s'):
+        assert label in stdout
 
 
 @pytest.mark.timeout(300)
