@@ -335,7 +335,8 @@ def run(quick: bool = False, duration: float | None = None, steps: int | None = 
         raise ValueError(f'duration must be > 0 and steps >= 1, got {duration}, {steps}')
     res = {'load_start': load_average(), 'python': platform.python_version(),
            'numpy': np.__version__, 'machine': platform.machine(), 'duration_s': duration,
-           'steps': steps, 'jit_env': os.environ.get('ADAPTIVE_CONTROL_JIT', ''), 'backend': jit.backend()}
+           'steps': steps, 'jit_env': os.environ.get(jit.JIT_ENV, ''),
+           'backend': jit.backend()}
     p_ctrl, p_plant, arm, traj = _setup()
     sim = bench_simulator(duration, laws, p_ctrl, p_plant)
     runs = sim.pop('_runs')
