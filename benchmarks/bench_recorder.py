@@ -282,7 +282,9 @@ def bag_size(sim_seconds: float, domain: int, work: Path, law: str = 'arteaga_ta
         res['topics'] = meta.get('topics', {})
         cd = meta.get('custom_data', {})
         res['dropped_stamp_gaps'] = _int(cd.get('dropped_stamp_gaps'))
-        res['dropped_message_lost_events'] = _int(cd.get('dropped_message_lost_events'))
+        lost = cd.get('dropped_message_lost_events')
+        # an integer, or 'not counted' (the recorder's count_lost_events is off by default)
+        res['dropped_message_lost_events'] = lost if _int(lost) is None else _int(lost)
         # per JointState stream: only /joint_states is complete by design (the controller's
         # ~/reference skips the states the controller skipped or lost)
         res['stamp_gaps'] = {k[len('stamp_gaps'):]: v for k, v in cd.items()

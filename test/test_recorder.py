@@ -74,11 +74,14 @@ def test_round_trip_at_1khz_and_a_late_topic(launch, ros_node, tmp_path):
           f' bytes')
 
 
-def test_lost_messages_are_counted(launch, ros_node, tmp_path):
+@pytest.mark.parametrize('lost_events', [False, True], ids=['stamp-gaps', 'with-lost-events'])
+def test_lost_messages_are_counted(launch, ros_node, tmp_path, lost_events):
     """Freeze the recorder (SIGSTOP) for 1.5 s while depth-10 publishers go on at 1 kHz: the
-    samples it misses are gone for good; the bag and the recorder's report account for them."""
+    samples it misses are gone for good; the bag and the recorder's report account for them.
+    The middleware's message-lost events are counted only when asked for
+    (``count_lost_events``); otherwise the metadata says so instead of a 0."""
     bag = tmp_path / 'bag'
-    rec = _recorder(launch, bag)
+    rec = _recorder(launch, bag, f'count_lost_events:={str(lost_events).lower()}')
     pubs = control_publishers(ros_node)            # QOS_CONTROL: KEEP_LAST 10
     assert wait_recorder_subscribed(ros_node, pubs), rec.output()
     n = 4000
@@ -101,6 +104,12 @@ def test_lost_messages_are_counted(launch, ros_node, tmp_path):
     meta = read_metadata(bag)
     assert meta.custom_data['dropped_stamp_gaps'] == str(lost)
     assert f'stamp gaps missing {lost}' in rec.output()
+    events = meta.custom_data['dropped_message_lost_events']
+    if lost_events:
+        assert events.isdigit(), events
+    else:
+        assert events == 'not counted'
+        assert 'message-lost not counted' in rec.output()
     print(f'\nrecorder frozen 1.5 s at 1 kHz: {lost} states lost, all {lost} counted by stamp '
           f"gaps; message-lost events: {meta.custom_data['dropped_message_lost_events']}")
 

@@ -18,7 +18,12 @@ Lost messages are counted two ways, logged at the end and stored in ``metadata.y
   sample ``k`` with ``k * period``, so a jump of ``n`` periods means ``n - 1`` lost states);
   the first stamp is reported too (> 0: the subscription matched after the stream began);
 - ``message_lost``: the middleware's message-lost events of each subscription (Fast DDS
-  reports the samples a reliable writer no longer had when the recorder asked for them).
+  reports the samples a reliable writer no longer had when the recorder asked for them),
+  only with ``count_lost_events: true``. Off by default: with these event callbacks
+  registered, rclpy 7.1's EventsExecutor hangs under overload (at 20 000 msg/s into one
+  subscription the recorder stopped receiving and ignored SIGINT in 3 of 3 runs, blocked in
+  ``EventHandler.take_data``; 0 of 3 without them, which also recorded 50 % more of the
+  overload). ``metadata.yaml`` then says ``dropped_message_lost_events: not counted``.
 
 Receive-side sequence numbers are not available: rclpy 7.1's EventsExecutor fails on
 callbacks that take a MessageInfo (SystemError), so the message info is not requested. The
@@ -27,7 +32,7 @@ in the queues (see :meth:`RecorderNode._sweep`).
 
 Parameters: ``output`` (bag directory, required; refused if it exists unless ``overwrite``),
 ``topics`` (string list), ``overwrite`` (bool), ``chunk_duration`` (s, <= 1),
-``compression`` (none | lz4 | zstd), ``queue_depth``, ``poll_period``.
+``compression`` (none | lz4 | zstd), ``queue_depth``, ``poll_period``, ``count_lost_events``.
 
 Exit codes: 0 after SIGINT/SIGTERM with the bag closed; 2 bad parameters or the bag cannot be
 created (the message names the path); 1 the bag could not be written (e.g. disk full: the file
@@ -104,6 +109,7 @@ class RecorderNode(Node):
             raise ValueError(f"parameter 'poll_period': must be > 0, got {p['poll_period']}")
         self.wanted = [self.resolve_topic_name(t) for t in p['topics']]
         self.queue_depth = int(p['queue_depth'])
+        self.count_lost_events = bool(p['count_lost_events'])
         self.gap_topics = {self.resolve_topic_name(t) for t in p['gap_topics']}
         try:
             self.bag = BagWriter(p['output'], overwrite=p['overwrite'],
@@ -133,6 +139,8 @@ class RecorderNode(Node):
             'compression': ('none', 'chunk compression: none | lz4 | zstd'),
             'queue_depth': (10000, 'KEEP_LAST depth of every subscription'),
             'poll_period': (0.1, 'look for new topics this often (s)'),
+            'count_lost_events': (False, "count the middleware's message-lost events (rclpy "
+                                  "7.1's EventsExecutor can hang with them under overload)"),
         }
         out = {}
         self.declare_parameter('topics', list(DEFAULT_TOPICS), string_array)
@@ -193,7 +201,8 @@ class RecorderNode(Node):
             self._on_write_error(exc)
             return
         topic = _Topic(name, type_name)
-        events = SubscriptionEventCallbacks(message_lost=self._lost_callback(topic))
+        events = (SubscriptionEventCallbacks(message_lost=self._lost_callback(topic))
+                  if self.count_lost_events else None)
         topic.callback = self._message_callback(topic)
         topic.subscription = self.create_subscription(
             msg_type, name, topic.callback, request_qos(offers, self.queue_depth),
@@ -292,9 +301,10 @@ class RecorderNode(Node):
         report = self.drop_report()
         missing = sum(e.get('stamp_gaps', {}).get('missing', 0) for name, e in report.items()
                       if name in self.gap_topics)
-        lost = sum(e['message_lost'] for e in report.values())
+        lost = (str(sum(e['message_lost'] for e in report.values()))
+                if self.count_lost_events else 'not counted')
         data = {'recorder': 'adaptive_control', 'dropped_stamp_gaps': str(missing),
-                'dropped_message_lost_events': str(lost),
+                'dropped_message_lost_events': lost,
                 'swept_messages': str(sum(e['swept'] for e in report.values())),
                 'recorded_for_s': f'{time.monotonic() - self._t_start:.3f}'}
         for name, e in report.items():
@@ -341,9 +351,9 @@ class RecorderNode(Node):
             gaps = e.get('stamp_gaps')
             extra = (f", stamp gaps missing {gaps['missing']}, first stamp "
                      f"{gaps['first_ns'] * 1e-9:.6f} s" if gaps and gaps['count'] else '')
+            lost = e['message_lost'] if self.count_lost_events else 'not counted'
             lines.append(f"  {name}: received {e['received']}, written {e['written']}, "
-                         f"message-lost {e['message_lost']}{extra}, taken by the sweep "
-                         f"{e['swept']}")
+                         f"message-lost {lost}{extra}, taken by the sweep {e['swept']}")
         self._log('info', '\n'.join(lines))
         return self.exit_code
 
