@@ -21,7 +21,7 @@ import harness
 
 ROOT = Path(__file__).resolve().parent.parent
 PKG = 'adaptive_control'
-EXECUTABLES = ('controller', 'sim_plant', 'recorder', 'replay', 'adaptive-control')
+EXECUTABLES = ('controller', 'sim_plant', 'composed', 'recorder', 'replay', 'adaptive-control')
 IGNORE = shutil.ignore_patterns('.venv', '.git', 'build', 'install', 'log', 'out', '*.egg-info',
                                 '__pycache__', '.pytest_cache', '*.pyc')
 
