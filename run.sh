@@ -38,7 +38,7 @@ flock 9
 req_sum=$(cat requirements.txt constraints.txt | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$venv/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
   log "installing pinned dependencies (first run takes about a minute)"
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "pip==26.3"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
   echo "$req_sum" > "$venv/.requirements.sha256"
 fi
