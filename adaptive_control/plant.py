@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import jit
-from .jit import JIT_ENV  # noqa: F401  (re-exported: the switch's name)
 from .model import ArmParams, rk4_hold
 
 NS_PER_S = 1_000_000_000

@@ -5,13 +5,13 @@ process (ROS 2 composition; in rclpy, several nodes on one executor, as in ros2/
 ``examples_rclpy_executors/composed.py``). A message between them then crosses no process
 boundary: Fast DDS delivers it inside the process, with no socket and no context switch.
 Between two processes the bare round trip alone (2 cores, rclpy 7.1 wheels) caps lock-step
-below 3000 steps/s with no work at all (``benchmarks/pingpong.py`` measures both). Other nodes (a recorder, a probe) still see every message
-on the graph.
+below 3000 steps/s with no work at all (``benchmarks/pingpong.py`` measures both). Other
+nodes (a recorder, a probe) still see every message on the graph.
 
 The plant drives the loop (its ``run``); the controller's callbacks run inside the plant's
-``spin_once`` calls, and when the plant waits for a torque in vain the controller's state
-queue is swept too (the EventsExecutor sometimes misses an event, see
-:func:`~adaptive_control.nodes.common.sweep`) and its watchdog checked. When the plant is
+``spin_once`` calls, and when the plant waits for a torque in vain it calls the controller's
+:meth:`~adaptive_control.nodes.controller.AdaptiveControllerNode.idle` (states the
+EventsExecutor missed are taken, the watchdog is checked). When the plant is
 done (``duration``) the process exits with the plant's code; SIGINT/SIGTERM stop both nodes
 cleanly (exit 0).
 
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import run_node_with_loop, sweep
+from .common import run_node_with_loop
 
 NODE_NAMES = ('adaptive_controller', 'sim_plant')
 
@@ -45,13 +45,7 @@ def main(args=None) -> int:
 
     def plant():
         node = SimPlantNode()
-        ctl = nodes['controller']
-
-        def idle() -> None:
-            sweep(ctl.state_sub, ctl._on_state)
-            ctl.check_watchdog()
-
-        node.idle_hooks.append(idle)
+        node.idle_hooks.append(nodes['controller'].idle)
         return node
 
     return run_node_with_loop([controller, plant], args, node_name=NODE_NAMES, graceful=True)

@@ -704,11 +704,19 @@ class AdaptiveControllerNode(Node):
                 n0 = self._callbacks
                 executor.spin_once(timeout_sec=self._poll_timeout())
                 if self._callbacks == n0:
-                    sweep(self.state_sub, self._on_state)
-                self.check_watchdog()
+                    self.idle()
+                else:
+                    self.check_watchdog()
         finally:
             executor.remove_node(self)
         return 0
+
+    def idle(self) -> None:
+        """When a wait saw no state: take the states waiting without an executor event (see
+        :func:`~adaptive_control.nodes.common.sweep`), then check the watchdog. Called by
+        :meth:`run`, and by the plant's loop when both run in one process (``composed``)."""
+        sweep(self.state_sub, self._on_state)
+        self.check_watchdog()
 
     # --- diagnostics ------------------------------------------------------------------------
     def safety_state(self) -> str:
