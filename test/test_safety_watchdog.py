@@ -135,8 +135,10 @@ def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ro
     assert 5.0 <= own_ms < 500.0
     print(f'\nwatchdog (5 ms): safe torque received {reaction_ms:.1f} ms after the last state '
           f'was published; the controller measured {own_ms:.2f} ms since its last valid state')
+    # resumed: a status that is not STALE follows (not necessarily the next one: a periodic
+    # report may fall inside the 60 ms silence and say STALE once more before the resume)
     later = [x for x in _safety(diags) if x[0] > stale[0][0]]
-    assert later and later[0][3]['state'] != 'STALE', later[:1]   # resumed
+    assert any(x[3]['state'] != 'STALE' for x in later), later
 
     # the first answer after the gap: estimate kept, dt = 0, the torque of a fresh law there
     labels = labels_of(internals[0].layout)
