@@ -32,8 +32,10 @@ PACKAGE = 'adaptive_control'
 #: a test on one of these could see a stray node (seen: a foreign subscriber let the plant
 #: start before the test's own reader had matched)
 MANUAL_DOMAIN_IDS = frozenset([42, *range(10, 60)])
-#: domain ids handed to tests: 1..101 without the manual ones
-DOMAIN_IDS = tuple(d for d in range(1, 102) if d not in MANUAL_DOMAIN_IDS)
+#: domain ids handed to tests: 1..200 without the manual ones (150 ids). A test's domain
+#: comes round again only after 149 other tests, so what a killed participant left on that
+#: graph (its endpoints stay until its lease expires) has most likely expired by then.
+DOMAIN_IDS = tuple(d for d in range(1, 201) if d not in MANUAL_DOMAIN_IDS)
 _counter = itertools.count()
 _LOCK_DIR = Path(tempfile.gettempdir()) / 'adaptive_control_test_domains'
 

@@ -41,7 +41,7 @@ def test_domain_ids_are_unique_and_valid():
     try:
         ids = [lease.domain_id for lease in leases]
         assert len(set(ids)) == 5
-        assert all(1 <= d <= 101 and d not in harness.MANUAL_DOMAIN_IDS for d in ids)
+        assert all(1 <= d <= 200 and d not in harness.MANUAL_DOMAIN_IDS for d in ids)
         assert 42 not in harness.DOMAIN_IDS and 17 not in harness.DOMAIN_IDS
     finally:
         for lease in leases:
