@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 from ..jit import lapack_symbol, njit, pointer
+from .arteaga_tang import _outward_root
 
 # scal
 SC_DT, SC_VC, SC_LAM1, SC_LAM2, SC_KP1, SC_KP2, SC_LF = 0, 1, 2, 3, 4, 5, 6
@@ -94,18 +95,8 @@ def clip01(x):
     return x if (x <= 1.0 or x != x) else 1.0
 
 
-@njit
-def outward_root(x0, delta, kappa, edge, outer):
-    """:func:`adaptive_control.laws.arteaga_tang._outward_root`, the same arithmetic."""
-    width = edge - outer
-    x = x0 + delta
-    if (x - edge) * width >= 0.0:
-        return x
-    c = delta * kappa / width
-    x = (x0 + delta - c * edge) / (1.0 - c)
-    if (x - outer) * width >= 0.0:
-        return x
-    return x0 + delta * (1.0 - kappa)
+#: :func:`adaptive_control.laws.arteaga_tang._outward_root`, the same function compiled
+outward_root = njit(_outward_root)
 
 
 @njit
