@@ -31,7 +31,6 @@ import json
 import math
 import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -40,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ros import (Proc, _attempt, _clean, choose_domain, cpu_percent,  # noqa: E402
                        executable, load_average, params_file, release_domain, ros_env)
 
-from common import fmt  # noqa: E402
+from common import fmt, work_dir  # noqa: E402
 
 
 TOPIC = '/bench/joint_states'
@@ -324,13 +323,7 @@ def run(rates=DEFAULT_RATES, step_seconds: float = 3.0, pause: float = 1.0,
     if not rates or min(rates) <= 0 or step_seconds <= 0 or sim_seconds <= 0:
         raise ValueError('rates, step_seconds and sim_seconds must be positive')
     domain_id, lease = choose_domain(domain)
-    tmp = None
-    if keep_logs:
-        work = Path(keep_logs)
-        work.mkdir(parents=True, exist_ok=True)
-    else:
-        tmp = tempfile.mkdtemp(prefix='bench_recorder_')
-        work = Path(tmp)
+    work, tmp = work_dir(keep_logs, 'bench_recorder_')
     out: dict = {'domain': domain_id, 'load_start': load_average()}
     try:
         for key, fn in (('throughput', lambda: throughput(rates, step_seconds, pause,

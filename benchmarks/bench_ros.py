@@ -97,7 +97,7 @@ import psutil
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pingpong  # noqa: E402
-from common import fmt, load_average  # noqa: E402
+from common import fmt, load_average, work_dir  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
 from harness import RosProcess, ros_env  # noqa: E402,F401  (the test suite's harness)
@@ -1179,13 +1179,7 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
     if seconds <= 0 or lockstep_steps < 1 or pingpong_round_trips < 1:
         raise ValueError('seconds, lockstep_steps and pingpong_round_trips must be positive')
     domain_id, lease = choose_domain(domain)
-    tmp = None
-    if keep_logs:
-        log_root = Path(keep_logs)
-        log_root.mkdir(parents=True, exist_ok=True)
-    else:
-        tmp = tempfile.mkdtemp(prefix='bench_ros_')
-        log_root = Path(tmp)
+    log_root, tmp = work_dir(keep_logs, 'bench_ros_')
     out: dict = {'seconds': float(seconds), 'warmup': float(warmup),
                  'lockstep_steps': int(lockstep_steps), 'law': law, 'long': bool(long),
                  'probe_loop': bool(probe_loop), 'phases': list(phases),

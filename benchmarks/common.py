@@ -1,8 +1,10 @@
-"""Helpers every benchmark script shares: the machine's load and number formatting."""
+"""Helpers every benchmark script shares: the machine's load, number formatting, work dirs."""
 from __future__ import annotations
 
 import math
 import os
+import tempfile
+from pathlib import Path
 
 
 def load_average() -> dict:
@@ -19,3 +21,15 @@ def fmt(v, spec: str = '{:.1f}') -> str:
     except (TypeError, ValueError):
         return '-'
     return spec.format(v) if math.isfinite(v) else '-'
+
+
+def work_dir(keep, prefix: str) -> tuple[Path, str | None]:
+    """Where a benchmark writes its logs and bags: ``keep`` (created) if given, else a new
+    temporary directory. Returns ``(path, temporary)``; ``temporary`` (None when ``keep`` was
+    given) is for the caller to remove at the end."""
+    if keep:
+        path = Path(keep)
+        path.mkdir(parents=True, exist_ok=True)
+        return path, None
+    tmp = tempfile.mkdtemp(prefix=prefix)
+    return Path(tmp), tmp
