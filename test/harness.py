@@ -388,3 +388,16 @@ def call_service(node, srv_type, name: str, request, timeout: float = 10.0):
         return future.result()
     finally:
         node.destroy_client(client)
+
+
+def assert_params_file_rejected(launch, exe: str, path, needles) -> None:
+    """``exe --ros-args --params-file path`` exits 2 at start-up with an ``error:`` line that
+    names the file and every one of ``needles``, and no traceback."""
+    proc = launch(exe, '--ros-args', '--params-file', str(path), name=exe)
+    code = proc.wait(30)
+    out = proc.output()
+    assert code == 2, out
+    assert 'error:' in out and str(path) in out, out
+    for needle in needles:
+        assert needle in out, out
+    assert 'Traceback' not in out, out

@@ -179,14 +179,7 @@ BAD_FILES = [
 def test_bad_params_file_fails_at_startup(launch, tmp_path, exe, text, needles):
     path = tmp_path / 'bad.yaml'
     path.write_text(text)
-    proc = launch(exe, '--ros-args', '--params-file', str(path), name=exe)
-    code = proc.wait(30)
-    out = proc.output()
-    assert code == 2, out
-    assert 'error:' in out and str(path) in out, out
-    for needle in needles:
-        assert needle in out, out
-    assert 'Traceback' not in out, out
+    harness.assert_params_file_rejected(launch, exe, path, needles)
 
 
 def test_missing_params_file(launch, tmp_path):

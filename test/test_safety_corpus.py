@@ -326,14 +326,7 @@ PARAM_FILES = [
 def test_malformed_params_file_fails_at_startup(launch, tmp_path, case_id, exe, text, needles):
     path = tmp_path / f'{case_id}.yaml'
     path.write_text(text)
-    proc = launch(exe, '--ros-args', '--params-file', str(path), name=exe)
-    code = proc.wait(30)
-    out = proc.output()
-    assert code == 2, out
-    assert 'error:' in out and str(path) in out, out
-    for needle in needles:
-        assert needle in out, out
-    assert 'Traceback' not in out, out
+    harness.assert_params_file_rejected(launch, exe, path, needles)
 
 
 def test_unknown_parameter_on_the_command_line(launch):
