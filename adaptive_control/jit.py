@@ -62,10 +62,7 @@ def backend() -> str:
 
 def compile_kernel(fn):
     """``fn`` compiled by numba (``nopython``, cached, no GIL), or ``None`` when disabled."""
-    nb = _numba()
-    if nb is None:
-        return None
-    return nb.njit(cache=True, nogil=True)(fn)
+    return njit(fn) if enabled() else None
 
 
 # --- for kernel modules that exist only compiled (imported only when :func:`enabled`) -----------
