@@ -10,6 +10,8 @@ setup(
     version='0.1.0',
     packages=find_packages(include=['adaptive_control', 'adaptive_control.*',
                                     'sim_plant', 'sim_plant.*']),
+    # the shipped inertial-only URDFs (looked up next to the code: adaptive_control.robots)
+    package_data={'adaptive_control.robots': ['data/*.urdf']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
