@@ -99,10 +99,14 @@ def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_con
     return out
 
 
-def merged_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller'
-                  ) -> dict[str, Any]:
-    """Shipped defaults overlaid with ``path`` (which may set only some parameters)."""
-    params = load_params(None, node)
+def merged_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller',
+                  defaults: str | None = None) -> dict[str, Any]:
+    """Shipped defaults overlaid with ``path`` (which may set only some parameters).
+
+    ``defaults`` names the shipped file of defaults in :func:`config_dir` (default:
+    ``paper.yaml``, the paper's arm; ``arm.yaml`` holds gains for any arm).
+    """
+    params = load_params(None if defaults is None else config_dir() / defaults, node)
     if path is not None:
         params.update(load_params(path, node, required=False))
     return params

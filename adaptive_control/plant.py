@@ -1,4 +1,7 @@
-"""The simulated arm: the two-link model integrated with the torque held between samples.
+"""The simulated two-link arm (closed form, compiled) and the time base of nodes and simulator.
+
+The plant interface every arm shares is :class:`adaptive_control.plants.Plant`; this module's
+:class:`Plant` is its closed-form Reyes-Kelly implementation, the ``builtin`` plant of that arm.
 
 Shared by the reference simulator and the ``sim_plant`` node, so a lock-step run through ROS
 and an offline run integrate the very same numbers. Also home of the time base both use:
@@ -18,6 +21,7 @@ import numpy as np
 
 from . import jit
 from .model import ArmParams, rk4_hold
+from .plants.base import Plant as _PlantInterface
 
 NS_PER_S = 1_000_000_000
 
@@ -55,12 +59,12 @@ def stamp_ns(sec: int, nanosec: int) -> int:
     return int(sec) * NS_PER_S + int(nanosec)
 
 
-class Plant:
+class Plant(_PlantInterface):
     """Two-link arm with actuator saturation, integrated by fixed-step RK4.
 
     Parameters
     ----------
-    arm : ArmParams
+    arm : ArmParams or ReyesKelly
         Model parameters (``theta``, ``v_c``, ``tau_max``).
     q0, q_dot0 : (2,) arrays
         Initial state.
@@ -72,19 +76,19 @@ class Plant:
         Clip the commanded torque to ``[-tau_max, tau_max]``.
     """
 
-    def __init__(self, arm: ArmParams, q0=(0.0, 0.0), q_dot0=(0.0, 0.0), substeps: int = 10,
+    kind = 'builtin'
+
+    def __init__(self, arm, q0=(0.0, 0.0), q_dot0=(0.0, 0.0), substeps: int = 10,
                  saturate: bool = True):
-        if int(substeps) < 1:
-            raise ValueError(f"parameter 'substeps': must be >= 1, got {substeps}")
-        self.arm = arm
-        self.theta = tuple(float(v) for v in arm.theta)
-        self.substeps = int(substeps)
-        self.saturate = bool(saturate)
-        self.q = np.array(q0, dtype=float)
-        self.q_dot = np.array(q_dot0, dtype=float)
-        self.tau_applied = np.zeros(2)
-        self._tau_max = tuple(float(v) for v in np.broadcast_to(arm.tau_max, (2,)))
-        self._integrate = integrator()
+        from .robots.reyes_kelly import ReyesKelly
+
+        model = arm if isinstance(arm, ReyesKelly) else ReyesKelly(
+            arm.theta, arm.v_c, np.broadcast_to(arm.tau_max, (2,)), arm.joint_names)
+        self.arm = model.arm
+        self.theta = tuple(float(v) for v in model.theta)
+        self._kernel = integrator()
+        super().__init__(model, q0, q_dot0, substeps, saturate)
+        self._tau_max = tuple(float(v) for v in model.tau_max)
 
     def set_theta(self, theta) -> None:
         """Change the true parameters (e.g. a payload step) from now on."""
@@ -125,8 +129,11 @@ class Plant:
         q1, q2 = self.q.tolist()
         v1, v2 = self.q_dot.tolist()
         q1, q2, v1, v2 = float(q1), float(q2), float(v1), float(v2)   # (q may be set as ints)
-        q1, q2, v1, v2 = self._integrate(self.theta, float(self.arm.v_c), tau_t,
-                                         dt / self.substeps, self.substeps, q1, q2, v1, v2)
+        q1, q2, v1, v2 = self._kernel(self.theta, float(self.arm.v_c), tau_t,
+                                      dt / self.substeps, self.substeps, q1, q2, v1, v2)
         self.q = np.array([q1, q2])
         self.q_dot = np.array([v1, v2])
         return tau_a
+
+    def _integrate(self, tau, dt: float) -> None:   # (step() above integrates directly)
+        raise NotImplementedError

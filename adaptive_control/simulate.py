@@ -1,4 +1,5 @@
-"""Reference closed-loop simulator: the two-link arm and one adaptive law, without ROS.
+"""Reference closed-loop simulator: an arm (any :class:`~adaptive_control.robots.RobotModel`)
+and one adaptive law, without ROS.
 
 Two modes:
 
@@ -8,12 +9,17 @@ Two modes:
   saturation) for one period, integrated by :class:`~adaptive_control.plant.Plant`. A lock-step
   run through ROS reproduces these numbers to round-off.
 - **continuous**: plant and law states in one ``scipy.integrate.solve_ivp`` (the paper's
-  simulation as published); the output is sampled at ``rate``.
+  simulation as published); the output is sampled at ``rate``. The plant is the model's own
+  forward dynamics.
+
+The plant of the sampled mode is one of :data:`~adaptive_control.plants.PLANT_KINDS`
+(``builtin``: the model's own dynamics; ``pinocchio``; ``mujoco``), saturating at the arm's
+effort limits when ``saturate`` is set.
 
 Command line (also ``adaptive-control simulate``)::
 
-    python -m adaptive_control.simulate --law arteaga_tang --duration 10 --rate 1000 --out DIR
-        [--continuous] [--saturate] [--params FILE.yaml]
+    python -m adaptive_control.simulate --robot reyes_kelly --plant builtin --law arteaga_tang
+        --duration 10 --rate 1000 --out DIR [--continuous] [--saturate] [--params FILE.yaml]
 
 writes ``DIR/timeseries.csv``, ``DIR/summary.json`` (metrics) and ``DIR/fig1.png``.
 """
@@ -28,33 +34,60 @@ from pathlib import Path
 
 import numpy as np
 
-from .laws import LAW_NAMES, make_law
-from .model import ArmParams, forward_dynamics
+from .laws import LAW_NAMES, AdaptiveLaw, make_law
 from .params import as_vector, merged_params
-from .plant import Plant, period_ns, seconds
+from .plant import period_ns, seconds
+from .plants import make_plant
 from .run import Run
 from .trajectory import Trajectory
 
 
-def load_setup(params_file=None):
-    """Controller and plant parameters (flat dicts) from a params file over the defaults."""
-    return (merged_params(params_file, 'adaptive_controller'),
-            merged_params(params_file, 'sim_plant'))
+def load_setup(params_file=None, robot: str = 'reyes_kelly'):
+    """Controller and plant parameters (flat dicts) from a params file over the defaults.
+
+    The defaults are ``config/paper.yaml`` for the paper's arm and ``config/arm.yaml`` (gains
+    for any arm; bounds, trajectory and initial state from the model) for every other robot.
+    """
+    default = None if robot == 'reyes_kelly' else 'arm.yaml'
+    return (merged_params(params_file, 'adaptive_controller', default),
+            merged_params(params_file, 'sim_plant', default))
 
 
-def simulate(law_name: str, params: dict | None = None, duration: float = 10.0,
+def setup_model(robot, params: dict):
+    """The robot model for ``robot`` (a name, a path or a RobotModel); for the paper's arm its
+    parameters come from ``params`` (``model.theta``, ``model.v_c``, ``tau_max``)."""
+    from .robots import RobotModel, load
+    from .robots.reyes_kelly import ReyesKelly
+
+    if isinstance(robot, RobotModel):
+        return robot
+    if robot == 'reyes_kelly':
+        return ReyesKelly.from_params(params)
+    return load(robot, v_c=float(params.get('model.v_c', 1e-3)))
+
+
+def simulate(law_name, params: dict | None = None, duration: float = 10.0,
              rate: float = 1000.0, *, saturate: bool = False, continuous: bool = False,
              plant_params: dict | None = None, substeps: int | None = None,
+             robot='reyes_kelly', plant: str = 'builtin', trajectory: Trajectory | None = None,
              rtol: float = 1e-7, atol: float = 1e-9, method: str = 'BDF',
              max_step: float = np.inf) -> Run:
     """Run law ``law_name`` in closed loop with the arm for ``duration`` seconds.
 
     Parameters
     ----------
-    law_name : str
-        One of :data:`~adaptive_control.laws.LAW_NAMES`.
+    law_name : str or AdaptiveLaw
+        One of :data:`~adaptive_control.laws.LAW_NAMES`, or a law object already built for
+        the model (e.g. the canonical form where a fast path exists).
     params, plant_params : dict, optional
-        Flat controller / plant parameters (default: the shipped ``config/paper.yaml``).
+        Flat controller / plant parameters (default: :func:`load_setup` for ``robot``).
+    robot : str or RobotModel
+        ``reyes_kelly`` (default), a shipped robot name, a URDF path, or a model.
+    plant : str
+        ``builtin``, ``pinocchio`` or ``mujoco`` (sampled mode; :func:`~adaptive_control.plants.make_plant`).
+    trajectory : Trajectory, optional
+        Desired trajectory (default: the params' ``trajectory.*``, or for a robot other than
+        the paper's arm without them, :meth:`Trajectory.default_for` the model).
     duration : float
         Simulated time (s); samples at ``t = k / rate`` for ``k = 0 .. round(duration rate)``.
     rate : float
@@ -71,56 +104,82 @@ def simulate(law_name: str, params: dict | None = None, duration: float = 10.0,
         BDF finishes 10 s of any law in well under a minute, LSODA did not finish
         Yao-Tomizuka in 20 minutes.
     """
-    if law_name not in LAW_NAMES:
+    if not isinstance(law_name, AdaptiveLaw) and law_name not in LAW_NAMES:
         raise ValueError(f"unknown law {law_name!r}; choose one of {', '.join(LAW_NAMES)}")
+    robot_name = robot if isinstance(robot, str) else getattr(robot, 'name', '')
     if params is None or plant_params is None:
-        p_ctrl, p_plant = load_setup()
+        p_ctrl, p_plant = load_setup(None, robot_name)
         params = params if params is not None else p_ctrl
         plant_params = plant_params if plant_params is not None else p_plant
-    arm = ArmParams.from_params(plant_params)
-    traj = Trajectory.from_params(params)
-    law = make_law(law_name, params)
-    q0 = np.array(as_vector('q0', plant_params.get('q0', [0.0, 0.0]), 2))
-    q_dot0 = np.array(as_vector('q_dot0', plant_params.get('q_dot0', [0.0, 0.0]), 2))
+    if isinstance(law_name, AdaptiveLaw):
+        law = law_name
+        model = law.model
+    else:
+        model = setup_model(robot, plant_params)
+        law = make_law(law_name, params, model)
+    if trajectory is not None:
+        traj = trajectory
+    elif 'trajectory.k1_deg' in params or model.name == 'reyes_kelly':
+        traj = Trajectory.from_params(params, model.n)
+    else:
+        traj = Trajectory.default_for(model)
+    ref0 = traj.evaluate(0.0).q_d
+    q0 = np.array(as_vector('q0', plant_params['q0'], model.n)) if 'q0' in plant_params \
+        else ref0.copy()
+    q_dot0 = np.array(as_vector('q_dot0', plant_params.get('q_dot0', [0.0] * model.n),
+                                model.n))
     n = int(round(duration * rate)) + 1
     wall = time.perf_counter()
     if continuous:
-        run = _continuous(law, arm, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
+        run = _continuous(law, model, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
                           max_step)
     else:
         sub = int(substeps if substeps is not None else plant_params.get('substeps', 10))
-        run = _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, sub)
-    run.meta.update(law=law_name, rate=rate, duration=duration, saturate=saturate,
-                    mode='continuous' if continuous else 'sampled',
+        sim = make_plant(plant, model, q0, q_dot0, substeps=sub, saturate=saturate)
+        run = _sampled(law, sim, traj, n, rate)
+    run.meta.update(law=law.name, rate=rate, duration=duration, saturate=saturate,
+                    mode='continuous' if continuous else 'sampled', robot=model.name,
+                    plant='model' if continuous else plant,
                     wall_time_s=time.perf_counter() - wall)
     return run
 
 
-def _empty(n, n_signals):
-    return {k: np.zeros((n, 2)) for k in ('q', 'q_dot', 'q_d', 'q_d_dot', 'tau', 'tau_applied')
-            } | {'theta_hat': np.zeros((n, 9)), 'signals': np.zeros((n, n_signals))}
+def _empty(n, law):
+    return {k: np.zeros((n, law.n)) for k in ('q', 'q_dot', 'q_d', 'q_d_dot', 'tau',
+                                              'tau_applied')
+            } | {'theta_hat': np.zeros((n, law.p)), 'signals': np.zeros((n, len(law.signal_names)))}
 
 
-def _make_run(law, arm, t, rows) -> Run:
-    return Run(law=law.name, t=t, q=rows['q'], q_dot=rows['q_dot'], q_d=rows['q_d'],
-               q_d_dot=rows['q_d_dot'], tau=rows['tau'], tau_applied=rows['tau_applied'],
-               theta_hat=rows['theta_hat'], theta=np.array(arm.theta, dtype=float),
-               tau_max=np.array(arm.tau_max, dtype=float),
-               signals={name: rows['signals'][:, i] for i, name in enumerate(law.signal_names)})
+def _make_run(law, model, t, rows) -> Run:
+    run = Run(law=law.name, t=t, q=rows['q'], q_dot=rows['q_dot'], q_d=rows['q_d'],
+              q_d_dot=rows['q_d_dot'], tau=rows['tau'], tau_applied=rows['tau_applied'],
+              theta_hat=rows['theta_hat'], theta=np.array(model.theta, dtype=float),
+              tau_max=np.array(model.tau_max, dtype=float),
+              signals={name: rows['signals'][:, i] for i, name in enumerate(law.signal_names)})
+    _label(run, model)
+    return run
 
 
-def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
-    plant = Plant(arm, q0, q_dot0, substeps=substeps, saturate=saturate)
+def _label(run: Run, model) -> None:
+    """Joint and parameter names of the model on the run (where the run keeps them)."""
+    for attr, value in (('joint_names', model.joint_names), ('param_names', model.param_names)):
+        if hasattr(run, attr):
+            setattr(run, attr, tuple(value))
+
+
+def _sampled(law, plant, traj, n, rate) -> Run:
     T_ns = period_ns(rate)
-    rows = _empty(n, len(law.signal_names))
+    rows = _empty(n, law)
     t = np.zeros(n)
-    effort = np.zeros(2)
+    effort = np.zeros(law.n)
     prev_ns = 0
     # the rows as locals (this loop runs 1000 times per simulated second)
     r_q, r_q_dot, r_q_d, r_q_d_dot = rows['q'], rows['q_dot'], rows['q_d'], rows['q_d_dot']
     r_tau, r_theta, r_sig, r_applied = (rows['tau'], rows['theta_hat'], rows['signals'],
                                         rows['tau_applied'])
     update, evaluate, isfinite = law.update, traj.evaluate, math.isfinite
+    finite = np.isfinite
+    two = law.n == 2
     T = seconds(T_ns)
     for k in range(n):
         ns = k * T_ns
@@ -142,16 +201,22 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
         r_tau[k] = tau
         r_theta[k] = law._theta_hat       # (copied into the row: no need for the copy)
         r_sig[k] = law._signals
-        t1, t2 = tau.tolist()
-        q1, q2 = q.tolist()
-        diverged = not (isfinite(t1) and isfinite(t2) and isfinite(q1) and isfinite(q2))
+        if two:                           # (scalar checks: the two-link loop's hot path)
+            t1, t2 = tau.tolist()
+            q1, q2 = q.tolist()
+            diverged = not (isfinite(t1) and isfinite(t2) and isfinite(q1) and isfinite(q2))
+        else:
+            diverged = not (finite(tau).all() and finite(q).all())
         if not diverged:
             try:
                 effort = plant.step(tau, T)
-                q1, q2 = plant.q.tolist()
-                v1, v2 = plant.q_dot.tolist()
-                diverged = not (isfinite(q1) and isfinite(q2) and isfinite(v1)
-                                and isfinite(v2))
+                if two:
+                    q1, q2 = plant.q.tolist()
+                    v1, v2 = plant.q_dot.tolist()
+                    diverged = not (isfinite(q1) and isfinite(q2) and isfinite(v1)
+                                    and isfinite(v2))
+                else:
+                    diverged = not (finite(plant.q).all() and finite(plant.q_dot).all())
             except (ValueError, OverflowError, ZeroDivisionError):  # math domain error on inf
                 diverged = True
         if diverged:
@@ -165,31 +230,33 @@ def _sampled(law, arm, traj, q0, q_dot0, n, rate, saturate, substeps) -> Run:
         r_applied[k] = effort
     else:
         diverged_at = None
-    run = _make_run(law, arm, t, rows)
+    run = _make_run(law, plant.model, t, rows)
     run.meta['diverged_at'] = diverged_at
     return run
 
 
-def _continuous(law, arm, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
+def _continuous(law, model, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
                 max_step) -> Run:
     from scipy.integrate import solve_ivp
 
+    from .plants import saturate as saturated
+
     law.reset(q0, q_dot0)
     x_law0 = law.ct_initial(q0, q_dot0)
-    theta = tuple(float(v) for v in arm.theta)
-    tau_max = np.asarray(arm.tau_max, dtype=float)
+    tau_max = np.asarray(model.tau_max, dtype=float)
+    nj = model.n
 
     def apply(tau):
-        return np.clip(tau, -tau_max, tau_max) if saturate else tau
+        return saturated(tau, tau_max) if saturate else tau
 
     def rhs(t, x):
-        q, q_dot = x[0:2], x[2:4]
+        q, q_dot = x[0:nj], x[nj:2 * nj]
         ref = traj.evaluate(t)
-        tau_a, x_dot_law = law.ct_rhs(t, x[4:], q, q_dot, ref, apply)
+        tau_a, x_dot_law = law.ct_rhs(t, x[2 * nj:], q, q_dot, ref, apply)
         out = np.empty_like(x)
-        out[0:2] = q_dot
-        out[2:4] = forward_dynamics(theta, q, q_dot, tau_a, arm.v_c)
-        out[4:] = x_dot_law
+        out[0:nj] = q_dot
+        out[nj:2 * nj] = model.forward_dynamics(q, q_dot, tau_a)
+        out[2 * nj:] = x_dot_law
         return out
 
     T = 1.0 / rate
@@ -197,23 +264,23 @@ def _continuous(law, arm, traj, q0, q_dot0, n, rate, saturate, rtol, atol, metho
     x0 = np.concatenate([q0, q_dot0, x_law0])
     sol = solve_ivp(rhs, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval, rtol=rtol,
                     atol=atol, max_step=max_step)
-    rows = _empty(n, len(law.signal_names))
+    rows = _empty(n, law)
     for key in rows:
         rows[key][:] = np.nan
     m = sol.y.shape[1]
     for k in range(m):
         x = sol.y[:, k]
         tk = sol.t[k]
-        q, q_dot = x[0:2], x[2:4]
+        q, q_dot, x_law = x[0:nj], x[nj:2 * nj], x[2 * nj:]
         ref = traj.evaluate(tk)
-        tau_a, _ = law.ct_rhs(tk, x[4:], q, q_dot, ref, apply)
-        tau_cmd, _ = law.ct_rhs(tk, x[4:], q, q_dot, ref, lambda v: v)
+        tau_a, _ = law.ct_rhs(tk, x_law, q, q_dot, ref, apply)
+        tau_cmd, _ = law.ct_rhs(tk, x_law, q, q_dot, ref, lambda v: v)
         rows['q'][k], rows['q_dot'][k] = q, q_dot
         rows['q_d'][k], rows['q_d_dot'][k] = ref.q_d, ref.q_d_dot
         rows['tau'][k], rows['tau_applied'][k] = tau_cmd, tau_a
-        rows['theta_hat'][k] = law.ct_theta_hat(x[4:])
-        rows['signals'][k] = law.ct_signals(tk, x[4:], q, q_dot, ref)
-    run = _make_run(law, arm, t_eval, rows)
+        rows['theta_hat'][k] = law.ct_theta_hat(x_law)
+        rows['signals'][k] = law.ct_signals(tk, x_law, q, q_dot, ref)
+    run = _make_run(law, model, t_eval, rows)
     run.meta.update(solver=method, rtol=rtol, atol=atol, nfev=int(sol.nfev),
                     solver_status=int(sol.status), solver_message=str(sol.message))
     return run

@@ -60,7 +60,7 @@ class Trajectory:
             9.0 * ke1 * ke1, 9.0 * ke2 * ke2))
 
     @classmethod
-    def from_params(cls, p: dict) -> 'Trajectory':
+    def from_params(cls, p: dict, n: int | None = None) -> 'Trajectory':
         """From flat parameters ``trajectory.k1_deg``, ``k2_deg`` (degrees), ``w``, ``k_e``."""
         k1 = as_vector('trajectory.k1_deg', p['trajectory.k1_deg'], 2)
         k2 = as_vector('trajectory.k2_deg', p['trajectory.k2_deg'], 2)

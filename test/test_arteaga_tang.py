@@ -191,8 +191,19 @@ def test_reset_carries_theta_hat(setup):
         law.reset(np.zeros(2), np.zeros(2), theta_hat=[np.nan] * 9)
 
 
-@pytest.mark.parametrize('key', ['arteaga_tang.rho1', 'K_p', 'bounds.M', 'model.v_c'])
+@pytest.mark.parametrize('key', ['arteaga_tang.rho1', 'K_p', 'gamma0'])
 def test_missing_parameter_is_named(setup, key):
     p, _ = setup
     with pytest.raises(ValueError, match=f"'{key}': missing"):
         ArteagaTang.from_params({k: v for k, v in p.items() if k != key})
+
+
+def test_absent_bounds_and_initial_estimate_come_from_the_model(setup):
+    """Without ``bounds.*`` and ``theta_hat0`` the law takes the model's bounds (the paper's
+    m = 0, M = 10 theta for the two-link arm) and ``theta_hat(0) = 0`` clipped into them."""
+    p, _ = setup
+    law = ArteagaTang.from_params({k: v for k, v in p.items()
+                                   if k not in ('bounds.m', 'bounds.M', 'theta_hat0')})
+    np.testing.assert_array_equal(law.common.m, np.zeros(9))
+    np.testing.assert_allclose(law.common.M, p['bounds.M'], rtol=1e-15)
+    np.testing.assert_array_equal(law.theta_hat, np.zeros(9))

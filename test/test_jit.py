@@ -1,7 +1,7 @@
 """The numba-compiled kernels give the Python code's results bit for bit (adaptive_control.jit).
 
 The compiled Arteaga-Tang step (:class:`ArteagaTangCompiled`) and the Python form
-(:class:`ArteagaTang`) are driven side by side with the same inputs, over closed loops that
+(:class:`ArteagaTangTwoLink`) are driven side by side with the same inputs, over closed loops that
 exercise every branch of the step: the paper's run, estimates starting in the ramps of f_b, a
 time-varying Gamma, the discontinuous sign, gain changes, a reset, varying periods and held
 torques that are not the commanded ones. ``tau``, ``theta_hat``, ``Z``, ``r``, ``Y_f`` and
@@ -18,7 +18,7 @@ import pytest
 
 from adaptive_control import jit, model
 from adaptive_control.laws import law_class, make_law
-from adaptive_control.laws.arteaga_tang import ArteagaTang
+from adaptive_control.laws.arteaga_tang_two_link import ArteagaTangTwoLink as ArteagaTang
 from adaptive_control.model import ArmParams
 from adaptive_control.params import merged_params
 from adaptive_control.plant import Plant
@@ -30,7 +30,7 @@ ROUND_OFF_SIGNALS = ('eps_norm', 'h_norm')
 
 
 def _compiled_class():
-    from adaptive_control.laws.arteaga_tang import ArteagaTangCompiled
+    from adaptive_control.laws.arteaga_tang_two_link import ArteagaTangCompiled
     return ArteagaTangCompiled
 
 
@@ -184,4 +184,4 @@ def test_switch(value, compiled):
     env = {**os.environ, jit.JIT_ENV: value}
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                          timeout=120, check=True).stdout.split()
-    assert out == ([str(compiled), 'ArteagaTangCompiled' if compiled else 'ArteagaTang'])
+    assert out == ([str(compiled), 'ArteagaTangCompiled' if compiled else 'ArteagaTangTwoLink'])

@@ -4,35 +4,50 @@
 - ``yao_tomizuka`` -- Yao & Tomizuka 1994, paper eq. (27)-(29);
 - ``tomei`` -- Tomei 1999, paper eq. (30)-(31).
 
-``make_law(name, params)`` builds a law from flat ROS-style parameters (as returned by
-:func:`adaptive_control.params.merged_params`); it raises ``ValueError`` naming the parameter
-when a value is invalid, which is also how the controller node validates parameter changes.
+Each module holds the canonical form of its law, in matrix form for any arm (n joints, p
+parameters). ``make_law(name, params, model)`` builds a law from flat ROS-style parameters (as
+returned by :func:`adaptive_control.params.merged_params`) for a
+:class:`~adaptive_control.robots.RobotModel`; it raises ``ValueError`` naming the parameter when
+a value is invalid, which is also how the controller node validates parameter changes.
+
+Fast path: for the closed-form two-link arm, ``arteaga_tang`` runs as unrolled scalar code
+(:mod:`.arteaga_tang_two_link`), compiled by numba when available; same law, tested against
+the canonical form.
 """
 from __future__ import annotations
 
 import importlib
 
-from .base import AdaptiveLaw, CommonGains, sliding_variable
+from .base import AdaptiveLaw, CommonGains, default_model, sliding_variable
 
 LAW_NAMES = ('arteaga_tang', 'yao_tomizuka', 'tomei')
 _CLASSES = {'arteaga_tang': 'ArteagaTang', 'yao_tomizuka': 'YaoTomizuka', 'tomei': 'Tomei'}
 
 
-def law_class(name: str) -> type[AdaptiveLaw]:
-    """The class implementing law ``name``: its compiled form when the module has one and
-    the kernels are compiled in this process (:mod:`adaptive_control.jit`; same results)."""
+def law_class(name: str, model=None) -> type[AdaptiveLaw]:
+    """The class implementing law ``name`` for ``model``: the canonical form, or the law's
+    fast path for this model where there is one (the two-link Arteaga-Tang step; compiled when
+    the kernels are, :mod:`adaptive_control.jit`)."""
     if name not in _CLASSES:
         raise ValueError(f"parameter 'law': unknown law {name!r}; choose one of "
                          + ', '.join(LAW_NAMES))
     module = importlib.import_module(f'{__name__}.{name}')
-    compiled = getattr(module, 'compiled_class', None)
-    fast = compiled() if compiled is not None else None
-    return fast if fast is not None else getattr(module, _CLASSES[name])
+    if name == 'arteaga_tang' and _is_two_link(model):
+        from . import arteaga_tang_two_link as fast
+        return fast.compiled_class() or fast.ArteagaTangTwoLink
+    return getattr(module, _CLASSES[name])
 
 
-def make_law(name: str, params: dict) -> AdaptiveLaw:
-    """Build law ``name`` from flat parameters (``K_p``, ``Lambda``, ``<name>.*``, ...)."""
-    return law_class(name).from_params(params)
+def _is_two_link(model) -> bool:
+    from ..robots.reyes_kelly import ReyesKelly
+    return model is None or isinstance(model, ReyesKelly)
+
+
+def make_law(name: str, params: dict, model=None) -> AdaptiveLaw:
+    """Build law ``name`` from flat parameters (``K_p``, ``Lambda``, ``<name>.*``, ...) for
+    ``model`` (default: the closed-form two-link arm of ``params``' ``model.*``)."""
+    model = default_model(params) if model is None else model
+    return law_class(name, model).from_params(params, model)
 
 
 __all__ = ['AdaptiveLaw', 'CommonGains', 'LAW_NAMES', 'law_class', 'make_law',

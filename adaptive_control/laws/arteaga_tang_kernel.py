@@ -1,6 +1,6 @@
 """One sampled step of the Arteaga-Tang law as a kernel that numba compiles (dt > 0).
 
-This is :meth:`adaptive_control.laws.arteaga_tang.ArteagaTang.update` (items 1-4 of that
+This is :meth:`adaptive_control.laws.arteaga_tang_two_link.ArteagaTangTwoLink.update` (items 1-4 of that
 module's docstring, then the torque (3) and the signals) written with scalars and explicit
 loops over preallocated arrays, so that numba compiles it to machine code
 (:mod:`adaptive_control.jit`). Every operation that feeds ``tau``, ``theta_hat``, ``Z``, ``r``,
@@ -15,10 +15,10 @@ below reproduce that, so even a NaN propagates the same way. Float division by z
 ``ZeroDivisionError`` as in Python (numba's default error model).
 
 This module exists only compiled: importing it imports numba and registers the LAPACK symbols;
-:func:`adaptive_control.laws.arteaga_tang.compiled_class` imports it only when
+:func:`adaptive_control.laws.arteaga_tang_two_link.compiled_class` imports it only when
 :func:`adaptive_control.jit.enabled`.
 
-Array layout (filled by :class:`~adaptive_control.laws.arteaga_tang.ArteagaTangCompiled`):
+Array layout (filled by :class:`~adaptive_control.laws.arteaga_tang_two_link.ArteagaTangCompiled`):
 
 - ``scal``: see the ``SC_*`` indices; ``bnd``: rows ``L, l, u, U, kappa, l - L, U - u``;
 - ``fs`` (filter state): ``w_1`` entries 0:5, ``w_2`` 5:13, ``Y_1`` and ``Y_2`` entries of the

@@ -12,6 +12,10 @@ saturation); ``None`` means "the torque I commanded last time". ``theta_hat`` an
 ``signals()`` are read-only views of the law's state, for publishing and for carrying
 ``theta_hat`` over when the law is swapped.
 
+A law works for any arm: it takes a :class:`~adaptive_control.robots.RobotModel` (n joints,
+p parameters) and uses only its regressors. ``signal_names`` depend on n and p, so they are
+an attribute of the law object.
+
 Each law also has a continuous-time form (:meth:`AdaptiveLaw.ct_initial` and
 :meth:`AdaptiveLaw.ct_rhs`) so the reference simulator can integrate plant and law together
 with ``scipy.integrate.solve_ivp``, as the paper's simulation did.
@@ -24,9 +28,33 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from ..model import N_JOINTS, N_PARAMS
 from ..params import as_vector, require
 from ..trajectory import Reference
+
+
+def default_model(p: dict):
+    """The arm a law is built for when none is given: the paper's two-link arm, with
+    ``model.theta``, ``model.v_c``, ``tau_max`` from ``p`` (SPEC 2)."""
+    from ..robots.reyes_kelly import ReyesKelly
+    return ReyesKelly.from_params(p)
+
+
+def per_joint(prefix: str, n: int) -> tuple[str, ...]:
+    """``prefix_1 .. prefix_n`` (labels of per-joint or per-parameter signals)."""
+    return tuple(f'{prefix}_{i + 1}' for i in range(n))
+
+
+def vector(p: dict, name: str, length: int, default=None, **checks) -> np.ndarray:
+    """Parameter ``name`` as a checked float vector of ``length``; a number (not a list) is
+    repeated (``K_p: 100.0`` means 100 on every joint); ``default`` (an array) when it is
+    absent, else a ValueError naming the missing parameter."""
+    if name not in p and default is not None:
+        value = default
+    else:
+        value = require(p, name)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value] * length
+    return np.array(as_vector(name, value, length, **checks))
 
 
 @dataclass(frozen=True)
@@ -35,15 +63,15 @@ class CommonGains:
 
     Parameters
     ----------
-    K_p : (2,) array
+    K_p : (n,) array
         Diagonal of ``K_p`` (> 0).
-    Lambda : (2,) array
+    Lambda : (n,) array
         Diagonal of ``Lambda`` (> 0).
-    gamma0 : (9,) array
+    gamma0 : (p,) array
         ``gamma_i(0)``: ``Gamma(0) = diag(gamma0)`` (> 0).
-    theta_hat0 : (9,) array
+    theta_hat0 : (p,) array
         Initial estimate ``theta_hat(0)``.
-    m, M : (9,) arrays
+    m, M : (p,) arrays
         Known bounds ``m_i <= theta_i <= M_i`` (``m_i <= M_i``).
     """
 
@@ -55,15 +83,24 @@ class CommonGains:
     M: np.ndarray
 
     @classmethod
-    def from_params(cls, p: dict) -> 'CommonGains':
-        """From flat parameters ``K_p``, ``Lambda``, ``gamma0``, ``theta_hat0``, ``bounds.*``."""
+    def from_params(cls, p: dict, model=None) -> 'CommonGains':
+        """From flat parameters ``K_p``, ``Lambda`` (n values or one), ``gamma0`` (p or one),
+        ``theta_hat0``, ``bounds.m``, ``bounds.M`` (p values) for ``model``.
+
+        Defaults where a parameter is absent: the model's bounds ``model.m``, ``model.M`` and
+        ``theta_hat0 = 0`` clipped into them (the paper starts at ``m = 0``); ``K_p``,
+        ``Lambda`` and ``gamma0`` are required.
+        """
+        model = default_model(p) if model is None else model
+        n, n_p = model.n, model.p
+        m = vector(p, 'bounds.m', n_p, np.asarray(model.m, dtype=float))
+        M = vector(p, 'bounds.M', n_p, np.asarray(model.M, dtype=float))
         out = cls(
-            K_p=np.array(as_vector('K_p', require(p, 'K_p'), N_JOINTS, positive=True)),
-            Lambda=np.array(as_vector('Lambda', require(p, 'Lambda'), N_JOINTS, positive=True)),
-            gamma0=np.array(as_vector('gamma0', require(p, 'gamma0'), N_PARAMS, positive=True)),
-            theta_hat0=np.array(as_vector('theta_hat0', require(p, 'theta_hat0'), N_PARAMS)),
-            m=np.array(as_vector('bounds.m', require(p, 'bounds.m'), N_PARAMS)),
-            M=np.array(as_vector('bounds.M', require(p, 'bounds.M'), N_PARAMS)),
+            K_p=vector(p, 'K_p', n, positive=True),
+            Lambda=vector(p, 'Lambda', n, positive=True),
+            gamma0=vector(p, 'gamma0', n_p, positive=True),
+            theta_hat0=vector(p, 'theta_hat0', n_p, np.clip(np.zeros(n_p), m, np.maximum(m, M))),
+            m=m, M=M,
         )
         bad = np.nonzero(out.m > out.M)[0]
         if bad.size:
@@ -82,21 +119,30 @@ class AdaptiveLaw(ABC):
 
     #: registry name used by the ``law`` parameter
     name: ClassVar[str]
-    #: names of the entries of :meth:`signals`, in order
-    signal_names: ClassVar[tuple[str, ...]]
+    #: names of the entries of :meth:`signals`, in order (set per object: they follow n, p)
+    signal_names: tuple[str, ...]
 
-    def __init__(self, common: CommonGains, v_c: float):
+    def __init__(self, common: CommonGains, model):
         self.common = common
-        self.v_c = float(v_c)
+        self.model = model
+        self.v_c = float(model.v_c)
+        self.n, self.p = model.n, model.p
+        self.signal_names = self._signal_names(self.n, self.p)
         self._theta_hat = common.theta_hat0.astype(float).copy()
-        self._tau = np.zeros(N_JOINTS)
+        self._tau = np.zeros(self.n)
         self._signals = np.zeros(len(self.signal_names))
+
+    @staticmethod
+    @abstractmethod
+    def _signal_names(n: int, p: int) -> tuple[str, ...]:
+        """Names of the law's signals for an arm of n joints and p parameters."""
 
     # --- construction from parameters -----------------------------------------------------
     @classmethod
     @abstractmethod
-    def from_params(cls, p: dict) -> 'AdaptiveLaw':
-        """Build from flat ROS-style parameters; ``ValueError`` names a bad parameter."""
+    def from_params(cls, p: dict, model=None) -> 'AdaptiveLaw':
+        """Build from flat ROS-style parameters for ``model`` (default:
+        :func:`default_model`); ``ValueError`` names a bad parameter."""
 
     @abstractmethod
     def configure(self, p: dict) -> None:
@@ -134,9 +180,9 @@ class AdaptiveLaw(ABC):
         """
         self._theta_hat = np.array(self.common.theta_hat0 if theta_hat is None else theta_hat,
                                    dtype=float)
-        if self._theta_hat.shape != (N_PARAMS,) or not np.all(np.isfinite(self._theta_hat)):
-            raise ValueError(f'theta_hat must be 9 finite numbers, got {self._theta_hat}')
-        self._tau = np.zeros(N_JOINTS)
+        if self._theta_hat.shape != (self.p,) or not np.all(np.isfinite(self._theta_hat)):
+            raise ValueError(f'theta_hat must be {self.p} finite numbers, got {self._theta_hat}')
+        self._tau = np.zeros(self.n)
         self._signals.fill(0.0)
         self._reset_states(np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float))
 
@@ -165,7 +211,7 @@ class AdaptiveLaw(ABC):
 
     def ct_theta_hat(self, x: np.ndarray) -> np.ndarray:
         """``theta_hat`` part of a continuous-time state vector."""
-        return x[:N_PARAMS]
+        return x[:self.p]
 
     def ct_signals(self, t: float, x: np.ndarray, q, q_dot, ref: Reference) -> np.ndarray:
         """Signals (as :meth:`signals`) at a continuous-time state; default: zeros."""

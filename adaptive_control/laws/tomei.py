@@ -70,10 +70,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..model import N_JOINTS, N_PARAMS, Y
 from ..params import as_scalar, require
 from ..trajectory import Reference
-from .base import AdaptiveLaw, CommonGains
+from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
 
 
 
@@ -85,8 +84,8 @@ class Tomei(AdaptiveLaw):
     common : CommonGains
         ``K_p``, ``Lambda``, ``Gamma = diag(gamma0)``, ``theta_hat0`` and the bounds (through
         ``theta_M = ||M - m||``).
-    v_c : float
-        Coulomb sign regularisation of the regressor (``model.v_c``).
+    model : RobotModel
+        The arm (regressor ``Y_a``).
     k_s : float
         Linear damping gain (> 0; 15 as printed).
     k_y : float
@@ -96,32 +95,34 @@ class Tomei(AdaptiveLaw):
     """
 
     name = 'tomei'
-    signal_names = ('s_1', 's_2', 'p', 'theta_hat_norm', 'projecting', 'clamped',
-                    'tau_y_1', 'tau_y_2', 'Y_a_norm', 'k_y_YYT')
 
-    def __init__(self, common: CommonGains, v_c: float, k_s: float = 15.0, k_y: float = 15.0,
+    @staticmethod
+    def _signal_names(n: int, p: int) -> tuple[str, ...]:
+        return (per_joint('s', n) + ('p', 'theta_hat_norm', 'projecting', 'clamped')
+                + per_joint('tau_y', n) + ('Y_a_norm', 'k_y_YYT'))
+
+    def __init__(self, common: CommonGains, model, k_s: float = 15.0, k_y: float = 15.0,
                  eps: float = 0.01):
-        super().__init__(common, v_c)
-        self._set_gains(common, float(v_c), float(k_s), float(k_y), float(eps))
-        self._Y_a = np.zeros((N_JOINTS, N_PARAMS))
+        super().__init__(common, model)
+        self._set_gains(common, float(k_s), float(k_y), float(eps))
         self._project_ball(self._theta_hat)
 
     # --- parameters ------------------------------------------------------------------------
     @staticmethod
-    def _validate(p: dict) -> tuple[CommonGains, float, float, float, float]:
-        common = CommonGains.from_params(p)
-        v_c = as_scalar('model.v_c', p.get('model.v_c', 1e-3), nonnegative=True)
+    def _validate(p: dict, model) -> tuple[CommonGains, float, float, float]:
+        common = CommonGains.from_params(p, model)
         k_s = as_scalar('tomei.k_s', require(p, 'tomei.k_s'), positive=True)
         k_y = as_scalar('tomei.k_y', require(p, 'tomei.k_y'), positive=True)
         eps = as_scalar('tomei.eps', require(p, 'tomei.eps'), positive=True)
-        return common, v_c, k_s, k_y, eps
+        return common, k_s, k_y, eps
 
     @classmethod
-    def from_params(cls, p: dict) -> 'Tomei':
-        """From flat parameters: the common gains, ``model.v_c``, ``tomei.k_s``,
-        ``tomei.k_y`` and ``tomei.eps``."""
-        common, v_c, k_s, k_y, eps = cls._validate(p)
-        return cls(common, v_c, k_s, k_y, eps)
+    def from_params(cls, p: dict, model=None) -> 'Tomei':
+        """From flat parameters: the common gains, ``tomei.k_s``, ``tomei.k_y`` and
+        ``tomei.eps``."""
+        model = default_model(p) if model is None else model
+        common, k_s, k_y, eps = cls._validate(p, model)
+        return cls(common, model, k_s, k_y, eps)
 
     def configure(self, p: dict) -> None:
         """New gains from flat parameters; ``theta_hat`` is kept.
@@ -129,14 +130,12 @@ class Tomei(AdaptiveLaw):
         Everything is validated before anything changes. If the ball shrinks below the
         current estimate, the estimate is projected onto it.
         """
-        common, v_c, k_s, k_y, eps = self._validate(p)
-        self._set_gains(common, v_c, k_s, k_y, eps)
+        common, k_s, k_y, eps = self._validate(p, self.model)
+        self._set_gains(common, k_s, k_y, eps)
         self._project_ball(self._theta_hat)
 
-    def _set_gains(self, common: CommonGains, v_c: float, k_s: float, k_y: float,
-                   eps: float) -> None:
+    def _set_gains(self, common: CommonGains, k_s: float, k_y: float, eps: float) -> None:
         self.common = common
-        self.v_c = v_c
         self.k_s = k_s
         self.k_y = k_y
         self.eps = eps
@@ -146,9 +145,6 @@ class Tomei(AdaptiveLaw):
         self._p_den = eps * eps + 2.0 * eps * self.theta_M
         self._gamma_inv = 1.0 / common.gamma0
         self._K_s = common.K_p + k_s
-        # plain floats for the per-sample scalar code
-        self._lam = tuple(float(v) for v in common.Lambda)
-        self._ks = tuple(float(v) for v in self._K_s)
 
     # --- the projection --------------------------------------------------------------------
     def p_function(self, theta_hat) -> float:
@@ -186,39 +182,27 @@ class Tomei(AdaptiveLaw):
         self._project_ball(self._theta_hat)
 
     # --- the law at one instant -------------------------------------------------------------
-    # Scalar maths for the two joints (as in model.py): small-array numpy calls cost ~1 us
-    # each, which would dominate the per-sample cost.
-    def _sample(self, q, q_dot, ref: Reference, Y_a: np.ndarray):
-        """``(s, q_tilde)`` as float pairs (``s = q_tilde_dot + Lambda q_tilde``); fills ``Y_a``."""
-        l1, l2 = self._lam
-        q1, q2 = float(q[0]), float(q[1])
-        v1, v2 = float(q_dot[0]), float(q_dot[1])
-        e1, e2 = q1 - float(ref.q_d[0]), q2 - float(ref.q_d[1])
-        d1, d2 = float(ref.q_d_dot[0]), float(ref.q_d_dot[1])
-        r1, r2 = d1 - l1 * e1, d2 - l2 * e2                                # q_r_dot
-        a1 = float(ref.q_d_ddot[0]) - l1 * (v1 - d1)                       # q_r_ddot
-        a2 = float(ref.q_d_ddot[1]) - l2 * (v2 - d2)
-        Y(q, q_dot, (r1, r2), (a1, a2), self.v_c, Y_a)
-        return (v1 - r1, v2 - r2), (e1, e2)
+    def _sample(self, q, q_dot, ref: Reference):
+        """``(s, q_tilde, Y_a)`` with ``s = q_tilde_dot + Lambda q_tilde``."""
+        q = np.asarray(q, dtype=float)
+        q_dot = np.asarray(q_dot, dtype=float)
+        q_tilde, _, q_r_dot, q_r_ddot, s = sliding_variable(self.common, q, q_dot, ref)
+        return s, q_tilde, self.model.Y_a(q, q_dot, q_r_dot, q_r_ddot)
 
     def _torque(self, Y_a: np.ndarray, s, q_tilde, Yts: np.ndarray, theta_hat: np.ndarray):
         """``(tau, tau_y)`` of (30), ``tau_y = -k_y Y_a Y_a^T s``; ``Yts = Y_a^T s``."""
-        ty1, ty2 = (Y_a @ Yts).tolist()
-        y1, y2 = (Y_a @ theta_hat).tolist()
-        k_y = self.k_y
-        tau_y = (-k_y * ty1, -k_y * ty2)
-        tau = np.array((y1 - self._ks[0] * s[0] + tau_y[0] - q_tilde[0],
-                        y2 - self._ks[1] * s[1] + tau_y[1] - q_tilde[1]))
+        tau_y = -self.k_y * (Y_a @ Yts)
+        tau = Y_a @ theta_hat - self._K_s * s + tau_y - q_tilde
         return tau, tau_y
 
     def _signal_values(self, s, nn, projecting, clamped, tau_y, Y_a,
                        out: np.ndarray) -> np.ndarray:
         """Fill ``out`` with the signals (``nn = theta_hat^T theta_hat``)."""
-        (a, b), (_, c) = (Y_a @ Y_a.T).tolist()
-        half = 0.5 * (a - c)
-        out[:] = (s[0], s[1], (nn - self.theta_M ** 2) / self._p_den, math.sqrt(nn),
-                  float(projecting), float(clamped), tau_y[0], tau_y[1], math.sqrt(a + c),
-                  self.k_y * (0.5 * (a + c) + math.sqrt(half * half + b * b)))
+        YYT = Y_a @ Y_a.T
+        out[:] = np.concatenate([
+            s, [(nn - self.theta_M ** 2) / self._p_den, math.sqrt(nn), float(projecting),
+                float(clamped)], tau_y,
+            [math.sqrt(float(np.trace(YYT))), self.k_y * float(np.linalg.eigvalsh(YYT)[-1])]])
         return out
 
     # --- discrete time ---------------------------------------------------------------------
@@ -228,9 +212,8 @@ class Tomei(AdaptiveLaw):
 
         ``tau_applied`` is not used: this law has no torque filter.
         """
-        Y_a = self._Y_a
-        s, q_tilde = self._sample(q, q_dot, ref, Y_a)
-        Yts = Y_a.T @ np.array(s)
+        s, q_tilde, Y_a = self._sample(q, q_dot, ref)
+        Yts = Y_a.T @ s
         th = self._theta_hat
         projecting = clamped = False
         if dt > 0.0:
@@ -251,10 +234,9 @@ class Tomei(AdaptiveLaw):
         return th
 
     def _ct_parts(self, x, q, q_dot, ref):
-        theta_hat = np.asarray(x[:N_PARAMS], dtype=float)
-        Y_a = np.empty((N_JOINTS, N_PARAMS))
-        s, q_tilde = self._sample(q, q_dot, ref, Y_a)
-        Yts = Y_a.T @ np.array(s)
+        theta_hat = np.asarray(x[:self.p], dtype=float)
+        s, q_tilde, Y_a = self._sample(q, q_dot, ref)
+        Yts = Y_a.T @ s
         v, projecting = self.projected_rate(theta_hat, Yts * -self._gamma_inv)
         tau, tau_y = self._torque(Y_a, s, q_tilde, Yts, theta_hat)
         return theta_hat, Y_a, s, v, projecting, tau, tau_y

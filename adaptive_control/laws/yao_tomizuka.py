@@ -54,30 +54,25 @@ from typing import Callable
 
 import numpy as np
 
-from ..model import N_JOINTS, N_PARAMS, Y
 from ..params import as_scalar, require
 from ..trajectory import Reference
-from .base import AdaptiveLaw, CommonGains
+from .base import AdaptiveLaw, CommonGains, default_model, per_joint
 
 #: accepted values of ``yao_tomizuka.norm``
 NORMS = ('fro', '2')
 
 
 def matrix_norm(Y_a: np.ndarray, kind: str) -> float:
-    """``||Y_a||``: Frobenius (``'fro'``) or spectral (``'2'``) norm of a 2 x p matrix.
-
-    The spectral norm is the square root of the largest eigenvalue of the 2 x 2 matrix
-    ``Y_a Y_a^T``, computed in closed form.
-    """
+    """``||Y_a||``: Frobenius (``'fro'``) or spectral (``'2'``, the largest singular value)
+    norm of an n x p matrix."""
     if kind == 'fro':
         return math.sqrt(float(np.vdot(Y_a, Y_a)))
-    r0, r1 = Y_a[0], Y_a[1]
-    a = float(np.dot(r0, r0))
-    b = float(np.dot(r0, r1))
-    c = float(np.dot(r1, r1))
-    half = 0.5 * (a - c)
-    return math.sqrt(max(0.5 * (a + c) + math.sqrt(half * half + b * b), 0.0))
+    return float(np.linalg.norm(Y_a, 2))
 
+
+def euclidean_norm(x: np.ndarray) -> float:
+    """``||x||`` as ``sqrt(x_1^2 + ... + x_n^2)`` summed left to right."""
+    return math.sqrt(sum(v * v for v in x.tolist()))
 
 
 def _norm_kind(value) -> str:
@@ -96,8 +91,8 @@ class YaoTomizuka(AdaptiveLaw):
     ----------
     common : CommonGains
         ``K_p``, ``Lambda``, ``Gamma = diag(gamma0)``, ``theta_hat0`` and the bounds ``m, M``.
-    v_c : float
-        Coulomb sign regularisation of the regressor (``model.v_c``).
+    model : RobotModel
+        The arm (regressor ``Y_a``).
     delta : float
         ``delta`` of ``tau_a`` (>= 0; 0.01 as printed).
     eps : float
@@ -107,33 +102,35 @@ class YaoTomizuka(AdaptiveLaw):
     """
 
     name = 'yao_tomizuka'
-    signal_names = ('s_1', 's_2', 'z_1', 'z_2', 'tau_a_1', 'tau_a_2', 'Y_a_norm', 'k_a',
-                    'n_at_bound')
 
-    def __init__(self, common: CommonGains, v_c: float, delta: float = 0.01, eps: float = 250.0,
+    @staticmethod
+    def _signal_names(n: int, p: int) -> tuple[str, ...]:
+        return (per_joint('s', n) + per_joint('z', n) + per_joint('tau_a', n)
+                + ('Y_a_norm', 'k_a', 'n_at_bound'))
+
+    def __init__(self, common: CommonGains, model, delta: float = 0.01, eps: float = 250.0,
                  norm: str = 'fro'):
-        super().__init__(common, v_c)
-        self._set_gains(common, float(v_c), float(delta), float(eps), norm)
-        self._z = np.zeros(N_JOINTS)
-        self._Y_a = np.zeros((N_JOINTS, N_PARAMS))
+        super().__init__(common, model)
+        self._set_gains(common, float(delta), float(eps), norm)
+        self._z = np.zeros(self.n)
         self._clip_box(self._theta_hat)
 
     # --- parameters ------------------------------------------------------------------------
     @staticmethod
-    def _validate(p: dict) -> tuple[CommonGains, float, float, float, str]:
-        common = CommonGains.from_params(p)
-        v_c = as_scalar('model.v_c', p.get('model.v_c', 1e-3), nonnegative=True)
+    def _validate(p: dict, model) -> tuple[CommonGains, float, float, str]:
+        common = CommonGains.from_params(p, model)
         delta = as_scalar('yao_tomizuka.delta', require(p, 'yao_tomizuka.delta'), nonnegative=True)
         eps = as_scalar('yao_tomizuka.eps', require(p, 'yao_tomizuka.eps'), positive=True)
         norm = _norm_kind(p.get('yao_tomizuka.norm', 'fro'))
-        return common, v_c, delta, eps, norm
+        return common, delta, eps, norm
 
     @classmethod
-    def from_params(cls, p: dict) -> 'YaoTomizuka':
-        """From flat parameters: the common gains, ``model.v_c``, ``yao_tomizuka.delta``,
+    def from_params(cls, p: dict, model=None) -> 'YaoTomizuka':
+        """From flat parameters: the common gains, ``yao_tomizuka.delta``,
         ``yao_tomizuka.eps`` and ``yao_tomizuka.norm`` (default ``fro``)."""
-        common, v_c, delta, eps, norm = cls._validate(p)
-        return cls(common, v_c, delta, eps, norm)
+        model = default_model(p) if model is None else model
+        common, delta, eps, norm = cls._validate(p, model)
+        return cls(common, model, delta, eps, norm)
 
     def configure(self, p: dict) -> None:
         """New gains from flat parameters; ``theta_hat`` and ``z`` are kept.
@@ -141,24 +138,18 @@ class YaoTomizuka(AdaptiveLaw):
         Everything is validated before anything changes. If the bounds change, the current
         estimate is projected onto the new box (the invariant of (29)).
         """
-        common, v_c, delta, eps, norm = self._validate(p)
-        self._set_gains(common, v_c, delta, eps, norm)
+        common, delta, eps, norm = self._validate(p, self.model)
+        self._set_gains(common, delta, eps, norm)
         self._clip_box(self._theta_hat)
 
-    def _set_gains(self, common: CommonGains, v_c: float, delta: float, eps: float,
-                   norm: str) -> None:
+    def _set_gains(self, common: CommonGains, delta: float, eps: float, norm: str) -> None:
         self.common = common
-        self.v_c = v_c
         self.delta = delta
         self.eps = eps
         self.norm = _norm_kind(norm)
         self.theta_M = common.theta_M
         self._B_s = common.Lambda ** 2 / 4.0
         self._gamma_inv = 1.0 / common.gamma0
-        # plain floats / lists for the per-sample scalar code
-        self._lam = tuple(float(v) for v in common.Lambda)
-        self._b = tuple(float(v) for v in self._B_s)
-        self._kp = tuple(float(v) for v in common.K_p)
         self._m = common.m.tolist()
         self._M = common.M.tolist()
 
@@ -169,7 +160,7 @@ class YaoTomizuka(AdaptiveLaw):
         return self._z.copy()
 
     def _reset_states(self, q: np.ndarray, q_dot: np.ndarray) -> None:
-        self._z = np.zeros(N_JOINTS)
+        self._z = np.zeros(self.n)
         self._clip_box(self._theta_hat)
 
     def _clip_box(self, theta_hat: np.ndarray) -> None:
@@ -183,38 +174,29 @@ class YaoTomizuka(AdaptiveLaw):
                    if x <= lo or x >= hi)
 
     # --- the law at one instant -------------------------------------------------------------
-    # Scalar maths for the two joints (as in model.py): small-array numpy calls cost ~1 us
-    # each, which would dominate the per-sample cost.
-    def _sample(self, q, q_dot, ref: Reference, z, Y_a: np.ndarray):
-        """``(s, q_tilde)`` as float pairs for the integral state ``z``; fills ``Y_a``."""
-        l1, l2 = self._lam
-        b1, b2 = self._b
-        q1, q2 = float(q[0]), float(q[1])
-        v1, v2 = float(q_dot[0]), float(q_dot[1])
-        e1, e2 = q1 - float(ref.q_d[0]), q2 - float(ref.q_d[1])
-        d1, d2 = float(ref.q_d_dot[0]), float(ref.q_d_dot[1])
-        ed1, ed2 = v1 - d1, v2 - d2
-        r1 = d1 - (float(z[0]) + l1 * e1)                         # q_r_dot = q_d_dot - y_s
-        r2 = d2 - (float(z[1]) + l2 * e2)
-        a1 = float(ref.q_d_ddot[0]) - (b1 * e1 + l1 * ed1)       # q_r_ddot
-        a2 = float(ref.q_d_ddot[1]) - (b2 * e2 + l2 * ed2)
-        Y(q, q_dot, (r1, r2), (a1, a2), self.v_c, Y_a)
-        return (v1 - r1, v2 - r2), (e1, e2)
+    def _sample(self, q, q_dot, ref: Reference, z):
+        """``(s, q_tilde, Y_a)`` for the integral state ``z``."""
+        q = np.asarray(q, dtype=float)
+        q_dot = np.asarray(q_dot, dtype=float)
+        c = self.common
+        q_tilde = q - ref.q_d
+        q_r_dot = ref.q_d_dot - (z + c.Lambda * q_tilde)                 # q_d_dot - y_s
+        q_r_ddot = ref.q_d_ddot - (self._B_s * q_tilde + c.Lambda * (q_dot - ref.q_d_dot))
+        Y_a = self.model.Y_a(q, q_dot, q_r_dot, q_r_ddot)
+        return q_dot - q_r_dot, q_tilde, Y_a
 
-    def _torque(self, Y_a: np.ndarray, s, theta_hat: np.ndarray):
+    def _torque(self, Y_a: np.ndarray, s: np.ndarray, theta_hat: np.ndarray):
         """``(tau, tau_a, ||Y_a||, k_a)`` of (28) with ``tau_a = -k_a s``."""
         y_norm = matrix_norm(Y_a, self.norm)
         yM = y_norm * self.theta_M
-        s1, s2 = s
-        k_a = (1.0 + self.delta * yM) * yM / (math.sqrt(s1 * s1 + s2 * s2) + self.eps)
-        tau_a = (-k_a * s1, -k_a * s2)
-        y1, y2 = (Y_a @ theta_hat).tolist()
-        tau = np.array((y1 - self._kp[0] * s1 + tau_a[0], y2 - self._kp[1] * s2 + tau_a[1]))
+        k_a = (1.0 + self.delta * yM) * yM / (euclidean_norm(s) + self.eps)
+        tau_a = -k_a * s
+        tau = Y_a @ theta_hat - self.common.K_p * s + tau_a
         return tau, tau_a, y_norm, k_a
 
     def _pi(self, Y_a: np.ndarray, s) -> np.ndarray:
         """``pi = -Gamma^-1 Y_a^T s``."""
-        return (Y_a.T @ np.array(s)) * -self._gamma_inv
+        return (Y_a.T @ s) * -self._gamma_inv
 
     def projected_rate(self, theta_hat: np.ndarray, pi: np.ndarray) -> np.ndarray:
         """Right-hand side of (29): ``pi`` with outward components zeroed at a bound."""
@@ -224,8 +206,7 @@ class YaoTomizuka(AdaptiveLaw):
 
     def _signal_values(self, s, z, tau_a, y_norm, k_a, theta_hat, out: np.ndarray) -> np.ndarray:
         """Fill ``out`` with the signals, ordered as :attr:`signal_names`."""
-        out[:] = (s[0], s[1], z[0], z[1], tau_a[0], tau_a[1], y_norm, k_a,
-                  self._n_at_bound(theta_hat))
+        out[:] = np.concatenate([s, z, tau_a, [y_norm, k_a, self._n_at_bound(theta_hat)]])
         return out
 
     # --- discrete time ---------------------------------------------------------------------
@@ -237,11 +218,8 @@ class YaoTomizuka(AdaptiveLaw):
         """
         z = self._z
         if dt > 0.0:                                   # z+ = z + T B_s q_tilde
-            b1, b2 = self._b
-            z[0] += dt * b1 * (float(q[0]) - float(ref.q_d[0]))
-            z[1] += dt * b2 * (float(q[1]) - float(ref.q_d[1]))
-        Y_a = self._Y_a
-        s, _ = self._sample(q, q_dot, ref, z, Y_a)
+            z += dt * self._B_s * (np.asarray(q, dtype=float) - ref.q_d)
+        s, _, Y_a = self._sample(q, q_dot, ref, z)
         th = self._theta_hat
         if dt > 0.0:                                   # theta_hat+ = clip(theta_hat + T pi)
             th += dt * self._pi(Y_a, s)
@@ -256,27 +234,25 @@ class YaoTomizuka(AdaptiveLaw):
         """``[theta_hat (projected onto [m, M]), z = 0]``."""
         th = self._theta_hat.copy()
         self._clip_box(th)
-        return np.concatenate([th, np.zeros(N_JOINTS)])
+        return np.concatenate([th, np.zeros(self.n)])
 
     def ct_rhs(self, t: float, x: np.ndarray, q, q_dot, ref: Reference,
                apply: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """``(tau_applied, [theta_hat_dot, z_dot])`` of (28)-(29) at the state ``x``."""
-        theta_hat = x[:N_PARAMS]
-        z = x[N_PARAMS:N_PARAMS + N_JOINTS]
-        Y_a = np.empty((N_JOINTS, N_PARAMS))
-        s, q_tilde = self._sample(q, q_dot, ref, z, Y_a)
+        theta_hat = x[:self.p]
+        z = x[self.p:self.p + self.n]
+        s, q_tilde, Y_a = self._sample(q, q_dot, ref, z)
         tau, _, _, _ = self._torque(Y_a, s, theta_hat)
-        x_dot = np.empty(N_PARAMS + N_JOINTS)
-        x_dot[:N_PARAMS] = self.projected_rate(theta_hat, self._pi(Y_a, s))
-        x_dot[N_PARAMS:] = self._B_s * np.array(q_tilde)
+        x_dot = np.empty(self.p + self.n)
+        x_dot[:self.p] = self.projected_rate(theta_hat, self._pi(Y_a, s))
+        x_dot[self.p:] = self._B_s * q_tilde
         return apply(tau), x_dot
 
     def ct_signals(self, t: float, x: np.ndarray, q, q_dot, ref: Reference) -> np.ndarray:
         """Signals (as :meth:`signals`) at a continuous-time state."""
-        theta_hat = x[:N_PARAMS]
-        z = x[N_PARAMS:N_PARAMS + N_JOINTS]
-        Y_a = np.empty((N_JOINTS, N_PARAMS))
-        s, _ = self._sample(q, q_dot, ref, z, Y_a)
+        theta_hat = x[:self.p]
+        z = x[self.p:self.p + self.n]
+        s, _, Y_a = self._sample(q, q_dot, ref, z)
         _, tau_a, y_norm, k_a = self._torque(Y_a, s, theta_hat)
         return self._signal_values(s, z, tau_a, y_norm, k_a, theta_hat,
                                    np.empty(len(self.signal_names)))

@@ -1,0 +1,86 @@
+"""The two-link fast path of the Arteaga-Tang law equals its canonical matrix form.
+
+:class:`~adaptive_control.laws.arteaga_tang.ArteagaTang` (generic in n and p, matrix form)
+and :class:`~adaptive_control.laws.arteaga_tang_two_link.ArteagaTangTwoLink` (unrolled scalar
+code; compiled by numba when available) are driven side by side on the same closed loop: the
+torque, the estimate, ``Z``, ``r``, ``Y_f`` and ``tau_f`` must agree to round-off at every
+sample (the two forms round differently: BLAS products against scalar sums).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adaptive_control.laws import law_class, make_law
+from adaptive_control.laws.arteaga_tang import ArteagaTang
+from adaptive_control.params import merged_params
+from adaptive_control.plants import make_plant
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.trajectory import Trajectory
+
+RTOL = 1e-9
+
+
+@pytest.fixture(scope='module')
+def setup():
+    p = merged_params(None, 'adaptive_controller')
+    return p, ReyesKelly.from_params(p)
+
+
+def _close(a, b, scale, what, k):
+    err = float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
+    assert err <= RTOL * max(scale, 1.0), f'{what} at sample {k}: |diff| = {err:.3g}'
+
+
+def _side_by_side(p, model, duration, saturate=False):
+    canonical = ArteagaTang.from_params(p, model)
+    fast = make_law('arteaga_tang', p, model)
+    assert type(fast) is not ArteagaTang and isinstance(fast, ArteagaTang)
+    traj = Trajectory.from_params(p, model.n)
+    plant = make_plant('builtin', model, saturate=saturate)
+    for law in (canonical, fast):
+        law.reset(plant.q, plant.q_dot)
+    dt, ramps = 0.0, 0
+    for k in range(int(round(duration * 1000)) + 1):
+        t = k * 1e-3
+        ref = traj.evaluate(t)
+        q, q_dot, held = plant.q.copy(), plant.q_dot.copy(), plant.tau_applied.copy()
+        tau_c = canonical.update(t, q, q_dot, ref, dt, held)
+        tau_f = fast.update(t, q, q_dot, ref, dt, held)
+        th_scale = float(np.max(np.abs(canonical.theta_hat)))
+        _close(tau_f, tau_c, float(np.max(np.abs(tau_c))), 'tau', k)
+        _close(fast.theta_hat, canonical.theta_hat, th_scale, 'theta_hat', k)
+        _close(fast.Z, canonical.Z, float(np.max(np.abs(canonical.Z))), 'Z', k)
+        _close(fast.r, canonical.r, float(np.max(np.abs(canonical.r))), 'r', k)
+        _close(fast.Y_f, canonical.Y_f, float(np.max(np.abs(canonical.Y_f))), 'Y_f', k)
+        _close(fast.tau_f, canonical.tau_f, float(np.max(np.abs(canonical.tau_f))), 'tau_f', k)
+        sig_c, sig_f = canonical.signal_dict(), fast.signal_dict()
+        assert list(sig_c) == list(sig_f)
+        for name in ('rho', 'lambda_min_P', 'f_b_norm', 'bound_clips'):
+            assert sig_f[name] == pytest.approx(sig_c[name], rel=1e-7, abs=1e-9), name
+        ramps += int(sig_c['f_b_norm'] > 0.0)
+        dt = 1e-3
+        plant.step(tau_c, dt)
+    return ramps
+
+
+def test_paper_run_fast_path_equals_canonical_form(setup):
+    p, model = setup
+    _side_by_side(p, model, 3.0)
+
+
+def test_estimates_in_the_ramps_and_time_varying_gamma(setup):
+    """theta_hat(0) below m (in the ramp of f_b) and a_i > 0 (Gamma(t) of (10) varies)."""
+    p, model = setup
+    q = dict(p)
+    q['theta_hat0'] = [-0.5] * 9
+    q['gamma0'] = [0.2] * 9
+    q['arteaga_tang.a'] = [0.5] * 9
+    ramps = _side_by_side(q, model, 1.0, saturate=True)
+    assert ramps > 10          # the bounding term really acted
+
+
+def test_law_class_picks_the_fast_path_only_for_the_two_link_arm(setup):
+    p, model = setup
+    assert law_class('arteaga_tang', model) is not ArteagaTang
+    assert law_class('yao_tomizuka', model).__module__.endswith('yao_tomizuka')
