@@ -314,8 +314,18 @@ def _json_default(o):
 
 
 def main(argv=None) -> int:
+    from .plants import PLANT_KINDS
+    from .robots import ROBOT_NAMES
+
     ap = argparse.ArgumentParser(prog='adaptive-control simulate',
                                  description='Offline closed-loop simulation of one law.')
+    ap.add_argument('--robot', default='reyes_kelly', metavar='{%s,PATH.urdf}'
+                    % ','.join(ROBOT_NAMES),
+                    help='the arm: a shipped name or the path of a URDF file '
+                         '(default reyes_kelly, the paper\'s arm)')
+    ap.add_argument('--plant', choices=PLANT_KINDS, default='builtin',
+                    help="the simulated arm: 'builtin' = the model's own dynamics "
+                         '(closed form, or Pinocchio for a URDF), pinocchio, mujoco')
     ap.add_argument('--law', choices=LAW_NAMES, default='arteaga_tang')
     ap.add_argument('--duration', type=float, default=10.0, help='simulated seconds')
     g = ap.add_mutually_exclusive_group()
@@ -323,19 +333,22 @@ def main(argv=None) -> int:
     g.add_argument('--continuous', action='store_true',
                    help='plant and law in one solve_ivp (output sampled at 1 kHz)')
     ap.add_argument('--params', help='ROS 2 params YAML (same file as for the nodes)')
-    ap.add_argument('--saturate', action='store_true', help='apply actuator limits')
+    ap.add_argument('--saturate', action='store_true',
+                    help="saturate the torque at the arm's effort limits in the plant")
     ap.add_argument('--out', required=True, help='output directory')
     args = ap.parse_args(argv)
     try:
-        p_ctrl, p_plant = load_setup(args.params)
+        p_ctrl, p_plant = load_setup(args.params, args.robot)
         run = simulate(args.law, p_ctrl, args.duration, args.rate, saturate=args.saturate,
-                       continuous=args.continuous, plant_params=p_plant)
+                       continuous=args.continuous, plant_params=p_plant, robot=args.robot,
+                       plant=args.plant)
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     summary = save(run, args.out)
     m = summary.get('metrics', {})
-    print(f"{args.law}: {run.meta['mode']} {args.duration:g} s in {run.meta['wall_time_s']:.1f} s"
+    print(f"{args.law} on {run.meta['robot']} ({run.meta['plant']} plant): {run.meta['mode']} "
+          f"{args.duration:g} s in {run.meta['wall_time_s']:.1f} s"
           f" wall; ||theta_tilde(end)|| = {run.theta_tilde_norm[-1]:.4g}; wrote {args.out}")
     if m:
         print(json.dumps(m, indent=1, default=_json_default)[:2000])

@@ -1,0 +1,52 @@
+# Defaults for any arm described by a URDF (adaptive-control simulate --robot NAME|PATH.urdf).
+# ROS 2 parameter file layout, as config/paper.yaml. What is not here comes from the model:
+#   bounds.m, bounds.M  the model's default bounds (UrdfModel: theta -/+ max(|theta|, floor))
+#   theta_hat0          0, clipped into [m, M]
+#   trajectory.*        Trajectory.default_for(model): the paper's family around the middle
+#                       of each joint's range, derived from the joint limits
+#   q0                  q_d(0), the start of that trajectory
+# A number given for a per-joint (K_p, Lambda) or per-parameter (gamma0, gamma_d, a, kappa)
+# vector is used for every entry.
+/**:
+  ros__parameters:
+    model:
+      # Coulomb sign regularisation sgn_c(v) = tanh(v / v_c); 0 = exact sign.
+      v_c: 0.001
+
+sim_plant:
+  ros__parameters:
+    rate: 1000.0
+    saturate: true
+    substeps: 10
+
+adaptive_controller:
+  ros__parameters:
+    law: arteaga_tang
+    rate: 1000.0
+    # The paper's gains (SPEC 8), one number for every joint / parameter.
+    K_p: 150.0
+    Lambda: 13.34
+    gamma0: 0.1
+    arteaga_tang:
+      lambda_f: 1.0
+      eps1: 0.01
+      eps2: 0.01
+      rho1: 2.5
+      rho2: 2.5
+      lambda2: 2.5
+      lambda: 0.005
+      gamma_d: 0.1
+      a: 0.0
+      kappa: 1.001
+      l_margin: 0.001
+      L_margin: 1.0
+      u_margin: 0.001
+      U_margin: 1.0
+    yao_tomizuka:
+      delta: 0.01
+      eps: 250.0
+      norm: fro
+    tomei:
+      k_s: 15.0
+      k_y: 15.0
+      eps: 0.01
