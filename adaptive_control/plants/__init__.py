@@ -1,0 +1,1 @@
+"""Simulated arms (plants). ``mujoco``: :class:`~adaptive_control.plants.mujoco.MujocoPlant`."""
