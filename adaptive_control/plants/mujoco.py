@@ -45,6 +45,8 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
+from .base import Plant
+
 #: MuJoCo's URDF compiler settings this plant needs (injected into the URDF text in memory)
 COMPILER = {
     'angle': 'radian',              # URDF angles are radians
@@ -113,7 +115,7 @@ def _source(model) -> str:
     return f'URDF of robot {getattr(model, "name", "?")!r}'
 
 
-class MujocoPlant:
+class MujocoPlant(Plant):
     """An n-joint arm simulated by MuJoCo from the model's URDF (see the module docstring).
 
     Parameters
@@ -156,20 +158,14 @@ class MujocoPlant:
 
     def __init__(self, model, q0=None, q_dot0=None, substeps: int = 10, saturate: bool = True,
                  friction: bool = True, integrator: str = 'RK4'):
-        if int(substeps) < 1:
-            raise ValueError(f"parameter 'substeps': must be >= 1, got {substeps}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"parameter 'integrator': {integrator!r} is not one of "
                              f'{", ".join(INTEGRATORS)}')
         if getattr(model, 'urdf', None) is None:
             raise ValueError(f'robot {getattr(model, "name", "?")!r} has no URDF: the mujoco '
                              'plant needs one')
-        self.model = model
-        self.substeps = int(substeps)
-        self.saturate = bool(saturate)
         self.friction = bool(friction)
         self.integrator = integrator
-        self._tau_max = np.asarray(model.tau_max, dtype=float)
         source = _source(model)
         try:
             m = mujoco.MjModel.from_xml_string(urdf_for_mujoco(model.urdf, source))
@@ -187,9 +183,7 @@ class MujocoPlant:
             m.dof_frictionloss[:] = 0.0
         self.mjdata = mujoco.MjData(m)
         self._dt = None
-        n = model.n
-        self.tau_applied = np.zeros(n)
-        self.reset(np.zeros(n) if q0 is None else q0, np.zeros(n) if q_dot0 is None else q_dot0)
+        super().__init__(model, q0, q_dot0, substeps, saturate)
 
     @staticmethod
     def _map_joints(m, names, source):
@@ -213,34 +207,13 @@ class MujocoPlant:
                              f'{", ".join(extra) or "a free or ball joint"})')
         return np.array(qadr), np.array(dofadr)
 
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.model.n
-
     def reset(self, q0, q_dot0) -> None:
         """Set the state (finite, ``n`` values each); clear MuJoCo's data (warm start, time)."""
-        self.q = self.model.check_state('q0', q0).copy()
-        self.q_dot = self.model.check_state('q_dot0', q_dot0).copy()
-        self.tau_applied = np.zeros(self.n)
+        super().reset(q0, q_dot0)
         mujoco.mj_resetData(self.mjmodel, self.mjdata)
 
-    def apply(self, tau) -> np.ndarray:
-        """Return the torque that reaches the joints for a commanded ``tau``.
-
-        That is ``np.clip(tau, -tau_max, tau_max)`` when saturating (NaN passes, an infinite
-        limit does not clip), else ``tau``.
-        """
-        tau = np.asarray(tau, dtype=float)
-        if tau.shape != (self.n,):
-            raise ValueError(f'torque: expected {self.n} values, got shape {tau.shape}')
-        return np.clip(tau, -self._tau_max, self._tau_max) if self.saturate else tau.copy()
-
-    def step(self, tau, dt: float) -> np.ndarray:
-        """Hold ``apply(tau)`` for ``dt`` seconds (``substeps`` MuJoCo steps); return it."""
-        tau_a = self.apply(tau)
-        self.tau_applied = tau_a
-        dt = float(dt)
+    def _integrate(self, tau_a: np.ndarray, dt: float) -> None:
+        """``substeps`` MuJoCo steps of ``dt / substeps`` with ``tau_a`` applied."""
         if dt != self._dt:
             if not (dt > 0.0 and np.isfinite(dt)):
                 raise ValueError(f'dt must be a finite number > 0, got {dt}')
@@ -254,7 +227,7 @@ class MujocoPlant:
         if not (np.all(np.isfinite(tau_a)) and np.all(np.isfinite(self.q))
                 and np.all(np.isfinite(self.q_dot))):
             self._diverge()
-            return tau_a
+            return
         d.qpos[self._qadr] = self.q
         d.qvel[self._dofadr] = self.q_dot
         d.qfrc_applied[self._dofadr] = tau_a
@@ -265,7 +238,6 @@ class MujocoPlant:
         else:
             self.q = d.qpos[self._qadr].copy()
             self.q_dot = d.qvel[self._dofadr].copy()
-        return tau_a
 
     def _diverge(self) -> None:
         """Make the state NaN (MuJoCo would have reset it) and clear MuJoCo's data."""
