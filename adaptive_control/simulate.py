@@ -70,7 +70,7 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
              rate: float = 1000.0, *, saturate: bool = False, continuous: bool = False,
              plant_params: dict | None = None, substeps: int | None = None,
              robot='reyes_kelly', plant: str = 'builtin', trajectory: Trajectory | None = None,
-             rtol: float = 1e-7, atol: float = 1e-9, method: str = 'BDF',
+             observe=None, rtol: float = 1e-7, atol: float = 1e-9, method: str = 'BDF',
              max_step: float = np.inf) -> Run:
     """Run law ``law_name`` in closed loop with the arm for ``duration`` seconds.
 
@@ -88,6 +88,9 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
     trajectory : Trajectory, optional
         Desired trajectory (default: the params' ``trajectory.*``, or for a robot other than
         the paper's arm without them, :meth:`Trajectory.default_for` the model).
+    observe : callable, optional
+        Sampled mode: ``observe(k, t, law)`` after the law's update at every sample (to read
+        internal states the run does not record, e.g. ``law.Z``).
     duration : float
         Simulated time (s); samples at ``t = k / rate`` for ``k = 0 .. round(duration rate)``.
     rate : float
@@ -136,7 +139,7 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
     else:
         sub = int(substeps if substeps is not None else plant_params.get('substeps', 10))
         sim = make_plant(plant, model, q0, q_dot0, substeps=sub, saturate=saturate)
-        run = _sampled(law, sim, traj, n, rate)
+        run = _sampled(law, sim, traj, n, rate, observe)
     run.meta.update(law=law.name, rate=rate, duration=duration, saturate=saturate,
                     mode='continuous' if continuous else 'sampled', robot=model.name,
                     plant='model' if continuous else plant,
@@ -167,7 +170,7 @@ def _label(run: Run, model) -> None:
             setattr(run, attr, tuple(value))
 
 
-def _sampled(law, plant, traj, n, rate) -> Run:
+def _sampled(law, plant, traj, n, rate, observe=None) -> Run:
     T_ns = period_ns(rate)
     rows = _empty(n, law)
     t = np.zeros(n)
@@ -193,6 +196,8 @@ def _sampled(law, plant, traj, n, rate) -> Run:
         prev_ns = ns
         ref = evaluate(tk)
         tau = update(tk, q, q_dot, ref, dt, tau_applied=effort)
+        if observe is not None:
+            observe(k, tk, law)
         t[k] = tk
         r_q[k] = q
         r_q_dot[k] = q_dot
