@@ -1,7 +1,7 @@
 """Recorder throughput (messages/s without drops) and bag size per simulated second (issue 6).
 
 Two measurements, both with the real ``recorder`` executable on an isolated localhost domain
-(environment as ``test/harness.py``'s ``ros_env``):
+(environment as ``adaptive_control.testing.harness``'s ``ros_env``):
 
 1. **Throughput.** A load process (this file with ``--publish``) publishes
    ``sensor_msgs/JointState`` messages shaped like the plant's (two joints, stamps ``k`` ms,

@@ -2,11 +2,12 @@
 
 The plant (``sim_plant``), the controller (``controller``) and the echo node
 (``benchmarks/echo_node.py``: JointState in, Float64MultiArray out, no maths) run as real
-processes on an isolated localhost domain (the environment of ``test/harness.py``'s
-``ros_env``). Each benchmark is run twice in a row, once with the echo node where the
-controller stands (the *floor*: what rclpy and Fast DDS cost) and once with the controller,
-and reported with the controller's difference and ratio to the floor; the machine is shared
-and noisy, so only these comparisons mean much, and the load average is stored with them.
+processes on an isolated localhost domain (the environment of
+``adaptive_control.testing.harness.ros_env``). Each benchmark is run twice in a row, once with
+the echo node where the controller stands (the *floor*: what rclpy and Fast DDS cost) and once
+with the controller, and reported with the controller's difference and ratio to the floor; the
+machine is shared and noisy, so only these comparisons mean much, and the load average is
+stored with them.
 
 Real time (``sim_plant mode:=realtime``, 1 kHz wall timer, ``warmup + seconds`` simulated
 seconds, the first ``warmup`` seconds not counted). A probe node in this process subscribes
@@ -99,8 +100,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pingpong  # noqa: E402
 from common import fmt, load_average, work_dir  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
-from harness import RosProcess, ros_env  # noqa: E402,F401  (the test suite's harness)
+from adaptive_control.testing.harness import RosProcess, ros_env  # noqa: E402,F401
 
 HERE = Path(__file__).resolve().parent
 ECHO_SCRIPT = HERE / 'echo_node.py'
@@ -179,7 +179,7 @@ def executable(name: str, wait: float = 20.0) -> str:
 
 
 def choose_domain(domain: int | None = None) -> tuple[int, object | None]:
-    """The domain id to use and, when free, a ``flock`` lease on it (test/harness.py's lock).
+    """The domain id to use and, when free, a ``flock`` lease on it (the test harness's lock).
 
     ``domain``, else ``ROS_DOMAIN_ID``, else :data:`DEFAULT_DOMAIN`. The lease keeps the test
     harness from handing the same id to a test meanwhile; an id already locked (e.g. by the

@@ -32,7 +32,8 @@ Two set-ups, both measured by :func:`run` (``bench_ros.py``'s ``transport_floor`
   from the ponger's callback): ~4400 round trips/s with them, ~5050/s with ``--no-sweep``
   (measured at load ~0.6); cross-process they make no difference.
 
-Usage (the package's interpreter, the ROS environment of ``test/harness.py``'s ``ros_env``)::
+Usage (the package's interpreter, the ROS environment of
+``adaptive_control.testing.harness.ros_env``)::
 
     python benchmarks/pingpong.py pong  [--ros-args ...]
     python benchmarks/pingpong.py ping  [--n 5000] [--warmup 500] [--ros-args ...]
@@ -272,13 +273,12 @@ def run(n: int = 5000, warmup: int = 500, *, domain: int, log_dir,
 
     Each result has ``round_trips_per_s``, ``rtt_us`` (p50/p99/max/n), ``wrong_answers``,
     ``retries``, ``exit_codes``, ``load_start`` / ``load_end``, or ``error`` (with the log
-    tails). The processes get ``test/harness.py``'s :func:`ros_env`.
+    tails). The processes get ``adaptive_control.testing.harness``'s :func:`ros_env`.
     """
     here = Path(__file__).resolve().parent
     sys.path.insert(0, str(here))
-    sys.path.insert(0, str(here.parent / 'test'))
     from common import load_average
-    from harness import RosProcess, ros_env
+    from adaptive_control.testing.harness import RosProcess, ros_env
 
     log_dir = Path(log_dir)
     env = ros_env(domain, log_dir / 'ros_log')

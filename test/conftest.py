@@ -1,4 +1,4 @@
-"""pytest fixtures for process-level ROS 2 tests (see ``harness.py``).
+"""pytest fixtures for process-level ROS 2 tests (see ``adaptive_control.testing.harness``).
 
 - ``ros_domain`` -> int: a domain id for this test only (also set in ``os.environ``);
 - ``ros_log_dir`` -> Path: ``ROS_LOG_DIR`` of this test;
@@ -10,14 +10,11 @@
 from __future__ import annotations
 
 import signal
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import harness  # noqa: E402
+from adaptive_control.testing import harness
 
 
 #: Process-level tests (marker ``ros``) run real nodes on a shared 2-core VM, where a stall

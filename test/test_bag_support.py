@@ -78,7 +78,7 @@ def chunk_offsets(mcap_file) -> list[int]:
 
 def run_cli(*args, env=None, timeout=60) -> subprocess.CompletedProcess:
     """``adaptive-control ARGS`` as a subprocess of the installed package."""
-    from harness import executable
+    from adaptive_control.testing.harness import executable
     return subprocess.run([executable('adaptive-control'), *map(str, args)], env=env,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -131,7 +131,7 @@ def control_publishers(node, depth: int | None = None):
 
 def wait_recorder_subscribed(node, publishers, timeout: float = 15.0) -> bool:
     """Wait until every publisher is matched with a subscription (the recorder's)."""
-    from harness import spin_until
+    from adaptive_control.testing.harness import spin_until
     ok = spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in publishers),
                     timeout, period=0.05)
     if ok:

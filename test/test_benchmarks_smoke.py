@@ -68,7 +68,7 @@ def _no_error(d: dict, where: str) -> None:
 @pytest.fixture(scope='module')
 def quick_results(tmp_path_factory):
     """Run ``run_all.py --quick`` once on an isolated domain; the parsed JSON."""
-    import harness
+    from adaptive_control.testing import harness
 
     lease = harness.allocate_domain()
     tmp = tmp_path_factory.mktemp('bench')

@@ -9,7 +9,7 @@ import psutil
 import pytest
 import yaml
 
-import harness
+from adaptive_control.testing import harness
 
 pytestmark = [pytest.mark.ros]
 

@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 from adaptive_control.compare import metrics
 from adaptive_control.compare.from_bag import run_from_bag
 from adaptive_control.run import Run

@@ -3,12 +3,14 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import time
 import sys
+from pathlib import Path
 
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 
 pytestmark = pytest.mark.ros
 
@@ -34,6 +36,17 @@ print('talker stopped cleanly', flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
 '''
+
+
+def test_harness_is_installed_and_imports_without_pytest(tmp_path):
+    """The benchmarks import the harness from the installed package, where pytest may be absent."""
+    code = ('import sys; sys.modules["pytest"] = None\n'
+            'from adaptive_control.testing import harness\n'
+            'print(harness.__file__)')
+    res = subprocess.run([sys.executable, '-c', code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert Path(res.stdout.strip()).is_relative_to(sys.prefix), res.stdout
 
 
 def test_domain_ids_are_unique_and_valid():

@@ -10,7 +10,7 @@ import signal
 import numpy as np
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 
 pytestmark = [pytest.mark.ros]
 

@@ -7,7 +7,7 @@ import signal
 import numpy as np
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 from adaptive_control.nodes.validation import (REJECT_KINDS, InputLimits, InvalidSample,
                                                JointStateValidator)
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 
 ROOT = Path(__file__).resolve().parent.parent
 PKG = 'adaptive_control'

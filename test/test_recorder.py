@@ -16,7 +16,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from adaptive_control.bag.metadata import read_metadata
 from adaptive_control.bag.reader import BagReader, check_metadata
-from harness import spin_until
+from adaptive_control.testing.harness import spin_until
 
 from test_bag_support import (Tmpfs, can_mount_tmpfs, control_publishers, joint_state,
                               publish_at, run_cli, torque, wait_recorder_subscribed)

@@ -15,7 +15,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from harness import make_executor, spin_until
+from adaptive_control.testing.harness import make_executor, spin_until
 
 from test_bag_support import chunk_offsets, joint_state, write_bag
 

@@ -28,7 +28,7 @@ PER_SAMPLE = ('/joint_states', '/clock') + CONTROLLER_TOPICS
 @pytest.fixture(scope='module')
 def lockstep_bag(tmp_path_factory):
     """A bag of a real lock-step run (own domain and processes, module-scoped: slow)."""
-    import harness
+    from adaptive_control.testing import harness
     tmp = tmp_path_factory.mktemp('lockstep')
     lease = harness.allocate_domain()
     env = harness.ros_env(lease.domain_id, tmp / 'ros_log')

@@ -21,7 +21,7 @@ import signal
 
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 
 pytestmark = [pytest.mark.ros]
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 from adaptive_control import bringup
 
 

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-import harness
+from adaptive_control.testing import harness
 
 pytestmark = [pytest.mark.ros]
 

@@ -5,7 +5,11 @@ executables as subprocesses with this module, on an isolated ``ROS_DOMAIN_ID`` w
 restricted to localhost and the project's Fast DDS profile (fast initial announcements), and
 talk to them from an rclpy node inside the test process.
 
-Stable API (used by every process-level test; see ``conftest.py`` for the fixtures):
+It is installed with the package (``adaptive_control.testing.harness``) so that the tests and
+the benchmarks share it; it imports no pytest (the fixtures built on it are in the
+repository's ``test/conftest.py``).
+
+Stable API (used by every process-level test and by ``benchmarks/bench_ros.py``):
 
 - :func:`ros_env` -- environment of an isolated ROS graph;
 - :class:`RosProcess` -- one child process, own process group, output to a log file;
