@@ -23,9 +23,13 @@ adaptive_controller:
   ros__parameters:
     law: arteaga_tang
     rate: 1000.0
-    # The paper's gains (SPEC 8), one number for every joint / parameter.
-    K_p: 150.0
-    Lambda: 13.34
+    # K_p and Lambda per joint from bandwidths (rad/s), so that any arm gets gains that fit
+    # its inertia: K_p = bandwidth.K_p * diag(H(home)), Lambda = bandwidth.Lambda (set K_p,
+    # Lambda instead to give them directly). home = the middle of the joint ranges.
+    bandwidth:
+      K_p: 50.0
+      Lambda: 10.0
+    # The paper's adaptation gains (SPEC 8), one number for every parameter.
     gamma0: 0.1
     arteaga_tang:
       lambda_f: 1.0

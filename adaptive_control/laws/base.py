@@ -28,7 +28,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from ..params import as_vector, require
+from ..params import as_scalar, as_vector, require
 from ..trajectory import Reference
 
 
@@ -88,16 +88,24 @@ class CommonGains:
         ``theta_hat0``, ``bounds.m``, ``bounds.M`` (p values) for ``model``.
 
         Defaults where a parameter is absent: the model's bounds ``model.m``, ``model.M`` and
-        ``theta_hat0 = 0`` clipped into them (the paper starts at ``m = 0``); ``K_p``,
-        ``Lambda`` and ``gamma0`` are required.
+        ``theta_hat0 = 0`` clipped into them (the paper starts at ``m = 0``). Without ``K_p``,
+        ``K_p = bandwidth.K_p * diag(H(model.home))`` (``bandwidth.K_p`` in rad/s: the pole of
+        ``H s_dot = -K_p s`` per joint), and without ``Lambda``, ``Lambda = bandwidth.Lambda``
+        on every joint; the ``bandwidth.*`` parameters are then required. ``gamma0`` is
+        required.
         """
         model = default_model(p) if model is None else model
         n, n_p = model.n, model.p
         m = vector(p, 'bounds.m', n_p, np.asarray(model.m, dtype=float))
         M = vector(p, 'bounds.M', n_p, np.asarray(model.M, dtype=float))
+        K_p = (vector(p, 'K_p', n, positive=True) if 'K_p' in p else
+               as_scalar('bandwidth.K_p', require(p, 'bandwidth.K_p'), positive=True)
+               * np.diag(model.H(model.home)))
+        Lambda = (vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else
+                  vector(p, 'bandwidth.Lambda', n, positive=True))
         out = cls(
-            K_p=vector(p, 'K_p', n, positive=True),
-            Lambda=vector(p, 'Lambda', n, positive=True),
+            K_p=K_p,
+            Lambda=Lambda,
             gamma0=vector(p, 'gamma0', n_p, positive=True),
             theta_hat0=vector(p, 'theta_hat0', n_p, np.clip(np.zeros(n_p), m, np.maximum(m, M))),
             m=m, M=M,

@@ -112,6 +112,16 @@ class RobotModel(ABC):
         return len(self.param_names)
 
     @property
+    def home(self) -> np.ndarray:
+        """A reference posture: the middle of each joint's range (0 where a limit is
+        infinite). The default trajectory moves around it; default gains are scaled by the
+        inertia there."""
+        lo, hi = self.limits.lower, self.limits.upper
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(finite, 0.5 * (np.where(finite, lo, 0.0) + np.where(finite, hi, 0.0)),
+                        0.0)
+
+    @property
     def tau_max(self) -> np.ndarray:
         """Effort limits (N m), ``limits.effort``."""
         return self.limits.effort
