@@ -98,8 +98,12 @@ class CommonGains:
         n, n_p = model.n, model.p
         m = vector(p, 'bounds.m', n_p, np.asarray(model.m, dtype=float))
         M = vector(p, 'bounds.M', n_p, np.asarray(model.M, dtype=float))
+        for name in ('K_p', 'Lambda'):
+            if name not in p and f'bandwidth.{name}' not in p:
+                raise ValueError(f'parameter {name!r}: missing (neither {name} nor '
+                                 f'bandwidth.{name} is set)')
         K_p = (vector(p, 'K_p', n, positive=True) if 'K_p' in p else
-               as_scalar('bandwidth.K_p', require(p, 'bandwidth.K_p'), positive=True)
+               as_scalar('bandwidth.K_p', p['bandwidth.K_p'], positive=True)
                * np.diag(model.H(model.home)))
         Lambda = (vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else
                   vector(p, 'bandwidth.Lambda', n, positive=True))
