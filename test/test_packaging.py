@@ -95,15 +95,49 @@ def test_colcon_installed_controller_runs(colcon_install, launch, ros_node, ros_
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
 
 
-def test_launch_file_is_valid_python_with_generate_launch_description():
-    path = ROOT / 'launch' / 'bringup.launch.py'
-    tree = ast.parse(path.read_text(), filename=str(path))
+LAUNCH_FILE = ROOT / 'launch' / 'bringup.launch.py'
+#: what a ROS 2 install has for a launch file (exec_depend launch, launch_ros) and the package
+LAUNCH_IMPORTS = {'launch', 'launch_ros', 'adaptive_control'}
+
+
+def _imported_modules(tree) -> set[str]:
+    out = set()
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Import):
+            out |= {a.name for a in n.names}
+        elif isinstance(n, ast.ImportFrom) and n.level == 0 and n.module:
+            out.add(n.module)
+    return out
+
+
+def test_launch_file_compiles_and_imports_only_what_ros_has(tmp_path):
+    import py_compile
+    py_compile.compile(str(LAUNCH_FILE), cfile=str(tmp_path / 'bringup.pyc'), doraise=True)
+    tree = ast.parse(LAUNCH_FILE.read_text(), filename=str(LAUNCH_FILE))
     names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert 'generate_launch_description' in names
-    text = path.read_text()
-    for needle in ("executable='sim_plant'", "executable='controller'",
-                   "name='adaptive_controller'", "executable='recorder'"):
-        assert needle in text
+    for module in _imported_modules(tree):
+        top = module.split('.')[0]
+        assert top in LAUNCH_IMPORTS or top in sys.stdlib_module_names, module
+    # and the package module it uses imports here (without launch: see test_launch_config)
+    for module in _imported_modules(tree):
+        if module.startswith('adaptive_control'):
+            importlib.import_module(module)
+
+
+def test_launch_file_is_a_shell_over_bringup_processes():
+    """The processes, params files and overrides come from launch_config (tested there);
+    no ``parameters=`` on a Node: launch_ros would write them under ``/**``, after the ROS
+    arguments, where the node's own section of the params file beats them (issue 11)."""
+    tree = ast.parse(LAUNCH_FILE.read_text())
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)]
+    called = {getattr(c.func, 'id', getattr(c.func, 'attr', None)) for c in calls}
+    assert {'bringup_processes', 'Node', 'DeclareLaunchArgument', 'OpaqueFunction'} <= called
+    nodes = [c for c in calls if getattr(c.func, 'id', None) == 'Node']
+    assert len(nodes) == 1
+    keywords = {k.arg for k in nodes[0].keywords}
+    assert 'ros_arguments' in keywords and 'parameters' not in keywords, keywords
+    assert "executable='" not in LAUNCH_FILE.read_text()  # no process is hard-coded here
 
 
 def test_setup_declares_the_executables():

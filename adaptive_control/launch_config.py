@@ -1,0 +1,236 @@
+"""What ``launch/bringup.launch.py`` starts: per process, its executable and ROS arguments.
+
+The launch file is a thin shell over :func:`bringup_processes`: it reads its launch arguments
+(:data:`LAUNCH_ARGUMENTS`), calls the function and turns each :class:`ProcessLaunch` into a
+``launch_ros.actions.Node``. This module needs neither ``launch`` nor ``rclpy`` (``launch`` is
+not on PyPI), so the tests check its output by starting the real executables with it.
+
+Why the overrides are node-specific ``-p`` rules after the params file
+----------------------------------------------------------------------
+rcl gives a node the parameters of the ``/**`` sections first and of its own section
+(``adaptive_controller:``) after them, whatever the order of the files; within one section
+the last value given wins. ``config/paper.yaml`` sets ``adaptive_controller: law:``, so an
+override written under ``/**`` loses:
+
+- a dict in ``Node(parameters=[...])`` is written by launch_ros under ``/**`` (the node has
+  no namespace): ``law:=tomei`` was silently ignored;
+- a plain ``-p law:=tomei`` also goes to ``/**`` and loses the same way;
+- ``-p adaptive_controller:law:=tomei`` goes to the node's own section; placed after
+  ``--params-file`` it wins. launch_ros puts ``parameters=`` files *after* the
+  ``ros_arguments``, so the params file goes into the ROS arguments too, before the
+  overrides, and the launch file passes no ``parameters=``.
+
+A ``-p node:name:=value`` rule reaches only the node of that name, which also serves the
+``composed`` process (plant and controller in one process): each node gets its own overrides
+on one command line.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from .laws import LAW_NAMES
+
+PACKAGE = 'adaptive_control'
+#: node names (as the executables name them; ``config/paper.yaml``'s sections)
+CONTROLLER = 'adaptive_controller'
+PLANT = 'sim_plant'
+RECORDER = 'recorder'
+MODES = ('lockstep', 'realtime')
+_TRUE = ('true', '1', 'yes', 'on')
+_FALSE = ('false', '0', 'no', 'off', '')
+_WORD = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+#: plain words YAML (1.1, as rcl and PyYAML read it) takes for booleans or null
+_YAML_WORDS = frozenset(['true', 'false', 'yes', 'no', 'on', 'off', 'y', 'n', 'null', 'nan',
+                         'inf'])
+
+
+@dataclass(frozen=True)
+class LaunchArgument:
+    """One launch argument: ``name:=value`` on the ``ros2 launch`` command line."""
+
+    name: str
+    default: str
+    description: str
+
+
+#: the launch arguments, in the order ``ros2 launch --show-args`` lists them; the names are
+#: the keyword arguments of :func:`bringup_processes`
+LAUNCH_ARGUMENTS = (
+    LaunchArgument('mode', 'lockstep',
+                   'lockstep (the plant waits for each torque; exits after duration) | '
+                   'realtime (1 kHz wall clock)'),
+    LaunchArgument('law', '', 'arteaga_tang | yao_tomizuka | tomei (empty = the params '
+                              "file's law; paper.yaml: arteaga_tang)"),
+    LaunchArgument('duration', '10.0', 'simulated seconds, then the launch stops '
+                                       '(0 = run until Ctrl-C)'),
+    LaunchArgument('params_file', '', 'ROS 2 params file for both nodes (empty = the '
+                                      'shipped config/paper.yaml)'),
+    LaunchArgument('record', '', 'bag directory to record into (empty = no recorder)'),
+    LaunchArgument('overwrite', 'false', 'replace an existing bag directory (with record)'),
+    LaunchArgument('composed', 'false', 'true: plant and controller in one process (the '
+                                        '`composed` executable)'),
+)
+
+
+def ros_value(value: Any) -> str:
+    """``value`` as the right-hand side of a ``-p name:=value`` rule (rcl reads it as YAML).
+
+    Floats always carry a ``.`` (``10`` would be an integer, which a double parameter
+    rejects; ``1e-05`` a string in YAML 1.1); a string is written bare if it is a plain word
+    (``tomei``), else double-quoted, so that a path such as ``/tmp/2024``, or ``true``, stays
+    a string.
+    """
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f'cannot pass the non-finite value {value!r} as a parameter')
+        text = repr(value)
+        if '.' not in text and 'e' in text:  # 1e-05 -> 1.0e-05 (YAML 1.1 floats need a dot)
+            mantissa, exponent = text.split('e')
+            text = f'{mantissa}.0e{exponent}'
+        return text
+    if isinstance(value, str):
+        if _WORD.fullmatch(value) and value.lower() not in _YAML_WORDS:
+            return value
+        return json.dumps(value)
+    raise TypeError(f'unsupported parameter value {value!r} ({type(value).__name__})')
+
+
+@dataclass(frozen=True)
+class ProcessLaunch:
+    """One process of the launch.
+
+    Attributes
+    ----------
+    executable : str
+        Executable of the package (``ros2 run adaptive_control <executable>``).
+    name : str or None
+        Node name to give it (``-r __node:=name``, launch_ros' ``Node(name=...)``); ``None``
+        for the ``composed`` process, whose two nodes name themselves (a ``__node`` remap
+        would rename both).
+    nodes : tuple of str
+        The ROS nodes the process runs.
+    params_files : tuple of str
+        ``--params-file`` arguments, in order.
+    overrides : dict
+        ``{node: {parameter: value}}``: passed as ``-p node:parameter:=value`` after the
+        params files, so they beat every entry of the files.
+    ends_launch : bool
+        When this process exits, the launch shuts down (the plant: ``duration`` reached).
+    """
+
+    executable: str
+    name: str | None
+    nodes: tuple[str, ...]
+    params_files: tuple[str, ...] = ()
+    overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    ends_launch: bool = False
+
+    @property
+    def ros_arguments(self) -> list[str]:
+        """The ROS arguments (what follows ``--ros-args``): params files, then overrides."""
+        args: list[str] = []
+        for path in self.params_files:
+            args += ['--params-file', path]
+        for node, values in self.overrides.items():
+            for name, value in values.items():
+                args += ['-p', f'{node}:{name}:={ros_value(value)}']
+        return args
+
+
+def _flag(name: str, value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    raise ValueError(f"launch argument {name!r}: expected true or false, got {value!r}")
+
+
+def _duration(value: Any) -> float:
+    try:
+        duration = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"launch argument 'duration': expected a number of seconds, got "
+                         f'{value!r}') from None
+    if not math.isfinite(duration) or duration < 0.0:
+        raise ValueError(f"launch argument 'duration': must be >= 0 (0 = until Ctrl-C), got "
+                         f'{value!r}')
+    return duration
+
+
+def _params_file(value: Any) -> str:
+    if value is None or str(value) == '':
+        from .params import default_params_file
+        return str(default_params_file())
+    path = Path(os.path.expanduser(str(value)))
+    if not path.is_file():
+        raise ValueError(f"launch argument 'params_file': no such file: {value}")
+    return str(path.resolve())
+
+
+def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10.0',
+                      params_file: Any = '', record: Any = '', overwrite: Any = 'false',
+                      composed: Any = 'false') -> list[ProcessLaunch]:
+    """The processes of ``ros2 launch adaptive_control bringup.launch.py``, in start order.
+
+    The arguments are the launch arguments (:data:`LAUNCH_ARGUMENTS`), as strings or as
+    Python values. The graph is the one of ``adaptive-control bringup``: the recorder (with
+    ``record``), the controller, then the plant, which starts sample 0 when the controller
+    (and the recorder) subscribe; or the recorder and the ``composed`` process.
+
+    Per node, the overrides are: the plant's ``mode``, ``duration`` and ``min_subscribers``
+    (2 with a recorder); the controller's ``watchdog.mode`` (= ``mode``: in lock-step the
+    watchdog sends no torque unasked) and ``law`` (if given); the recorder's ``output`` and
+    ``overwrite``. Every process reads the params file (a ``recorder:`` section may set the
+    recorder's ``topics``).
+
+    Returns
+    -------
+    list of ProcessLaunch
+
+    Raises
+    ------
+    ValueError
+        For a bad launch argument, naming it.
+    """
+    if mode not in MODES:
+        raise ValueError(f"launch argument 'mode': expected {' or '.join(MODES)}, got {mode!r}")
+    law = '' if law is None else str(law)
+    if law and law not in LAW_NAMES:
+        raise ValueError(f"launch argument 'law': unknown law {law!r}; choose one of "
+                         + ', '.join(LAW_NAMES))
+    seconds = _duration(duration)
+    params = (_params_file(params_file),)
+    record = '' if record is None else str(record)
+    recording = record != ''
+    replace = _flag('overwrite', overwrite)
+    one_process = _flag('composed', composed)
+
+    plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1}
+    controller = {'watchdog.mode': mode, **({'law': law} if law else {})}
+    out: list[ProcessLaunch] = []
+    if recording:
+        bag = str(Path(os.path.expanduser(record)).resolve())
+        out.append(ProcessLaunch('recorder', RECORDER, (RECORDER,), params,
+                                 {RECORDER: {'output': bag, 'overwrite': replace}}))
+    if one_process:
+        out.append(ProcessLaunch('composed', None, (CONTROLLER, PLANT), params,
+                                 {CONTROLLER: controller, PLANT: plant}, ends_launch=True))
+    else:
+        out.append(ProcessLaunch('controller', CONTROLLER, (CONTROLLER,), params,
+                                 {CONTROLLER: controller}))
+        out.append(ProcessLaunch('sim_plant', PLANT, (PLANT,), params, {PLANT: plant},
+                                 ends_launch=True))
+    return out
