@@ -179,14 +179,19 @@ def parse_args(argv):
     return ap.parse_args(argv)
 
 
-def _override_args(values: dict, prefix: str = '') -> list[str]:
-    """``-p name:=value`` arguments for (nested) parameter values."""
+def _override_args(node: str, values: dict, prefix: str = '') -> list[str]:
+    """``-p node:name:=value`` arguments for (nested) parameter values of ``node``.
+
+    Node-specific: a plain ``-p name:=value`` goes to the ``/**`` section, which the node's
+    own section of a params file beats (``--params config/paper.yaml --law tomei`` ran
+    arteaga_tang); see :mod:`adaptive_control.launch_config`.
+    """
     out: list[str] = []
     for key, value in values.items():
         if isinstance(value, dict):
-            out += _override_args(value, f'{prefix}{key}.')
+            out += _override_args(node, value, f'{prefix}{key}.')
         else:
-            out += ['-p', f'{prefix}{key}:={value}']
+            out += ['-p', f'{node}:{prefix}{key}:={value}']
     return out
 
 
@@ -324,9 +329,9 @@ def main(argv=None) -> int:
                   'min_subscribers': 2 if args.record else 1}
     ctrl_over = {'watchdog': {'mode': args.mode}, **({'law': args.law} if args.law else {})}
     plant_cmd = executable('sim_plant') + ['--ros-args', *enclave('sim_plant'), *params,
-                                           *_override_args(plant_over)]
+                                           *_override_args('sim_plant', plant_over)]
     ctrl_cmd = executable('controller') + ['--ros-args', *enclave('controller'), *params,
-                                           *_override_args(ctrl_over)]
+                                           *_override_args('adaptive_controller', ctrl_over)]
     if args.composed:
         # one process: ``-p`` would reach both nodes, so the overrides go in a params file
         over = log_dir / 'composed_overrides.yaml'

@@ -274,3 +274,16 @@ def test_composed_process_gets_each_nodes_overrides(launch, ros_node, tmp_path):
         assert got == expected, (node_name, proc.output())
     assert proc.stop(signal.SIGINT) == 0, proc.output()
     assert 'law tomei' in proc.output()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_pypi_bringup_law_beats_the_params_file(launch, ros_domain, tmp_path):
+    """The same bug in ``adaptive-control bringup`` (the launcher of the PyPI install): with
+    ``--params config/paper.yaml`` its ``-p law:=tomei`` lost to the file's node section."""
+    logs = tmp_path / 'logs'
+    proc = launch('adaptive-control', 'bringup', '--domain-id', str(ros_domain), '--params',
+                  PAPER, '--law', 'tomei', '--duration', '0.2', '--log-dir', str(logs),
+                  '--quiet', name='bringup')
+    assert proc.wait(120) == 0, proc.output()
+    assert 'law tomei' in (logs / 'controller.log').read_text()
