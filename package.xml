@@ -11,6 +11,9 @@
   <maintainer email="adaptive-control@example.org">adaptive_control developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every run-time dependency, by rosdep key (rosdep install: see the README).
+       A package without a rosdep key is named in a comment that starts with "pip:" instead;
+       test/test_packaging.py checks that every import of the package is declared here. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -20,14 +23,35 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/bringup.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- MCAP (rosbag2) bags: the recorder, replay, `bag` and `compare`. The key installs the
+       pip package mcap-ros2-support, which depends on mcap. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- pip: mcap (imported directly; no rosdep key; comes with mcap-ros2-support) -->
+  <!-- Robot models from a URDF: Pinocchio (ros-jazzy-pinocchio, Python module pinocchio)
+       and MuJoCo (the key installs the pip package mujoco). -->
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
   <!-- optional: compiles the 1 kHz kernels (same results without it, slower) -->
   <exec_depend>python3-numba</exec_depend>
+  <!-- llvmlite (imported with numba in adaptive_control/jit.py): no rosdep key; a
+       dependency of numba, installed with python3-numba -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-psutil</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <!-- the style checks ROS packages run (ament_flake8 / ament_pep257), as plain pytest tests -->
+  <test_depend>python3-flake8</test_depend>
+  <test_depend>pydocstyle</test_depend>
+  <!-- pip: pytest-rerunfailures (test/conftest.py reruns a failed process-level test once;
+       no rosdep key) -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -147,3 +147,106 @@ def test_setup_declares_the_executables():
         assert entry in text
     cfg = (ROOT / 'setup.cfg').read_text()
     assert 'install_scripts=$base/lib/adaptive_control' in cfg
+
+
+# --- package.xml declares every dependency (issue 11, 2) ------------------------------------
+
+#: import name -> the package.xml dependency (rosdep key) that provides it, where the two
+#: differ; a ROS package's import name is its key (rclpy, sensor_msgs, ...)
+PROVIDERS = {
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
+    'llvmlite': 'python3-numba',        # comes with numba
+    'mcap': 'pip:mcap', 'mcap_ros2': 'mcap-ros2-support',
+    'pinocchio': 'pinocchio', 'mujoco': 'python3-mujoco-pip',
+    'psutil': 'python3-psutil', 'pytest': 'python3-pytest',
+    'flake8': 'python3-flake8', 'pydocstyle': 'pydocstyle',
+}
+#: rosdep keys that rosdep installs with pip (rosdistro's rosdep/python.yaml) -> pip name
+PIP_KEYS = {'mcap-ros2-support': 'mcap-ros2-support', 'python3-mujoco-pip': 'mujoco'}
+OWN = {'adaptive_control', 'sim_plant'}
+#: pip-only names that only the tests need (not for the README's run-time list)
+TEST_PIP = {'pytest-rerunfailures'}
+
+
+def _package_xml() -> tuple[set[str], set[str], set[str]]:
+    """(run-time keys, test keys, pip-only names of ``<!-- pip: NAME ... -->`` comments)."""
+    import re
+    import xml.etree.ElementTree as ET
+    parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    root = ET.parse(ROOT / 'package.xml', parser=parser).getroot()
+    keys = {tag: {e.text.strip() for e in root.iter(tag)}
+            for tag in ('depend', 'exec_depend', 'test_depend', 'build_depend')}
+    pip = {m.group(1) for e in root.iter() if e.tag is ET.Comment
+           for m in [re.match(r'\s*pip: ([A-Za-z0-9_.\-]+)', e.text or '')] if m}
+    return keys['depend'] | keys['exec_depend'], keys['test_depend'], pip
+
+
+def _imports_of(paths) -> dict[str, set[str]]:
+    """Top-level absolute imports (anywhere in a file, also inside functions) -> files."""
+    out: dict[str, set[str]] = {}
+    for path in paths:
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for module in _imported_modules(tree):
+            out.setdefault(module.split('.')[0], set()).add(str(path.relative_to(ROOT)))
+    return out
+
+
+def _undeclared(imports: dict, keys: set[str], pip: set[str], local=()) -> list[str]:
+    missing = []
+    for top, files in sorted(imports.items()):
+        if top in sys.stdlib_module_names or top in OWN or top in local:
+            continue
+        need = PROVIDERS.get(top, top)
+        found = need[4:] in pip if need.startswith('pip:') else need in keys
+        if not found:
+            missing.append(f'{top} (as {need}; imported in {", ".join(sorted(files))})')
+    return missing
+
+
+def test_package_xml_declares_every_import_of_the_package():
+    """A static scan: every non-stdlib import of the package's code (and of the launch file)
+    is an exec_depend (or a ``pip:`` comment where rosdep has no key). A new third-party
+    import fails here until package.xml (and PROVIDERS, if its key is not its name) has it."""
+    run, _, pip = _package_xml()
+    code = [*(ROOT / 'adaptive_control').rglob('*.py'), *(ROOT / 'sim_plant').rglob('*.py'),
+            *(ROOT / 'launch').glob('*.launch.py')]
+    imports = _imports_of(code)
+    assert {'rclpy', 'numpy', 'mcap', 'launch_ros'} <= set(imports)  # the scan sees them
+    assert _undeclared(imports, run, pip) == []
+    # the robot-model libraries (Pinocchio: rosdep key pinocchio; MuJoCo: a pip key)
+    assert {'pinocchio', 'python3-mujoco-pip', 'mcap-ros2-support', 'python3-numba'} <= run
+
+
+def test_package_xml_declares_every_import_of_the_tests():
+    run, test, pip = _package_xml()
+    files = list((ROOT / 'test').rglob('*.py'))
+    # harness, conftest helpers, and the benchmark scripts some tests import
+    local = {p.stem for p in files} | {p.stem for p in (ROOT / 'benchmarks').glob('*.py')}
+    assert _undeclared(_imports_of(files), run | test, pip, local) == []
+
+
+def test_readme_lists_the_pip_installs_of_a_ros_user():
+    """The README's ROS section names every run-time dependency that is pip-only."""
+    import re
+    run, _, pip = _package_xml()
+    text = (ROOT / 'README.md').read_text()
+    section = text[text.index('## On a full ROS 2 Jazzy install'):]
+    section = section[:section.index('\n## ', 1)]
+    named = {w for line in re.findall(r'pip install ([^`\n]+)', section) for w in line.split()}
+    needed = (pip - TEST_PIP) | {PIP_KEYS[k] for k in run if k in PIP_KEYS}
+    assert needed == {'mcap', 'mcap-ros2-support', 'mujoco'}
+    assert needed <= named, needed - named
+    assert 'colcon-common-extensions' in section and 'source install/setup.bash' in section
+    assert 'mode:=realtime duration:=0' in section and 'composed:=true' in section
+
+
+def test_package_xml_is_valid_format_3():
+    """What colcon-ros and rosdep read (catkin_pkg, a dependency of colcon-ros)."""
+    catkin_pkg = pytest.importorskip('catkin_pkg.package')
+    package = catkin_pkg.parse_package(str(ROOT / 'package.xml'))
+    package.validate()
+    assert package.package_format == 3 and package.name == PKG
+    run, test, _ = _package_xml()
+    assert {d.name for d in package.exec_depends} == run
+    assert {d.name for d in package.test_depends} == test
