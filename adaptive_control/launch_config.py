@@ -137,7 +137,7 @@ class ProcessLaunch:
 
     @property
     def ros_arguments(self) -> list[str]:
-        """The ROS arguments (what follows ``--ros-args``): params files, then overrides."""
+        """ROS arguments (what follows ``--ros-args``): the params files, then the overrides."""
         args: list[str] = []
         for path in self.params_files:
             args += ['--params-file', path]
@@ -183,7 +183,7 @@ def _params_file(value: Any) -> str:
 def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10.0',
                       params_file: Any = '', record: Any = '', overwrite: Any = 'false',
                       composed: Any = 'false') -> list[ProcessLaunch]:
-    """The processes of ``ros2 launch adaptive_control bringup.launch.py``, in start order.
+    """Return the processes of ``ros2 launch adaptive_control bringup.launch.py``, in order.
 
     The arguments are the launch arguments (:data:`LAUNCH_ARGUMENTS`), as strings or as
     Python values. The graph is the one of ``adaptive-control bringup``: the recorder (with

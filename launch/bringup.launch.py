@@ -27,6 +27,7 @@ from adaptive_control.launch_config import LAUNCH_ARGUMENTS, PACKAGE, bringup_pr
 
 
 def _processes(context):
+    """Node actions for the launch arguments' values (run at launch time)."""
     values = {a.name: LaunchConfiguration(a.name).perform(context) for a in LAUNCH_ARGUMENTS}
     actions = []
     for process in bringup_processes(**values):
@@ -41,6 +42,7 @@ def _processes(context):
 
 
 def generate_launch_description():
+    """Declare the launch arguments; the nodes follow from their values."""
     return LaunchDescription(
         [DeclareLaunchArgument(a.name, default_value=a.default, description=a.description)
          for a in LAUNCH_ARGUMENTS]
