@@ -1,77 +1,323 @@
-"""The paper's desired trajectory (Section IV, SPEC 3) with analytic derivatives.
+"""The paper's desired trajectory (Section IV, SPEC 3), per joint, with analytic derivatives.
 
-``q_d_i(t) = (k_i1 + k_i2 sin(w_i t)) (1 - exp(-k_ei t^3))``, i = 1, 2.
+For each of the ``n`` joints::
+
+    q_d_i(t) = q0_i + (k_i1 + k_i2 sin(w_i t)) (1 - exp(-k_ei t^3))
+
+The paper's form (SPEC 3) is ``q0 = 0``, ``n = 2``. The offset ``q0`` (default zero) lets an
+arm start at a posture inside its joint limits (the Panda's joint 4 range is
+[-3.07, -0.07] rad, so ``q = 0`` is outside it): ``q_d(0) = q0``, so the plant should start
+there too.
 
 With ``a = k1 + k2 sin(w t)`` and ``b = 1 - e``, ``e = exp(-k_e t^3)``:
 ``b' = 3 k_e t^2 e``, ``b'' = (6 k_e t - 9 k_e^2 t^4) e``, so
-``q_d = a b``, ``q_d_dot = a' b + a b'``, ``q_d_ddot = a'' b + 2 a' b' + a b''``;
-all three vanish at t = 0.
+``q_d = q0 + a b``, ``q_d_dot = a' b + a b'``, ``q_d_ddot = a'' b + 2 a' b' + a b''``;
+``q_d(0) = q0`` and the two derivatives vanish at t = 0.
+
+Two implementations of the same formulas: the two-joint paper case (``n = 2``, ``q0 = 0``) is
+written out with scalar maths (a 1 kHz controller calls it every sample, and its numbers are
+those of every published run of this package); any other case uses numpy vectors with the
+same order of operations. ``test/test_trajectory.py`` checks they agree.
+
+:meth:`Trajectory.default_for` derives a trajectory from a robot model's joint limits (see
+there for the choices).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, Mapping, NamedTuple
 
 import numpy as np
 
 from .params import as_vector
 
+if TYPE_CHECKING:  # pragma: no cover
+    from .robots.base import RobotModel
+
 
 class Reference(NamedTuple):
-    """Desired position, velocity and acceleration at one instant (each shape (2,))."""
+    """Desired position, velocity and acceleration at one instant (each shape (n,))."""
 
     q_d: np.ndarray
     q_d_dot: np.ndarray
     q_d_ddot: np.ndarray
 
 
+#: Defaults of :meth:`Trajectory.default_for` (documented there).
+DEFAULT_POSITION_FRACTION = 0.5
+DEFAULT_VELOCITY_FRACTION = 0.5
+DEFAULT_K_E = 2.0
+DEFAULT_W_SCALE = 1.0
+#: Half-range (rad) assumed for a joint without (finite) position limits: +-pi.
+CONTINUOUS_HALF_RANGE = math.pi
+
+
+def startup_rate_peak(k_e) -> np.ndarray:
+    """Largest value over t >= 0 of ``b'(t) = 3 k_e t^2 exp(-k_e t^3)`` (1/s).
+
+    With ``u = k_e t^3``, ``b' = 3 k_e^(1/3) u^(2/3) e^(-u)``, largest at ``u = 2/3``:
+    ``3 k_e^(1/3) (2/3)^(2/3) e^(-2/3)`` (about ``1.175 k_e^(1/3)``), at
+    ``t = (2 / (3 k_e))^(1/3)``.
+    """
+    k_e = np.asarray(k_e, dtype=float)
+    return 3.0 * np.cbrt(k_e) * (2.0 / 3.0) ** (2.0 / 3.0) * math.exp(-2.0 / 3.0)
+
+
+def _primes(n: int) -> list[int]:
+    out: list[int] = []
+    c = 2
+    while len(out) < n:
+        if all(c % p for p in out if p * p <= c):
+            out.append(c)
+        c += 1
+    return out
+
+
 @dataclass(frozen=True)
 class Trajectory:
-    """Desired trajectory of SPEC 3.
+    """Desired trajectory of SPEC 3, one set of constants per joint (see the module docstring).
 
     Parameters
     ----------
     k1, k2 : sequence of float
-        Offsets ``k_i1`` and amplitudes ``k_i2`` in radians.
+        Offsets ``k_i1`` and amplitudes ``k_i2`` in radians, one per joint.
     w : sequence of float
         Angular frequencies ``w_i`` (rad/s).
     k_e : sequence of float
         Start-up rates ``k_ei`` (s^-3), > 0.
+    q0 : sequence of float, optional
+        Offsets ``q0_i`` (rad), the posture at t <= 0; default zero (the paper's form).
+
+    All have the same length ``n`` (the number of joints, >= 1); the attributes are tuples.
     """
 
-    k1: tuple[float, float]
-    k2: tuple[float, float]
-    w: tuple[float, float]
-    k_e: tuple[float, float]
+    k1: tuple[float, ...]
+    k2: tuple[float, ...]
+    w: tuple[float, ...]
+    k_e: tuple[float, ...]
+    q0: tuple[float, ...] | None = None
     _c: tuple = field(init=False, repr=False, compare=False)
+    _v: tuple = field(init=False, repr=False, compare=False)
+    _paper: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        for name in ('k1', 'k2', 'w'):
+        k1 = as_vector('trajectory.k1', self.k1)
+        n = len(k1)
+        if n == 0:
+            raise ValueError("parameter 'trajectory.k1': expected one value per joint, got none")
+        object.__setattr__(self, 'k1', tuple(k1))
+        for name in ('k2', 'w'):
             object.__setattr__(self, name, tuple(as_vector(f'trajectory.{name}',
-                                                           getattr(self, name), 2)))
-        object.__setattr__(self, 'k_e', tuple(as_vector('trajectory.k_e', self.k_e, 2,
+                                                           getattr(self, name), n)))
+        object.__setattr__(self, 'k_e', tuple(as_vector('trajectory.k_e', self.k_e, n,
                                                         positive=True)))
-        (k11, k12), (k21, k22), (w1, w2), (ke1, ke2) = self.k1, self.k2, self.w, self.k_e
-        # constant prefixes of the products in evaluate(), per joint (see there)
-        object.__setattr__(self, '_c', (
-            k11, k12, k21, k22, w1, w2, k21 * w1, k22 * w2, -k21 * w1 * w1, -k22 * w2 * w2,
-            ke1, ke2, -ke1, -ke2, 3.0 * ke1, 3.0 * ke2, 6.0 * ke1, 6.0 * ke2,
-            9.0 * ke1 * ke1, 9.0 * ke2 * ke2))
+        q0 = (0.0,) * n if self.q0 is None else tuple(as_vector('trajectory.q0', self.q0, n))
+        object.__setattr__(self, 'q0', q0)
+        # the paper's case (two joints, no offset) has the written-out evaluate()
+        paper = n == 2 and not any(q0)
+        object.__setattr__(self, '_paper', paper)
+        K1, K2, W, KE, Q0 = (np.array(v, dtype=float)
+                             for v in (k1, self.k2, self.w, self.k_e, q0))
+        # constant prefixes of the products in the formulas, per joint (see evaluate())
+        object.__setattr__(self, '_v', (Q0, K1, K2, W, K2 * W, -K2 * W * W, -KE, 3.0 * KE,
+                                        6.0 * KE, 9.0 * KE * KE))
+        if paper:
+            (k11, k12), (k21, k22), (w1, w2), (ke1, ke2) = self.k1, self.k2, self.w, self.k_e
+            object.__setattr__(self, '_c', (
+                k11, k12, k21, k22, w1, w2, k21 * w1, k22 * w2, -k21 * w1 * w1,
+                -k22 * w2 * w2, ke1, ke2, -ke1, -ke2, 3.0 * ke1, 3.0 * ke2, 6.0 * ke1,
+                6.0 * ke2, 9.0 * ke1 * ke1, 9.0 * ke2 * ke2))
+        else:
+            object.__setattr__(self, '_c', ())
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.k1)
+
+    # --- construction ----------------------------------------------------------------------
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int | None = None) -> 'Trajectory':
+        """From flat parameters, angles in degrees.
+
+        ``trajectory.k1_deg``, ``trajectory.k2_deg`` (deg), ``trajectory.w`` (rad/s),
+        ``trajectory.k_e`` (s^-3) and, optionally, ``trajectory.q0_deg`` (deg; missing or
+        empty: zero), each with one value per joint.
+
+        Parameters
+        ----------
+        p : mapping
+            The flat parameters.
+        n : int, optional
+            Number of joints expected (default: the length of ``trajectory.k1_deg``).
+
+        Raises
+        ------
+        ValueError
+            A parameter is missing, not a list of finite numbers, or not of length ``n``
+            (the message names the parameter).
+        """
+        def get(key):
+            if key not in p:
+                raise ValueError(f'parameter {key!r} is missing (one value per joint)')
+            return p[key]
+
+        k1 = as_vector('trajectory.k1_deg', get('trajectory.k1_deg'), n)
+        if not k1:
+            raise ValueError("parameter 'trajectory.k1_deg': expected one value per joint, "
+                             'got none')
+        n = len(k1)
+        k2 = as_vector('trajectory.k2_deg', get('trajectory.k2_deg'), n)
+        w = as_vector('trajectory.w', get('trajectory.w'), n)
+        k_e = as_vector('trajectory.k_e', get('trajectory.k_e'), n, positive=True)
+        q0_deg = p.get('trajectory.q0_deg')
+        if q0_deg is None or (not isinstance(q0_deg, (int, float)) and len(q0_deg) == 0):
+            q0 = None
+        else:
+            q0 = tuple(math.radians(v) for v in as_vector('trajectory.q0_deg', q0_deg, n))
+        return cls(k1=tuple(math.radians(v) for v in k1), k2=tuple(math.radians(v) for v in k2),
+                   w=w, k_e=k_e, q0=q0)
+
+    def to_params(self) -> dict:
+        """The flat parameters :meth:`from_params` reads (degrees), e.g. for a params file."""
+        return {'trajectory.k1_deg': [math.degrees(v) for v in self.k1],
+                'trajectory.k2_deg': [math.degrees(v) for v in self.k2],
+                'trajectory.w': list(self.w), 'trajectory.k_e': list(self.k_e),
+                'trajectory.q0_deg': [math.degrees(v) for v in self.q0]}
 
     @classmethod
-    def from_params(cls, p: dict) -> 'Trajectory':
-        """From flat parameters ``trajectory.k1_deg``, ``k2_deg`` (degrees), ``w``, ``k_e``."""
-        k1 = as_vector('trajectory.k1_deg', p['trajectory.k1_deg'], 2)
-        k2 = as_vector('trajectory.k2_deg', p['trajectory.k2_deg'], 2)
-        return cls(k1=tuple(math.radians(v) for v in k1), k2=tuple(math.radians(v) for v in k2),
-                   w=p['trajectory.w'], k_e=p['trajectory.k_e'])
+    def default_for(cls, model: 'RobotModel', *,
+                    position_fraction: float = DEFAULT_POSITION_FRACTION,
+                    velocity_fraction: float = DEFAULT_VELOCITY_FRACTION,
+                    k_e: float = DEFAULT_K_E, w_scale: float = DEFAULT_W_SCALE) -> 'Trajectory':
+        """A trajectory for ``model`` derived from its joint limits, exciting every parameter.
 
-    def evaluate(self, t: float) -> Reference:
-        """``q_d, q_d_dot, q_d_ddot`` at time ``t`` (s); constant ``q_d(0) = 0`` for t < 0.
+        One sinusoid per joint about the middle of its range, with distinct incommensurate
+        frequencies, so that the regressor sees every combination of joint motions (each
+        ``sin q_i`` of a sinusoidal ``q_i`` is rich in harmonics, and the frequency sums and
+        differences of different joints never coincide). Per joint ``i``, with position
+        limits ``[l_i, u_i]`` and velocity limit ``v_i`` (``model.limits``):
 
-        The three arrays are views of one buffer of six numbers, new at every call.
+        - ``q0_i = (l_i + u_i) / 2``, the middle of the range; half-range
+          ``r_i = (u_i - l_i) / 2``;
+        - ``k_i1 = 0``, ``k_i2 = A_i`` with
+          ``A_i = min(position_fraction r_i, velocity_fraction v_i / V_i)`` and
+          ``V_i = sqrt(w_i^2 + b'_max^2)``, ``b'_max`` = :func:`startup_rate_peak` ``(k_e)``;
+        - ``w_i = w_scale sqrt(P_i)`` rad/s with ``P_i`` the i-th prime (1.41, 1.73, 2.24,
+          2.65, 3.32, 3.61, 4.12 rad/s for seven joints): square roots of distinct primes
+          are linearly independent over the rationals, so no two frequencies (nor sums of
+          them) are commensurate. The proximal joints, which move the most inertia, get the
+          slowest ones;
+        - ``k_ei = k_e`` (default 2 s^-3, the paper's ``k_e1``: the start-up factor reaches
+          0.99 at 1.3 s).
+
+        Guarantees, analytically (for every t >= 0, start-up included):
+        ``|q_d_i - q0_i| = |A_i sin(w_i t)| b(t) <= A_i <= position_fraction r_i``, so the
+        desired position stays in the middle ``position_fraction`` of the range (the default
+        0.5 leaves a quarter of the range on each side for tracking errors); and
+        ``|q_d_dot_i| = A_i |w_i cos(w_i t) b + sin(w_i t) b'| <= A_i V_i <=
+        velocity_fraction v_i`` (Cauchy-Schwarz with ``b <= 1``, ``b' <= b'_max``).
+        :meth:`position_bound` and :meth:`velocity_bound` return these bounds. Accelerations
+        and torques are not limited by construction (``JointLimits`` has no acceleration
+        limit); check the torque the arm needs against its effort limits for a new arm.
+
+        Joints without finite limits: a continuous joint (both position limits infinite) gets
+        ``q0_i = 0`` and the half-range ``r_i = pi`` (amplitude 90 deg with the default
+        fraction); a joint with one finite limit is centred ``pi`` inside it with the same
+        half-range. A velocity limit that is infinite, NaN or ``<= 0`` (URDFs without one
+        often write 0) is treated as absent: the amplitude is then set by the position alone.
+
+        Parameters
+        ----------
+        model : RobotModel
+            Uses ``model.n`` and ``model.limits.lower``, ``.upper``, ``.velocity``.
+        position_fraction, velocity_fraction : float
+            In (0, 1]: the share of the half-range and of the velocity limit the desired
+            motion may use.
+        k_e : float
+            Start-up rate of every joint (s^-3), > 0.
+        w_scale : float
+            Scale of the frequencies (rad/s), > 0.
+
+        Raises
+        ------
+        ValueError
+            A fraction outside (0, 1], a non-positive ``k_e`` or ``w_scale``, or a joint whose
+            position range is empty or inverted (named).
         """
+        for name, v in (('position_fraction', position_fraction),
+                        ('velocity_fraction', velocity_fraction)):
+            if not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
+                raise ValueError(f'{name} must be in (0, 1], got {v!r}')
+        for name, v in (('k_e', k_e), ('w_scale', w_scale)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f'{name} must be finite and > 0, got {v!r}')
+        n = model.n
+        names = tuple(model.joint_names)
+        lim = model.limits
+        lower = np.broadcast_to(np.asarray(lim.lower, dtype=float), (n,))
+        upper = np.broadcast_to(np.asarray(lim.upper, dtype=float), (n,))
+        vel = np.broadcast_to(np.asarray(lim.velocity, dtype=float), (n,))
+        w = float(w_scale) * np.sqrt(np.array(_primes(n), dtype=float))
+        bpeak = float(startup_rate_peak(k_e))
+        q0 = np.zeros(n)
+        amp = np.zeros(n)
+        for i in range(n):
+            lo, hi = float(lower[i]), float(upper[i])
+            if math.isnan(lo) or math.isnan(hi):
+                raise ValueError(f'joint {names[i]!r}: position limit is NaN ({lo}, {hi})')
+            fin_lo, fin_hi = math.isfinite(lo), math.isfinite(hi)
+            if fin_lo and fin_hi:
+                if not hi > lo:
+                    raise ValueError(f'joint {names[i]!r}: position range [{lo}, {hi}] is '
+                                     'empty or inverted; a trajectory cannot move it')
+                q0[i], half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+            elif fin_lo:
+                q0[i], half = lo + CONTINUOUS_HALF_RANGE, CONTINUOUS_HALF_RANGE
+            elif fin_hi:
+                q0[i], half = hi - CONTINUOUS_HALF_RANGE, CONTINUOUS_HALF_RANGE
+            else:
+                if lo > hi:
+                    raise ValueError(f'joint {names[i]!r}: position range [{lo}, {hi}] is '
+                                     'inverted')
+                q0[i], half = 0.0, CONTINUOUS_HALF_RANGE
+            a = position_fraction * half
+            v = float(vel[i])
+            if math.isfinite(v) and v > 0.0:
+                a = min(a, velocity_fraction * v / math.hypot(w[i], bpeak))
+            amp[i] = a
+        return cls(k1=(0.0,) * n, k2=tuple(amp.tolist()), w=tuple(w.tolist()),
+                   k_e=(float(k_e),) * n, q0=tuple(q0.tolist()))
+
+    # --- bounds ------------------------------------------------------------------------------
+    def position_bound(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``: ``lo <= q_d(t) <= hi`` for all t, ``q0 -+ (|k1| + |k2|)``.
+
+        Since ``0 <= b(t) < 1``, ``|q_d - q0| = |a| b <= |k1| + |k2|``.
+        """
+        Q0, K1, K2 = self._v[0], self._v[1], self._v[2]
+        r = np.abs(K1) + np.abs(K2)
+        return Q0 - r, Q0 + r
+
+    def velocity_bound(self) -> np.ndarray:
+        """Per joint ``max_t |q_d_dot| <= |k2| sqrt(w^2 + b'_max^2) + |k1| b'_max``.
+
+        From ``q_d_dot = k2 (w cos(w t) b + sin(w t) b') + k1 b'`` with ``b <= 1`` and
+        ``b' <= b'_max`` (:func:`startup_rate_peak`).
+        """
+        K1, K2, W = self._v[1], self._v[2], self._v[3]
+        bp = startup_rate_peak(self.k_e)
+        return np.abs(K2) * np.hypot(W, bp) + np.abs(K1) * bp
+
+    # --- evaluation ----------------------------------------------------------------------------
+    def evaluate(self, t: float) -> Reference:
+        """``q_d, q_d_dot, q_d_ddot`` at time ``t`` (s); constant ``q_d = q0`` for t <= 0.
+
+        The three arrays are views of one buffer of ``3 n`` numbers, new at every call.
+        """
+        if not self._paper:
+            return self._evaluate_vector(t)
         out = _empty(6)
         if t <= 0.0:
             out.fill(0.0)
@@ -108,6 +354,47 @@ class Trajectory:
         out[3] = a1 * b + a * b1
         out[5] = a2 * b + 2.0 * a1 * b1 + a * b2
         return Reference(out[0:2], out[2:4], out[4:6])
+
+    def _evaluate_vector(self, t: float) -> Reference:
+        """:meth:`evaluate` for any ``n`` and ``q0``: the same formulas on numpy vectors."""
+        n = len(self.k1)
+        out = _empty((3, n))
+        Q0 = self._v[0]
+        if t <= 0.0:
+            out[0] = Q0
+            out[1:].fill(0.0)
+            return Reference(out[0], out[1], out[2])
+        self._formulas(float(t), out[0], out[1], out[2])
+        return Reference(out[0], out[1], out[2])
+
+    def sample(self, t) -> Reference:
+        """:meth:`evaluate` at many times: ``t`` of shape (N,) gives arrays of shape (N, n)."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        n = len(self.k1)
+        out = np.empty((3, t.size, n))
+        tt = np.maximum(t, 0.0)[:, None]   # t <= 0: b = b' = b'' = 0, q_d = q0
+        self._formulas(tt, out[0], out[1], out[2])
+        return Reference(out[0], out[1], out[2])
+
+    def _formulas(self, t, q, q_dot, q_ddot) -> None:
+        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` (scalar, or a column for
+        broadcasting) into the given arrays, in the order of operations of
+        :meth:`evaluate`'s written-out case."""
+        Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v
+        t2 = t * t
+        wt = W * t
+        sw = np.sin(wt)
+        a = K1 + K2 * sw
+        a1 = KW * np.cos(wt)
+        a2 = KWW * sw
+        x = NKE * t2 * t
+        e = np.exp(x)
+        b = -np.expm1(x)
+        b1 = KE3 * t2 * e
+        b2 = (KE6 * t - KE9 * t2 * t2) * e
+        np.add(Q0, a * b, out=q)
+        np.add(a1 * b, a * b1, out=q_dot)
+        np.add(a2 * b + 2.0 * a1 * b1, a * b2, out=q_ddot)
 
 
 _empty = np.empty
