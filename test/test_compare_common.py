@@ -60,6 +60,43 @@ def synthetic_run(duration: float = 10.0, rate: float = 1000.0, law: str = 'synt
                meta={})
 
 
+def synthetic_run_n(n: int = 7, p: int = 40, duration: float = 10.0, rate: float = 1000.0,
+                    law: str = 'synthetic', decay: float = 1.0, tau_max: float = 15.0) -> Run:
+    """A run of an ``n``-joint, ``p``-parameter arm with closed-form metrics.
+
+    - ``q_tilde_j = a_j sin(2 pi t)`` on [0, 2], ``0.1 a_j sin(2 pi t)`` after, with
+      ``a_j = 0.01 j`` (j = 1 .. n); ``q_d_j = 0.5 sin(t + j)``.
+    - ``tau_j = (9 + j) sin(2 pi t)``, ``tau_max_j = tau_max``: joints with ``9 + j >
+      tau_max`` saturate, all in phase, so the time with any joint saturated is that of the
+      largest amplitude ``9 + n``.
+    - ``theta_j = 1 + j`` (j = 1 .. p) except ``theta_p = 0``; ``theta_tilde = 39.4
+      exp(-decay t) d`` with a fixed unit vector ``d``.
+    - names ``J1 .. Jn`` and ``th_1 .. th_p``.
+    """
+    N = int(round(duration * rate)) + 1
+    t = np.arange(N) / rate
+    j = np.arange(1, n + 1)
+    env = np.where(t <= 2.0, 1.0, 0.1)
+    sin, cos = np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)
+    a = 0.01 * j
+    q_tilde = np.outer(env * sin, a)
+    q_tilde_dot = np.outer(env * 2 * np.pi * cos, a)
+    q_d = 0.5 * np.sin(t[:, None] + j)
+    q_d_dot = 0.5 * np.cos(t[:, None] + j)
+    theta = 1.0 + np.arange(1, p + 1, dtype=float)
+    theta[-1] = 0.0
+    d = np.cos(np.arange(p) + 0.5)
+    d /= np.linalg.norm(d)
+    theta_hat = theta + np.outer(THETA_TILDE0 * np.exp(-decay * t), d)
+    tau = np.outer(sin, 9.0 + j)
+    limits = np.full(n, float(tau_max))
+    return Run(law=law, t=t, q=q_d + q_tilde, q_dot=q_d_dot + q_tilde_dot, q_d=q_d,
+               q_d_dot=q_d_dot, tau=tau, tau_applied=np.clip(tau, -limits, limits),
+               theta_hat=theta_hat, theta=theta, tau_max=limits, signals={'rho': 1.0 + t},
+               meta={}, joint_names=tuple(f'J{i}' for i in j),
+               param_names=tuple(f'th_{k + 1}' for k in range(p)))
+
+
 def paper_params() -> dict:
     """Flat sim_plant parameters of the shipped config (true theta, tau_max)."""
     from adaptive_control.params import merged_params
@@ -238,3 +275,71 @@ def test_write_bag_is_a_real_mcap(tmp_path):
     js = schemas['sensor_msgs/msg/JointState']
     assert js.encoding == 'ros2msg'
     assert b'MSG: std_msgs/Header' in js.data and b'MSG: builtin_interfaces/Time' in js.data
+
+
+# --- the Run container ----------------------------------------------------------------------
+
+TWO_LINK_COLUMNS = (['t'] + [f'{b}_{j}' for b in ('q', 'q_dot', 'q_d', 'q_d_dot', 'q_tilde',
+                                                  'q_tilde_dot', 'tau', 'tau_applied')
+                             for j in (1, 2)]
+                    + [f'theta_hat_{k}' for k in range(1, 10)] + ['theta_tilde_norm', 'rho'])
+
+
+def test_run_two_link_columns_and_default_names(tmp_path):
+    run = synthetic_run(duration=0.01)
+    assert run.joint_names == ('joint1', 'joint2') and run.n == 2
+    assert run.param_names == tuple(f'theta_{k}' for k in range(1, 10)) and run.p == 9
+    assert run.meta['joint_names'] == ['joint1', 'joint2']
+    assert list(run.columns()) == TWO_LINK_COLUMNS          # timeseries.csv as before
+    run.to_csv(tmp_path / 'ts.csv')
+    assert (tmp_path / 'ts.csv').read_text().splitlines()[0] == ','.join(TWO_LINK_COLUMNS)
+
+
+def test_run_any_n_names_round_trip(tmp_path):
+    run = synthetic_run_n(n=7, p=40, duration=0.05)
+    cols = list(run.columns())
+    assert cols[1:8] == [f'q_{j}' for j in range(1, 8)]
+    assert [c for c in cols if c.startswith('q_tilde_') and 'dot' not in c] == \
+        [f'q_tilde_{j}' for j in range(1, 8)]
+    assert [c for c in cols if c.startswith('tau_') and 'applied' not in c] == \
+        [f'tau_{j}' for j in range(1, 8)]
+    assert [c for c in cols if c.startswith('theta_hat_')] == \
+        [f'theta_hat_{k}' for k in range(1, 41)]
+    run.param_units = ('kg',) * 40
+    run.save_npz(tmp_path / 'r.npz')
+    back = Run.load_npz(tmp_path / 'r.npz')
+    assert back.joint_names == tuple(f'J{j}' for j in range(1, 8))
+    assert back.param_names == run.param_names and back.param_units == ('kg',) * 40
+    assert back.meta['joint_names'] == list(back.joint_names)
+    np.testing.assert_array_equal(back.theta_hat, run.theta_hat)
+
+
+def test_run_npz_without_names_gets_the_defaults(tmp_path):
+    run = synthetic_run_n(n=3, p=5, duration=0.01)
+    z = {k: getattr(run, k) for k in ('t', 'q', 'q_dot', 'q_d', 'q_d_dot', 'tau',
+                                      'tau_applied', 'theta_hat', 'theta', 'tau_max')}
+    np.savez(tmp_path / 'old.npz', law='x', meta='{}', **z)   # as written before names
+    back = Run.load_npz(tmp_path / 'old.npz')
+    assert back.joint_names == ('joint1', 'joint2', 'joint3')
+    assert back.param_names == tuple(f'theta_{k}' for k in range(1, 6))
+    assert back.param_units is None
+
+
+def test_run_rejects_bad_names():
+    import pytest
+    run = synthetic_run_n(n=3, p=5, duration=0.01)
+    kw = {k: getattr(run, k) for k in ('law', 't', 'q', 'q_dot', 'q_d', 'q_d_dot', 'tau',
+                                       'tau_applied', 'theta_hat', 'theta', 'tau_max')}
+    with pytest.raises(ValueError, match='joint_names: 2 names for 3 columns'):
+        Run(**kw, joint_names=('a', 'b'))
+    with pytest.raises(ValueError, match='param_names: names must be distinct'):
+        Run(**kw, param_names=('a', 'a', 'b', 'c', 'd'))
+    with pytest.raises(ValueError, match='param_units has 1 entries for 5'):
+        Run(**kw, param_units=('kg',))
+
+
+def test_synthetic_run_n_is_consistent():
+    run = synthetic_run_n(n=7, p=40, duration=3.0)
+    assert run.q.shape == (3001, 7) and run.theta_hat.shape == (3001, 40)
+    assert np.allclose(run.theta_tilde_norm, THETA_TILDE0 * np.exp(-run.t))
+    assert math.isclose(np.max(np.abs(run.q_tilde[:, 6])), 0.07, rel_tol=1e-12)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from adaptive_control.compare import metrics
-from test_compare_common import THETA_TILDE0, synthetic_run
+from test_compare_common import THETA, THETA_TILDE0, synthetic_run, synthetic_run_n
 
 
 @pytest.fixture(scope='module')
@@ -168,3 +168,77 @@ def test_table_and_writers(tmp_path, m):
     assert [r['run'] for r in rows] == ['a', 'b']
     assert float(rows[0]['theta_tilde_norm_1s']) == m['theta_tilde_norm_1s']   # lossless
     assert rows[1]['tau_1_peak_Nm'] == ''
+
+
+# --- any number of joints and parameters ---------------------------------------------------
+
+@pytest.fixture(scope='module')
+def m7():
+    return metrics.compute(synthetic_run_n(n=7, p=40, duration=10.0))
+
+
+def test_per_joint_keys_for_seven_joints(m7):
+    deg = 180.0 / math.pi
+    for j in range(1, 8):
+        assert m7[f'q_tilde_{j}_max_deg_transient'] == pytest.approx(0.01 * j * deg, rel=1e-12)
+        assert m7[f'q_tilde_{j}_max_rad_after'] == pytest.approx(0.001 * j, rel=1e-9)
+        assert m7[f'tau_{j}_peak_Nm'] == pytest.approx(9.0 + j)
+        assert m7[f'tau_applied_{j}_peak_Nm'] == pytest.approx(min(9.0 + j, 15.0))
+    assert 'q_tilde_8_max_deg_transient' not in m7 and 'tau_8_peak_Nm' not in m7
+    # |(9 + j) sin(2 pi t)| >= 15: never for j <= 5; a fraction 1 - (2/pi) asin(15/16) for j = 7
+    for j in range(1, 6):
+        assert m7[f'tau_{j}_sat_time_s'] == 0.0
+    frac = 1 - 2 / math.pi * math.asin(15 / 16)
+    assert m7['tau_7_sat_time_s'] == pytest.approx(10 * frac, abs=5e-3)
+    # all joints in phase: any joint saturated <=> the largest one is
+    assert m7['tau_sat_time_s'] == pytest.approx(m7['tau_7_sat_time_s'], abs=1e-12)
+
+
+def test_total_saturation_is_the_union_over_joints(m):
+    # the two-link synthetic run: only joint 2 ever saturates
+    assert m['tau_sat_time_s'] == pytest.approx(m['tau_2_sat_time_s'], abs=1e-12)
+    run = synthetic_run(duration=2.0)
+    run.tau[:, 0] = np.where(run.t < 0.5, 200.0, 0.0)          # joint 1 saturated on [0, 0.5)
+    run.tau[:, 1] = np.where(run.t >= 1.5, -20.0, 0.0)         # joint 2 on [1.5, 2]
+    got = metrics.compute(run)
+    assert got['tau_1_sat_time_s'] == pytest.approx(0.5, abs=1e-9)
+    assert got['tau_2_sat_time_s'] == pytest.approx(0.501, abs=1e-9)   # last sample holds 1 ms
+    assert got['tau_sat_time_s'] == pytest.approx(1.001, abs=1e-9)
+    run.tau[:, 1] = np.where(run.t < 0.25, -20.0, 0.0)         # overlapping: counted once
+    assert metrics.compute(run)['tau_sat_time_s'] == pytest.approx(0.5, abs=1e-9)
+
+
+def test_relative_parameter_error(m, m7):
+    norm = float(np.linalg.norm(THETA))
+    assert m['theta_norm'] == pytest.approx(norm)
+    for T in (1, 2, 5, 10):
+        assert m[f'theta_tilde_rel_{T}s'] == pytest.approx(THETA_TILDE0 * math.exp(-T) / norm,
+                                                           rel=1e-12)
+    assert m['theta_tilde_rel_0s'] == pytest.approx(THETA_TILDE0 / norm)
+    theta7 = np.append(1.0 + np.arange(1, 40), 0.0)
+    assert m7['theta_tilde_rel_2s'] == pytest.approx(
+        THETA_TILDE0 * math.exp(-2) / np.linalg.norm(theta7), rel=1e-12)
+    short = metrics.compute(synthetic_run(duration=3.0))
+    assert short['theta_tilde_rel_5s'] is None               # after the end: undefined
+    zero = synthetic_run(duration=1.0)
+    zero.theta = np.zeros(9)
+    assert metrics.compute(zero)['theta_tilde_rel_1s'] is None
+
+
+def test_summary_keys_and_joint_table(m7):
+    assert metrics.summary_keys(2) == metrics.SUMMARY_KEYS
+    keys = metrics.summary_keys(7)
+    assert 'theta_tilde_rel_10s' in keys and 'tau_sat_time_s' in keys
+    assert not any('_1_' in k for k in keys)                  # nothing per joint
+    assert set(keys) - {k for k in keys if k.startswith('timing_')} <= set(m7)
+    names = [f'J{j}' for j in range(1, 8)]
+    md = metrics.joint_table({'a': m7, 'b': {}}, 'tau_{j}_peak_Nm', names)
+    lines = md.strip().splitlines()
+    assert lines[0] == '| run | ' + ' | '.join(f'{j}: J{j}' for j in range(1, 8)) + ' |'
+    assert lines[2] == '| a | ' + ' | '.join(f'{9 + j:.4g}' for j in range(1, 8)) + ' |'
+    assert lines[3] == '| b | ' + ' | '.join(['-'] * 7) + ' |'
+    md = metrics.joint_table({'a': m7}, 'tau_{j}_sat_time_s', names, 'tau_sat_time_s')
+    head, _, row = md.strip().splitlines()
+    assert head.endswith('| total |') and row.endswith(f'| {m7["tau_sat_time_s"]:.4g} |')
+    for template, _, total in metrics.JOINT_FAMILIES:      # every family names real keys
+        assert template.format(j=7) in m7 and (total is None or total in m7)

@@ -1,7 +1,8 @@
 """Summary metrics of one closed-loop run (issue 4 item 3, the closing-note list of issue 2).
 
 ROS-free: everything is computed from a :class:`adaptive_control.run.Run`, whether it came
-from the reference simulator, a ``.npz`` file or a bag (:mod:`.from_bag`).
+from the reference simulator, a ``.npz`` file or a bag (:mod:`.from_bag`), for any number of
+joints ``n`` and parameters ``p``: the per-joint keys exist for ``j = 1 .. n`` (1-based).
 
 :func:`compute` returns one flat dict per run whose values are plain Python ``str``, ``int``,
 ``float``, ``bool`` or ``None`` (``None`` wherever a value is undefined: a NaN in the data, a
@@ -11,9 +12,11 @@ allow_nan=False)`` always works. Key names carry their unit and window::
     q_tilde_1_max_deg_transient   max |q_tilde_1| over [0, transient], degrees
     q_tilde_1_rms_rad_after       RMS of q_tilde_1 over t > transient, radians
     theta_tilde_norm_2s           ||theta_tilde|| at the sample nearest t = 2 s
+    theta_tilde_rel_2s            the same divided by ||theta|| (theta_norm)
     t_enter_S_s                   time to enter and stay in the residual set S (SPEC 5)
     tau_1_peak_Nm                 max |tau_1| (commanded); tau_applied_1_peak_Nm (applied)
     tau_1_sat_time_s              time with |tau_1| >= tau_max_1 (commanded)
+    tau_sat_time_s                time with any |tau_j| >= tau_max_j (commanded)
     tau_1_tv_Nm                   total variation of the commanded tau_1
     tau_1_hf_frac, tau_1_hf_rms_Nm  high-frequency part of the commanded tau_1
 
@@ -67,12 +70,17 @@ METRIC_NOTES = {
         '[0, transient] and over t > transient; degrees or radians as named',
     'theta_tilde_norm_Ts': '||theta_hat - theta|| (Euclidean, mixed SI units) at the sample '
                            'nearest t = T s; empty if the run is shorter',
+    'theta_norm, theta_tilde_rel_Ts': '||theta|| of the true parameters; '
+                                      '||theta_tilde|| / ||theta|| at T s (dimensionless; '
+                                      'comparable between arms)',
     'S_radius, t_enter_S_s': 'radius (2 eps1 / rho1) sqrt(gamma_M / gamma_m) of the residual '
                              'set S of SPEC 5 (18); first time after which ||theta_tilde|| '
                              'stays <= radius until the end of the run (empty: never)',
     'tau_j_peak_Nm, tau_applied_j_peak_Nm': 'max |tau_j| commanded by the law, and applied '
                                             'by the plant after saturation',
     'tau_j_sat_time_s': 'time with |commanded tau_j| >= tau_max_j (zero-order hold)',
+    'tau_sat_time_s': 'time with at least one joint saturated, |commanded tau_j| >= '
+                      'tau_max_j (zero-order hold)',
     'tau_j_tv_Nm': 'total variation sum |tau_j(k+1) - tau_j(k)| of the commanded torque '
                    '(smaller = smoother)',
     'tau_j_hf_frac, tau_j_hf_rms_Nm': 'fraction of the commanded torque variance above the '
@@ -295,6 +303,13 @@ def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAUL
             value = _num(norm[int(np.argmin(np.abs(t - T)))])
         m[f'theta_tilde_norm_{_time_key(T)}'] = value
     m['theta_tilde_norm_final'] = _num(norm[-1])
+    theta_norm = float(np.linalg.norm(np.asarray(run.theta, dtype=float)))
+    m['theta_norm'] = _num(theta_norm)
+    for key in [k for k in m if k.startswith('theta_tilde_norm_')]:
+        value = m[key]
+        rel = key.replace('theta_tilde_norm_', 'theta_tilde_rel_')
+        m[rel] = (value / theta_norm if value is not None and theta_norm > 0
+                  and math.isfinite(theta_norm) else None)
     m['S_radius'] = radius
     with np.errstate(invalid='ignore'):
         inside = norm <= radius  # NaN counts as outside
@@ -323,6 +338,13 @@ def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAUL
         frac, hf_rms = high_frequency(t, x, hf_cutoff)
         m[f'tau_{j + 1}_hf_frac'] = frac
         m[f'tau_{j + 1}_hf_rms_Nm'] = hf_rms
+    if tau_max.size:
+        k = min(n_joints, tau_max.size)
+        with np.errstate(invalid='ignore'):
+            any_sat = np.any(np.abs(tau[:, :k]) >= tau_max[:k], axis=1)
+        m['tau_sat_time_s'] = float(np.sum(w[any_sat]))
+    else:
+        m['tau_sat_time_s'] = None
     m['hf_cutoff_hz'] = float(hf_cutoff)
 
     # Controller timing: per-sample compute time (the controller's internals), and what the
@@ -353,6 +375,37 @@ SUMMARY_KEYS = ('stable', 'q_tilde_1_max_deg_transient', 'q_tilde_2_max_deg_tran
                 'tau_1_sat_time_s', 'tau_2_sat_time_s', 'tau_1_tv_Nm', 'tau_2_tv_Nm',
                 'tau_1_hf_frac', 'tau_2_hf_frac', 'timing_compute_p50_us',
                 'timing_compute_p99_us', 'timing_compute_max_us', 'timing_deadline_misses')
+
+#: Rows of the summary table for any other joint count: what does not depend on the joint
+#: (the per-joint values are in the tables of :data:`JOINT_FAMILIES`).
+SUMMARY_KEYS_ANY_N = ('stable', 'theta_tilde_norm_1s', 'theta_tilde_norm_2s',
+                      'theta_tilde_norm_5s', 'theta_tilde_norm_10s', 'theta_tilde_rel_1s',
+                      'theta_tilde_rel_2s', 'theta_tilde_rel_5s', 'theta_tilde_rel_10s',
+                      't_enter_S_s', 'tau_sat_time_s', 'timing_compute_p50_us',
+                      'timing_compute_p99_us', 'timing_compute_max_us',
+                      'timing_deadline_misses')
+
+#: Per-joint metric families for :func:`joint_table`: key template (``{j}`` = 1-based
+#: joint), caption, and the key of a total column (or None).
+JOINT_FAMILIES = (
+    ('q_tilde_{j}_max_deg_transient', 'max |q_tilde_j| over the transient (deg)', None),
+    ('q_tilde_{j}_rms_deg_after', 'RMS of q_tilde_j after the transient (deg)', None),
+    ('tau_{j}_peak_Nm', 'peak |tau_j| commanded (N m)', None),
+    ('tau_applied_{j}_peak_Nm', 'peak |tau_j| applied (N m)', None),
+    ('tau_{j}_sat_time_s', 'time in saturation (s)', 'tau_sat_time_s'),
+    ('tau_{j}_tv_Nm', 'total variation of the commanded tau_j (N m)', None),
+    ('tau_{j}_hf_frac', 'share of the commanded tau_j variance above the cut-off', None),
+)
+
+
+def summary_keys(n_joints: int) -> tuple[str, ...]:
+    """Rows of the summary table of a run with ``n_joints`` joints.
+
+    Two joints: :data:`SUMMARY_KEYS`, the table of the paper's comparison (unchanged since it
+    was first published, so reports stay comparable). Any other count:
+    :data:`SUMMARY_KEYS_ANY_N`, with the per-joint values in :func:`joint_table` tables.
+    """
+    return SUMMARY_KEYS if int(n_joints) == 2 else SUMMARY_KEYS_ANY_N
 
 
 def _fmt(v: Any) -> str:
@@ -397,6 +450,29 @@ def table(metrics_by_law: Mapping[str, Mapping[str, Any]],
     return '\n'.join(lines) + '\n'
 
 
+def joint_table(metrics_by_law: Mapping[str, Mapping[str, Any]], template: str,
+                joint_names: Sequence[str], total_key: str | None = None) -> str:
+    """Markdown table of one per-joint family: one row per run, one column per joint.
+
+    ``template`` is a key with ``{j}`` for the 1-based joint (e.g.
+    ``'tau_{j}_peak_Nm'``); ``joint_names`` head the columns (``j: name``); ``total_key``
+    adds a last column ``total``. Missing values print as ``-``, floats with 4 significant
+    digits (as :func:`table`).
+    """
+    names = [str(x) for x in joint_names]
+    head = [f'{j + 1}: {name}' for j, name in enumerate(names)]
+    if total_key:
+        head.append('total')
+    lines = ['| run | ' + ' | '.join(_fmt(h) for h in head) + ' |',
+             '|---|' + '---:|' * len(head)]
+    for label, metrics in metrics_by_law.items():
+        cells = [_fmt(metrics.get(template.format(j=j + 1))) for j in range(len(names))]
+        if total_key:
+            cells.append(_fmt(metrics.get(total_key)))
+        lines.append(f'| {_fmt(label)} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
 def _jsonable(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
@@ -430,5 +506,6 @@ def write_csv(metrics_by_law: Mapping[str, Mapping[str, Any]], path: str | Path)
     return path
 
 
-__all__ = ['METRIC_NOTES', 'SUMMARY_KEYS', 'compute', 'compute_kwargs_from_params',
-           'high_frequency', 'residual_radius', 'table', 'write_csv', 'write_json']
+__all__ = ['JOINT_FAMILIES', 'METRIC_NOTES', 'SUMMARY_KEYS', 'SUMMARY_KEYS_ANY_N', 'compute',
+           'compute_kwargs_from_params', 'high_frequency', 'joint_table', 'residual_radius',
+           'summary_keys', 'table', 'write_csv', 'write_json']
