@@ -6,7 +6,7 @@ import pytest
 from matplotlib.image import imread
 
 from adaptive_control.compare import plots
-from test_compare_common import synthetic_run
+from test_compare_common import synthetic_run, synthetic_run_n
 
 
 def _three():
@@ -85,3 +85,89 @@ def test_bad_arguments():
         plots.make_fig1([])
     with pytest.raises(ValueError, match='labels'):
         plots.make_fig1(_three(), labels=['only one'])
+
+
+# --- any number of joints and parameters ---------------------------------------------------
+
+def _seven(p=40):
+    return [synthetic_run_n(n=7, p=p, duration=4.0, law='arteaga_tang'),
+            synthetic_run_n(n=7, p=p, duration=4.0, law='yao_tomizuka', decay=0.1),
+            synthetic_run_n(n=7, p=p, duration=4.0, law='tomei', decay=0.03)]
+
+
+def test_fig1_panels_follow_the_joint_count(tmp_path):
+    runs = _seven()
+    img = imread(plots.fig1(runs, tmp_path / 'fig7.png'))
+    assert img.shape[0] > 1000 and img.shape[1] > 1500 and img[..., :3].std() > 0.05
+    fig = plots.make_fig1(runs)
+    axes = [ax for ax in fig.axes if ax.get_title()]       # (the secondary y axis has none)
+    assert len(axes) == 16                                   # 7 + 1, 7 + 1: a 4 x 4 grid
+    titles = [ax.get_title() for ax in axes]
+    for j in range(7):
+        assert titles[j].startswith(f'({"abcdefg"[j]}) tracking error')
+        assert titles[j].endswith(f'J{j + 1}')
+        assert titles[8 + j].startswith(f'({"ijklmno"[j]}) commanded torque')
+        assert titles[8 + j].endswith(f'J{j + 1}')
+        lines = plots._handles(axes[j], 3)
+        for ln, r in zip(lines, runs):
+            assert np.allclose(ln.get_ydata(), np.degrees(r.q_tilde[:, j]))
+        est = plots._handles(axes[8 + j], 3)
+        assert np.allclose(est[0].get_ydata(), runs[0].tau[:, j])
+    assert 'norm' in titles[7] and axes[7].get_yscale() == 'log'
+    assert 'parameter error' in titles[15] and axes[15].get_yscale() == 'log'
+    # torque limits on every torque panel; ||theta_tilde|| has the S line
+    for ax in axes[8:15]:
+        ys = {round(float(ln.get_ydata()[0]), 9) for ln in ax.lines[3:]}
+        assert {15.0, -15.0} <= ys
+    assert any(np.allclose(ln.get_ydata(), 0.008) for ln in axes[15].lines[3:])
+    # one grid of 4 columns: panels of the same column share their x position
+    x0 = sorted({round(ax.get_position().x0, 3) for ax in axes})
+    assert len(x0) == 4
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [
+        'Arteaga-Tang (3)', 'Yao-Tomizuka (28)', 'Tomei (30)']
+
+
+@pytest.mark.parametrize('n, panels, columns', [(1, 4, 2), (3, 8, 2), (5, 12, 3), (6, 14, 4)])
+def test_fig1_grid_for_other_joint_counts(n, panels, columns):
+    fig = plots.make_fig1([synthetic_run_n(n=n, p=6, duration=1.0)])
+    axes = [ax for ax in fig.axes if ax.get_title()]
+    assert len(axes) == panels
+    assert len({round(ax.get_position().x0, 3) for ax in axes}) == columns
+
+
+def test_fig1_refuses_mixed_joint_counts():
+    with pytest.raises(ValueError, match='different joint counts'):
+        plots.make_fig1([synthetic_run(duration=1.0), synthetic_run_n(n=7, duration=1.0)])
+
+
+def test_small_parameter_count_gets_one_panel_each():
+    runs = _seven(p=12)
+    fig = plots.make_theta_hat_panels(runs)
+    assert len(fig.axes) == 12
+    for i, ax in enumerate(fig.axes):
+        assert np.allclose(plots._handles(ax, 3)[1].get_ydata(), runs[1].theta_hat[:, i])
+        assert f'th_{i + 1};' in ax.get_title()
+    assert fig.axes[8].get_xlabel() == 't (s)' and fig.axes[7].get_xlabel() == ''
+
+
+def test_many_parameters_get_error_maps(tmp_path):
+    runs = _seven(p=40)
+    runs[2].theta_hat[2000:, 5] = np.nan
+    assert imread(plots.theta_hat_panels(runs, tmp_path / 'th.png')).shape[0] > 1000
+    fig = plots.make_theta_hat_panels(runs)
+    maps = fig.axes[:3]
+    for ax, r in zip(maps, runs):
+        data = ax.images[0].get_array()
+        assert data.shape == (40, 1500)                     # 4001 samples in 1500 columns
+        err, s = plots.normalised_error(r)
+        np.testing.assert_allclose(data[:, 0], np.clip(err[:2].mean(axis=0), -1, 1),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(data[:, -1], np.clip(err[-3:].mean(axis=0), -1, 1),
+                                   rtol=1e-12)              # the end of the run is shown
+    # theta_40 = 0: measured against 1 % of the largest parameter (40)
+    assert s[-1] == pytest.approx(0.4) and s[0] == pytest.approx(2.0)
+    assert np.ma.getmaskarray(maps[2].images[0].get_array())[5, -1]   # NaN shows as missing
+    rel = plots._handles(fig.axes[3], 3)
+    assert np.allclose(rel[0].get_ydata(), runs[0].theta_tilde_norm
+                       / np.linalg.norm(runs[0].theta))
+    assert fig.axes[3].get_yscale() == 'log'
