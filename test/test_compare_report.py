@@ -11,7 +11,7 @@ import pytest
 
 from adaptive_control.compare import metrics, report
 from adaptive_control.simulate import simulate
-from test_compare_common import synthetic_run, write_bag
+from test_compare_common import synthetic_run, synthetic_run_n, write_bag
 
 
 @pytest.fixture(scope='module')
@@ -43,8 +43,13 @@ def test_write_report(tmp_path, sim_runs):
     assert '![Fig. 1' in md and '(fig1.png)' in md and '(theta_hat.png)' in md
     assert '`theta_tilde_norm_Ts`' in md                     # the notes on the metrics
     assert '- mode: lockstep' in md and 'recorded on a shared machine' in md
-    summary = md.split('## Summary')[1].split('## Figures')[0]
-    assert '`q_tilde_1_max_deg_transient`' in summary and '`tau_1_tv_Nm`' in summary
+    summary = md.split('## Summary')[1].split('## Per joint')[0]
+    # the two-link summary is the paper's comparison table, row for row
+    rows = [line.split('`')[1] for line in summary.splitlines() if line.startswith('| `')]
+    assert rows == [k for k in metrics.SUMMARY_KEYS if not k.startswith('timing_')]
+    per_joint = md.split('## Per joint')[1].split('## Figures')[0]
+    assert '| run | 1: joint1 | 2: joint2 |' in per_joint
+    assert '(`tau_j_peak_Nm`)' in per_joint and '(`q_tilde_j_max_deg_transient`)' in per_joint
 
 
 def test_duplicate_laws_unstable_runs_and_bad_extra(tmp_path):
@@ -116,3 +121,41 @@ def test_compare_command_bad_input_loses_nothing(tmp_path):
     assert res.returncode == 2 and 'junk.npz' in res.stderr
     res = _cli(str(good), '--law', 'a', '--law', 'b', '--out', str(out))
     assert res.returncode == 2 and '2 --law for 1 inputs' in res.stderr
+
+
+def test_report_for_seven_joints(tmp_path):
+    runs = [synthetic_run_n(n=7, p=40, duration=3.0, law='arteaga_tang'),
+            synthetic_run_n(n=7, p=40, duration=3.0, law='tomei', decay=0.1)]
+    md = report.write_report(runs, tmp_path / 'r').read_text()
+    for name in report.FILES:
+        assert (tmp_path / 'r' / name).stat().st_size > 0, name
+    summary = md.split('## Summary')[1].split('## Per joint')[0]
+    rows = [line.split('`')[1] for line in summary.splitlines() if line.startswith('| `')]
+    assert rows == [k for k in metrics.SUMMARY_KEYS_ANY_N if not k.startswith('timing_')]
+    per_joint = md.split('## Per joint')[1].split('## Figures')[0]
+    head = '| run | ' + ' | '.join(f'{j}: J{j}' for j in range(1, 8))
+    assert per_joint.count(head + ' |\n') == len(metrics.JOINT_FAMILIES) - 1
+    assert per_joint.count(head + ' | total |') == 1
+    m = json.loads((tmp_path / 'r' / 'metrics.json').read_text())['arteaga_tang']
+    peaks = next(line for line in per_joint.splitlines()
+                 if line.startswith('| arteaga_tang |') and '| 16 |' in line)
+    assert peaks == '| arteaga_tang | ' + ' | '.join(
+        f'{m[f"tau_{j}_peak_Nm"]:.4g}' for j in range(1, 8)) + ' |'
+    assert 'Fig. 1 for 7 joints' in md and 'one map per law' in md
+    assert 'joints J1, J2, J3, J4, J5, J6, J7' in md
+
+
+def test_report_refuses_runs_of_different_arms(tmp_path):
+    with pytest.raises(ValueError, match='different arms'):
+        report.write_report([synthetic_run(duration=0.5), synthetic_run_n(n=7, duration=0.5)],
+                            tmp_path / 'r')
+    assert not (tmp_path / 'r').exists()
+
+
+def test_compare_command_on_a_seven_joint_npz(tmp_path):
+    synthetic_run_n(n=7, p=12, duration=2.0, law='tomei').save_npz(tmp_path / 'seven.npz')
+    res = _cli(str(tmp_path / 'seven.npz'), '--out', str(tmp_path / 'r'))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((tmp_path / 'r' / 'metrics.json').read_text())['tomei']
+    assert m['q_tilde_7_max_rad_transient'] == pytest.approx(0.07)
+    assert '| run | 1: J1 |' in (tmp_path / 'r' / 'report.md').read_text()

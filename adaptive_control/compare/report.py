@@ -5,8 +5,10 @@ Inputs are bags (rosbag2 directories or ``.mcap`` files, decoded by
 :meth:`adaptive_control.run.Run.save_npz` (e.g. the reference simulator's ``run.npz``), one per
 law, in any mix. :func:`write_report` writes to the output directory:
 
-- ``report.md`` -- the summary table (issue 2's closing-note metrics), the figures, the full
-  metrics table, what each metric means, the inputs and every warning met reading them;
+- ``report.md`` -- the summary table (issue 2's closing-note metrics; for an arm with other
+  than two joints the joint-independent ones), one table per per-joint metric (one column
+  per joint, any number of joints), the figures, the full metrics table, what each metric
+  means, the inputs and every warning met reading them;
 - ``metrics.csv`` (one row per run) and ``metrics.json`` (``{label: metrics}``);
 - ``fig1.png`` (:func:`~adaptive_control.compare.plots.fig1`) and ``theta_hat.png``
   (:func:`~adaptive_control.compare.plots.theta_hat_panels`).
@@ -23,6 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+import numpy as np
 import yaml
 
 from ..params import merged_params
@@ -144,6 +147,14 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
     if unknown:
         raise ValueError(f"extra['metrics'] names unknown runs {sorted(unknown)}; runs: {labels}")
 
+    shapes = {tuple(int(a.shape[1]) if a.ndim == 2 else -1
+                    for a in (np.asarray(r.q), np.asarray(r.theta_hat))) for r in runs}
+    if len(shapes) != 1:
+        raise ValueError('runs of different arms cannot share a report: (joints, parameters) '
+                         f'= {sorted(shapes)}')
+    n_joints, n_params = shapes.pop()
+    joint_names = list(runs[0].joint_names)
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     by_label: dict[str, dict] = {}
@@ -165,28 +176,34 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
           f'{len(runs)} run(s): ' + ', '.join(f'`{x}`' for x in labels) + '. '
           'Files: `metrics.csv`, `metrics.json` (all metrics), `fig1.png`, `theta_hat.png`.\n',
           '## Summary\n',
-          metrics_mod.table(by_label, metrics_mod.SUMMARY_KEYS),
+          metrics_mod.table(by_label, metrics_mod.summary_keys(n_joints)),
           f'Transient window [0, {transient:g}] s; residual set S radius '
           f'{radius:.4g}; high-frequency cut-off {first["hf_cutoff_hz"]:g} Hz. Angles in '
           'degrees, torques in N m, times in s; `-` = undefined (e.g. the run never enters '
           'S, or is shorter than the time asked for).\n',
-          '## Figures\n',
-          '![Fig. 1: tracking error, velocity error, parameter error, torques](fig1.png)\n',
-          'Fig. 1 (the paper\'s panels and more): (a), (b) q_tilde; (c), (d) q_tilde_dot; '
-          '(e) ||theta_tilde|| (log, dashed: S); (f) ||q_tilde|| (log); (g), (h) commanded '
-          'torque (dashed: +-tau_max; symmetric-log axis when a law asks for more than 3x the '
-          'limit); (i), (j) applied torque after saturation.\n',
-          '![theta_hat against theta](theta_hat.png)\n',
-          'Parameter estimates theta_hat_i (solid) against the true theta_i (dashed).\n',
-          '## All metrics\n',
-          metrics_mod.table(by_label),
-          '## What the metrics mean\n',
-          _md_list(f'`{k}`: {v}' for k, v in metrics_mod.METRIC_NOTES.items()),
-          '\n## Inputs\n']
+          '## Per joint\n',
+          f'{n_joints} joint(s), {n_params} parameters; one column per joint '
+          '(`number: name`).\n']
+    for template, caption, total in metrics_mod.JOINT_FAMILIES:
+        key = template.replace('{j}', 'j')
+        caption = caption.replace('the transient', f'the transient [0, {transient:g}] s')
+        md += [f'{caption} (`{key}`):\n',
+               metrics_mod.joint_table(by_label, template, joint_names, total)]
+    md += ['## Figures\n',
+           '![Fig. 1: tracking error, parameter error, torques](fig1.png)\n',
+           _fig1_caption(n_joints) + '\n',
+           '![theta_hat against theta](theta_hat.png)\n',
+           _theta_caption(n_params) + '\n',
+           '## All metrics\n',
+           metrics_mod.table(by_label),
+           '## What the metrics mean\n',
+           _md_list(f'`{k}`: {v}' for k, v in metrics_mod.METRIC_NOTES.items()),
+           '\n## Inputs\n']
     rows = []
     for label, run in zip(labels, runs):
         meta = run.meta or {}
-        bits = [f'law `{run.law}`', f'{run.t.size} samples', f'{by_label[label]["duration_s"]} s']
+        bits = [f'law `{run.law}`', f'{run.t.size} samples', f'{by_label[label]["duration_s"]} s',
+                f'joints {", ".join(run.joint_names)}']
         for key in ('mode', 'saturate', 'rate', 'law_source'):
             if key in meta:
                 bits.append(f'{key} {meta[key]}')
@@ -206,6 +223,26 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
     path = out / 'report.md'
     path.write_text('\n'.join(md))
     return path
+
+
+def _fig1_caption(n: int) -> str:
+    if n == 2:
+        return ('Fig. 1 (the paper\'s panels and more): (a), (b) q_tilde; (c), (d) '
+                'q_tilde_dot; (e) ||theta_tilde|| (log, dashed: S); (f) ||q_tilde|| (log); '
+                '(g), (h) commanded torque (dashed: +-tau_max; symmetric-log axis when a law '
+                'asks for more than 3x the limit); (i), (j) applied torque after saturation.')
+    return (f'Fig. 1 for {n} joints: q_tilde_1 .. q_tilde_{n} and ||q_tilde|| (log); then the '
+            f'commanded torques tau_1 .. tau_{n} (dashed: +-tau_max; symmetric-log axis when '
+            'a law asks for more than 3x the limit) and ||theta_tilde|| (log, dashed: S; '
+            'right axis: relative to ||theta||).')
+
+
+def _theta_caption(p: int) -> str:
+    if p <= plots.MAX_PARAM_PANELS:
+        return 'Parameter estimates theta_hat_i (solid) against the true theta_i (dashed).'
+    return (f'Parameter errors of the {p} parameters, one map per law: theta_tilde_i / s_i '
+            '(s_i = max(|theta_i|, 1 % of the largest |theta_k|)), symmetric-log colours '
+            '(white below 1e-3), and ||theta_tilde|| / ||theta|| below.')
 
 
 def main(argv=None) -> int:
