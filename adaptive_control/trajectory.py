@@ -14,10 +14,18 @@ With ``a = k1 + k2 sin(w t)`` and ``b = 1 - e``, ``e = exp(-k_e t^3)``:
 ``q_d = q0 + a b``, ``q_d_dot = a' b + a b'``, ``q_d_ddot = a'' b + 2 a' b' + a b''``;
 ``q_d(0) = q0`` and the two derivatives vanish at t = 0.
 
-Two implementations of the same formulas: the two-joint paper case (``n = 2``, ``q0 = 0``) is
-written out with scalar maths (a 1 kHz controller calls it every sample, and its numbers are
-those of every published run of this package); any other case uses numpy vectors with the
-same order of operations. ``test/test_trajectory.py`` checks they agree.
+Three implementations of the same formulas, with the same order of operations:
+
+- :meth:`Trajectory.evaluate` in the paper's case (``n = 2``, ``q0 = 0``): both joints written
+  out with scalar maths (a 1 kHz controller calls it every sample, and its numbers are those
+  of every published run of this package);
+- :meth:`Trajectory.evaluate` in any other case: one loop over the joints with scalar maths
+  (for the 1 to ~10 joints of an arm this is about 3 times faster than numpy on vectors of
+  that size, whose per-call overhead dominates; measured with 7 joints);
+- :meth:`Trajectory.sample`: numpy, vectorised over many times and all joints at once (for
+  analysis, plots, checks of a trajectory).
+
+``test/test_trajectory.py`` checks that they agree.
 
 :meth:`Trajectory.default_for` derives a trajectory from a robot model's joint limits (see
 there for the choices).
@@ -99,6 +107,7 @@ class Trajectory:
     q0: tuple[float, ...] | None = None
     _c: tuple = field(init=False, repr=False, compare=False)
     _v: tuple = field(init=False, repr=False, compare=False)
+    _rows: tuple = field(init=False, repr=False, compare=False)
     _paper: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -122,6 +131,8 @@ class Trajectory:
         # constant prefixes of the products in the formulas, per joint (see evaluate())
         object.__setattr__(self, '_v', (Q0, K1, K2, W, K2 * W, -K2 * W * W, -KE, 3.0 * KE,
                                         6.0 * KE, 9.0 * KE * KE))
+        # the same constants per joint as Python floats, for the loop of _evaluate_joints()
+        object.__setattr__(self, '_rows', tuple(zip(*(v.tolist() for v in self._v))))
         if paper:
             (k11, k12), (k21, k22), (w1, w2), (ke1, ke2) = self.k1, self.k2, self.w, self.k_e
             object.__setattr__(self, '_c', (
@@ -317,7 +328,7 @@ class Trajectory:
         The three arrays are views of one buffer of ``3 n`` numbers, new at every call.
         """
         if not self._paper:
-            return self._evaluate_vector(t)
+            return self._evaluate_joints(t)
         out = _empty(6)
         if t <= 0.0:
             out.fill(0.0)
@@ -355,20 +366,39 @@ class Trajectory:
         out[5] = a2 * b + 2.0 * a1 * b1 + a * b2
         return Reference(out[0:2], out[2:4], out[4:6])
 
-    def _evaluate_vector(self, t: float) -> Reference:
-        """:meth:`evaluate` for any ``n`` and ``q0``: the same formulas on numpy vectors."""
-        n = len(self.k1)
-        out = _empty((3, n))
-        Q0 = self._v[0]
+    def _evaluate_joints(self, t: float) -> Reference:
+        """:meth:`evaluate` for any ``n`` and ``q0``: the formulas joint by joint."""
+        rows = self._rows
+        n = len(rows)
+        out = _empty(3 * n)
         if t <= 0.0:
-            out[0] = Q0
-            out[1:].fill(0.0)
-            return Reference(out[0], out[1], out[2])
-        self._formulas(float(t), out[0], out[1], out[2])
-        return Reference(out[0], out[1], out[2])
+            out[:n] = self.q0
+            out[n:].fill(0.0)
+            return Reference(out[:n], out[n:2 * n], out[2 * n:])
+        vals = [0.0] * (3 * n)
+        t2 = t * t
+        for i, (q0, k1, k2, w, kw, kww, nke, ke3, ke6, ke9) in enumerate(rows):
+            sw = _sin(w * t)
+            a = k1 + k2 * sw
+            a1 = kw * _cos(w * t)
+            a2 = kww * sw
+            x = nke * t2 * t
+            e = _exp(x)
+            b = -_expm1(x)
+            b1 = ke3 * t2 * e
+            b2 = (ke6 * t - ke9 * t2 * t2) * e
+            vals[i] = q0 + a * b
+            vals[n + i] = a1 * b + a * b1
+            vals[2 * n + i] = a2 * b + 2.0 * a1 * b1 + a * b2
+        out[:] = vals
+        return Reference(out[:n], out[n:2 * n], out[2 * n:])
 
     def sample(self, t) -> Reference:
-        """:meth:`evaluate` at many times: ``t`` of shape (N,) gives arrays of shape (N, n)."""
+        """:meth:`evaluate` at many times: ``t`` of shape (N,) gives arrays of shape (N, n).
+
+        Vectorised with numpy over times and joints; the same order of operations as
+        :meth:`evaluate`.
+        """
         t = np.asarray(t, dtype=float).reshape(-1)
         n = len(self.k1)
         out = np.empty((3, t.size, n))
@@ -377,9 +407,9 @@ class Trajectory:
         return Reference(out[0], out[1], out[2])
 
     def _formulas(self, t, q, q_dot, q_ddot) -> None:
-        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` (scalar, or a column for
-        broadcasting) into the given arrays, in the order of operations of
-        :meth:`evaluate`'s written-out case."""
+        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` (a column of times, broadcast
+        against the joints) into the given arrays, in the order of operations of
+        :meth:`evaluate`."""
         Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v
         t2 = t * t
         wt = W * t

@@ -102,17 +102,23 @@ def _loop_reference(traj, t):
     return q, v, a
 
 
-def test_paper_path_equals_the_vector_path(traj):
-    """The written-out two-joint evaluate and the numpy path (a three-joint trajectory whose
-    first two joints are the paper's) give the same numbers."""
+def test_paper_path_equals_the_generic_paths(traj):
+    """The written-out two-joint evaluate, the joint loop (a three-joint trajectory whose
+    first two joints are the paper's) and the numpy sample() give the same numbers: the same
+    operations in the same order (bit for bit with the same libm; 1e-14 allows numpy's own
+    sin/cos where it has them)."""
     three = Trajectory(k1=traj.k1 + (0.1,), k2=traj.k2 + (0.4,), w=traj.w + (2.2,),
                        k_e=traj.k_e + (1.0,))
     assert traj._paper and not three._paper
-    for t in np.concatenate([[-1.0, 0.0, 1e-9], np.linspace(1e-3, 12.0, 2001)]):
+    ts = np.concatenate([[-1.0, 0.0, 1e-9], np.linspace(1e-3, 12.0, 2001)])
+    s2, s3 = traj.sample(ts), three.sample(ts)
+    for k, t in enumerate(ts):
         a, b = traj.evaluate(t), three.evaluate(t)
-        for x, y in zip(a, b):
+        for x, y, z2, z3 in zip(a, b, s2, s3):
             assert x.shape == (2,) and y.shape == (3,)
-            np.testing.assert_allclose(x, y[:2], rtol=1e-14, atol=1e-14)
+            np.testing.assert_array_equal(x, y[:2])          # both scalar maths
+            np.testing.assert_allclose(z2[k], x, rtol=1e-14, atol=1e-14)
+            np.testing.assert_allclose(z3[k], y, rtol=1e-14, atol=1e-14)
 
 
 @pytest.mark.parametrize('n', [1, 3, 7])
@@ -142,7 +148,7 @@ def test_vector_path_matches_the_formulas(n):
     assert s.q_d.shape == (301, n)
     for k in (0, 50, 111, 300):
         for x, y in zip(s, traj.evaluate(ts[k])):
-            np.testing.assert_array_equal(x[k], y)
+            np.testing.assert_allclose(x[k], y, rtol=1e-14, atol=1e-14)
 
 
 def test_offset_q0_is_the_rest_posture():
@@ -157,7 +163,7 @@ def test_offset_q0_is_the_rest_posture():
     np.testing.assert_allclose(traj.evaluate(t).q_d,
                                np.array([0.0, -1.5, 2.0]) + np.array([0.1, 0.2, 0.3])
                                + 0.5 * np.sin(np.array([1.0, 2.0, 3.0]) * t), rtol=1e-12)
-    # a two-joint trajectory with an offset takes the vector path and keeps the offset
+    # a two-joint trajectory with an offset takes the generic path and keeps the offset
     two = Trajectory(k1=(0.1, 0.2), k2=(0.5, 0.5), w=(1.0, 2.0), k_e=(2.0, 2.0), q0=(0.3, 0.0))
     assert not two._paper
     np.testing.assert_array_equal(two.evaluate(0.0).q_d, [0.3, 0.0])
