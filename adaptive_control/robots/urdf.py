@@ -1,0 +1,929 @@
+"""Robot models from a URDF, through Pinocchio: :class:`UrdfModel`.
+
+A URDF gives a fixed-base kinematic tree of revolute, continuous and prismatic joints (fixed
+joints are merged into their parent body by Pinocchio). Its dynamics (1) are linear in the 10
+standard parameters of each moving body and in two friction parameters per joint::
+
+    Y_full(q, q_dot, q_r_dot, q_r_ddot) theta_full = H q_r_ddot + C(q, q_dot) q_r_dot + g(q)
+                                                   + D q_r_dot + f_c(q_dot)
+
+Columns of ``Y_full``, in this order:
+
+- rigid body: per moving body (Pinocchio's joint order) ``m, mx, my, mz, Ixx, Ixy, Iyy, Ixz,
+  Iyz, Izz`` (Pinocchio's ``Inertia.toDynamicParameters``: mass, first moment ``m c`` and the
+  inertia about the *joint frame's origin*, in the joint frame; a body is the joint's child link
+  plus every link attached to it by fixed joints), named ``<child link>.<param>``, from
+  ``pinocchio.computeJointTorqueRegressor``;
+- friction (``friction=True``): per joint a viscous column ``<joint>.f_v`` (N m s/rad, row j =
+  ``q_r_dot_j``) and a Coulomb column ``<joint>.f_c`` (N m, row j = ``sgn_c(q_dot_j, v_c)``);
+  nominal values from the joint's ``<dynamics damping friction>`` (0 if absent). Prismatic
+  joints: N s/m and N.
+
+Reduction to base (identifiable) parameters
+-------------------------------------------
+Many standard parameters do not act on the torques at all or act only in fixed combinations,
+so ``Y_full^T Y_full`` is singular for every motion and the law's ``Z`` could never become
+positive definite. The model therefore works in *base parameters*:
+
+1. ``Y_full`` is stacked at ``n_samples`` random states (``q`` uniform in the joint's position
+   limits, or in ``[-pi, pi]`` where a limit is infinite; ``q_dot``, ``q_r_ddot`` standard
+   normal; ``q_r_dot = q_dot``), with a fixed ``seed`` (deterministic by default);
+2. each column is divided by its norm (``W = Y_full S^-1``; an all-zero column keeps scale 1);
+3. the rank: pivoted QR ``W P = Q R`` (``scipy.linalg.qr(..., pivoting=True)``), ``r`` = the
+   number of ``|R_ii| > base_tol |R_00|`` (relative tolerance, default ``1e-8``: with random
+   states the structurally independent columns have ``|R_ii| / |R_00|`` well above ``1e-6``
+   and the dependent ones are at the rounding level, ``~1e-15``; the gap is kept in
+   :attr:`UrdfModel.reduction`);
+4. which columns: going through ``W`` in its column order, a column is independent (``ind``)
+   when its residual after projection on the independent columns before it has a norm above
+   ``base_tol`` (Gram-Schmidt, i.e. QR without pivoting as in Gautier's numerical method);
+   this must find exactly ``r`` columns (else a ValueError). The choice depends on the column
+   order only, not on the random states (the pivots of step 3 do), so the base parameters and
+   their names are the same for every ``seed`` and ``n_samples``; earlier bodies absorb later
+   ones (``link1.Iyy`` takes ``l1^2 link2.m``). ``dep`` = the other columns, ``K_s`` the
+   least-squares solution of ``W_ind K_s = W_dep`` (the ``R11^-1 R12`` of that QR) with
+   entries ``|K_s| < base_tol`` set to 0, unscaled to ``K = S_ind^-1 K_s S_dep``, so that
+   ``Y_full[:, dep] = Y_full[:, ind] K``;
+5. base parameters ``theta_b = theta_full[ind] + K theta_full[dep]`` and the base regressor
+   ``Y_b = Y_full[:, ind]``, so ``Y_full theta_full = Y_b theta_b`` for every ``theta_full``;
+6. verified on fresh random states (another stream of the same seed): ``||W_dep - W_ind K_s||_F
+   <= base_tol ||W||_F`` for ``Y_a``, ``Y_1`` and ``Y_2`` (else a ValueError).
+
+A base parameter is named after its leading standard parameter (the independent column it
+keeps), e.g. ``link2.Iyy`` for ``Iyy`` of link 2 plus the multiples of the dependent parameters
+it absorbs (the column of :attr:`UrdfModel.K`; :meth:`UrdfModel.base_expression` writes it
+out); its unit is that of its kind (kg, kg m, kg m^2, or the friction units). ``ind`` is kept
+in the order of ``Y_full`` (bodies, then friction).
+
+The regressors (all ``n x p`` in base parameters)
+-------------------------------------------------
+Write ``Yrb(q, v, a)`` for Pinocchio's rigid-body regressor, ``Yrb theta = H(q) a + C(q, v) v +
+g(q)``, and ``Yrb0`` for the same with gravity switched off (a second Pinocchio model).
+
+- ``Y_a`` (27): ``C(q, v) w`` with Christoffel symbols, ``(C(q, v) w)_i = sum_jk Gamma_ijk v_j
+  w_k`` with ``Gamma_ijk = Gamma_ikj``, is a *symmetric* bilinear form ``B(v, w)`` whose
+  quadratic form is ``B(v, v) = C(q, v) v = Yrb0(q, v, 0) theta``. Polarisation,
+  ``B(v, w) = [B(v + w, v + w) - B(v - w, v - w)] / 4``, gives::
+
+      Y_a_rb = Yrb(q, 0, q_r_ddot) + [Yrb(q, q_dot + q_r_dot, 0) - Yrb(q, q_dot - q_r_dot, 0)] / 4
+
+  (gravity appears in both brackets and cancels; here they use ``Yrb0``). 3 Pinocchio calls.
+- ``Y_1 = Yrb0(q, 0, q_dot)`` (``H q_dot``; friction columns 0). 1 call.
+- ``Y_2``: ``-C^T v + g + D v + f_c`` with ``v = q_dot``. From ``H_dot = C + C^T``,
+  ``-C^T v = C v - H_dot v`` and ``H_dot v = d/de [H(q + e v) v]`` at ``e = 0``; with
+  ``y2='fd'`` (default) the derivative is a central difference with a step ``h`` in ``q``
+  (``e = h / max|v|``, ``h = FD_STEP = 1e-5`` rad)::
+
+      Y_2_rb = Yrb(q, v, 0) - [Yrb0(q + e v, 0, v) - Yrb0(q - e v, 0, v)] / (2 e)
+
+  3 calls; error ``O(h^2) + O(eps / h)``: against the exact form on a 7-joint arm, entries
+  differ by ``1e-10`` of the largest entry (median; at most ``1e-9``), and so do the torques
+  ``Y_2 theta`` (tested to ``1e-9``). ``y2='exact'`` uses
+  ``(C^T v)_j = v^T C(q, v) e_j = v^T B(v, e_j)``, i.e. ``v^T [Yrb0(q, v + e_j, 0) - Yrb0(q,
+  v - e_j, 0)] / 4`` for each ``j``: ``2 n + 1`` calls.
+
+With ``split_gravity=True`` gravity gets parameters of its own: ``Yrb0`` for every term above
+and ``Yrb(q, 0, 0) - Yrb0(q, 0, 0)``'s ``m, mx, my, mz`` columns as the extra columns
+``<link>.m_g, .mx_g, .my_g, .mz_g`` (one more call in ``Y_a`` and ``Y_2``). A closed-form model
+that treats its gravity coefficients as independent parameters (SPEC 2's ``t4``, ``t5`` next
+to ``t2``) has exactly this parameterisation; ``zero_params`` removes standard parameters that
+such a model assumes to be exactly zero (e.g. the first moments perpendicular to a planar
+link). Both exist to express the URDF in the coordinates of a closed form
+(:meth:`UrdfModel.aligned_to`); a law on a URDF arm needs neither.
+
+Default bounds: ``m = theta - w``, ``M = theta + w``, ``w_i = max(bounds_scale |theta_i|,
+bounds_floor)`` (``bounds_scale >= 1``, ``bounds_floor > 0`` in the parameter's SI unit), so
+``theta_hat(0) = 0`` always lies in ``[m, M]``.
+
+Per-call cost: ``Y_a`` 3 Pinocchio calls, ``Y_1`` 1, ``Y_2`` 3 (``split_gravity``: 4, 1, 4);
+Python overhead is kept low with index arrays fixed at construction (one ``take`` builds the
+base regressor). On a 7-joint arm (a Pinocchio call about 4.5 us) the three together take
+about 65 us.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from .base import JointLimits, RobotModel, sgn_c
+
+#: the 10 standard parameters of a body, Pinocchio's order (``Inertia.toDynamicParameters``)
+STANDARD_PARAMS = ('m', 'mx', 'my', 'mz', 'Ixx', 'Ixy', 'Iyy', 'Ixz', 'Iyz', 'Izz')
+STANDARD_UNITS = ('kg', 'kg m', 'kg m', 'kg m', 'kg m^2', 'kg m^2', 'kg m^2', 'kg m^2',
+                  'kg m^2', 'kg m^2')
+#: joint types a model can have (``fixed`` joints are merged by Pinocchio)
+MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
+#: step in ``q`` (rad or m) of the central difference of ``y2='fd'``
+FD_STEP = 1e-5
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+_ZERO1 = np.zeros(1)
+#: relative residual of ``Y_2`` allowed by :meth:`UrdfModel.aligned_to` (finite differences)
+Y2_ALIGN_TOL = 1e-7
+#: |nominal value| a parameter of ``zero_params`` may have (rounding of Pinocchio's ``m c``)
+ZERO_PARAM_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class _Joint:
+    """A joint of the URDF as parsed here (SI units)."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+    damping: float
+    friction: float
+
+
+def _float_attr(elem, attr, where, default=None):
+    """Attribute ``attr`` of ``elem`` as a finite float (``default`` if absent)."""
+    text = elem.get(attr)
+    if text is None:
+        if default is None:
+            raise ValueError(f'{where}: missing attribute {attr!r}')
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f'{where}: attribute {attr}={text!r} is not a number') from None
+    if not math.isfinite(value):
+        raise ValueError(f'{where}: attribute {attr}={text!r} is not finite')
+    return value
+
+
+def _check_inertial(link, where):
+    """Mass and inertia of a link's ``<inertial>``: mass > 0, inertia positive definite and
+    its principal moments satisfying the triangle inequality (as MuJoCo requires)."""
+    inertial = link.find('inertial')
+    if inertial is None:
+        return
+    mass = inertial.find('mass')
+    if mass is None:
+        raise ValueError(f'{where}: <inertial> without <mass>')
+    m = _float_attr(mass, 'value', f'{where} <mass>')
+    if m <= 0.0:
+        raise ValueError(f'{where}: mass must be > 0, got {m}')
+    inertia = inertial.find('inertia')
+    if inertia is None:
+        raise ValueError(f'{where}: <inertial> without <inertia>')
+    w = f'{where} <inertia>'
+    ixx, iyy, izz = (_float_attr(inertia, k, w) for k in ('ixx', 'iyy', 'izz'))
+    ixy, ixz, iyz = (_float_attr(inertia, k, w, 0.0) for k in ('ixy', 'ixz', 'iyz'))
+    if ixy == 0.0 and ixz == 0.0 and iyz == 0.0:
+        moments, tol = np.array([ixx, iyy, izz]), 0.0      # exact, as MuJoCo checks
+    else:
+        tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        moments = np.linalg.eigvalsh(tensor)
+        tol = 1e-12 * abs(moments).sum()                     # rounding of the eigensolver
+    given = f'(ixx={ixx}, iyy={iyy}, izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})'
+    if moments.min() <= tol:
+        raise ValueError(f'{where}: inertia is not positive definite {given}: principal '
+                         f'moments {moments.tolist()}')
+    a, b, c = moments
+    if a + b < c - tol or a + c < b - tol or b + c < a - tol:
+        raise ValueError(f'{where}: inertia breaks the triangle inequality of its principal '
+                         f'moments (A + B >= C) {given}: principal moments {moments.tolist()}')
+
+
+def _parse(text: str, source: str):
+    """Robot name, link names and joints of the URDF ``text``, with this module's checks."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as err:
+        raise ValueError(f'{source}: not a valid URDF: XML parse error: {err}') from None
+    if root.tag != 'robot':
+        raise ValueError(f'{source}: not a URDF: the root element is <{root.tag}>, '
+                         'expected <robot>')
+    links = {}
+    for link in root.findall('link'):
+        name = link.get('name')
+        if not name:
+            raise ValueError(f'{source}: a <link> without a name')
+        if name in links:
+            raise ValueError(f'{source}: link {name!r} is defined twice')
+        _check_inertial(link, f'{source}: link {name!r}')
+        links[name] = link
+    joints = []
+    seen = set()
+    for elem in root.findall('joint'):
+        name = elem.get('name')
+        if not name:
+            raise ValueError(f'{source}: a <joint> without a name')
+        where = f'{source}: joint {name!r}'
+        if name in seen:
+            raise ValueError(f'{where}: defined twice')
+        seen.add(name)
+        jtype = elem.get('type')
+        if jtype in ('floating', 'planar'):
+            raise ValueError(f'{where}: joint type {jtype!r} is not supported (only '
+                             f'{", ".join(MOVABLE_TYPES)} and fixed joints, fixed base)')
+        if jtype not in MOVABLE_TYPES + ('fixed',):
+            raise ValueError(f'{where}: unknown joint type {jtype!r}')
+        ends = {}
+        for end in ('parent', 'child'):
+            e = elem.find(end)
+            link = None if e is None else e.get('link')
+            if not link:
+                raise ValueError(f'{where}: no <{end} link=...>')
+            if link not in links:
+                raise ValueError(f'{where}: {end} link {link!r} is not defined')
+            ends[end] = link
+        if jtype == 'fixed':
+            continue
+        if elem.find('mimic') is not None:
+            raise ValueError(f'{where}: <mimic> joints are not supported')
+        axis = elem.find('axis')
+        if axis is not None:
+            try:
+                xyz = np.array([float(x) for x in axis.get('xyz', '1 0 0').split()])
+            except ValueError:
+                xyz = np.zeros(0)
+            if xyz.shape != (3,) or not np.all(np.isfinite(xyz)) or not np.any(xyz):
+                raise ValueError(f'{where}: <axis xyz={axis.get("xyz")!r}> is not a '
+                                 'non-zero 3-vector')
+        limit = elem.find('limit')
+        if limit is None and jtype != 'continuous':
+            raise ValueError(f'{where}: a {jtype} joint needs a <limit> (lower, upper, '
+                             'effort, velocity)')
+        lower, upper = -math.inf, math.inf
+        effort = velocity = math.inf
+        if limit is not None:
+            w = f'{where} <limit>'
+            for attr in ('effort', 'velocity'):
+                if limit.get(attr) is None:
+                    raise ValueError(f'{w}: missing attribute {attr!r} (required by URDF; '
+                                     'write 0 for "not given")')
+            effort = _float_attr(limit, 'effort', w)
+            velocity = _float_attr(limit, 'velocity', w)
+            if effort < 0.0 or velocity < 0.0:
+                raise ValueError(f'{w}: effort and velocity must be >= 0, got effort={effort}'
+                                 f', velocity={velocity}')
+            effort = math.inf if effort == 0.0 else effort
+            velocity = math.inf if velocity == 0.0 else velocity
+            if jtype != 'continuous':
+                lower = _float_attr(limit, 'lower', w, 0.0)
+                upper = _float_attr(limit, 'upper', w, 0.0)
+                if lower > upper:
+                    raise ValueError(f'{w}: lower = {lower} > upper = {upper}')
+        damping = friction = 0.0
+        dyn = elem.find('dynamics')
+        if dyn is not None:
+            w = f'{where} <dynamics>'
+            damping = _float_attr(dyn, 'damping', w, 0.0)
+            friction = _float_attr(dyn, 'friction', w, 0.0)
+            if damping < 0.0 or friction < 0.0:
+                raise ValueError(f'{w}: damping and friction must be >= 0, got '
+                                 f'damping={damping}, friction={friction}')
+        joints.append(_Joint(name, jtype, ends['parent'], ends['child'], lower, upper,
+                             velocity, effort, damping, friction))
+    if not joints:
+        raise ValueError(f'{source}: no movable joint (revolute, continuous or prismatic)')
+    return root.get('name') or 'robot', list(links), {j.name: j for j in joints}
+
+
+def _build_pinocchio(text: str, source: str) -> pin.Model:
+    """``pinocchio.buildModelFromXML`` with its C++ messages (printed by urdfdom on stderr)
+    caught and put into a ValueError naming ``source``."""
+    with tempfile.TemporaryFile(mode='w+b') as err:
+        saved = os.dup(2)
+        try:
+            os.dup2(err.fileno(), 2)
+            try:
+                return pin.buildModelFromXML(text)
+            except Exception as exc:            # Boost.Python maps C++ exceptions to these
+                failure = exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        err.seek(0)
+        detail = ' '.join(line.strip() for line in err.read().decode(errors='replace')
+                          .splitlines() if line.strip() and not line.strip().startswith('at '))
+    raise ValueError(f'{source}: Pinocchio cannot build a model from this URDF: {failure}'
+                     + (f' ({detail})' if detail else '')) from None
+
+
+class UrdfModel(RobotModel):
+    """A fixed-base arm from a URDF, in base parameters, through Pinocchio.
+
+    See the module docstring for the parameterisation, the reduction and the regressors.
+    Build it with :meth:`from_file` or :meth:`from_string` (or
+    :func:`adaptive_control.robots.load`).
+
+    Parameters
+    ----------
+    urdf : str
+        The URDF text.
+    source : str
+        Where it came from, for error messages (a path, or ``'<string>'``).
+    v_c : float
+        Coulomb sign regularisation (:func:`~adaptive_control.robots.base.sgn_c`), default
+        ``1e-3`` rad/s.
+    friction : bool
+        Viscous and Coulomb columns per joint (default True). False: no friction parameters,
+        and :meth:`forward_dynamics` is frictionless too (the model's arm has none).
+    gravity : 3 floats
+        Gravity in the base frame (m/s^2), default ``(0, 0, -9.81)``.
+    base_tol : float
+        Relative rank tolerance of the reduction (default ``1e-8``), in ``(0, 1e-2]``.
+    n_samples : int or None
+        Random states of the reduction (and as many for its verification); default
+        ``max(100, ceil(5 P / n))`` for ``P`` standard parameters and ``n`` joints.
+    seed : int or None
+        Seed of those states (default 0: deterministic); None draws fresh ones.
+    bounds_scale : float
+        ``>= 1``; default bounds ``theta -+ max(bounds_scale |theta|, bounds_floor)``.
+    bounds_floor : float
+        ``> 0``, default ``0.1`` (in each parameter's SI unit).
+    y2 : {'fd', 'exact'}
+        How :meth:`Y_2` gets ``-C^T q_dot`` (module docstring): central difference (default,
+        3 Pinocchio calls, ~1e-10 relative) or exact polarisation (``2 n + 1`` calls).
+    split_gravity : bool
+        Gravity columns as parameters of their own (default False; see the module docstring).
+    zero_params : sequence of str
+        Standard parameters (``<link>.<param>``, e.g. ``'link1.mx'``) assumed exactly zero and
+        left out before the reduction; each must be zero in the URDF. Default none.
+
+    Attributes
+    ----------
+    source : str
+        File path or ``'<string>'``.
+    pin_model : pinocchio.Model
+        The arm (with gravity), for plants; :meth:`pin_configuration` maps ``q`` to its
+        configuration vector (continuous joints have 2 entries there).
+    damping, coulomb : (n,) arrays
+        Nominal viscous (``D`` diagonal) and Coulomb friction of the joints (0 when
+        ``friction=False``); :meth:`forward_dynamics` applies them.
+    joint_types : tuple of str
+        ``revolute``, ``continuous`` or ``prismatic`` per joint.
+    full_names, full_units : tuple of str
+        Names and units of the columns of ``Y_full``; ``theta_full`` their nominal values.
+    ind, dep : int arrays
+        Independent and dependent columns of ``Y_full`` (zero-params are in neither).
+    K : (p, len(dep)) array
+        ``Y_full[:, dep] = Y_full[:, ind] K``; ``theta_b = theta_full[ind] + K theta_full[dep]``.
+    reduction : dict
+        ``rank``, ``n_full``, ``R_diag`` (``|R_ii| / |R_00|`` of the pivoted QR),
+        ``gap`` (smallest kept, largest dropped), ``min_residual`` (smallest residual of an
+        independent column in step 4), ``verify_error`` (step 6).
+    T : array or None
+        For an aligned model (:meth:`aligned_to`): ``theta = T theta_b``; else None.
+
+    Notes
+    -----
+    Joint limits: position limits from ``<limit lower upper>`` (continuous joints: ``-inf,
+    inf``); velocity and effort from ``<limit velocity effort>``, where 0 means "not given"
+    and becomes ``inf`` (URDF requires both attributes whenever ``<limit>`` is present; a
+    continuous joint without ``<limit>`` has ``inf`` for both), so a plant does not saturate a
+    joint whose effort limit is 0 or absent.
+    """
+
+    def __init__(self, urdf: str, source: str = '<string>', *, v_c: float = 1e-3,
+                 friction: bool = True, gravity=DEFAULT_GRAVITY, base_tol: float = 1e-8,
+                 n_samples: int | None = None, seed: int | None = 0,
+                 bounds_scale: float = 1.0, bounds_floor: float = 0.1, y2: str = 'fd',
+                 split_gravity: bool = False, zero_params=()):
+        self.source = str(source)
+        src = self.source
+        self.v_c = _option_float(src, 'v_c', v_c, lo=0.0)
+        self.base_tol = _option_float(src, 'base_tol', base_tol, lo=0.0, hi=1e-2, open_lo=True)
+        bounds_scale = _option_float(src, 'bounds_scale', bounds_scale, lo=1.0)
+        bounds_floor = _option_float(src, 'bounds_floor', bounds_floor, lo=0.0, open_lo=True)
+        if y2 not in ('fd', 'exact'):
+            raise ValueError(f"{src}: option y2 must be 'fd' or 'exact', got {y2!r}")
+        self.y2 = y2
+        grav = np.asarray(gravity, dtype=float)
+        if grav.shape != (3,) or not np.all(np.isfinite(grav)):
+            raise ValueError(f'{src}: option gravity must be 3 finite numbers, got {gravity!r}')
+        self.gravity = grav
+        self.friction = bool(friction)
+        self.split_gravity = bool(split_gravity)
+        self.urdf = str(urdf)
+
+        self.name, self.link_names, joints = _parse(self.urdf, src)
+        model = _build_pinocchio(self.urdf, src)
+        model.gravity = pin.Motion(np.concatenate([grav, np.zeros(3)]))
+        model0 = pin.Model(model)
+        model0.gravity = pin.Motion.Zero()
+        self.pin_model = model
+        self._model0 = model0
+        self._new_data()
+
+        # joints in Pinocchio's order
+        names, types, qi, vi, cont = [], [], [], [], []
+        for i in range(1, model.njoints):
+            jm = model.joints[i]
+            jname = model.names[i]
+            if jname not in joints or jm.nv != 1:
+                raise ValueError(f'{src}: joint {jname!r}: Pinocchio made a '
+                                 f'{jm.shortname()} of it, which this model does not support')
+            names.append(jname)
+            types.append(joints[jname].type)
+            qi.append(jm.idx_q)
+            vi.append(jm.idx_v)
+            cont.append(jm.nq == 2)
+        if vi != list(range(model.nv)):
+            raise ValueError(f'{src}: unexpected velocity layout of the Pinocchio model')
+        n = model.nv
+        self._rows = np.arange(n)
+        self.joint_names = tuple(names)
+        self.joint_types = tuple(types)
+        jl = [joints[j] for j in names]
+        self.link_of_joint = tuple(j.child for j in jl)
+        # configuration map: continuous joints are (cos, sin) in Pinocchio's q
+        cont = np.array(cont, dtype=bool)
+        self._has_cont = bool(cont.any())
+        qi = np.array(qi)
+        self._nq = model.nq
+        self._q_plain_src = np.flatnonzero(~cont)
+        self._q_plain_dst = qi[~cont]
+        self._q_cont_src = np.flatnonzero(cont)
+        self._q_cos_dst = qi[cont]
+        self._q_sin_dst = qi[cont] + 1
+
+        self.limits = JointLimits(lower=np.array([j.lower for j in jl]),
+                                  upper=np.array([j.upper for j in jl]),
+                                  velocity=np.array([j.velocity for j in jl]),
+                                  effort=np.array([j.effort for j in jl]))
+        if self.friction:
+            self.damping = np.array([j.damping for j in jl])
+            self.coulomb = np.array([j.friction for j in jl])
+        else:
+            self.damping = np.zeros(n)
+            self.coulomb = np.zeros(n)
+
+        # columns of Y_full
+        nb = model.njoints - 1
+        full_names, full_units, theta = [], [], []
+        for b in range(nb):
+            dyn = model.inertias[b + 1].toDynamicParameters()
+            full_names += [f'{self.link_of_joint[b]}.{k}' for k in STANDARD_PARAMS]
+            full_units += STANDARD_UNITS
+            theta += list(dyn)
+        self._n_kin = 10 * nb
+        gcols = []
+        if self.split_gravity:
+            for b in range(nb):
+                full_names += [f'{self.link_of_joint[b]}.{k}_g' for k in STANDARD_PARAMS[:4]]
+                full_units += STANDARD_UNITS[:4]
+                theta += theta[10 * b:10 * b + 4]
+                gcols += range(10 * b, 10 * b + 4)
+        self._gcols = np.array(gcols, dtype=int)
+        self._n_rb = len(full_names)
+        if self.friction:
+            for j, t in zip(names, types):
+                lin = t == 'prismatic'
+                full_names.append(f'{j}.f_v')
+                full_units.append('N s/m' if lin else 'N m s/rad')
+            for j, t in zip(names, types):
+                full_names.append(f'{j}.f_c')
+                full_units.append('N' if t == 'prismatic' else 'N m')
+            theta += list(self.damping) + list(self.coulomb)
+        self.full_names = tuple(full_names)
+        self.full_units = tuple(full_units)
+        self.theta_full = np.array(theta)
+        P = len(full_names)
+
+        # parameters held at zero
+        cand = np.ones(P, dtype=bool)
+        for zp in zero_params:
+            hits = [k for k, nm in enumerate(full_names)
+                    if nm == zp or (self.split_gravity and nm == f'{zp}_g')]
+            if not hits or zp in full_names[self._n_rb:]:
+                raise ValueError(f'{src}: zero_params: {zp!r} is not a standard parameter of '
+                                 f'this model (e.g. {full_names[1]!r})')
+            for k in hits:
+                if abs(self.theta_full[k]) > ZERO_PARAM_TOL:
+                    raise ValueError(f'{src}: zero_params: {full_names[k]} is '
+                                     f'{self.theta_full[k]!r} in the URDF, not zero')
+                cand[k] = False
+        self.zero_params = tuple(full_names[k] for k in np.flatnonzero(~cand))
+
+        if n_samples is None:
+            n_samples = max(100, math.ceil(5 * P / n))
+        if (not isinstance(n_samples, (int, np.integer)) or isinstance(n_samples, bool)
+                or n_samples * n < 2 * P):
+            raise ValueError(f'{src}: option n_samples must be an integer >= {math.ceil(2 * P / n)}'
+                             f' (2 P / n for P = {P} standard parameters), got {n_samples!r}')
+        self.n_samples = int(n_samples)
+        self.seed = seed
+        self._reduce(cand, np.random.default_rng(seed))
+
+        # base parameters
+        ind = self.ind
+        self._ind_rb = ind[ind < self._n_rb]
+        self._p_rb = len(self._ind_rb)
+        fric_pos = np.searchsorted(ind, np.arange(self._n_rb, P))
+        if self.friction and (len(ind) - self._p_rb != 2 * n):
+            raise ValueError(f'{src}: the reduction made a friction column dependent; '
+                             'increase n_samples')
+        self._fv_cols = fric_pos[:n] if self.friction else None
+        self._fc_cols = fric_pos[n:] if self.friction else None
+        self._index_base()
+        self.base_names = tuple(full_names[k] for k in ind)
+        self.param_names = self.base_names
+        self.param_units = tuple(full_units[k] for k in ind)
+        self.theta_b = self.theta_full[ind] + self.K @ self.theta_full[self.dep]
+        self.theta = self.theta_b.copy()
+        w = np.maximum(bounds_scale * np.abs(self.theta), bounds_floor)
+        self.m = self.theta - w
+        self.M = self.theta + w
+        self.T = None
+        self._T_inv = None
+
+    # --- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_file(cls, path, **options) -> 'UrdfModel':
+        """The model of the URDF file ``path``; options as for :class:`UrdfModel`."""
+        p = Path(path).expanduser()
+        try:
+            text = p.read_text(encoding='utf-8')
+        except FileNotFoundError:
+            raise ValueError(f'{p}: no such URDF file') from None
+        except (OSError, UnicodeDecodeError) as err:
+            raise ValueError(f'{p}: cannot read the URDF: {err}') from None
+        return cls(text, source=str(p), **options)
+
+    @classmethod
+    def from_string(cls, xml: str, **options) -> 'UrdfModel':
+        """The model of the URDF text ``xml`` (the ``robot_description`` convention); errors
+        name the source ``'<string>'``; options as for :class:`UrdfModel`."""
+        if not isinstance(xml, str):
+            raise ValueError(f'<string>: the URDF must be text, got {type(xml).__name__}')
+        return cls(xml, source='<string>', **options)
+
+    def _new_data(self):
+        """Fresh Pinocchio data (one per use, so copies never share buffers)."""
+        self._data = self.pin_model.createData()
+        self._data0 = self._model0.createData()
+        self._data_fd = self.pin_model.createData()
+        self._zero = np.zeros(self.pin_model.nv)
+
+    def __copy__(self):
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._new_data()
+        return new
+
+    def _sample_states(self, rng, count):
+        """``count`` random ``(q, q_dot, q_r_dot, q_r_ddot)``: ``q`` in the position limits
+        (``[-pi, pi]`` where infinite), the rest standard normal."""
+        lo = np.where(np.isfinite(self.limits.lower), self.limits.lower, -math.pi)
+        hi = np.where(np.isfinite(self.limits.upper), self.limits.upper, math.pi)
+        n = self.n
+        return [(rng.uniform(lo, hi), rng.standard_normal(n), rng.standard_normal(n),
+                 rng.standard_normal(n)) for _ in range(count)]
+
+    def _reduce(self, cand, rng):
+        """Base parameters (module docstring, steps 1-6): sets ``ind``, ``dep``, ``K``,
+        ``reduction``; checks ``H(q)`` on the way."""
+        src = self.source
+        states = self._sample_states(rng, self.n_samples)
+        rows = []
+        for q, v, _, a in states:
+            rows.append(self._full_Y_a(q, v, v, a))
+            self._check_H(q)
+        cols = np.flatnonzero(cand)
+        W = np.vstack(rows)[:, cols]
+        scale = np.linalg.norm(W, axis=0)
+        scale[scale == 0.0] = 1.0
+        Ws = W / scale
+        _, R, _ = scipy.linalg.qr(Ws, mode='economic', pivoting=True)
+        d = np.abs(np.diag(R))
+        d = d / d[0]
+        r = int(np.argmin(d > self.base_tol)) if np.any(d <= self.base_tol) else len(d)
+        # which r columns: in the order of Y_full, those independent of the ones before them
+        basis = np.empty((Ws.shape[0], r))
+        ind_l, resid = [], []
+        for j in range(Ws.shape[1]):
+            x = Ws[:, j]
+            for _ in range(2):                     # Gram-Schmidt, twice for orthogonality
+                x = x - basis[:, :len(ind_l)] @ (basis[:, :len(ind_l)].T @ x)
+            nrm = float(np.linalg.norm(x))
+            if nrm > self.base_tol:
+                if len(ind_l) == r:
+                    ind_l = None
+                    break
+                basis[:, len(ind_l)] = x / nrm
+                ind_l.append(j)
+                resid.append(nrm)
+        if ind_l is None or len(ind_l) != r:
+            raise ValueError(f'{src}: the rank of the regressor ({r} by pivoted QR) is not '
+                             f'clear at base_tol {self.base_tol:g}; change base_tol or n_samples')
+        ind_l = np.array(ind_l, dtype=int)
+        dep_l = np.setdiff1d(np.arange(Ws.shape[1]), ind_l)
+        Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]
+        Ks[np.abs(Ks) < self.base_tol] = 0.0
+        self.ind, self.dep = cols[ind_l], cols[dep_l]
+        s_i, s_d = scale[ind_l], scale[dep_l]
+        self.K = Ks * s_d[None, :] / s_i[:, None]
+        # step 6: verify on fresh states, all three regressors
+        fresh = self._sample_states(rng, self.n_samples)
+        blocks = []
+        for q, v, w, a in fresh:
+            blocks += [self._full_Y_a(q, v, w, a), self._full_Y_1(q, v), self._full_Y_2(q, v)]
+        V = np.vstack(blocks)[:, cols] / scale
+        err = (np.linalg.norm(V[:, dep_l] - V[:, ind_l] @ Ks)
+               / max(np.linalg.norm(V), np.finfo(float).tiny))
+        self.reduction = {'rank': r, 'n_full': len(cols), 'R_diag': d,
+                          'gap': (float(d[r - 1]), float(d[r]) if r < len(d) else 0.0),
+                          'min_residual': float(min(resid)), 'verify_error': float(err)}
+        if not err <= self.base_tol:
+            raise ValueError(f'{src}: the reduction to base parameters does not verify on '
+                             f'fresh states (relative error {err:.3g} > base_tol '
+                             f'{self.base_tol:g}); change base_tol or n_samples')
+
+    def _check_H(self, q):
+        """``H(q)`` positive definite, else a ValueError naming the joints that move no mass."""
+        Hq = pin.crba(self.pin_model, self._data, self.pin_configuration(q))
+        Hq = np.triu(Hq) + np.triu(Hq, 1).T
+        diag = np.diag(Hq)
+        dead = [self.joint_names[j] for j in np.flatnonzero(diag <= 1e-12 * diag.max())]
+        if dead or diag.max() <= 0.0:
+            raise ValueError(f'{self.source}: joint(s) {", ".join(dead or self.joint_names)} '
+                             'move no mass (no <inertial> beyond them): H(q) is singular')
+        try:
+            np.linalg.cholesky(Hq)
+        except np.linalg.LinAlgError:
+            raise ValueError(f'{self.source}: H(q) is not positive definite at q = '
+                             f'{q.tolist()}') from None
+
+    # --- Pinocchio configuration ----------------------------------------------------------
+    def pin_configuration(self, q) -> np.ndarray:
+        """Pinocchio's configuration vector of the joint positions ``q`` (n,) (a continuous
+        joint's angle becomes ``(cos, sin)``)."""
+        q = np.asarray(q, dtype=float)
+        if not self._has_cont:
+            return q
+        out = np.empty(self._nq)
+        out[self._q_plain_dst] = q[self._q_plain_src]
+        qc = q[self._q_cont_src]
+        out[self._q_cos_dst] = np.cos(qc)
+        out[self._q_sin_dst] = np.sin(qc)
+        return out
+
+    # --- full regressors (all columns of Y_full) ------------------------------------------
+    def _rb_a(self, qp, v, w, a):
+        """Rigid-body columns of ``Y_a`` (module docstring)."""
+        reg = pin.computeJointTorqueRegressor
+        m0, d0, z = self._model0, self._data0, self._zero
+        cw = reg(m0, d0, qp, v + w, z)
+        cw -= reg(m0, d0, qp, v - w, z)
+        cw *= 0.25
+        if self.split_gravity:
+            cw += reg(m0, d0, qp, z, a)
+            return np.hstack([cw, self._gravity_cols(qp)])
+        cw += reg(self.pin_model, self._data, qp, z, a)
+        return cw
+
+    def _gravity_cols(self, qp):
+        """``m, mx, my, mz`` columns of the gravity regressor (``split_gravity``)."""
+        return pin.computeJointTorqueRegressor(self.pin_model, self._data, qp, self._zero,
+                                               self._zero)[:, self._gcols]
+
+    def _rb_1(self, qp, v):
+        """Rigid-body columns of ``Y_1``: ``Yrb0(q, 0, v)``."""
+        y = pin.computeJointTorqueRegressor(self._model0, self._data0, qp, self._zero, v)
+        if self.split_gravity:
+            return np.hstack([y, np.zeros((self.n, len(self._gcols)))])
+        return y
+
+    def _rb_2(self, q, qp, v):
+        """Rigid-body columns of ``Y_2``: ``-C^T v + g``."""
+        reg = pin.computeJointTorqueRegressor
+        m0, d0, z = self._model0, self._data0, self._zero
+        split = self.split_gravity
+        vmax = float(np.max(np.abs(v)))
+        if vmax == 0.0:
+            y = reg(m0, d0, qp, z, z) if split else reg(self.pin_model, self._data, qp, z, z)
+        elif self.y2 == 'fd':
+            e = FD_STEP / vmax
+            y = reg(m0, d0, self.pin_configuration(q - e * v), z, v)
+            y -= reg(m0, d0, self.pin_configuration(q + e * v), z, v)
+            y *= 0.5 / e
+            y += reg(m0, d0, qp, v, z) if split else reg(self.pin_model, self._data, qp, v, z)
+        else:
+            y = np.empty((self.n, self._n_kin))
+            ej = np.zeros(self.n)
+            for j in range(self.n):
+                ej[j] = 1.0
+                bj = reg(m0, d0, qp, v + ej, z)
+                bj -= reg(m0, d0, qp, v - ej, z)
+                y[j] = -0.25 * (v @ bj)
+                ej[j] = 0.0
+            if not split:
+                y += reg(self.pin_model, self._data, qp, z, z)
+        if split:
+            return np.hstack([y, self._gravity_cols(qp)])
+        return y
+
+    def _with_friction(self, rb, fv, fc):
+        """``[rb | diag(fv) | diag(fc)]`` (the friction block when ``friction``)."""
+        if not self.friction:
+            return rb
+        n = self.n
+        out = np.zeros((n, self._n_rb + 2 * n))
+        out[:, :self._n_rb] = rb
+        out[self._rows, self._n_rb + self._rows] = fv
+        out[self._rows, self._n_rb + n + self._rows] = fc
+        return out
+
+    def _full_Y_a(self, q, v, w, a):
+        q, v, w, a = (np.asarray(x, dtype=float) for x in (q, v, w, a))
+        rb = self._rb_a(self.pin_configuration(q), v, w, a)
+        return self._with_friction(rb, w, sgn_c(v, self.v_c))
+
+    def _full_Y_1(self, q, v):
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        rb = self._rb_1(self.pin_configuration(q), v)
+        return self._with_friction(rb, 0.0, 0.0)
+
+    def _full_Y_2(self, q, v):
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        rb = self._rb_2(q, self.pin_configuration(q), v)
+        return self._with_friction(rb, v, sgn_c(v, self.v_c))
+
+    # --- the regressors in base parameters -------------------------------------------------
+    def _base(self, rb, fv, fc):
+        """Base columns ``[rb[:, ind_rb] | diag(fv) | diag(fc)]`` (one ``take`` from the
+        flattened pieces with the index array of :meth:`_index_base`); times ``T^-1`` if
+        aligned."""
+        if self.friction:
+            src = np.concatenate((rb.ravel(), fv, fc, _ZERO1))
+        else:
+            src = rb.ravel()
+        out = src.take(self._take).reshape(self.n, self._p_b)
+        if self._T_inv is not None:
+            return out @ self._T_inv
+        return out
+
+    def _index_base(self):
+        """Index array of :meth:`_base`: output entry ``(i, k)`` of the base regressor comes
+        from ``rb[i, ind_rb[k]]``, from ``fv[i]`` / ``fc[i]`` on the friction diagonals, or
+        from the trailing zero."""
+        n, nr = self.n, self._n_rb
+        p_b = len(self.ind)
+        take = np.empty((n, p_b), dtype=np.intp)
+        take[:, :self._p_rb] = np.arange(n)[:, None] * nr + self._ind_rb[None, :]
+        if self.friction:
+            zero = n * nr + 2 * n
+            take[:, self._p_rb:] = zero
+            take[self._rows, self._fv_cols] = n * nr + self._rows
+            take[self._rows, self._fc_cols] = n * nr + n + self._rows
+        self._p_b = p_b
+        self._take = take.ravel()
+
+    def Y_a(self, q, q_dot, q_r_dot, q_r_ddot) -> np.ndarray:
+        """Control regressor (27), ``n x p``: ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot
+        + g + D q_r_dot + f_c(q_dot)`` (Christoffel ``C``, by polarisation)."""
+        q, v, w, a = (np.asarray(x, dtype=float) for x in (q, q_dot, q_r_dot, q_r_ddot))
+        rb = self._rb_a(self.pin_configuration(q), v, w, a)
+        return self._base(rb, w, sgn_c(v, self.v_c) if self.friction else None)
+
+    def Y_1(self, q, q_dot) -> np.ndarray:
+        """Momentum regressor, ``Y_1 theta = H(q) q_dot`` (friction columns 0)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
+        return self._base(self._rb_1(self.pin_configuration(q), v), self._zero, self._zero)
+
+    def Y_2(self, q, q_dot) -> np.ndarray:
+        """``Y_2 theta = -C(q, q_dot)^T q_dot + g + D q_dot + f_c(q_dot)`` (``y2`` method)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
+        rb = self._rb_2(q, self.pin_configuration(q), v)
+        return self._base(rb, v, sgn_c(v, self.v_c) if self.friction else None)
+
+    def forward_dynamics(self, q, q_dot, tau) -> np.ndarray:
+        """Accelerations of the URDF's arm (``pinocchio.aba``) under ``tau - D q_dot -
+        f_c sgn_c(q_dot)`` (the nominal friction); independent of later changes to
+        :attr:`theta`."""
+        q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
+        t = np.asarray(tau, dtype=float) - self.damping * v - self.coulomb * sgn_c(v, self.v_c)
+        return np.array(pin.aba(self.pin_model, self._data_fd, self.pin_configuration(q), v, t))
+
+    # --- description ----------------------------------------------------------------------
+    def base_expression(self, i: int) -> str:
+        """Base parameter ``i`` (of the unaligned model) as a sum of standard parameters,
+        e.g. ``'link1.Iyy + 0.2025 link2.m + ...'``."""
+        terms = [self.full_names[self.ind[i]]]
+        for k, c in zip(self.dep, self.K[i]):
+            if c != 0.0:
+                terms.append(f'{"-" if c < 0 else "+"} {abs(c):.6g} {self.full_names[k]}')
+        return ' '.join(terms)
+
+    # --- another model's coordinates --------------------------------------------------------
+    def aligned_to(self, reference: RobotModel, n_samples: int | None = None,
+                   seed: int | None = 1, tol: float = 1e-9) -> 'UrdfModel':
+        """This arm in the parameter coordinates of ``reference``.
+
+        The adaptive laws are not invariant under a change of parameter coordinates, so a
+        URDF-path run compares with a run of ``reference`` only in the same coordinates. The
+        two regressors must span the same space: ``T`` (``p_ref x p``) is fitted by least
+        squares to ``Y(x) = Y_ref(x) T`` over ``Y_a``, ``Y_1`` and ``Y_2`` stacked at random
+        states ``x``; the relative residual must be below ``tol`` and ``T`` invertible. The
+        result has ``Y'(x) = Y(x) T^-1`` (numerically ``Y_ref(x)``), ``theta' = T theta``,
+        and the reference's parameter names, units and bounds; its dynamics
+        (:meth:`forward_dynamics`) are still the URDF's.
+
+        Parameters
+        ----------
+        reference : RobotModel
+            Same number of joints (positional correspondence) and the same ``v_c``.
+        n_samples : int, optional
+            Random states (default as for the reduction).
+        seed : int or None
+            Their seed (default 1).
+        tol : float
+            Relative residual allowed (default ``1e-9``).
+
+        Raises
+        ------
+        ValueError
+            If the two models do not describe the same identifiable parameters (naming the
+            parameters of either side that the other cannot express), or differ in ``n`` or
+            ``v_c``.
+        """
+        src = self.source
+        if reference.n != self.n:
+            raise ValueError(f'{src}: cannot align to {reference!r}: {reference.n} joints, '
+                             f'this model has {self.n}')
+        if reference.v_c != self.v_c:
+            raise ValueError(f'{src}: cannot align to {reference!r}: v_c = {reference.v_c} '
+                             f'there, {self.v_c} here (the Coulomb columns differ)')
+        base = copy.copy(self)
+        base._T_inv = None
+        count = n_samples or self.n_samples
+        rng = np.random.default_rng(seed)
+        A, B, A2, B2 = [], [], [], []
+        for q, v, w, a in self._sample_states(rng, count):
+            A += [base.Y_a(q, v, w, a), base.Y_1(q, v)]
+            B += [reference.Y_a(q, v, w, a), reference.Y_1(q, v)]
+            A2.append(base.Y_2(q, v))
+            B2.append(reference.Y_2(q, v))
+        A, B, A2, B2 = np.vstack(A), np.vstack(B), np.vstack(A2), np.vstack(B2)
+        sa = np.linalg.norm(A, axis=0)
+        sb = np.linalg.norm(B, axis=0)
+        sa[sa == 0] = 1.0
+        sb[sb == 0] = 1.0
+        As, Bs = A / sa, B / sb
+        Ts, *_ = np.linalg.lstsq(Bs, As, rcond=None)
+        res = np.linalg.norm(As - Bs @ Ts) / np.linalg.norm(As)
+        sv = np.linalg.svd(Ts, compute_uv=False) if Ts.shape[0] == Ts.shape[1] else None
+        if res > tol or sv is None or sv[-1] <= 1e-9 * sv[0]:
+            raise ValueError(self._span_message(reference, As, Bs, res, tol))
+        # Y_2 (a finite difference here and maybe there) must follow, to its own accuracy
+        res2 = np.linalg.norm(A2 / sa - (B2 / sb) @ Ts) / max(np.linalg.norm(A2 / sa), 1e-300)
+        if res2 > max(tol, Y2_ALIGN_TOL):
+            raise ValueError(f'{self.source}: Y_2 of this model and of {reference!r} disagree '
+                             f'after the fit of Y_a and Y_1 (relative residual {res2:.3g}); '
+                             'they do not describe the same identifiable parameters')
+        T = Ts * sa[None, :] / sb[:, None]          # A = B T
+        aligned = base
+        aligned.T = T
+        aligned._T_inv = np.linalg.inv(T)
+        aligned.theta = T @ self.theta_b
+        aligned.param_names = tuple(reference.param_names)
+        aligned.param_units = tuple(reference.param_units)
+        aligned.m = np.array(reference.m, dtype=float)
+        aligned.M = np.array(reference.M, dtype=float)
+        return aligned
+
+    def _span_message(self, reference, As, Bs, res, tol):
+        """Why ``aligned_to(reference)`` fails: the columns each side cannot express."""
+        def outside(X, Y, names):
+            coef, *_ = np.linalg.lstsq(Y, X, rcond=None)
+            r = np.linalg.norm(X - Y @ coef, axis=0)
+            return [nm for nm, e in zip(names, r) if e > max(tol, 1e-9)]
+        ours = outside(As, Bs, self.base_names)
+        theirs = outside(Bs, As, reference.param_names)
+        parts = [f'{src_name}: {", ".join(names)}' for src_name, names in
+                 (('not expressible by the reference', ours),
+                  ('reference parameters not expressible by this model', theirs)) if names]
+        why = '; '.join(parts) or 'the fitted map is singular'
+        return (f'{self.source}: this model ({len(self.base_names)} base parameters) and '
+                f'{reference!r} ({reference.p}) do not describe the same identifiable '
+                f'parameters (relative residual {res:.3g}, tol {tol:g}); {why}')
+
+
+def _option_float(src, name, value, lo=None, hi=None, open_lo=False):
+    """Option ``name`` as a finite float within ``[lo, hi]`` (``(lo, hi]`` if ``open_lo``)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{src}: option {name} must be a number, got {value!r}') from None
+    bad = (not math.isfinite(x) or (lo is not None and (x < lo or (open_lo and x == lo)))
+           or (hi is not None and x > hi))
+    if bad:
+        rng = f'{"(" if open_lo else "["}{lo}, {hi if hi is not None else "inf"}]'
+        raise ValueError(f'{src}: option {name} must be in {rng}, got {value!r}')
+    return x
