@@ -3,6 +3,7 @@ Pinocchio's own dynamics, the reduction to base parameters, alignment, and bad i
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -10,6 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
+from adaptive_control import robots
 from adaptive_control.robots import load
 from adaptive_control.robots.base import JointLimits, RobotModel, sgn_c
 from adaptive_control.robots.urdf import UrdfModel
@@ -502,3 +504,39 @@ def test_the_triangle_equality_is_accepted():
 def test_bad_options(option, value, pattern):
     with pytest.raises(ValueError, match=pattern):
         UrdfModel.from_string(ARM, **{option: value})
+
+
+def test_rounded_right_angles_add_no_base_parameter():
+    """rpy="-1.57079632679" (-pi/2 to 11 digits) leaves structurally absent terms of 5e-12;
+    they must not become base parameters (column scaling would blow them up)."""
+    def two_joints(roll):
+        return ('<robot name="r"><link name="base"/>'
+                '<joint name="j1" type="continuous"><parent link="base"/><child link="a"/>'
+                '<origin xyz="0 0 0.3"/><axis xyz="0 0 1"/></joint>'
+                f'<link name="a">{_inertial(np.random.default_rng(1), 2.0, (0.01, 0.02, -0.05))}'
+                '</link><joint name="j2" type="continuous"><parent link="a"/><child link="b"/>'
+                f'<origin xyz="0 0 0" rpy="{roll} 0 0"/><axis xyz="0 0 1"/></joint>'
+                f'<link name="b">{_inertial(np.random.default_rng(2), 1.5, (0.1, 0.02, 0.03))}'
+                '</link></robot>')
+    exact = UrdfModel.from_string(two_joints(repr(-math.pi / 2)))
+    rounded = UrdfModel.from_string(two_joints('-1.57079632679'))
+    assert rounded.param_names == exact.param_names
+    assert 'b.mz' not in rounded.param_names
+    np.testing.assert_allclose(rounded.theta, exact.theta, rtol=1e-9, atol=1e-10)
+
+
+PANDA = Path(robots.__file__).resolve().parent / 'data' / 'panda.urdf'
+
+
+@pytest.mark.skipif(not PANDA.exists(), reason='robots/data/panda.urdf not shipped')
+def test_the_shipped_panda():
+    """43 rigid-body base parameters (the classical count for the Panda's kinematics) and 14
+    friction parameters; the regressors agree with Pinocchio's RNEA."""
+    model = load('panda')
+    assert (model.n, model.p) == (7, 43 + 14)
+    kept, dropped = model.reduction['gap']
+    assert kept > 1e-3 and dropped < 1e-12
+    for q, v, _, a in states(model, 10):
+        q = np.clip(q, model.limits.lower, model.limits.upper)
+        tau = pin.rnea(model.pin_model, model.pin_model.createData(), q, v, a)
+        close(model.Y_a(q, v, v, a) @ model.theta, tau + friction(model, v, v), 1e-12)

@@ -28,7 +28,10 @@ positive definite. The model therefore works in *base parameters*:
 1. ``Y_full`` is stacked at ``n_samples`` random states (``q`` uniform in the joint's position
    limits, or in ``[-pi, pi]`` where a limit is infinite; ``q_dot``, ``q_r_ddot`` standard
    normal; ``q_r_dot = q_dot``), with a fixed ``seed`` (deterministic by default);
-2. each column is divided by its norm (``W = Y_full S^-1``; an all-zero column keeps scale 1);
+2. each column is divided by its norm (``W = Y_full S^-1``), except a column whose norm is
+   below ``base_tol`` times the largest: it is zero up to rounding in the URDF (an ``rpy`` of
+   ``-1.57079632679`` for ``-pi/2`` leaves terms of ``5e-12`` that are structurally absent,
+   as in the shipped Panda) and keeps the largest norm as its scale, so it is dropped below;
 3. the rank: pivoted QR ``W P = Q R`` (``scipy.linalg.qr(..., pivoting=True)``), ``r`` = the
    number of ``|R_ii| > base_tol |R_00|`` (relative tolerance, default ``1e-8``: with random
    states the structurally independent columns have ``|R_ii| / |R_00|`` well above ``1e-6``
@@ -598,7 +601,10 @@ class UrdfModel(RobotModel):
         cols = np.flatnonzero(cand)
         W = np.vstack(rows)[:, cols]
         scale = np.linalg.norm(W, axis=0)
-        scale[scale == 0.0] = 1.0
+        # a column this small is zero up to rounding in the URDF (rpy="-1.57079632679" for
+        # -pi/2 leaves 5e-12 of a structurally absent term): not scaled up, so it is dropped
+        tiny = scale <= self.base_tol * scale.max()
+        scale[tiny] = scale.max() if scale.max() > 0.0 else 1.0
         Ws = W / scale
         _, R, _ = scipy.linalg.qr(Ws, mode='economic', pivoting=True)
         d = np.abs(np.diag(R))
