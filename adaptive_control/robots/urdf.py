@@ -387,10 +387,10 @@ class UrdfModel(RobotModel):
     Notes
     -----
     Joint limits: position limits from ``<limit lower upper>`` (continuous joints: ``-inf,
-    inf``); velocity and effort from ``<limit velocity effort>``, where 0 means "not given"
-    and becomes ``inf`` (URDF requires both attributes whenever ``<limit>`` is present; a
-    continuous joint without ``<limit>`` has ``inf`` for both), so a plant does not saturate a
-    joint whose effort limit is 0 or absent.
+    inf``); velocity and effort from ``<limit velocity effort>``. A ``<limit>`` without
+    ``effort`` or ``velocity`` is a ValueError (URDF requires both, and so does Pinocchio's
+    parser); the value 0 means "not given" and becomes ``inf``, as does a continuous joint
+    without ``<limit>``, so a plant does not saturate such a joint.
     """
 
     def __init__(self, urdf: str, source: str = '<string>', *, v_c: float = 1e-3,
@@ -501,6 +501,8 @@ class UrdfModel(RobotModel):
 
         # parameters held at zero
         cand = np.ones(P, dtype=bool)
+        if isinstance(zero_params, str):
+            zero_params = (zero_params,)
         for zp in zero_params:
             hits = [k for k, nm in enumerate(full_names)
                     if nm == zp or (self.split_gravity and nm == f'{zp}_g')]
