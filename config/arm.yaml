@@ -24,8 +24,8 @@ adaptive_controller:
     law: arteaga_tang
     rate: 1000.0
     # K_p and Lambda per joint from bandwidths (rad/s), so that any arm gets gains that fit
-    # its inertia: K_p = bandwidth.K_p * diag(H(home)), Lambda = bandwidth.Lambda (set K_p,
-    # Lambda instead to give them directly). home = the middle of the joint ranges.
+    # its inertia: K_p_i = bandwidth.K_p / (H(home)^-1)_ii, Lambda = bandwidth.Lambda (set
+    # K_p, Lambda instead to give them directly). home = the middle of the joint ranges.
     bandwidth:
       K_p: 50.0
       Lambda: 10.0

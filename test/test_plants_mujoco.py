@@ -225,15 +225,21 @@ def test_one_second_open_loop_run_matches_rk4_of_pinocchio_aba():
             amp * np.sin(2.0 * np.pi * freq * t)
 
     dt = 1e-3
-    plant = MujocoPlant(arm, q0, friction=False, substeps=10)
+    plant = MujocoPlant(arm, q0, friction=False, substeps=10, integrator='RK4')
+    default = MujocoPlant(arm, q0, friction=False, substeps=10)     # implicitfast
     q, v = q0.copy(), np.zeros(7)
-    worst = 0.0
+    worst = worst_default = 0.0
     for k in range(1000):
         plant.step(torque(plant.q, k * dt), dt)
+        default.step(torque(default.q, k * dt), dt)
         q, v = _rk4_aba(arm, q, v, torque(q, k * dt), dt, 10)
         worst = max(worst, np.max(np.abs(plant.q - q)))
+        worst_default = max(worst_default, np.max(np.abs(default.q - q)))
     assert np.max(np.abs(q - q0)) > 0.5          # the arm really moved
     assert worst <= 1e-13
+    # the default integrator (implicitfast, first order in the step) agrees to its accuracy:
+    # measured 2.8e-3 rad over this 1 s (the arm moving 0.5 rad and more)
+    assert worst_default <= 5e-3
 
 
 # --- saturation, friction, energy ------------------------------------------------------------
@@ -283,7 +289,7 @@ def _energy(arm, q, v):
 def test_energy_decays_with_friction_and_is_kept_without(friction):
     arm = _arm('panda')
     q0 = 0.5 * (arm.limits.lower + arm.limits.upper)
-    plant = MujocoPlant(arm, q0, np.full(7, 0.5), friction=friction)
+    plant = MujocoPlant(arm, q0, np.full(7, 0.5), friction=friction, integrator='RK4')
     energy = [_energy(arm, plant.q, plant.q_dot)]
     for _ in range(1000):
         plant.step(np.zeros(7), 1e-3)
@@ -311,7 +317,8 @@ def test_joints_are_mapped_by_name_not_position():
     arm = PinocchioArm(PLANAR, 'planar2.urdf', joint_names=('joint2', 'joint1'))
     arm.limits = JointLimits(*(x[::-1].copy() for x in (
         arm.limits.lower, arm.limits.upper, arm.limits.velocity, arm.limits.effort)))
-    plant = MujocoPlant(arm, q0=[0.3, -0.2], q_dot0=[0.0, 1.0], friction=False)
+    plant = MujocoPlant(arm, q0=[0.3, -0.2], q_dot0=[0.0, 1.0], friction=False,
+                        integrator='RK4')
     ref = PinocchioArm(PLANAR)
     q, v = _rk4_aba(ref, np.array([-0.2, 0.3]), np.array([1.0, 0.0]),
                     np.array([5.0, 2.0]), 1e-3, 10)

@@ -59,7 +59,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, eigh
+from scipy.linalg import LinAlgError, lapack
 
 from ..filters import FilteredRegressor
 from ..model import hold_weights
@@ -185,9 +185,16 @@ def bounded_step(theta_hat: np.ndarray, nominal: np.ndarray, g: ArteagaTangGains
     ``theta_hat`` is the estimate before the step, ``nominal`` the solution of the implicit
     step 3. Returns ``(theta_hat+, clips)``: the bounded estimate, clipped to ``[L, U]`` as a
     guard, and the number of components the guard clipped.
+
+    A component that starts strictly inside ``(l, u)`` and whose nominal step ends in
+    ``[l, u]`` has ``sigma = 0`` along the step: it takes the nominal value (the cases below
+    give the same); only the others are solved one by one.
     """
-    out = np.array(theta_hat + (nominal - theta_hat))
-    for i, (x0, d) in enumerate(zip(theta_hat.tolist(), (nominal - theta_hat).tolist())):
+    delta = nominal - theta_hat
+    out = theta_hat + delta
+    rest = np.nonzero(~((g.l < theta_hat) & (theta_hat < g.u) & (g.l <= out) & (out <= g.u)))[0]
+    for i in rest.tolist():
+        x0, d = float(theta_hat[i]), float(delta[i])
         if d < 0.0:
             if x0 > g.u[i]:        # down from the upper ramp: towards the interior
                 out[i] = x0 + d * (1.0 + g.kappa[i] * min(max((x0 - g.u[i]) / (g.U[i] - g.u[i]),
@@ -200,13 +207,42 @@ def bounded_step(theta_hat: np.ndarray, nominal: np.ndarray, g: ArteagaTangGains
                                                               0.0), 1.0))
             else:
                 out[i] = _outward_root(x0, d, g.kappa[i], g.u[i], g.U[i])
+    if rest.size == 0:
+        return out, 0
     clipped = np.clip(out, g.L, g.U)
     return clipped, int(np.count_nonzero(clipped != out))
 
 
 def lambda_min(P: np.ndarray) -> float:
-    """Smallest eigenvalue of the symmetric matrix ``P``."""
-    return float(eigh(P, eigvals_only=True, subset_by_index=[0, 0])[0])
+    """Smallest eigenvalue of the symmetric matrix ``P``: LAPACK ``dsyevr`` for the first
+    eigenvalue only (what ``scipy.linalg.eigh(P, eigvals_only=True, subset_by_index=[0, 0])``
+    calls, without its wrapper)."""
+    p = P.shape[0]
+    lwork, liwork = _evr_work(p)
+    w, _, _, _, info = lapack.dsyevr(P, 0, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
+    if info != 0:
+        raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
+    return float(w[0])
+
+
+def solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A^-1 b`` for a symmetric positive definite ``A``, by Cholesky (LAPACK ``dposv``, the
+    routine behind ``scipy.linalg.cho_factor`` and ``cho_solve``)."""
+    _, x, info = lapack.dposv(A, b, 0, 0, 0)
+    if info != 0:
+        raise LinAlgError(f'{info}-th leading minor of Gamma + T rho P is not positive '
+                          'definite' if info > 0 else f'dposv: illegal argument {-info}')
+    return x
+
+
+_EVR_WORK: dict[int, tuple[int, int]] = {}
+
+
+def _evr_work(p: int) -> tuple[int, int]:
+    """Work-space sizes of ``dsyevr`` for order ``p`` (queried once per size)."""
+    if p not in _EVR_WORK:
+        _EVR_WORK[p] = tuple(int(v) for v in lapack.dsyevr_lwork(p, 1)[:2])
+    return _EVR_WORK[p]
 
 
 class ArteagaTang(AdaptiveLaw):
@@ -317,7 +353,7 @@ class ArteagaTang(AdaptiveLaw):
             # 3. (Gamma + T rho P) theta_hat+ = Gamma theta_hat - T (Y_a^T s - rho b)
             b = self._r + self._Ytt
             A = dt * rho * P + np.diag(gamma)
-            nominal = cho_solve(cho_factor(A, lower=True), gamma * th - dt * (Yas - rho * b))
+            nominal = solve_spd(A, gamma * th - dt * (Yas - rho * b))
             # 4. the bounding term f_b (11)-(12), per component
             bounded, clips = bounded_step(th, nominal, g)
             f_b_now = gamma * (bounded - (th + (nominal - th))) / dt

@@ -89,9 +89,13 @@ class CommonGains:
 
         Defaults where a parameter is absent: the model's bounds ``model.m``, ``model.M`` and
         ``theta_hat0 = 0`` clipped into them (the paper starts at ``m = 0``). Without ``K_p``,
-        ``K_p = bandwidth.K_p * diag(H(model.home))`` (``bandwidth.K_p`` in rad/s: the pole of
-        ``H s_dot = -K_p s`` per joint), and without ``Lambda``, ``Lambda = bandwidth.Lambda``
-        on every joint; the ``bandwidth.*`` parameters are then required. ``gamma0`` is
+        ``K_p,i = bandwidth.K_p / (H(model.home)^-1)_ii`` (``bandwidth.K_p`` in rad/s): joint
+        i's inertia as seen with the other joints free, so that every mode of
+        ``H s_dot = -K_p s`` has its pole at most ``n bandwidth.K_p`` (the eigenvalues of
+        ``H^-1 K_p`` add up to ``n bandwidth.K_p``), also for nearly aligned joint axes, where
+        scaling by ``H_ii`` would give an internal mode of small inertia a gain a 1 kHz
+        zero-order hold does not survive. Without ``Lambda``, ``Lambda = bandwidth.Lambda`` on
+        every joint; the ``bandwidth.*`` parameters are then required. ``gamma0`` is
         required.
         """
         model = default_model(p) if model is None else model
@@ -104,7 +108,7 @@ class CommonGains:
                                  f'bandwidth.{name} is set)')
         K_p = (vector(p, 'K_p', n, positive=True) if 'K_p' in p else
                as_scalar('bandwidth.K_p', p['bandwidth.K_p'], positive=True)
-               * np.diag(model.H(model.home)))
+               / np.diag(np.linalg.inv(model.H(model.home))))
         Lambda = (vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else
                   vector(p, 'bandwidth.Lambda', n, positive=True))
         out = cls(

@@ -29,9 +29,13 @@ What it simulates, and how that differs from the Pinocchio plant
   laws' models have none, so both plants see the same arm; a run that leaves the URDF's range
   shows it in its trajectory instead of hitting a wall that no model contains. Velocity limits
   are not enforced either; effort limits are (:meth:`MujocoPlant.apply`).
-- **Integrator**: MuJoCo's classical RK4 by default (``integrator='RK4'``), ``substeps`` MuJoCo
-  steps of ``dt / substeps`` per period; ``'Euler'``, ``'implicit'``, ``'implicitfast'`` are
-  MuJoCo's others (Euler treats damping implicitly).
+- **Integrator**: MuJoCo's ``implicitfast`` by default (the integrator MuJoCo recommends:
+  damping taken implicitly), ``substeps`` MuJoCo steps of ``dt / substeps`` per period. On the
+  Panda at 1 kHz with 10 substeps it costs about 116 us per period against 278 us for
+  MuJoCo's RK4 (load 1.7 on 2 cores); it is first order in the step: over a 1 s open-loop
+  run it departs from RK4 by 2.8e-3 rad without friction, 1.6e-4 rad with it.
+  ``integrator='RK4'`` (bit for bit the RK4 of ``pinocchio.aba`` up to rounding, 1e-14 rad:
+  the tests use it), ``'Euler'`` and ``'implicit'`` are MuJoCo's others.
 
 Divergence: MuJoCo resets its state to the initial one when an acceleration or state turns
 non-finite. This plant does not let that hide a divergence: after such a step (or with a
@@ -133,7 +137,7 @@ class MujocoPlant(Plant):
         Keep the URDF's damping and friction (MuJoCo ``damping`` and ``frictionloss``);
         ``False`` sets both to zero: the rigid-body dynamics alone.
     integrator : str
-        One of :data:`INTEGRATORS` (default ``'RK4'``).
+        One of :data:`INTEGRATORS` (default ``'implicitfast'``).
 
     Attributes
     ----------
@@ -157,7 +161,7 @@ class MujocoPlant(Plant):
     kind = 'mujoco'
 
     def __init__(self, model, q0=None, q_dot0=None, substeps: int = 10, saturate: bool = True,
-                 friction: bool = True, integrator: str = 'RK4'):
+                 friction: bool = True, integrator: str = 'implicitfast'):
         if integrator not in INTEGRATORS:
             raise ValueError(f"parameter 'integrator': {integrator!r} is not one of "
                              f'{", ".join(INTEGRATORS)}')
