@@ -142,3 +142,29 @@ def test_alignment_needs_the_same_v_c(closed):
     model = UrdfModel.from_file(PATH, v_c=0.0, **CLOSED_FORM_COORDINATES)
     with pytest.raises(ValueError, match='v_c = 0.001 there, 0.0 here'):
         model.aligned_to(closed)
+
+
+@pytest.mark.slow
+def test_ten_second_arteaga_tang_run_through_the_urdf_path_equals_the_closed_form(aligned,
+                                                                                  closed):
+    """Issue 10 item 4: the paper's law and gains for 10 s at 1 kHz, once through the URDF
+    path (regressors from Pinocchio in the closed form's coordinates, the canonical law, the
+    Pinocchio plant: ABA plus the URDF's friction) and once through the closed form (the
+    unrolled two-link law, the compiled closed-form plant): q and tau agree within 1e-6."""
+    from adaptive_control.laws.arteaga_tang import ArteagaTang
+    from adaptive_control.params import merged_params
+    from adaptive_control.simulate import simulate
+
+    p_ctrl = merged_params(None, 'adaptive_controller')
+    p_plant = merged_params(None, 'sim_plant')
+    ref = simulate('arteaga_tang', p_ctrl, 10.0, robot=closed, plant_params=p_plant)
+    law = ArteagaTang.from_params(p_ctrl, aligned)
+    assert type(ref.meta) is dict and ref.meta['plant'] == 'builtin'
+    run = simulate(law, p_ctrl, 10.0, plant_params=p_plant, plant='pinocchio')
+    assert run.meta['robot'] == 'reyes_kelly' and run.meta['plant'] == 'pinocchio'
+    assert np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.tau))
+    assert np.max(np.abs(run.q - ref.q)) <= 1e-6
+    assert np.max(np.abs(run.tau - ref.tau)) <= 1e-6
+    # the same parameter estimates too (same coordinates), and the law did identify them
+    assert np.max(np.abs(run.theta_hat - ref.theta_hat)) <= 1e-5
+    assert run.theta_tilde_norm[-1] < 0.01 * np.linalg.norm(THETA_PHYS)
