@@ -424,10 +424,10 @@ BAD = {
                r"joint 'j2': joint type 'planar' is not supported"),
     'unknown type': (_with('type="prismatic"', 'type="ball"'), r"joint 'j3': unknown joint "
                      r"type 'ball'"),
-    'zero mass': (_with('<mass value="', '<mass value="0" old="'), r"link 'link1': mass must "
-                  r"be > 0, got 0"),
+    'zero mass with inertia': (_with('<mass value="', '<mass value="0" old="'),
+                               r"link 'link1': mass 0 with a non-zero inertia"),
     'negative mass': (_with('<mass value="', '<mass value="-2" old="'),
-                      r"link 'link1': mass must be > 0, got -2"),
+                      r"link 'link1': mass must be >= 0, got -2"),
     'mimic': (_with('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><mimic joint="j1"/>'),
               r"joint 'j2': <mimic> joints are not supported"),
     'no limit': (_with('<limit lower="-2.6" upper="2.2" effort="80" velocity="2.5"/>', ''),
@@ -540,3 +540,19 @@ def test_the_shipped_panda():
         q = np.clip(q, model.limits.lower, model.limits.upper)
         tau = pin.rnea(model.pin_model, model.pin_model.createData(), q, v, a)
         close(model.Y_a(q, v, v, a) @ model.theta, tau + friction(model, v, v), 1e-12)
+
+
+def test_a_massless_frame_on_a_fixed_joint_is_accepted():
+    """A tool frame with mass 0 and no inertia (as UR's ``ee_link``) is a frame, not an
+    inconsistent body: the model loads, with the same base parameters as without it."""
+    from adaptive_control.robots import shipped_urdf
+
+    text = shipped_urdf('reyes_kelly').read_text()
+    tool = ('<link name="tool"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" '
+            'iyy="0" iyz="0" izz="0"/></inertial></link><joint name="tool_joint" type="fixed">'
+            '<parent link="link2"/><child link="tool"/><origin xyz="0 0 -0.3"/></joint>')
+    with_tool = UrdfModel.from_string(text.replace('</robot>', tool + '</robot>'))
+    plain = UrdfModel.from_string(text)
+    assert with_tool.param_names == plain.param_names
+    q, v = np.array([0.3, -0.4]), np.array([0.5, 1.0])
+    np.testing.assert_allclose(with_tool.Y_a(q, v, v, v), plain.Y_a(q, v, v, v), atol=1e-12)

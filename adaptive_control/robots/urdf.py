@@ -169,7 +169,8 @@ def _float_attr(elem, attr, where, default=None):
 
 def _check_inertial(link, where):
     """Mass and inertia of a link's ``<inertial>``: mass > 0, inertia positive definite and
-    its principal moments satisfying the triangle inequality (as MuJoCo requires)."""
+    its principal moments satisfying the triangle inequality (as MuJoCo requires); or mass 0
+    and no inertia at all (a frame)."""
     inertial = link.find('inertial')
     if inertial is None:
         return
@@ -177,14 +178,21 @@ def _check_inertial(link, where):
     if mass is None:
         raise ValueError(f'{where}: <inertial> without <mass>')
     m = _float_attr(mass, 'value', f'{where} <mass>')
-    if m <= 0.0:
-        raise ValueError(f'{where}: mass must be > 0, got {m}')
+    if m < 0.0:
+        raise ValueError(f'{where}: mass must be >= 0, got {m}')
     inertia = inertial.find('inertia')
     if inertia is None:
         raise ValueError(f'{where}: <inertial> without <inertia>')
     w = f'{where} <inertia>'
     ixx, iyy, izz = (_float_attr(inertia, k, w) for k in ('ixx', 'iyy', 'izz'))
     ixy, ixz, iyz = (_float_attr(inertia, k, w, 0.0) for k in ('ixy', 'ixz', 'iyz'))
+    if m == 0.0:
+        # a massless link is a frame (a tool or sensor frame on a fixed joint, say): fine
+        # when it has no inertia either; its joint's motion must then move other mass
+        if any((ixx, iyy, izz, ixy, ixz, iyz)):
+            raise ValueError(f'{where}: mass 0 with a non-zero inertia (ixx={ixx}, iyy={iyy}, '
+                             f'izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})')
+        return
     if ixy == 0.0 and ixz == 0.0 and iyz == 0.0:
         moments, tol = np.array([ixx, iyy, izz]), 0.0      # exact, as MuJoCo checks
     else:
