@@ -48,8 +48,8 @@ from common import fmt, load_average  # noqa: E402
 DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 
 #: (result key, module name) in the order they run
-MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('ros', 'bench_ros'),
-           ('recorder', 'bench_recorder'))
+MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('arm', 'bench_arm'),
+           ('ros', 'bench_ros'), ('recorder', 'bench_recorder'))
 
 
 
