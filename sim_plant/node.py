@@ -50,80 +50,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from adaptive_control.model import N_PARAMS, ArmParams
-from adaptive_control.nodes.common import (QOS_STREAM, check_overrides, describe, labels_of,
-                                           ok, percentiles_us, run_node_with_loop,
-                                           samples_ns, startup_error, sweep,
+from adaptive_control.nodes.common import (QOS_STREAM, declare_parameters, labels_of, ok,
+                                           percentiles_us, run_node_with_loop, samples_ns,
+                                           startup_error, startup_values, sweep,
                                            wait_for_all_acked)
-from adaptive_control.params import as_scalar, as_vector, merged_params
-from adaptive_control.plant import NS_PER_S, Plant, period_ns, seconds
-
-NODE_NAME = 'sim_plant'
-MODES = ('realtime', 'lockstep')
-TORQUE_LABELS = ['tau_1', 'tau_2']
+from adaptive_control.nodes.plant_params import NODE_NAME, SCHEMA, PlantConfig, plant_defaults
+from adaptive_control.plant import NS_PER_S, seconds
 
 
-def extra_defaults(base: dict) -> dict:
-    """Parameters of the node that are not in config/paper.yaml, with their defaults."""
-    return {
-        'mode': 'realtime',
-        'duration': 0.0,
-        'noise.seed': 0,
-        'noise.position_std': 0.0,
-        'noise.velocity_std': 0.0,
-        'payload.time': -1.0,
-        'payload.theta': [float(v) for v in base['model.theta']],
-        'torque_timeout': 0.02,
-        'wait_for_controller': 30.0,
-        'min_subscribers': 1,
-        'lockstep_retry': 2.0,
-    }
-
-
-def plant_defaults() -> dict:
-    """Every parameter of the node with its default (config/paper.yaml + :func:`extra_defaults`)."""
-    base = merged_params(None, NODE_NAME)
-    base.update({k: v for k, v in extra_defaults(base).items() if k not in base})
-    return base
-
-
-class PlantConfig:
-    """Validated configuration of the node (ROS-free; ``ValueError`` names the parameter)."""
-
-    def __init__(self, p: dict):
-        self.arm = ArmParams.from_params(p)
-        self.rate = as_scalar('rate', p['rate'], positive=True)
-        self.period_ns = period_ns(self.rate)
-        self.q0 = as_vector('q0', p['q0'], 2)
-        self.q_dot0 = as_vector('q_dot0', p['q_dot0'], 2)
-        self.saturate = bool(p['saturate'])
-        self.substeps = int(p['substeps'])
-        if self.substeps < 1:
-            raise ValueError(f"parameter 'substeps': must be >= 1, got {self.substeps}")
-        self.mode = str(p['mode'])
-        if self.mode not in MODES:
-            raise ValueError(f"parameter 'mode': expected one of {', '.join(MODES)}, "
-                             f'got {self.mode!r}')
-        self.duration = as_scalar('duration', p['duration'], nonnegative=True)
-        self.n_last = int(round(self.duration * self.rate)) if self.duration > 0 else None
-        self.noise_seed = int(p['noise.seed'])
-        self.position_std = as_scalar('noise.position_std', p['noise.position_std'],
-                                      nonnegative=True)
-        self.velocity_std = as_scalar('noise.velocity_std', p['noise.velocity_std'],
-                                      nonnegative=True)
-        self.payload_time = as_scalar('payload.time', p['payload.time'])
-        self.payload_theta = as_vector('payload.theta', p['payload.theta'], N_PARAMS)
-        self.torque_timeout = as_scalar('torque_timeout', p['torque_timeout'], nonnegative=True)
-        self.wait_for_controller = as_scalar('wait_for_controller', p['wait_for_controller'],
-                                             nonnegative=True)
-        self.min_subscribers = int(p['min_subscribers'])
-        self.lockstep_retry = as_scalar('lockstep_retry', p['lockstep_retry'], positive=True)
-        self.joint_names = list(self.arm.joint_names)
-
-    def make_plant(self) -> Plant:
-        return Plant(self.arm, self.q0, self.q_dot0, substeps=self.substeps,
-                     saturate=self.saturate)
-
+def torque_labels(n: int) -> list[str]:
+    """``dim[0]`` labels of a torque for ``n`` joints: ``tau_1 .. tau_n``."""
+    return [f'tau_{i + 1}' for i in range(n)]
 
 
 class SimPlantNode(Node):
@@ -135,23 +72,21 @@ class SimPlantNode(Node):
         #: of this process sweep their own subscriptions, see adaptive_control.nodes.composed)
         self.idle_hooks: list = []
         defaults = plant_defaults()
-        try:
-            check_overrides(self, defaults)  # unknown or mistyped overrides: fail, name them
-        except ValueError as exc:
-            raise startup_error(exc) from None
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, describe(name, value, read_only=True))
-        values = {name: self._plain(self.get_parameter(name).value) for name in defaults}
+        # unknown or mistyped overrides, bad values: fail before declaring, naming them
+        startup_values(self, SCHEMA, defaults, PlantConfig)
+        values = declare_parameters(self, SCHEMA, defaults)
         try:
             self.cfg = PlantConfig(values)
         except ValueError as exc:
-            raise startup_error(exc) from None
+            raise startup_error(exc, NODE_NAME) from None
         cfg = self.cfg
         self.plant = cfg.make_plant()
         self.rng = np.random.default_rng(cfg.noise_seed)
         self.k = 0
-        self.tau_cmd = np.zeros(2)
-        self.effort = np.zeros(2)          # applied during the period ending at sample k
+        self.n = cfg.n_joints
+        self.torque_labels = torque_labels(self.n)
+        self.tau_cmd = np.zeros(self.n)
+        self.effort = np.zeros(self.n)     # applied during the period ending at sample k
         self.torque_seq = 0                # torques received (valid or not)
         self.torque_rejects = 0
         self.last_torque_time = None       # monotonic s of the last torque
@@ -187,14 +122,6 @@ class SimPlantNode(Node):
             f'saturate={cfg.saturate}, substeps={cfg.substeps}; publishing '
             f'{self.state_pub.topic_name}, torques from {self.torque_sub.topic_name}')
 
-    @staticmethod
-    def _plain(value):
-        if hasattr(value, 'tolist'):
-            return value.tolist()
-        if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
-            return list(value)
-        return value
-
     # --- torque input ------------------------------------------------------------------------
     def _on_torque(self, msg: Float64MultiArray) -> None:
         now_ns = time.monotonic_ns()
@@ -207,10 +134,10 @@ class SimPlantNode(Node):
             self._unanswered = None
         labels = labels_of(msg.layout)
         data = msg.data
-        if (labels and labels != TORQUE_LABELS) or len(data) != 2 \
+        if (labels and labels != self.torque_labels) or len(data) != self.n \
                 or not all(math.isfinite(v) for v in data):
             self.torque_rejects += 1
-            self.tau_cmd = np.zeros(2)
+            self.tau_cmd = np.zeros(self.n)
             self.get_logger().error(
                 f'invalid torque (labels {labels}, data {list(data)}): applying zero torque',
                 throttle_duration_sec=1.0)
@@ -226,14 +153,14 @@ class SimPlantNode(Node):
             self.clock_pub.publish(Clock(clock=stamp))
         q, q_dot = self.plant.q, self.plant.q_dot
         if self.cfg.position_std > 0.0:
-            q = q + self.rng.normal(0.0, self.cfg.position_std, 2)
+            q = q + self.rng.normal(0.0, self.cfg.position_std, self.n)
         if self.cfg.velocity_std > 0.0:
-            q_dot = q_dot + self.rng.normal(0.0, self.cfg.velocity_std, 2)
+            q_dot = q_dot + self.rng.normal(0.0, self.cfg.velocity_std, self.n)
         msg = self._msg
         msg.header.stamp = stamp
-        msg.position = [float(q[0]), float(q[1])]
-        msg.velocity = [float(q_dot[0]), float(q_dot[1])]
-        msg.effort = [float(self.effort[0]), float(self.effort[1])]
+        msg.position = q.tolist()
+        msg.velocity = q_dot.tolist()
+        msg.effort = self.effort.tolist()
         self.state_pub.publish(msg)
         self._unanswered = time.monotonic_ns()
         self.published += 1
@@ -380,7 +307,7 @@ class SimPlantNode(Node):
         tau = self.tau_cmd
         timeout = self.cfg.torque_timeout
         if timeout > 0.0 and time.monotonic() - self.last_torque_time > timeout:
-            tau = np.zeros(2)
+            tau = np.zeros(self.n)
             self.timeouts += 1
             self.get_logger().warn(f'no torque for more than {timeout * 1e3:g} ms: applying '
                                    'zero torque', throttle_duration_sec=1.0)
@@ -423,8 +350,8 @@ class SimPlantNode(Node):
             level = DiagnosticStatus.WARN
             message = 'torque timeouts or invalid torques'
         values = {
-            'mode': self.cfg.mode, 'sample': self.k, 'sim_time': seconds(self.k *
-                                                                       self.cfg.period_ns),
+            'mode': self.cfg.mode, 'sample': self.k,
+            'sim_time': seconds(self.k * self.cfg.period_ns),
             'states_published': self.published, 'steps_per_s': round(rate, 1),
             'torques_received': self.torque_seq, 'torques_rejected': self.torque_rejects,
             'ticks_without_torque': self.missed, 'extra_torques': self.late,

@@ -1,5 +1,5 @@
 """Small pieces every node shares: QoS, labelled array layouts, the spin loop, clean exit,
-parameter descriptors and start-up errors that name the parameter and the params file.
+and start-up errors that name the parameter and where it was given (params file or ``-p``).
 
 Facts measured on the PyPI rclpy 7.1 / Fast DDS 2.14 stack that shape this module:
 ``EventsExecutor.spin()`` hangs, while a ``spin_once`` loop on it holds 1 kHz with ~0.5 ms
@@ -19,6 +19,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+from .timing import percentiles_us, samples_ns  # noqa: F401 (the nodes import them from here)
 
 #: QoS of the 1 kHz control topics (joint states, torques, estimates): reliable, depth 10.
 QOS_CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -178,107 +180,17 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     return code
 
 
-# --- parameters: descriptors, params files, start-up errors ----------------------------------
+# --- parameters: params files, where an override comes from, start-up errors ---------------
+# (the parameters themselves, their descriptors and checks: adaptive_control.nodes.schema)
 
-#: Descriptions (and scalar ranges) of the parameters in config/*.yaml, for ParameterDescriptor.
-#: ``(description, (from, to) or None)``; ranges are inclusive ROS ranges, the strict checks
-#: (e.g. ``rho1 > 2``) are done by the validators of the numerical core.
-PARAM_DOCS: dict[str, tuple[str, tuple | None]] = {
-    # /** (shared)
-    'model.theta': ('true arm parameters theta = [t1 .. t9] (SPEC 2; kg m^2, N m, N m s/rad)',
-                    None),
-    'model.v_c': ('Coulomb sign regularisation: sgn_c(v) = tanh(v / v_c), 0 = exact sign (rad/s)',
-                  (0.0, 10.0)),
-    'joint_names': ('names of the two joints, in JointState order', None),
-    'tau_max': ('actuator torque limits (N m, per joint)', None),
-    # sim_plant
-    'rate': ('sampling rate (Hz); sample k has stamp k * round(1e9 / rate) ns', (1.0, 100000.0)),
-    'q0': ('initial joint positions (rad)', None),
-    'q_dot0': ('initial joint velocities (rad/s)', None),
-    'saturate': ('clip the commanded torque to [-tau_max, tau_max]', None),
-    'substeps': ('RK4 sub-steps per sampling period', (1, 10000)),
-    'mode': ('realtime (1 kHz wall timer) or lockstep (wait for the torque of each state)', None),
-    'duration': ('simulated seconds to run, then exit 0 (0 = forever)', (0.0, 1.0e9)),
-    'noise.seed': ('seed of the measurement noise generator', (0, 2**31 - 1)),
-    'noise.position_std': ('std. dev. of the noise added to the published position (rad)',
-                           (0.0, 10.0)),
-    'noise.velocity_std': ('std. dev. of the noise added to the published velocity (rad/s)',
-                           (0.0, 100.0)),
-    'payload.time': ('simulated time (s) of a payload change (theta := payload.theta); < 0 = none',
-                     (-1.0, 1.0e9)),
-    'payload.theta': ('true parameters after the payload change (9 values)', None),
-    'torque_timeout': ('real time: no torque for this long (s) -> apply zero torque and warn; '
-                       '0 = never', (0.0, 3600.0)),
-    'wait_for_controller': ('wait up to this long (s) for a controller (subscribed to the '
-                            'states, publishing torques) before sample 0; 0 = do not wait',
-                            (0.0, 3600.0)),
-    'lockstep_retry': ('lock-step: re-publish the current state if its torque has not come '
-                       'within this long (s)', (0.01, 3600.0)),
-    # adaptive_controller
-    'law': ('adaptive law: arteaga_tang | yao_tomizuka | tomei (a change takes effect at the '
-            'next sample, theta_hat carries over)', None),
-    'trajectory.k1_deg': ('desired trajectory offsets k_i1 (deg), SPEC 3', None),
-    'trajectory.k2_deg': ('desired trajectory amplitudes k_i2 (deg), SPEC 3', None),
-    'trajectory.w': ('desired trajectory frequencies w_i (rad/s), SPEC 3', None),
-    'trajectory.k_e': ('desired trajectory start-up rates k_ei (1/s^3, > 0), SPEC 3', None),
-    'K_p': ('diagonal of K_p (> 0), control law (3)', None),
-    'Lambda': ('diagonal of Lambda (> 0): s = q_tilde_dot + Lambda q_tilde', None),
-    'gamma0': ('gamma_i(0): Gamma(0) = diag(gamma0) (> 0), eq. (10)', None),
-    'theta_hat0': ('initial estimate theta_hat(0) (applied at start / reset only)', None),
-    'bounds.m': ('known lower bounds m_i <= theta_i', None),
-    'bounds.M': ('known upper bounds theta_i <= M_i', None),
-    'arteaga_tang.lambda_f': ('filter W(s) = lambda_f / (s + lambda_f) pole (1/s), SPEC 4',
-                              (0.0, 1.0e6)),
-    'arteaga_tang.eps1': ('eps1 of the robust gain rho, eq. (9)', (0.0, 1.0e6)),
-    'arteaga_tang.eps2': ('eps2 of the robust gain rho, eq. (9)', (0.0, 1.0e6)),
-    'arteaga_tang.rho1': ('rho1 (> 2) of the robust gain rho, eq. (9)', (2.0, 1.0e9)),
-    'arteaga_tang.rho2': ('rho2 of the robust gain rho, eq. (9)', (0.0, 1.0e9)),
-    'arteaga_tang.lambda2': ('lambda2 of Z_dot and h_dot, eq. (7)-(8)', (0.0, 1.0e9)),
-    'arteaga_tang.lambda': ('forgetting rate lambda of Z_dot and h_dot, eq. (7)-(8) (1/s)',
-                            (0.0, 1.0e6)),
-    'arteaga_tang.gamma_d': ('gamma_di (0 < gamma_di <= gamma_i(0)), eq. (10)', None),
-    'arteaga_tang.a': ('a_i >= 0 (decay of gamma_i), eq. (10)', None),
-    'arteaga_tang.kappa': ('kappa_i > 1 of the bounding term f_b, eq. (11)', None),
-    'arteaga_tang.l_margin': ('l_i = m_i - l_margin, eq. (11)-(12)', (0.0, 1.0e9)),
-    'arteaga_tang.L_margin': ('L_i = m_i - L_margin (> l_margin), eq. (11)-(12)', (0.0, 1.0e9)),
-    'arteaga_tang.u_margin': ('u_i = M_i + u_margin, eq. (11)-(12)', (0.0, 1.0e9)),
-    'arteaga_tang.U_margin': ('U_i = M_i + U_margin (> u_margin), eq. (11)-(12)', (0.0, 1.0e9)),
-    'yao_tomizuka.delta': ('delta of the robust term tau_a, eq. (28)', (0.0, 1.0e9)),
-    'yao_tomizuka.eps': ('eps of the robust term tau_a, eq. (28)', (0.0, 1.0e9)),
-    'yao_tomizuka.norm': ('norm used for ||Y_a||: fro or 2', None),
-    'tomei.k_s': ('damping gain k of - k s, eq. (30)', (0.0, 1.0e9)),
-    'tomei.k_y': ('nonlinear damping gain k of - k Y_a Y_a^T s, eq. (30)', (0.0, 1.0e9)),
-    'tomei.eps': ('eps of the smooth projection p(theta_hat), eq. (31)', (0.0, 1.0e9)),
-    'min_subscribers': ('readers of the state topic (controller, recorder, ...) to wait for '
-                        'before sample 0', (0, 1000)),
-    'input_limits.position': ('reject joint states with |q| above this (rad)', (0.0, 1.0e9)),
-    'input_limits.velocity': ('reject joint states with |q_dot| above this (rad/s)',
-                              (0.0, 1.0e9)),
-    'input_limits.effort': ('reject joint states with |effort| above this (N m)', (0.0, 1.0e12)),
-    'diagnostics_period': ('period of the /diagnostics report (s)', (0.01, 3600.0)),
-    'skip_stale': ('when several states are queued, answer only the newest (real time under '
-                   'load); lock-step never queues', None),
-}
+#: parameters rclpy itself declares on every node, and prefixes it interprets: never unknown
+ROS_BUILTIN_PARAMETERS = frozenset(['use_sim_time', 'start_type_description_service'])
+ROS_BUILTIN_PREFIXES = ('qos_overrides.',)
 
 
-def describe(name: str, value, *, read_only: bool = False):
-    """A ParameterDescriptor for ``name`` (description and range from :data:`PARAM_DOCS`)."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-    text, bounds = PARAM_DOCS.get(name, (f'{name} (see config/paper.yaml)', None))
-    desc = ParameterDescriptor(name=name, description=text, read_only=read_only)
-    if bounds is not None and not isinstance(value, bool):
-        if isinstance(value, int):
-            desc.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]),
-                                               step=0)]
-        elif isinstance(value, float):
-            desc.floating_point_range = [FloatingPointRange(from_value=float(bounds[0]),
-                                                            to_value=float(bounds[1]), step=0.0)]
-    return desc
-
-
-def params_files(args=None) -> list[str]:
-    """The ``--params-file`` arguments inside ``--ros-args`` of ``args`` (default sys.argv)."""
+def _ros_args(args=None) -> list[tuple[str, str]]:
+    """The ``--params-file`` and ``-p``/``--param`` arguments inside ``--ros-args`` of
+    ``args`` (default sys.argv), in order, as ``(option, value)`` pairs."""
     args = list(sys.argv if args is None else args)
     out, in_ros = [], False
     i = 0
@@ -288,11 +200,16 @@ def params_files(args=None) -> list[str]:
             in_ros = True
         elif a == '--':
             in_ros = False
-        elif in_ros and a == '--params-file' and i + 1 < len(args):
-            out.append(args[i + 1])
+        elif in_ros and a in ('--params-file', '-p', '--param') and i + 1 < len(args):
+            out.append(('--params-file' if a == '--params-file' else '-p', args[i + 1]))
             i += 1
         i += 1
     return out
+
+
+def params_files(args=None) -> list[str]:
+    """The ``--params-file`` arguments inside ``--ros-args`` of ``args`` (default sys.argv)."""
+    return [v for opt, v in _ros_args(args) if opt == '--params-file']
 
 
 def check_params_files(node_name: str, args=None) -> None:
@@ -319,12 +236,144 @@ def declared_overrides(node: Node) -> dict:
     return {name: p.value for name, p in overrides.items()}
 
 
-def startup_error(exc: Exception, args=None) -> ValueError:
-    """A ValueError for a parameter error at start-up, naming the parameter and the file(s)."""
-    files = params_files(args)
-    where = f" (params file: {', '.join(files)})" if files else ' (command line / defaults)'
-    text = str(exc)
-    return ValueError(f'invalid parameter{where}: {text}')
+class ParamSources:
+    """Where each parameter override of one node comes from: a params file (its node section
+    or its ``/**`` section) or the command line (``-p``), resolved as rcl and rclpy do.
+
+    rcl collects every ``--params-file`` and ``-p`` into one table of node sections, in the
+    order of their first appearance (a plain ``-p name:=value`` is a ``/**`` entry, ``-p
+    node:name:=value`` a node entry); within a section a later value replaces an earlier one,
+    and of the sections that match the node the later one wins (measured with rclpy 7.1: a
+    params file's node section beats an earlier ``-p``, whatever the order of the values).
+
+    Parameters
+    ----------
+    node_name : str
+        The node's name; ``fq_name`` its fully qualified name (default ``/node_name``).
+    args : list of str, optional
+        The command line (default ``sys.argv``).
+    """
+
+    def __init__(self, node_name: str, args=None, fq_name: str | None = None):
+        import yaml
+
+        from ..params import _flatten
+        self.node = node_name
+        self._names = {node_name, (fq_name or '/' + node_name).lstrip('/')}
+        #: section key -> list of (label, flat values) in argument order; keys in order of
+        #: first appearance
+        self._sections: dict[str, list[tuple[str, dict]]] = {}
+        for opt, value in _ros_args(args):
+            if opt == '--params-file':
+                try:
+                    with open(value) as f:
+                        doc = yaml.safe_load(f)
+                except (OSError, yaml.YAMLError):
+                    continue  # reported by check_params_files / rcl
+                if not isinstance(doc, dict):
+                    continue
+                for key, body in doc.items():
+                    if isinstance(body, dict) and isinstance(body.get('ros__parameters'), dict):
+                        flat: dict = {}
+                        _flatten('', body['ros__parameters'], flat)
+                        key = self._key(str(key))
+                        label = (f'params file: {value}, section /**' if key == '/**'
+                                 else f'params file: {value}')
+                        self._sections.setdefault(key, []).append((label, flat))
+            else:
+                rule, sep, text = value.partition(':=')
+                if not sep:
+                    continue
+                node, colon, name = rule.rpartition(':')
+                try:
+                    parsed = yaml.safe_load(text)
+                except yaml.YAMLError:
+                    parsed = text
+                key = self._key(node) if colon else '/**'
+                self._sections.setdefault(key, []).append((f'command line: -p {value}',
+                                                           {name: parsed}))
+
+    @staticmethod
+    def _key(key: str) -> str:
+        # as written: rcl keeps ``node`` and ``/node`` apart (two sections, each ranked by its
+        # own first appearance; measured)
+        return key
+
+    def _matches(self, key: str) -> bool:
+        if key == '/**':
+            return True
+        bare = key[:-len('/**')] if key.endswith('/**') else key
+        return bare in self._names or key.endswith('/' + self.node)
+
+    def sources(self, name: str) -> list[tuple[str, bool]]:
+        """``(label, shared)`` of every entry setting ``name`` for this node, lowest
+        precedence first (the last one is in force); ``shared``: a ``/**`` section."""
+        out = []
+        for key, entries in self._sections.items():
+            if self._matches(key):
+                out += [(label, key == '/**') for label, flat in entries if name in flat]
+        return out
+
+    def winner(self, name: str) -> str | None:
+        """Where the value of ``name`` in force comes from (None: not overridden)."""
+        found = self.sources(name)
+        return found[-1][0] if found else None
+
+    def shadowed(self) -> list[tuple[str, str, str]]:
+        """``(name, -p label, winner)`` of every plain ``-p`` (a ``/**`` entry) that a node
+        section sets again: ROS ignores such a ``-p`` (``-p node:name:=value`` is needed)."""
+        out = []
+        for label, flat in self._sections.get('/**', []):
+            if not label.startswith('command line'):
+                continue
+            for name in flat:
+                found = self.sources(name)
+                if found and not found[-1][1] and (name, label, found[-1][0]) not in out:
+                    out.append((name, label, found[-1][0]))
+        return out
+
+    def only_shared(self, name: str) -> bool:
+        """``name`` is set only in ``/**`` sections of params files (shared by every node:
+        not necessarily a parameter of this one)."""
+        found = self.sources(name)
+        return bool(found) and all(shared and label.startswith('params file')
+                                   for label, shared in found)
+
+    def summary(self) -> str:
+        """Every source of an override, or ``defaults``."""
+        labels: list[str] = []
+        for key, entries in self._sections.items():
+            if self._matches(key):
+                for label, _ in entries:
+                    if label not in labels:
+                        labels.append(label)
+        return '; '.join(labels) if labels else 'defaults'
+
+    def where(self, exc: Exception) -> str:
+        """Where the parameter ``exc`` names was given (its :meth:`winner`), else
+        :meth:`summary`."""
+        name = getattr(exc, 'parameter', None)
+        if name is None:
+            import re
+            m = re.search(r"parameter '([^']+)'", str(exc))
+            name = m.group(1) if m else None
+        return (self.winner(name) if name else None) or self.summary()
+
+
+class ParameterError(ValueError):
+    """A bad parameter at start-up; ``parameter`` is its name."""
+
+    def __init__(self, parameter: str, message: str):
+        super().__init__(message)
+        self.parameter = parameter
+
+
+def startup_error(exc: Exception, node_name: str = '', args=None,
+                  sources: ParamSources | None = None) -> ValueError:
+    """A ValueError for a parameter error at start-up, naming the parameter and where it was
+    given: the params file (or its ``/**`` section) or the command line (``-p``)."""
+    sources = sources or ParamSources(node_name, args)
+    return ValueError(f'invalid parameter ({sources.where(exc)}): {exc}')
 
 
 def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = False) -> int:
@@ -396,7 +445,7 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
         elif rclpy.ok():
             raise
     except ParameterException as exc:
-        print(f'error: {startup_error(exc, argv)}', file=sys.stderr)
+        print(f'error: {startup_error(exc, names[0] if names else "", argv)}', file=sys.stderr)
         code = 2
     except (ValueError, FileNotFoundError) as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -417,29 +466,6 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
 
 # --- unknown and mistyped parameters ----------------------------------------------------------
 
-#: parameters rclpy itself declares on every node, and prefixes it interprets: never unknown
-ROS_BUILTIN_PARAMETERS = frozenset(['use_sim_time', 'start_type_description_service'])
-ROS_BUILTIN_PREFIXES = ('qos_overrides.',)
-
-
-def _own_sections(doc, node: Node) -> dict:
-    """Flat parameters of the sections of a params file that name ``node`` (not ``/**``)."""
-    from ..params import _flatten
-    names = {node.get_name(), node.get_fully_qualified_name()}
-    out: dict = {}
-    if not isinstance(doc, dict):
-        return out
-    for key, body in doc.items():
-        key = str(key)
-        if key == '/**':
-            continue
-        bare = key[:-len('/**')] if key.endswith('/**') else key
-        if bare in names or bare.lstrip('/') in names or key.endswith('/' + node.get_name()):
-            if isinstance(body, dict) and isinstance(body.get('ros__parameters'), dict):
-                _flatten('', body['ros__parameters'], out)
-    return out
-
-
 def _type_name(t) -> str:
     return t.name.lower().replace('_array', ' array')
 
@@ -453,113 +479,89 @@ def _shown(value) -> str:
         return repr(value)
 
 
-def check_overrides(node: Node, defaults: dict, args=None) -> None:
+def check_overrides(node: Node, schema, args=None) -> None:
     """Reject overrides (params files, ``-p``) that ``node`` does not declare, or whose type
-    differs from the declared default's.
+    differs from the schema's (:class:`~adaptive_control.nodes.schema.Schema`).
 
     rclpy ignores an override for an undeclared parameter silently (a typo such as
     ``arteaga_tang.rho_1`` would leave the default in force) and reports a wrong type with a
-    message that names no file. Here the ``ValueError`` names the parameter, where it was
-    given (the params file, or the command line) and, for a typo, the closest known names.
-    Names in a ``/**`` section are exempt from the unknown check (that section is shared by
-    every node: the recorder's parameters are not the controller's).
+    message that names no file. Here the :class:`ParameterError` names the parameter (and,
+    for a typo, the closest known names); :func:`startup_error` adds where it was given.
+    Names only in a ``/**`` section of a params file are exempt from the unknown check (that
+    section is shared by every node: the recorder's parameters are not the controller's).
     """
     import difflib
 
-    import yaml
-    from rclpy.parameter import Parameter
-
     overrides = getattr(node, '_parameter_overrides', {}) or {}
-    from ..params import _flatten
-    own: list[tuple[str, dict]] = []
-    shared: list[tuple[str, dict]] = []
-    for path in params_files(args):
-        try:
-            with open(path) as f:
-                doc = yaml.safe_load(f)
-        except (OSError, yaml.YAMLError):
-            continue  # reported by check_params_files / rcl
-        own.append((path, _own_sections(doc, node)))
-        body = doc.get('/**') if isinstance(doc, dict) else None
-        flat: dict = {}
-        if isinstance(body, dict) and isinstance(body.get('ros__parameters'), dict):
-            _flatten('', body['ros__parameters'], flat)
-        shared.append((path, flat))
-
-    def where(name: str) -> tuple[str, bool]:
-        """(where ``name`` was given, whether only in a shared ``/**`` section)."""
-        for path, params in reversed(own):  # the node's own section wins, as in rcl
-            if name in params:
-                return f'params file {path}', False
-        for path, params in reversed(shared):
-            if name in params:
-                return f'the /** section of params file {path}', True
-        return 'the command line (-p)', False
-
+    sources = ParamSources(node.get_name(), args, node.get_fully_qualified_name())
     for name, param in overrides.items():
         if name in ROS_BUILTIN_PARAMETERS or name.startswith(ROS_BUILTIN_PREFIXES):
             continue
-        source, only_shared = where(name)
-        if name not in defaults:
-            if only_shared:
+        if name not in schema:
+            if sources.only_shared(name):
                 continue
-            close = difflib.get_close_matches(name, list(defaults), n=3, cutoff=0.75)
+            close = difflib.get_close_matches(name, schema.names, n=3, cutoff=0.75)
             hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ''
-            raise ValueError(f'unknown parameter {name!r} in {source}: {node.get_name()} '
-                             f'has no such parameter{hint}')
-        expected = Parameter.Type.from_parameter_value(defaults[name])
+            raise ParameterError(name, f'unknown parameter {name!r}: {node.get_name()} has no '
+                                       f'such parameter{hint}')
+        expected = schema.ros_type(name)
         got = getattr(param, 'type_', None)
-        if got is not None and got != expected and got != Parameter.Type.NOT_SET:
+        if got is not None and got != expected and got.name != 'NOT_SET':
             hint = ''
-            if expected in (Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY) and got in (
-                    Parameter.Type.INTEGER, Parameter.Type.INTEGER_ARRAY):
+            if expected.name in ('DOUBLE', 'DOUBLE_ARRAY') and got.name in (
+                    'INTEGER', 'INTEGER_ARRAY'):
                 hint = ' (write 1.0, not 1)'
-            raise ValueError(f'parameter {name!r} in {source}: expected a '
-                             f'{_type_name(expected)}{hint}, got a {_type_name(got)} '
-                             f'{_shown(param.value)}')
+            raise ParameterError(name, f'parameter {name!r}: expected a '
+                                       f'{_type_name(expected)}{hint}, got a {_type_name(got)} '
+                                       f'{_shown(param.value)}')
 
 
-# --- descriptors of the safety parameters (issue 5) -------------------------------------------
+def startup_values(node: Node, schema, defaults: dict, validate: Callable[[dict], object]):
+    """The parameter values ``node`` starts with, validated before anything is declared.
 
-PARAM_DOCS.update({
-    'input_limits.max_stamp_gap': ('reject a joint state whose stamp jumps more than this (s) '
-                                   'ahead of the last accepted one (>= 2 periods)',
-                                   (0.0, 1.0e9)),
-    'watchdog.timeout': ('real time: no valid joint state for this long (s, wall clock) -> '
-                         'publish safe_torque and an ERROR diagnostic', (1.0e-4, 3600.0)),
-    'watchdog.lockstep_timeout': ('lock-step: no joint state for this long (s) -> ERROR '
-                                  'diagnostic only (the plant waits for us; no torque is sent '
-                                  'unasked)', (1.0e-3, 3600.0)),
-    'watchdog.mode': ('auto (lock-step if /clock is published) | realtime | lockstep', None),
-    'safe_torque': ('torque published by the watchdog and in FAULT (N m, |.| <= tau_max)',
-                    None),
-    'clip_torque': ('clip the published torque to [-tau_max, tau_max] (the law\'s demand is in '
-                    'the internals tau_cmd_1, tau_cmd_2)', None),
-    'guard.theta_hat_max': ('divergence guard: FAULT if max |theta_hat_i| exceeds this',
-                            (0.0, 1.0e300)),
-    'guard.s_max': ('divergence guard: FAULT if |s_i| exceeds this (rad/s)', (0.0, 1.0e300)),
-    'guard.rho_max': ('divergence guard: FAULT if the robust gain rho (Arteaga-Tang, eq. (9)) '
-                      'exceeds this', (0.0, 1.0e300)),
-})
+    The overrides are checked against ``schema`` (:func:`check_overrides`), laid over
+    ``defaults``, and the whole set is passed to ``validate`` (which raises ``ValueError``
+    naming the parameter), so that the error names the offending parameter and where it was
+    given (:func:`startup_error`), not the first one rclpy happens to declare.
 
-
-def samples_ns():
-    """A compact record of per-sample durations in ns (8 bytes each, not a list of ints).
-
-    The nodes keep every sample of a run for their end-of-run percentiles; a Python list costs
-    ~36 bytes per int and grew the plant's RSS 5.7 % between 10 s and 60 s at 1 kHz.
+    Returns
+    -------
+    values : dict
+        Flat plain values: the defaults with the overrides.
+    config
+        What ``validate(values)`` returned.
     """
-    from array import array
-    return array('q')
+    sources = ParamSources(node.get_name(), None, node.get_fully_qualified_name())
+    for name, given, winner in sources.shadowed():
+        node.get_logger().warn(
+            f'{given} has no effect: {winner} sets {name!r} for {node.get_name()}, and ROS '
+            "gives a node's own section priority over -p without a node name; write -p "
+            f'{node.get_name()}:{name}:=...')
+    try:
+        check_overrides(node, schema)
+        values = dict(defaults)
+        values.update({k: plain(v) for k, v in declared_overrides(node).items()
+                       if k in schema})
+        return values, validate(values)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise startup_error(exc, sources=sources) from None
 
 
-def percentiles_us(values_ns) -> tuple[float, float, float]:
-    """p50, p99 and max of durations in ns, in microseconds; NaN when there are none."""
-    import math
+def declare_parameters(node: Node, schema, defaults: dict) -> dict:
+    """Declare every parameter of ``schema`` with its default and descriptor (the overrides
+    apply); returns the values in force (plain Python)."""
+    for name in schema.names:
+        node.declare_parameter(name, defaults[name], schema.descriptor(name))
+    return {name: plain(node.get_parameter(name).value) for name in schema.names}
 
-    import numpy as np
-    if len(values_ns) == 0:
-        return (math.nan, math.nan, math.nan)
-    a = np.asarray(values_ns, dtype=float) * 1e-3
-    p50, p99 = np.percentile(a, [50, 99])
-    return float(p50), float(p99), float(a.max())
+
+def plain(value):
+    """rclpy parameter value -> plain Python (arrays become lists)."""
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        return value
+    if hasattr(value, 'tolist'):
+        return value.tolist()
+    try:
+        return list(value)
+    except TypeError:
+        return value

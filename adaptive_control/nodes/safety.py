@@ -44,22 +44,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from ..params import as_scalar, as_vector
-
 WAITING, OK, STALE, FAULT = 'WAITING', 'OK', 'STALE', 'FAULT'
 WATCHDOG_MODES = ('auto', 'realtime', 'lockstep')
-
-#: defaults of the safety parameters (not in config/paper.yaml)
-SAFETY_DEFAULTS = {
-    'watchdog.timeout': 0.005,
-    'watchdog.lockstep_timeout': 1.0,
-    'watchdog.mode': 'auto',
-    'safe_torque': [0.0, 0.0],
-    'clip_torque': False,
-    'guard.theta_hat_max': 1.0e4,
-    'guard.s_max': 1.0e3,
-    'guard.rho_max': 1.0e13,
-}
 
 
 @dataclass(frozen=True)
@@ -76,49 +62,45 @@ class SafetyConfig:
     safe_torque : tuple of float
         Torque published by the watchdog and in FAULT (N m), ``|safe_torque_j| <= tau_max_j``.
     clip_torque : bool
-        Limit the published torque to ``[-tau_max, tau_max]`` (default False: the project
-        records ``/joint_torques`` as the law's commanded torque, the plant saturates).
+        Limit the published torque to ``[-tau_max, tau_max]`` (the project records
+        ``/joint_torques`` as the law's commanded torque, the plant saturates).
     theta_hat_max, s_max, rho_max : float
         Divergence guard limits.
     tau_max : tuple of float
         Actuator limits (``tau_max`` of the ``/**`` section).
+
+    The defaults, types and simple checks of the parameters are in the controller's schema
+    (:data:`adaptive_control.nodes.controller_params.SCHEMA`, group ``safety``).
     """
 
-    timeout: float = 0.005
-    lockstep_timeout: float = 1.0
-    mode: str = 'auto'
-    safe_torque: tuple = (0.0, 0.0)
-    clip_torque: bool = False
-    theta_hat_max: float = 1.0e4
-    s_max: float = 1.0e3
-    rho_max: float = 1.0e13
-    tau_max: tuple = (150.0, 15.0)
+    timeout: float
+    lockstep_timeout: float
+    mode: str
+    safe_torque: tuple
+    clip_torque: bool
+    theta_hat_max: float
+    s_max: float
+    rho_max: float
+    tau_max: tuple
+
+    #: the parameters, in the order of the fields
+    PARAMETERS = ('watchdog.timeout', 'watchdog.lockstep_timeout', 'watchdog.mode',
+                  'safe_torque', 'clip_torque', 'guard.theta_hat_max', 'guard.s_max',
+                  'guard.rho_max', 'tau_max')
 
     @classmethod
     def from_params(cls, p: dict) -> 'SafetyConfig':
-        """From flat parameters (missing ones take :data:`SAFETY_DEFAULTS`)."""
-        def get(name):
-            return p.get(name, SAFETY_DEFAULTS[name])
-        timeout = as_scalar('watchdog.timeout', get('watchdog.timeout'), positive=True)
-        lockstep_timeout = as_scalar('watchdog.lockstep_timeout',
-                                     get('watchdog.lockstep_timeout'), positive=True)
-        mode = get('watchdog.mode')
-        if mode not in WATCHDOG_MODES:
-            raise ValueError(f"parameter 'watchdog.mode': expected one of "
-                             f"{', '.join(WATCHDOG_MODES)}, got {mode!r}")
-        tau_max = as_vector('tau_max', p.get('tau_max', [150.0, 15.0]), 2, positive=True)
-        safe = as_vector('safe_torque', get('safe_torque'), 2)
-        for j, (v, lim) in enumerate(zip(safe, tau_max)):
-            if abs(v) > lim:
-                raise ValueError(f"parameter 'safe_torque': |safe_torque[{j}]| = {abs(v)} "
+        """From flat parameters (missing ones take the schema's defaults); the schema's checks,
+        then the cross-field one ``|safe_torque_j| <= tau_max_j``."""
+        from .controller_params import SCHEMA
+        v = SCHEMA.resolve(p, cls.PARAMETERS)
+        safe, tau_max = v['safe_torque'], v['tau_max']   # as many: one per joint each
+        for j, (s, lim) in enumerate(zip(safe, tau_max)):
+            if abs(s) > lim:
+                raise ValueError(f"parameter 'safe_torque': |safe_torque[{j}]| = {abs(s)} "
                                  f'exceeds tau_max[{j}] = {lim}')
-        clip = get('clip_torque')
-        if not isinstance(clip, bool):
-            raise ValueError(f"parameter 'clip_torque': expected true or false, got {clip!r}")
-        limits = {name: as_scalar(f'guard.{name}', get(f'guard.{name}'), positive=True)
-                  for name in ('theta_hat_max', 's_max', 'rho_max')}
-        return cls(timeout=timeout, lockstep_timeout=lockstep_timeout, mode=mode,
-                   safe_torque=tuple(safe), clip_torque=clip, tau_max=tuple(tau_max), **limits)
+        return cls(*(tuple(float(x) for x in v[n]) if n in ('safe_torque', 'tau_max')
+                     else v[n] for n in cls.PARAMETERS))
 
 
 # --- watchdog ---------------------------------------------------------------------------------
@@ -214,14 +196,19 @@ class DivergenceGuard:
         (signal ``rho``, Arteaga-Tang).
     """
 
-    theta_hat_max: float = 1.0e4
-    s_max: float = 1.0e3
-    rho_max: float = 1.0e13
+    theta_hat_max: float
+    s_max: float
+    rho_max: float
     fault: Fault | None = None
     faults: int = 0
     _index_key: tuple = field(default=(), repr=False)
     _s_index: tuple = field(default=(), repr=False)
     _rho_index: int | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_config(cls, cfg: SafetyConfig) -> 'DivergenceGuard':
+        """A guard with the limits of ``cfg``."""
+        return cls(cfg.theta_hat_max, cfg.s_max, cfg.rho_max)
 
     @property
     def latched(self) -> bool:

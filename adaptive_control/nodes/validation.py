@@ -73,14 +73,17 @@ class InputLimits:
         """``max_stamp_gap`` in ns (None: unlimited)."""
         return self._max_gap_ns
 
+    #: the parameters, in the order of the fields
+    PARAMETERS = ('input_limits.position', 'input_limits.velocity', 'input_limits.effort',
+                  'input_limits.max_stamp_gap')
+
     @classmethod
     def from_params(cls, p: dict) -> 'InputLimits':
         """From ``input_limits.position``, ``.velocity``, ``.effort``, ``.max_stamp_gap``
-        (missing = unlimited)."""
-        return cls(position=p.get('input_limits.position', math.inf),
-                   velocity=p.get('input_limits.velocity', math.inf),
-                   effort=p.get('input_limits.effort', math.inf),
-                   max_stamp_gap=p.get('input_limits.max_stamp_gap', math.inf))
+        (missing ones take the controller schema's defaults, which also checks them)."""
+        from .controller_params import SCHEMA
+        v = SCHEMA.resolve(p, cls.PARAMETERS)
+        return cls(*(v[n] for n in cls.PARAMETERS))
 
 
 @dataclass
