@@ -68,8 +68,8 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
     ctrl = launch('controller', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',
                    name='sim_plant')
-    assert harness.spin_until(ros_node, lambda: len(theta) > 150, 60), (plant.output(),
-                                                                         ctrl.output())
+    assert harness.spin_until(ros_node, lambda: len(theta) > 150, 60), \
+        (plant.output(), ctrl.output())
 
     # --- rejected values: the reason names the problem; nothing changes ----------------------
     bad = [
@@ -135,9 +135,12 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
 
 
 def test_parameter_descriptors(launch, ros_node):
+    """Every parameter of the schema is declared with its descriptor: type, description with
+    the unit, ROS range, the validators in ``additional_constraints``."""
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import DescribeParameters, ListParameters
 
+    from adaptive_control.nodes.controller_params import SCHEMA
     from adaptive_control.params import merged_params
 
     ctrl = launch('controller', name='controller')
@@ -145,15 +148,20 @@ def test_parameter_descriptors(launch, ros_node):
     names = harness.call_service(ros_node, ListParameters, f'{CTRL}/list_parameters',
                                  ListParameters.Request()).result.names
     expected = set(merged_params(None, 'adaptive_controller'))
-    assert expected <= set(names), expected - set(names)
+    assert expected <= set(SCHEMA.names) <= set(names), set(SCHEMA.names) - set(names)
+    asked = ['arteaga_tang.rho1', 'law', 'K_p', 'watchdog.timeout', 'noise.seed']
     res = harness.call_service(ros_node, DescribeParameters, f'{CTRL}/describe_parameters',
-                               DescribeParameters.Request(names=['arteaga_tang.rho1', 'law',
-                                                                 'K_p']))
-    rho1, law, k_p = res.descriptors
+                               DescribeParameters.Request(names=asked[:4]))
+    rho1, law, k_p, timeout = res.descriptors
     assert 'rho' in rho1.description and rho1.floating_point_range
     assert rho1.floating_point_range[0].from_value == 2.0
-    assert 'arteaga_tang' in law.description and law.type == ParameterType.PARAMETER_STRING
+    assert rho1.additional_constraints == 'in [2, 1e+09]; > 2'
+    assert law.type == ParameterType.PARAMETER_STRING
+    assert law.additional_constraints == 'one of arteaga_tang, yao_tomizuka, tomei'
     assert k_p.type == ParameterType.PARAMETER_DOUBLE_ARRAY and k_p.description
+    assert k_p.additional_constraints == 'one per joint; > 0'
+    assert timeout.description.endswith('[s]') and not timeout.read_only
+    assert timeout.floating_point_range[0].from_value == 1.0e-4
     assert ctrl.stop(signal.SIGINT) == 0
 
 
@@ -187,3 +195,42 @@ def test_missing_params_file(launch, tmp_path):
     proc = launch('controller', '--ros-args', '--params-file', str(path), name='controller')
     assert proc.wait(30) == 2
     assert str(path) in proc.output() and 'Traceback' not in proc.output()
+
+
+def test_bad_override_names_its_source(launch, tmp_path):
+    """A bad ``-p`` value is reported as the command line's, a bad file value as the
+    file's, even when both are given (issue 11 item 6: ``-p`` was blamed on the file)."""
+    from adaptive_control.params import default_params_file
+
+    shipped = str(default_params_file())
+    cases = [
+        # (arguments after --ros-args, the start of the error: it names the source)
+        (['--params-file', shipped, '-p', 'output:=x'],
+         "invalid parameter (command line: -p output:=x): unknown parameter 'output'"),
+        (['--params-file', shipped, '-p', 'adaptive_controller:arteaga_tang.rho1:=1.5'],
+         'invalid parameter (command line: -p adaptive_controller:arteaga_tang.rho1:=1.5): '
+         "parameter 'arteaga_tang.rho1'"),
+        (['--params-file', shipped, '-p', 'K_p:=[150, 50]'], None),   # see below
+        (['--params-file', shipped, '-p', 'watchdog.mode:=maybe'],
+         "invalid parameter (command line: -p watchdog.mode:=maybe): parameter 'watchdog.mode'"),
+    ]
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('adaptive_controller:\n  ros__parameters:\n    watchdog:\n'
+                   '      timeout: -1.0\n')
+    cases.append((['--params-file', shipped, '--params-file', str(bad), '-p', 'law:=tomei'],
+                  f"invalid parameter (params file: {bad}): parameter 'watchdog.timeout'"))
+    for args, needle in cases:
+        proc = launch('controller', '--ros-args', *args, name='controller')
+        if needle is None:
+            # a plain -p is a /** entry: the file's own adaptive_controller section wins in
+            # ROS; the controller says so and starts with the file's value
+            assert proc.wait_for_output('has no effect', 30), proc.output()
+            assert "write -p adaptive_controller:K_p:=..." in proc.output()
+            assert proc.stop(signal.SIGINT) == 0, proc.output()
+            continue
+        assert proc.wait(30) == 2, proc.output()
+        out = proc.output()
+        assert needle in out, (needle, out)
+        assert 'Traceback' not in out
+        if 'command line' in needle:
+            assert 'params file' not in out, out

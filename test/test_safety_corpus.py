@@ -333,5 +333,6 @@ def test_unknown_parameter_on_the_command_line(launch):
     proc = launch('controller', '--ros-args', '-p', 'watchdog.timout:=0.01', name='controller')
     assert proc.wait(30) == 2
     out = proc.output()
-    assert "unknown parameter 'watchdog.timout' in the command line" in out, out
+    assert "invalid parameter (command line: -p watchdog.timout:=0.01): unknown parameter " \
+        "'watchdog.timout'" in out, out
     assert "did you mean 'watchdog.timeout'" in out and 'Traceback' not in out

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from adaptive_control.nodes.safety import (OK, SAFETY_DEFAULTS, STALE, WAITING,
-                                           DivergenceGuard, RateLimiter, SafetyConfig, Watchdog,
-                                           clip_torque)
+from adaptive_control.nodes.controller_params import SCHEMA
+from adaptive_control.nodes.safety import (OK, STALE, WAITING, DivergenceGuard, RateLimiter,
+                                           SafetyConfig, Watchdog, clip_torque)
 from adaptive_control.nodes.validation import InputLimits, InvalidSample, JointStateValidator
 
 MS = 1_000_000
@@ -56,6 +56,13 @@ def test_watchdog_arming_limit_follows_the_mode():
 NAMES = ('s_1', 's_2', 'rho', 'other')
 
 
+def _guard(**limits):
+    """A guard with the schema's default limits (``guard.*``), some replaced."""
+    cfg = SafetyConfig.from_params({})
+    return DivergenceGuard(limits.get('theta_hat_max', cfg.theta_hat_max),
+                           limits.get('s_max', cfg.s_max), limits.get('rho_max', cfg.rho_max))
+
+
 def _fine():
     return [1.0, -2.0], [0.5] * 9, [0.1, -0.2, 3.0e4, 7.0]
 
@@ -77,8 +84,8 @@ def _fine():
 def test_guard_names_signal_and_value(where, index, value, signal, reason):
     tau, theta, signals = _fine()
     {'tau': tau, 'theta': theta, 'signals': signals}[where][index] = value
-    guard = DivergenceGuard()
-    assert DivergenceGuard().check(*_fine()[:2], NAMES, _fine()[2], 0.0) is None
+    guard = _guard()
+    assert _guard().check(*_fine()[:2], NAMES, _fine()[2], 0.0) is None
     fault = guard.check(tau, theta, NAMES, signals, 1.25)
     assert fault is not None and guard.latched and guard.faults == 1
     assert fault.signal == signal and reason in fault.reason
@@ -91,7 +98,7 @@ def test_guard_names_signal_and_value(where, index, value, signal, reason):
 
 
 def test_guard_exception_and_restart_estimate():
-    guard = DivergenceGuard(theta_hat_max=10.0)
+    guard = _guard(theta_hat_max=10.0)
     fault = guard.latch_exception(np.linalg.LinAlgError('singular matrix'), 0.5)
     assert fault.signal == 'exception' and 'LinAlgError: singular matrix' in fault.describe()
     assert guard.restart_theta_hat([1.0, 2.0]) == [1.0, 2.0]
@@ -117,7 +124,9 @@ def test_rate_limiter_counts_suppressed():
 def test_safety_config_defaults_and_errors():
     cfg = SafetyConfig.from_params({'tau_max': [150.0, 15.0]})
     assert cfg.timeout == 0.005 and cfg.safe_torque == (0.0, 0.0) and cfg.mode == 'auto'
-    assert set(SAFETY_DEFAULTS) >= {'watchdog.timeout', 'safe_torque', 'guard.s_max'}
+    # the defaults are the schema's (defined there once)
+    assert cfg.rho_max == SCHEMA['guard.rho_max'].default == 1.0e13
+    assert SafetyConfig.from_params({}).tau_max == (150.0, 15.0)   # paper.yaml's tau_max
     bad = [
         ({'watchdog.timeout': 0.0}, "'watchdog.timeout'"),
         ({'watchdog.timeout': math.nan}, "'watchdog.timeout'"),
@@ -199,7 +208,7 @@ def test_default_guard_passes_paper_runs(law):
     p_ctrl, p_plant = load_setup()
     run = simulate(law, p_ctrl, 10.0, 1000.0, saturate=True, plant_params=p_plant)
     cfg = SafetyConfig.from_params(p_ctrl)
-    guard = DivergenceGuard(cfg.theta_hat_max, cfg.s_max, cfg.rho_max)
+    guard = DivergenceGuard.from_config(cfg)
     names = list(make_law(law, p_ctrl).signal_names)
     sig = np.column_stack([run.signals[n] for n in names])
     for k in range(len(run.t)):
