@@ -275,8 +275,15 @@ class AdaptiveControllerNode(Node):
         self.torques_published += 1
 
     def _log_messages(self) -> None:
+        logger = self.get_logger()
         for level, text in self.session.take_messages():
-            getattr(self.get_logger(), level)(text)
+            # one call site per severity: rclpy refuses another severity at the same call site
+            if level == 'error':
+                logger.error(text)
+            elif level == 'warn':
+                logger.warn(text)
+            else:
+                logger.info(text)
 
     def _handle_state(self, msg: JointState) -> None:
         t0 = time.perf_counter_ns()
