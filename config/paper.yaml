@@ -2,6 +2,9 @@
 # ROS 2 parameter file: `--ros-args --params-file config/paper.yaml` for the nodes, and
 # `adaptive-control simulate --params config/paper.yaml` for the offline simulator.
 # Angles in the trajectory block are in degrees (suffix _deg); everything else is SI.
+# Deployment data only: the type, unit, range and description of each parameter, and the
+# nodes' other defaults (watchdog, guard, input limits, plant mode, ...), are in the nodes'
+# schemas (adaptive_control/nodes/*_params.py; reference: docs/parameters.md).
 /**:
   ros__parameters:
     # Reyes-Kelly two-link direct-drive arm, theta = [t1 .. t9] (SPEC 2).

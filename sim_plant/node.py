@@ -23,7 +23,7 @@ published again (the controller answers a repeated stamp with the torque it alre
 
 Topics (remappable): publishes ``joint_states`` (sensor_msgs/JointState), ``clock``
 (rosgraph_msgs/Clock, lock-step only), ``diagnostics``; subscribes ``joint_torques``
-(std_msgs/Float64MultiArray, labels ``tau_1,tau_2``).
+(std_msgs/Float64MultiArray, labels ``tau_1,tau_2`` for the two-link arm).
 
 ``duration > 0``: after sample ``N = round(duration * rate)`` (``N + 1`` samples, like the
 simulator) the node logs a summary and exits 0.
@@ -32,9 +32,14 @@ Safe behaviour when the controller dies (issue 5 item 6): in real time the plant
 torque ``torque_timeout`` (20 ms) after the last torque and keeps doing so until torques come
 again (a restarted controller takes over at the current state); in lock-step it waits for the
 torque (re-publishing the state every ``lockstep_retry``), so the simulated arm does not move.
-A torque that is not two finite values labelled ``tau_1,tau_2`` is rejected (zero torque,
-counted). Unknown or mistyped parameter overrides fail at start-up, naming the parameter and
-the file (exit code 2).
+A torque that is not one finite value per joint labelled ``tau_1 .. tau_n`` is rejected
+(zero torque, counted).
+
+Parameters: :data:`adaptive_control.nodes.plant_params.SCHEMA` (reference:
+``docs/parameters.md``), every one read-only; the deployment data (arm, rate, initial state)
+default to the shipped ``config/paper.yaml``. Unknown or mistyped overrides, and bad values,
+fail at start-up naming the parameter and where it was given, the params file or the command
+line (exit code 2).
 """
 from __future__ import annotations
 
