@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-import harness
+from adaptive_control.testing import harness
 from adaptive_control import launch_config as lc
 from adaptive_control.params import default_params_file
 
