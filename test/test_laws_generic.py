@@ -84,3 +84,35 @@ def test_law_class_picks_the_fast_path_only_for_the_two_link_arm(setup):
     p, model = setup
     assert law_class('arteaga_tang', model) is not ArteagaTang
     assert law_class('yao_tomizuka', model).__module__.endswith('yao_tomizuka')
+
+
+def test_bounded_step_equals_the_cases_of_item_4(setup):
+    """:func:`bounded_step` (interior components in one array operation, the others one by
+    one) gives, component by component, what the inward formula and :func:`_outward_root`
+    give, in every region of (12)."""
+    from adaptive_control.laws.arteaga_tang import (ArteagaTangGains, CommonGains,
+                                                    _outward_root, bounded_step)
+
+    p, model = setup
+    common = CommonGains.from_params(p, model)
+    g = ArteagaTangGains.from_params(p, common)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        span = g.U - g.L
+        theta_hat = g.L + rng.uniform(-0.1, 1.1, 9) * span
+        delta = rng.choice([-1.0, 1.0], 9) * rng.uniform(0, 0.5, 9) * span
+        delta[rng.uniform(size=9) < 0.1] = 0.0
+        out, _ = bounded_step(theta_hat, theta_hat + delta, g)
+        for i in range(9):
+            x0, d = theta_hat[i], (theta_hat + delta)[i] - theta_hat[i]
+            if d < 0.0:
+                want = (x0 + d * (1.0 + g.kappa[i] * min(max((x0 - g.u[i]) / (g.U[i] - g.u[i]),
+                                                              0.0), 1.0))
+                        if x0 > g.u[i] else _outward_root(x0, d, g.kappa[i], g.l[i], g.L[i]))
+            elif d > 0.0:
+                want = (x0 + d * (1.0 + g.kappa[i] * min(max((g.l[i] - x0) / (g.l[i] - g.L[i]),
+                                                              0.0), 1.0))
+                        if x0 < g.l[i] else _outward_root(x0, d, g.kappa[i], g.u[i], g.U[i]))
+            else:
+                want = x0 + d
+            assert out[i] == min(max(want, g.L[i]), g.U[i]), (i, x0, d)

@@ -186,29 +186,28 @@ def bounded_step(theta_hat: np.ndarray, nominal: np.ndarray, g: ArteagaTangGains
     step 3. Returns ``(theta_hat+, clips)``: the bounded estimate, clipped to ``[L, U]`` as a
     guard, and the number of components the guard clipped.
 
-    A component that starts strictly inside ``(l, u)`` and whose nominal step ends in
-    ``[l, u]`` has ``sigma = 0`` along the step: it takes the nominal value (the cases below
-    give the same); only the others are solved one by one.
+    Per component, with ``Delta = nominal - theta_hat``: a move towards the interior from a
+    ramp is sped up, ``Delta (1 + kappa sigma(theta_hat))``; a move away from it is the root of
+    ``x = theta_hat + Delta (1 - kappa sigma(x))`` (:func:`_outward_root`); ``Delta = 0`` (or
+    NaN) leaves the nominal value. A component that starts strictly inside ``(l, u)`` and whose
+    nominal step ends in ``[l, u]`` has ``sigma = 0`` all along: it keeps the nominal value
+    (what the cases give), so only the others are solved one by one.
     """
     delta = nominal - theta_hat
     out = theta_hat + delta
     rest = np.nonzero(~((g.l < theta_hat) & (theta_hat < g.u) & (g.l <= out) & (out <= g.u)))[0]
-    for i in rest.tolist():
-        x0, d = float(theta_hat[i]), float(delta[i])
-        if d < 0.0:
-            if x0 > g.u[i]:        # down from the upper ramp: towards the interior
-                out[i] = x0 + d * (1.0 + g.kappa[i] * min(max((x0 - g.u[i]) / (g.U[i] - g.u[i]),
-                                                              0.0), 1.0))
-            else:
-                out[i] = _outward_root(x0, d, g.kappa[i], g.l[i], g.L[i])
-        elif d > 0.0:
-            if x0 < g.l[i]:        # up from the lower ramp: towards the interior
-                out[i] = x0 + d * (1.0 + g.kappa[i] * min(max((g.l[i] - x0) / (g.l[i] - g.L[i]),
-                                                              0.0), 1.0))
-            else:
-                out[i] = _outward_root(x0, d, g.kappa[i], g.u[i], g.U[i])
     if rest.size == 0:
         return out, 0
+    for i in rest.tolist():
+        x0, d = float(theta_hat[i]), float(delta[i])
+        L, lo, u, U, kappa = (float(g.L[i]), float(g.l[i]), float(g.u[i]), float(g.U[i]),
+                              float(g.kappa[i]))
+        if d < 0.0:
+            out[i] = (x0 + d * (1.0 + kappa * min(max((x0 - u) / (U - u), 0.0), 1.0))
+                      if x0 > u else _outward_root(x0, d, kappa, lo, L))
+        elif d > 0.0:
+            out[i] = (x0 + d * (1.0 + kappa * min(max((lo - x0) / (lo - L), 0.0), 1.0))
+                      if x0 < lo else _outward_root(x0, d, kappa, u, U))
     clipped = np.clip(out, g.L, g.U)
     return clipped, int(np.count_nonzero(clipped != out))
 
@@ -338,7 +337,11 @@ class ArteagaTang(AdaptiveLaw):
             YtY, Ytt = Y_f.T @ Y_f, Y_f.T @ self.filt.tau_f
             # 2. Z and r, exact first-order hold
             e, w0, w1 = hold_weights(g.lam, dt)
-            self.Z = e * self.Z + g.lambda2 * (w0 * self._YtY + w1 * YtY)
+            # Z <- e Z + lambda2 (w0 YtY_prev + w1 YtY), in place (p x p: no temporaries)
+            Z = self.Z
+            Z *= e
+            Z += (g.lambda2 * w0) * self._YtY
+            Z += (g.lambda2 * w1) * YtY
             self._r = e * self._r + g.lambda2 * (w0 * self._Ytt + w1 * Ytt)
             self._YtY, self._Ytt = YtY, Ytt
             self._elapsed += dt
