@@ -124,15 +124,16 @@ class NullLaw:
     name = 'null'
     signal_names = ('zero',)
 
-    def __init__(self):
-        self._theta_hat = np.zeros(9)
+    def __init__(self, n: int = 2, p: int = 9):
+        self.n, self.p = n, p
+        self._theta_hat = np.zeros(p)
         self._signals = np.zeros(1)
 
     def reset(self, q, q_dot, theta_hat=None):
         pass
 
     def update(self, t, q, q_dot, ref, dt, tau_applied=None):
-        return np.zeros(2)
+        return np.zeros(self.n)
 
     @property
     def theta_hat(self):
@@ -164,17 +165,23 @@ def bench_simulator(duration: float, laws, p_ctrl, p_plant, rate: float = 1000.0
     """x real time of :func:`simulate` per law, and of the same loop with :class:`NullLaw`."""
     out = {}
     n = int(round(duration * rate)) + 1
-    arm = ArmParams.from_params(p_plant)
     traj = Trajectory.from_params(p_ctrl)
     q0 = np.array(p_plant.get('q0', [0.0, 0.0]), dtype=float)
     q_dot0 = np.array(p_plant.get('q_dot0', [0.0, 0.0]), dtype=float)
     sub = int(p_plant.get('substeps', 10))
+    from adaptive_control.plants import make_plant
+    from adaptive_control.robots.reyes_kelly import ReyesKelly
+
+    model = ReyesKelly.from_params(p_plant)
+
+    def plant():
+        return make_plant('builtin', model, q0, q_dot0, substeps=sub, saturate=False)
     try:
-        simulate_mod._sampled(NullLaw(), arm, traj, q0, q_dot0, 51, rate, False, sub)
+        simulate_mod._sampled(NullLaw(), plant(), traj, 51, rate)
         gc.collect()
         cpu = time.process_time()
         wall = time.perf_counter()
-        simulate_mod._sampled(NullLaw(), arm, traj, q0, q_dot0, n, rate, False, sub)
+        simulate_mod._sampled(NullLaw(), plant(), traj, n, rate)
         wall = time.perf_counter() - wall
         cpu = time.process_time() - cpu
         out['floor'] = {'x_real_time': duration / wall, 'x_real_time_cpu': duration / cpu,
