@@ -313,7 +313,7 @@ def main(argv=None) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
     env = graph_env(domain, log_dir, keystore=args.keystore)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                            'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
+                                           'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
     for key in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_SECURITY_KEYSTORE',
                 'ROS_SECURITY_ENABLE', 'ROS_SECURITY_STRATEGY'):
         if key in env:

@@ -73,8 +73,8 @@ def main(argv=None) -> int:
     code = report.main(cmd)
     if args.continuous_reference:
         code = max(int(code or 0), _continuous_reference(args, out))
-    print(f'[demo] done in {time.monotonic() - t_start:.1f} s: report {out / "report" / "report.md"}'
-          f', bags {bags}', flush=True)
+    print(f'[demo] done in {time.monotonic() - t_start:.1f} s: '
+          f'report {out / "report" / "report.md"}, bags {bags}', flush=True)
     if failed:
         print(f'[demo] error: bringup failed for {", ".join(failed)}', file=sys.stderr)
         return 1

@@ -343,7 +343,7 @@ def hold_weights(a: float, T: float) -> tuple[float, float, float]:
     ``w0 + w1 = (1 - e) / a`` is the zero-order-hold gain). ``a >= 0``; small ``a T`` uses
     the series of the phi-functions to avoid cancellation.
     """
-    aT = a * T
+    aT = a * T  # noqa: N806 (the product a T)
     e = math.exp(-aT)
     if aT < 1e-3:
         # phi1 = (1 - e) / aT, phi2 = (aT - (1 - e)) / aT^2, by their Taylor series

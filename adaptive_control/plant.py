@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import jit
-from .model import ArmParams, rk4_hold
+from .model import rk4_hold
 from .plants.base import Plant as _PlantInterface
 
 NS_PER_S = 1_000_000_000

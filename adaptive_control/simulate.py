@@ -84,7 +84,8 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
     robot : str or RobotModel
         ``reyes_kelly`` (default), a shipped robot name, a URDF path, or a model.
     plant : str
-        ``builtin``, ``pinocchio`` or ``mujoco`` (sampled mode; :func:`~adaptive_control.plants.make_plant`).
+        ``builtin``, ``pinocchio`` or ``mujoco`` (sampled mode;
+        :func:`~adaptive_control.plants.make_plant`).
     trajectory : Trajectory, optional
         Desired trajectory (default: the params' ``trajectory.*``, or for a robot other than
         the paper's arm without them, :meth:`Trajectory.default_for` the model).

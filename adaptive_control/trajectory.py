@@ -126,7 +126,7 @@ class Trajectory:
         # the paper's case (two joints, no offset) has the written-out evaluate()
         paper = n == 2 and not any(q0)
         object.__setattr__(self, '_paper', paper)
-        K1, K2, W, KE, Q0 = (np.array(v, dtype=float)
+        K1, K2, W, KE, Q0 = (np.array(v, dtype=float)  # noqa: N806 (arrays of k1, k2, w, k_e, q0)
                              for v in (k1, self.k2, self.w, self.k_e, q0))
         # constant prefixes of the products in the formulas, per joint (see evaluate())
         object.__setattr__(self, '_v', (Q0, K1, K2, W, K2 * W, -K2 * W * W, -KE, 3.0 * KE,
@@ -307,7 +307,7 @@ class Trajectory:
 
         Since ``0 <= b(t) < 1``, ``|q_d - q0| = |a| b <= |k1| + |k2|``.
         """
-        Q0, K1, K2 = self._v[0], self._v[1], self._v[2]
+        Q0, K1, K2 = self._v[0], self._v[1], self._v[2]  # noqa: N806 (arrays)
         r = np.abs(K1) + np.abs(K2)
         return Q0 - r, Q0 + r
 
@@ -317,7 +317,7 @@ class Trajectory:
         From ``q_d_dot = k2 (w cos(w t) b + sin(w t) b') + k1 b'`` with ``b <= 1`` and
         ``b' <= b'_max`` (:func:`startup_rate_peak`).
         """
-        K1, K2, W = self._v[1], self._v[2], self._v[3]
+        K1, K2, W = self._v[1], self._v[2], self._v[3]  # noqa: N806 (arrays)
         bp = startup_rate_peak(self.k_e)
         return np.abs(K2) * np.hypot(W, bp) + np.abs(K1) * bp
 
@@ -410,7 +410,7 @@ class Trajectory:
         """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` (a column of times, broadcast
         against the joints) into the given arrays, in the order of operations of
         :meth:`evaluate`."""
-        Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v
+        Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v  # noqa: N806 (arrays)
         t2 = t * t
         wt = W * t
         sw = np.sin(wt)

@@ -99,7 +99,8 @@ def load(text: Any) -> list[dict]:
         return []
     doc = yaml.safe_load(text) if isinstance(text, str) else text
     if not isinstance(doc, list):
-        raise ValueError(f'offered_qos_profiles: expected a YAML sequence, got {type(doc).__name__}')
+        raise ValueError('offered_qos_profiles: expected a YAML sequence, got '
+                         f'{type(doc).__name__}')
     return [normalize(p) for p in doc if isinstance(p, dict)]
 
 

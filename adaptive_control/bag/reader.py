@@ -400,7 +400,6 @@ class BagReader:
         return decoder
 
 
-
 def message_class(type_name: str):
     """The installed Python class of ``pkg/msg/Type`` (ImportError/AttributeError if none)."""
     from .definitions import split_type

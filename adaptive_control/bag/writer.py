@@ -196,7 +196,8 @@ class BagWriter:
                 __import__(module)
             except ImportError:
                 raise ValueError(f"parameter 'compression': {compression} needs the Python "
-                                 f'package {module.split(".")[0]}, which is not installed') from None
+                                 f'package {module.split(".")[0]}, which is not '
+                                 'installed') from None
         self.bag_dir = prepare_bag_dir(path, overwrite)
         self.mcap_path = self.bag_dir / f'{self.bag_dir.name}_0.mcap'
         self.chunk_duration = float(chunk_duration)

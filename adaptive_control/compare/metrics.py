@@ -155,8 +155,8 @@ def _hold_weights(t: np.ndarray) -> np.ndarray:
     return np.append(dt, last)
 
 
-def _window(x: np.ndarray, w: np.ndarray, mask: np.ndarray) -> tuple[float | None,
-                                                                      float | None]:
+def _window(x: np.ndarray, w: np.ndarray,
+            mask: np.ndarray) -> tuple[float | None, float | None]:
     """(max |x|, weighted RMS of x) over ``mask``, ignoring non-finite samples."""
     sel = mask & np.isfinite(x)
     if not np.any(sel):

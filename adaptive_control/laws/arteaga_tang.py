@@ -432,4 +432,3 @@ class ArteagaTang(AdaptiveLaw):
             s, [rho, lam_min, np.linalg.norm(Y_f @ th - tau_f), np.linalg.norm(Z @ th - r),
                 np.linalg.norm(f_b(th, g_vec, self.common, g)), self.gamma(t).min(), 0.0],
             sigma(th, g)])
-

@@ -230,11 +230,11 @@ def step(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, scal, S, Y_f, fs, xs, th, gam,
             fw[FW_P + 9 * i + j] = p
             fw[FW_E + 9 * i + j] = p
     _dsyevr(pointer(chars, 0), pointer(chars, 1), pointer(chars, 2), pointer(iw, IW_N),
-           pointer(fw, FW_E), pointer(iw, IW_LDA), pointer(fw, FW_VL), pointer(fw, FW_VU),
-           pointer(iw, IW_IL), pointer(iw, IW_IU), pointer(fw, FW_ABSTOL), pointer(iw, IW_M),
-           pointer(fw, FW_W), pointer(fw, FW_Z), pointer(iw, IW_LDZ), pointer(iw, IW_ISUPPZ),
-           pointer(fw, FW_WORK), pointer(iw, IW_LWORK), pointer(iw, IW_IWORK),
-           pointer(iw, IW_LIWORK), pointer(iw, IW_INFO))
+            pointer(fw, FW_E), pointer(iw, IW_LDA), pointer(fw, FW_VL), pointer(fw, FW_VU),
+            pointer(iw, IW_IL), pointer(iw, IW_IU), pointer(fw, FW_ABSTOL), pointer(iw, IW_M),
+            pointer(fw, FW_W), pointer(fw, FW_Z), pointer(iw, IW_LDZ), pointer(iw, IW_ISUPPZ),
+            pointer(fw, FW_WORK), pointer(iw, IW_LWORK), pointer(iw, IW_IWORK),
+            pointer(iw, IW_LIWORK), pointer(iw, IW_INFO))
     if iw[IW_INFO] != 0:
         return DSYEVR_FAILED
     lam_min = py_max(fw[FW_W], 0.0)
@@ -259,7 +259,7 @@ def step(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, scal, S, Y_f, fs, xs, th, gam,
     fw[FW_RHS + 7] = gam[7] * th[7] - dt * (y7 - rho * (r7 + b7))
     fw[FW_RHS + 8] = gam[8] * th[8] - dt * (y8 - rho * (r8 + b8))
     _dposv(pointer(chars, 3), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, FW_A),
-          pointer(iw, IW_LDA), pointer(fw, FW_RHS), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
+           pointer(iw, IW_LDA), pointer(fw, FW_RHS), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
     if iw[IW_INFO] != 0:
         return DPOSV_FAILED
     # 4. f_b (11)-(12): zero while theta_hat stays strictly inside (l, u)
@@ -342,4 +342,3 @@ def step(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, scal, S, Y_f, fs, xs, th, gam,
     else:
         xs[XS_SIGMA_NONZERO] = 1.0
     return OK
-

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, lapack
@@ -38,6 +37,7 @@ from ..model import N_JOINTS, N_PARAMS, FilteredRegressor, hold_weights
 from ..trajectory import Reference
 from .arteaga_tang import ArteagaTang, ArteagaTangGains, _outward_root, sigma
 from .base import AdaptiveLaw, CommonGains
+
 
 class ArteagaTangTwoLink(ArteagaTang):
     """:class:`~adaptive_control.laws.arteaga_tang.ArteagaTang` on the two-link arm, unrolled.
@@ -125,10 +125,10 @@ class ArteagaTangTwoLink(ArteagaTang):
     def _strictly_inside(self, theta_hat) -> bool:
         """All ``l_i < theta_hat_i < u_i`` (then ``sigma = 0`` and ``f_b = 0``)."""
         return all([lo < x < hi for x, lo, hi in zip(np.asarray(theta_hat, dtype=float).tolist(),
-                                                      self._bounds[1], self._bounds[2])])
+                                                     self._bounds[1], self._bounds[2])])
 
     @staticmethod
-    def _Yf_T(yf, x1: float, x2: float) -> list:
+    def _Yf_T(yf, x1: float, x2: float) -> list:  # noqa: N802 (the paper's Y_f)
         """``Y_f^T x`` for the 12 non-zero entries ``yf`` of ``Y_f`` (as in ``Y_f.T @ x``)."""
         f00, f01, f02, f03, f04, f05, f07, f11, f12, f14, f16, f18 = yf
         return [f00 * x1, f01 * x1 + f11 * x2, f02 * x1 + f12 * x2, f03 * x1,
@@ -464,11 +464,11 @@ class ArteagaTangCompiled(ArteagaTangTwoLink):
     _sigma_nonzero = _array_property('_xs', 22, kind=bool)
 
     @property
-    def _YtY(self):
+    def _YtY(self):  # noqa: N802 (Y_f^T Y_f)
         return self._S_views[self._slot]
 
     @_YtY.setter
-    def _YtY(self, value):
+    def _YtY(self, value):  # noqa: N802 (Y_f^T Y_f)
         for k in (1, 2):
             if value is self._S_views[k]:
                 self._slot = k

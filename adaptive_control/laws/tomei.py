@@ -75,7 +75,6 @@ from ..trajectory import Reference
 from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
 
 
-
 class Tomei(AdaptiveLaw):
     """Tomei law (30)-(31); see the module docstring for the equations and scheme.
 
@@ -153,7 +152,7 @@ class Tomei(AdaptiveLaw):
         return (float(th @ th) - self.theta_M ** 2) / self._p_den
 
     def projected_rate(self, theta_hat: np.ndarray, pi: np.ndarray,
-                        p: float | None = None) -> tuple[np.ndarray, bool]:
+                       p: float | None = None) -> tuple[np.ndarray, bool]:
         """Right-hand side of (31) and whether the projection branch is active.
 
         ``p`` is ``p(theta_hat)`` if the caller already has it.

@@ -44,7 +44,7 @@ integration of the model would be.
 """
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
+import xml.etree.ElementTree as ET  # noqa: N817 (the stdlib docs' alias)
 
 import mujoco
 import numpy as np

@@ -109,7 +109,7 @@ import copy
 import math
 import os
 import tempfile
-import xml.etree.ElementTree as ET
+import xml.etree.ElementTree as ET  # noqa: N817 (the stdlib docs' alias)
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -607,7 +607,7 @@ class UrdfModel(RobotModel):
         # -pi/2 leaves 5e-12 of a structurally absent term): not scaled up, so it is dropped
         tiny = scale <= self.base_tol * scale.max()
         scale[tiny] = scale.max() if scale.max() > 0.0 else 1.0
-        Ws = W / scale
+        Ws = W / scale  # noqa: N806 (W scaled)
         _, R, _ = scipy.linalg.qr(Ws, mode='economic', pivoting=True)
         d = np.abs(np.diag(R))
         d = d / d[0]
@@ -632,7 +632,7 @@ class UrdfModel(RobotModel):
                              f'clear at base_tol {self.base_tol:g}; change base_tol or n_samples')
         ind_l = np.array(ind_l, dtype=int)
         dep_l = np.setdiff1d(np.arange(Ws.shape[1]), ind_l)
-        Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]
+        Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]  # noqa: N806 (K scaled)
         Ks[np.abs(Ks) < self.base_tol] = 0.0
         self.ind, self.dep = cols[ind_l], cols[dep_l]
         s_i, s_d = scale[ind_l], scale[dep_l]
@@ -653,7 +653,7 @@ class UrdfModel(RobotModel):
                              f'fresh states (relative error {err:.3g} > base_tol '
                              f'{self.base_tol:g}); change base_tol or n_samples')
 
-    def _check_H(self, q):
+    def _check_H(self, q):  # noqa: N802 (the paper's H)
         """``H(q)`` positive definite, else a ValueError naming the joints that move no mass."""
         Hq = pin.crba(self.pin_model, self._data, self.pin_configuration(q))
         Hq = np.triu(Hq) + np.triu(Hq, 1).T
@@ -748,17 +748,17 @@ class UrdfModel(RobotModel):
         out[self._rows, self._n_rb + n + self._rows] = fc
         return out
 
-    def _full_Y_a(self, q, v, w, a):
+    def _full_Y_a(self, q, v, w, a):  # noqa: N802 (the paper's Y_a)
         q, v, w, a = (np.asarray(x, dtype=float) for x in (q, v, w, a))
         rb = self._rb_a(self.pin_configuration(q), v, w, a)
         return self._with_friction(rb, w, sgn_c(v, self.v_c))
 
-    def _full_Y_1(self, q, v):
+    def _full_Y_1(self, q, v):  # noqa: N802 (the paper's Y_1)
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         rb = self._rb_1(self.pin_configuration(q), v)
         return self._with_friction(rb, 0.0, 0.0)
 
-    def _full_Y_2(self, q, v):
+    def _full_Y_2(self, q, v):  # noqa: N802 (the paper's Y_2)
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         rb = self._rb_2(q, self.pin_configuration(q), v)
         return self._with_friction(rb, v, sgn_c(v, self.v_c))
@@ -872,19 +872,19 @@ class UrdfModel(RobotModel):
         base._T_inv = None
         count = n_samples or self.n_samples
         rng = np.random.default_rng(seed)
-        A, B, A2, B2 = [], [], [], []
+        A, B, A2, B2 = [], [], [], []  # noqa: N806 (matrices)
         for q, v, w, a in self._sample_states(rng, count):
             A += [base.Y_a(q, v, w, a), base.Y_1(q, v)]
             B += [reference.Y_a(q, v, w, a), reference.Y_1(q, v)]
             A2.append(base.Y_2(q, v))
             B2.append(reference.Y_2(q, v))
-        A, B, A2, B2 = np.vstack(A), np.vstack(B), np.vstack(A2), np.vstack(B2)
+        A, B, A2, B2 = np.vstack(A), np.vstack(B), np.vstack(A2), np.vstack(B2)  # noqa: N806
         sa = np.linalg.norm(A, axis=0)
         sb = np.linalg.norm(B, axis=0)
         sa[sa == 0] = 1.0
         sb[sb == 0] = 1.0
-        As, Bs = A / sa, B / sb
-        Ts, *_ = np.linalg.lstsq(Bs, As, rcond=None)
+        As, Bs = A / sa, B / sb  # noqa: N806 (A, B scaled)
+        Ts, *_ = np.linalg.lstsq(Bs, As, rcond=None)  # noqa: N806 (T scaled)
         res = np.linalg.norm(As - Bs @ Ts) / np.linalg.norm(As)
         sv = np.linalg.svd(Ts, compute_uv=False) if Ts.shape[0] == Ts.shape[1] else None
         if res > tol or sv is None or sv[-1] <= 1e-9 * sv[0]:
@@ -906,7 +906,7 @@ class UrdfModel(RobotModel):
         aligned.M = np.array(reference.M, dtype=float)
         return aligned
 
-    def _span_message(self, reference, As, Bs, res, tol):
+    def _span_message(self, reference, As, Bs, res, tol):  # noqa: N803 (A, B scaled)
         """Why ``aligned_to(reference)`` fails: the columns each side cannot express."""
         def outside(X, Y, names):
             coef, *_ = np.linalg.lstsq(Y, X, rcond=None)

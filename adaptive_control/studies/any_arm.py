@@ -97,7 +97,8 @@ def table(result: dict) -> str:
         for law, r in runs.items():
             rel = ' / '.join(f'{v:.3g}' for v in r['theta_tilde_rel'].values())
             z = ' / '.join(f'{v:.3g}' for v in r.get('lambda_min_Z', {}).values()) or '-'
-            lines.append(f"| {plant} | {law} | {', '.join(f'{v:.3g}' for v in r['q_tilde_max_deg_0_2s'])} "
+            lines.append(f"| {plant} | {law} "
+                         f"| {', '.join(f'{v:.3g}' for v in r['q_tilde_max_deg_0_2s'])} "
                          f"| {rel} | {', '.join(f'{v:.3g}' for v in r['tau_peak_Nm'])} "
                          f"| {r['saturation_time_s']:g} | {z} |")
     return '\n'.join(lines)
