@@ -151,8 +151,6 @@ def stats_us(ns) -> dict:
             'max_us': float(us.max()), 'mean_us': float(us.mean()), 'n': int(us.size)}
 
 
-
-
 def _setup():
     p_ctrl, p_plant = simulate_mod.load_setup()
     return p_ctrl, p_plant, ArmParams.from_params(p_plant), Trajectory.from_params(p_ctrl)

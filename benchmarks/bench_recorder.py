@@ -342,7 +342,6 @@ def run(rates=DEFAULT_RATES, step_seconds: float = 3.0, pause: float = 1.0,
     return out
 
 
-
 def _f(v, spec='{:.0f}'):
     return fmt(v, spec)
 

@@ -174,10 +174,6 @@ def executable(name: str, wait: float = 20.0) -> str:
         time.sleep(0.5)
 
 
-
-
-
-
 def choose_domain(domain: int | None = None) -> tuple[int, object | None]:
     """The domain id to use and, when free, a ``flock`` lease on it (the test harness's lock).
 
@@ -286,8 +282,8 @@ _CONTROLLER_PATTERNS = {
                 ('compute_p50_us', 'compute_p99_us', 'compute_max_us')),
     'period': (rf'input period p50 {_NUM} us p99 {_NUM} us max {_NUM} us',
                ('input_period_p50_us', 'input_period_p99_us', 'input_period_max_us')),
-    'misses': (rf'deadline misses (\d+) \({_NUM} %\)', ('compute_over_period',
-                                                       'compute_over_period_percent')),
+    'misses': (rf'deadline misses (\d+) \({_NUM} %\)',
+               ('compute_over_period', 'compute_over_period_percent')),
     'skipped': (r'states skipped \(stale\) (\d+)', ('states_skipped',)),
     'lost': (r'states lost (\d+)', ('states_lost',)),
 }
@@ -381,7 +377,6 @@ def cdr_stamp(data: bytes) -> int:
     """``header.stamp`` (ns) of a serialized message that starts with a std_msgs/Header."""
     sec, nanosec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
-
 
 
 class Probe:
@@ -1007,6 +1002,7 @@ PHASES = ('realtime', 'floor', 'lockstep')
 #: plant and controller composed in one process
 LOCKSTEP_TARGETS = ('echo', 'controller', 'composed')
 
+
 def _get(d: dict, *path, default=math.nan):
     for key in path:
         if not isinstance(d, dict) or key not in d or d[key] is None:
@@ -1217,7 +1213,6 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
     if verbose:
         print(format_table(out))
     return out
-
 
 
 def _f(v, spec='{:.1f}'):

@@ -250,7 +250,7 @@ def main(args=None) -> int:
 
     from adaptive_control.nodes.common import run_node_with_loop
 
-    PingNode, PongNode = _node_classes()
+    PingNode, PongNode = _node_classes()  # noqa: N806 (classes)
     if opts.role == 'pong':
         factory = PongNode
     else:

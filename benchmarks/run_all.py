@@ -52,8 +52,6 @@ MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('ros', 'bench_ros'),
            ('recorder', 'bench_recorder'))
 
 
-
-
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:
     """The keyword arguments of ``fn`` this run sets."""
     params = inspect.signature(fn).parameters

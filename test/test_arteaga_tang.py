@@ -46,7 +46,7 @@ def _h_error(p, pp, v_c, rate, seconds=2.0):
     return worst[0] / (np.linalg.norm(law.Z) * np.linalg.norm(theta))
 
 
-def test_h_equals_Z_theta_tilde(setup):
+def test_h_equals_Z_theta_tilde(setup):  # noqa: N802 (paper symbols)
     """h = Z theta_tilde along a closed-loop run (8), to O(T^2) of the sampled filters."""
     p, pp = setup
     e1 = _h_error(p, pp, 0.05, 1000)
@@ -57,7 +57,7 @@ def test_h_equals_Z_theta_tilde(setup):
     assert _h_error(p, pp, p['model.v_c'], 1000) < 1e-2
 
 
-def test_theta_hat_stays_in_L_U_from_outside_m_M(setup):
+def test_theta_hat_stays_in_L_U_from_outside_m_M(setup):  # noqa: N802 (paper symbols)
     p, pp = setup
     common = CommonGains.from_params(p)
     gains = ArteagaTangGains.from_params(p, common)

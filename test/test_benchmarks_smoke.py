@@ -20,7 +20,6 @@ MODULES = {'laws': 'bench_laws', 'core': 'bench_core', 'ros': 'bench_ros',
            'recorder': 'bench_recorder'}
 
 
-
 def _bench_ros():
     sys.path.insert(0, str(BENCH))
     import bench_ros
@@ -58,7 +57,6 @@ def test_probe_reads_cdr_like_rclpy(seed):
         a.layout.data_offset = rng.randint(0, 3)
         got = br.cdr_float64_array(serialize_message(a))
         assert got == (tuple(a.data[:2]) if len(a.data) >= 2 else ())
-
 
 
 def _no_error(d: dict, where: str) -> None:

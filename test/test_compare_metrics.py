@@ -61,7 +61,7 @@ def test_times_beyond_the_run_are_none():
     assert m['q_tilde_1_max_rad_after'] == pytest.approx(0.001, rel=1e-6)
 
 
-def test_leaving_S_again_moves_the_entry_time(run):
+def test_leaving_S_again_moves_the_entry_time(run):  # noqa: N802 (paper symbols)
     bumped = synthetic_run(duration=10.0)
     k = int(np.searchsorted(bumped.t, 9.0))
     bumped.theta_hat[k] += 1.0                # one sample outside S at t = 9 s

@@ -56,8 +56,8 @@ def test_duplicate_laws_unstable_runs_and_bad_extra(tmp_path):
     a, b = synthetic_run(duration=1.0, law='tomei'), synthetic_run(duration=1.0, law='tomei')
     b.q[500:] = np.nan
     md = report.write_report([a, b], tmp_path / 'r').read_text()
-    assert list(json.loads((tmp_path / 'r' / 'metrics.json').read_text())) == ['tomei',
-                                                                              'tomei_2']
+    assert (list(json.loads((tmp_path / 'r' / 'metrics.json').read_text()))
+            == ['tomei', 'tomei_2'])
     assert '`tomei_2` is unstable' in md and 't = 0.5 s' in md
     assert '`tomei` is unstable' not in md
     with pytest.raises(ValueError, match='unknown runs'):
@@ -93,7 +93,7 @@ def test_compare_command_on_bags_and_npz(tmp_path, sim_runs):
     assert list(json.loads((tmp_path / 'r2' / 'metrics.json').read_text())) == ['tomei']
 
 
-def test_compare_command_params_file_sets_S(tmp_path):
+def test_compare_command_params_file_sets_S(tmp_path):  # noqa: N802 (paper symbols)
     run = synthetic_run(duration=10.0, law='arteaga_tang')
     run.save_npz(tmp_path / 'a.npz')
     yaml_file = tmp_path / 'p.yaml'

@@ -94,7 +94,7 @@ def test_paper_run_is_bit_identical():
 def test_bit_identical_from_the_ramps_with_varying_gamma_and_periods():
     p = merged_params()
     common_m = np.array(p['bounds.m'], float)
-    common_M = np.array(p['bounds.M'], float)
+    common_M = np.array(p['bounds.M'], float)  # noqa: N806 (the paper's M)
     start = (common_m + common_M) / 2.0
     start[[0, 3, 5]] = common_M[[0, 3, 5]] + 0.9     # upper ramp (u, U)
     start[[1, 6]] = common_m[[1, 6]] - 0.5           # lower ramp (L, l)

@@ -34,7 +34,7 @@ def test_control_regressor_matches_dynamics(arm, v_c):
         np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-12 * max(1.0, np.abs(rhs).max()))
 
 
-def test_H_symmetric_positive_definite_and_skew_property(arm):
+def test_H_symmetric_positive_definite_and_skew_property(arm):  # noqa: N802 (paper symbols)
     th = arm.theta
     for q, q_dot, x, _ in random_states():
         Hq = H(th, q)

@@ -172,7 +172,7 @@ TEST_PIP = {'pytest-rerunfailures'}
 def _package_xml() -> tuple[set[str], set[str], set[str]]:
     """(run-time keys, test keys, pip-only names of ``<!-- pip: NAME ... -->`` comments)."""
     import re
-    import xml.etree.ElementTree as ET
+    import xml.etree.ElementTree as ET  # noqa: N817 (the stdlib docs' alias)
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     root = ET.parse(ROOT / 'package.xml', parser=parser).getroot()
     keys = {tag: {e.text.strip() for e in root.iter(tag)}

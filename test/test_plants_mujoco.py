@@ -8,7 +8,7 @@ rounding differs).
 """
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
+import xml.etree.ElementTree as ET  # noqa: N817 (the stdlib docs' alias)
 
 import mujoco
 import numpy as np

@@ -123,14 +123,14 @@ def test_joint_order_limits_and_friction_from_the_urdf(arm):
     assert arm.p == len(arm.theta) == len(arm.m) == len(arm.M)
 
 
-def test_Y_a_with_q_r_equal_q_is_rnea(arm):
+def test_Y_a_with_q_r_equal_q_is_rnea(arm):  # noqa: N802 (paper symbols)
     for q, v, _, a in states(arm):
         tau = pin.rnea(arm.pin_model, arm.pin_model.createData(), pin_q(arm, q), v, a)
         close(arm.Y_a(q, v, v, a) @ arm.theta, tau + friction(arm, v, v), 1e-12)
         close(arm.inverse_dynamics(q, v, a), tau + friction(arm, v, v), 1e-12)
 
 
-def test_Y_1_is_the_momentum(arm):
+def test_Y_1_is_the_momentum(arm):  # noqa: N802 (paper symbols)
     d = arm.pin_model.createData()
     for q, v, _, _ in states(arm):
         Hq = pin.crba(arm.pin_model, d, pin_q(arm, q))
@@ -140,12 +140,12 @@ def test_Y_1_is_the_momentum(arm):
         assert np.linalg.eigvalsh(arm.H(q)).min() > 0
 
 
-def _pin_C(model, q, v):
+def _pin_C(model, q, v):  # noqa: N802 (the paper's C)
     d = model.pin_model.createData()
     return pin.computeCoriolisMatrix(model.pin_model, d, pin_q(model, q), v).copy()
 
 
-def test_Y_a_uses_the_christoffel_C(arm):
+def test_Y_a_uses_the_christoffel_C(arm):  # noqa: N802 (paper symbols)
     """C(q, v) w from Y_a is bilinear and symmetric in (v, w) and equals Pinocchio's C v on
     the diagonal, which makes it the Christoffel form; H_dot - 2 C is then skew."""
     z = np.zeros(arm.n)
@@ -153,7 +153,7 @@ def test_Y_a_uses_the_christoffel_C(arm):
     for q, v, w, _ in states(arm, 30):
         g = arm.g(q)
 
-        def Cw(v_, w_):     # C(q, v_) w_ from Y_a, gravity and friction taken out
+        def Cw(v_, w_):  # noqa: N802 (C(q, v_) w_ from Y_a, gravity and friction taken out)
             return arm.Y_a(q, v_, w_, z) @ th - g - friction(arm, w_, v_)
         close(Cw(v, w), Cw(w, v), 1e-11)
         close(Cw(v, v), _pin_C(arm, q, v) @ v, 1e-11)
@@ -161,18 +161,18 @@ def test_Y_a_uses_the_christoffel_C(arm):
         # skew property: H_dot from a central difference of H(q + e v)
         e = 1e-6
         H_dot = (arm.H(q + e * v) - arm.H(q - e * v)) / (2 * e)
-        Cm = np.column_stack([Cw(v, ek) for ek in np.eye(arm.n)])
+        Cm = np.column_stack([Cw(v, ek) for ek in np.eye(arm.n)])  # noqa: N806 (a matrix C)
         N = H_dot - 2.0 * Cm
         np.testing.assert_allclose(N, -N.T, atol=1e-7 * np.abs(H_dot).max())
         assert abs(w @ N @ w) <= 1e-7 * np.abs(H_dot).max() * (w @ w)
 
 
 @pytest.mark.parametrize('y2', ['fd', 'exact'])
-def test_Y_2_is_minus_C_transpose_v_plus_g(y2):
+def test_Y_2_is_minus_C_transpose_v_plus_g(y2):  # noqa: N802 (paper symbols)
     model = UrdfModel.from_string(ARM, y2=y2)
     rel = 1e-9 if y2 == 'fd' else 1e-12
     for q, v, _, _ in states(model, 30):
-        Cp = _pin_C(model, q, v)
+        Cp = _pin_C(model, q, v)  # noqa: N806 (a matrix C)
         want = -Cp.T @ v + model.g(q) + friction(model, v, v)
         close(model.Y_2(q, v) @ model.theta, want, rel)
     # at rest Y_2 is gravity and Coulomb only
@@ -182,7 +182,7 @@ def test_Y_2_is_minus_C_transpose_v_plus_g(y2):
                                         pin_q(model, q)), 1e-12)
 
 
-def test_Y_2_fd_against_exact_entrywise():
+def test_Y_2_fd_against_exact_entrywise():  # noqa: N802 (paper symbols)
     fd = UrdfModel.from_string(ARM)
     ex = UrdfModel.from_string(ARM, y2='exact')
     assert fd.param_names == ex.param_names
@@ -191,7 +191,7 @@ def test_Y_2_fd_against_exact_entrywise():
         assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max()
 
 
-def test_torque_is_d_dt_Y_1_theta_plus_Y_2_theta_along_a_motion():
+def test_torque_is_d_dt_Y_1_theta_plus_Y_2_theta_along_a_motion():  # noqa: N802 (paper symbols)
     """SPEC 4's split along a simulated motion of the URDF arm (forward_dynamics); a wide
     v_c keeps the Coulomb term smooth enough for the integrator and the difference."""
     arm = UrdfModel.from_string(ARM, v_c=0.1)
@@ -216,7 +216,7 @@ def test_torque_is_d_dt_Y_1_theta_plus_Y_2_theta_along_a_motion():
         close(lhs, tau(t), 1e-6)
 
 
-def test_forward_dynamics_inverts_Y_a(arm):
+def test_forward_dynamics_inverts_Y_a(arm):  # noqa: N802 (paper symbols)
     for q, v, _, a in states(arm):
         tau = arm.Y_a(q, v, v, a) @ arm.theta
         close(arm.forward_dynamics(q, v, tau), a, 1e-9)
@@ -283,8 +283,8 @@ def test_base_regressor_identities(arm):
 
 def test_stacked_base_regressor_is_positive_definite(arm):
     rows = [arm.Y_a(q, v, w, a) for q, v, w, a in states(arm, 100, seed=3)]
-    Yb = np.vstack(rows)
-    Yb = Yb / np.linalg.norm(Yb, axis=0)
+    Yb = np.vstack(rows)  # noqa: N806 (stacked Y)
+    Yb = Yb / np.linalg.norm(Yb, axis=0)  # noqa: N806 (stacked Y)
     ev = np.linalg.eigvalsh(Yb.T @ Yb)
     assert ev.min() > 1e-8 * ev.max()
     full = np.vstack([arm._full_Y_a(q, v, w, a) for q, v, w, a in states(arm, 100, seed=3)])

@@ -94,10 +94,11 @@ def _loop_reference(traj, t):
         k1, k2, w, ke, q0 = traj.k1[i], traj.k2[i], traj.w[i], traj.k_e[i], traj.q0[i]
         tt = max(t, 0.0)
         A = k1 + k2 * math.sin(w * tt)
-        A1 = k2 * w * math.cos(w * tt)
-        A2 = -k2 * w * w * math.sin(w * tt)
+        A1 = k2 * w * math.cos(w * tt)  # noqa: N806 (a' of the docstring)
+        A2 = -k2 * w * w * math.sin(w * tt)  # noqa: N806 (a'')
         e = math.exp(-ke * tt ** 3)
-        B, B1, B2 = 1.0 - e, 3 * ke * tt ** 2 * e, (6 * ke * tt - 9 * ke ** 2 * tt ** 4) * e
+        B, B1, B2 = (1.0 - e, 3 * ke * tt ** 2 * e,  # noqa: N806 (b, b', b'')
+                     (6 * ke * tt - 9 * ke ** 2 * tt ** 4) * e)
         q[i], v[i], a[i] = q0 + A * B, A1 * B + A * B1, A2 * B + 2 * A1 * B1 + A * B2
     return q, v, a
 
