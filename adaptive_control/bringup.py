@@ -30,8 +30,9 @@ then the controller and the recorder get SIGINT (the recorder closes the bag). W
 
 ``--composed`` runs plant and controller as one process (the ``composed`` executable,
 :mod:`adaptive_control.nodes.composed`): the same nodes and topics, no process boundary in
-the control loop (faster lock-step; ``benchmarks/bench_ros.py`` measures it). The per-node overrides (mode, duration, law) then go in a params file in the log
-directory, because a ``-p`` override would reach both nodes.
+the control loop (faster lock-step; ``benchmarks/bench_ros.py`` measures it). The per-node
+overrides (mode, duration, law) then go in a params file in the log directory, because a
+``-p`` override would reach both nodes.
 """
 from __future__ import annotations
 

@@ -61,7 +61,7 @@ class FilteredRegressor:
         self._Y_2 = np.zeros((n, p))
 
     def reset(self, q, q_dot) -> np.ndarray:
-        """Initial conditions at a first sample; returns ``Y_f`` (zero) there."""
+        """Set the initial conditions at a first sample; return ``Y_f`` (zero) there."""
         self._Y_1 = self.model.Y_1(q, q_dot)
         self._Y_2 = self.model.Y_2(q, q_dot)
         self.w_1 = self._Y_1.copy()

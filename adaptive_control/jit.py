@@ -30,7 +30,7 @@ _state: dict = {}
 
 
 def _numba():
-    """The numba module if it should be used (decided once per process), else ``None``."""
+    """Return the numba module if it should be used (decided once per process), else ``None``."""
     if 'numba' not in _state:
         choice = os.environ.get(JIT_ENV, 'auto').strip().lower() or 'auto'
         if choice not in ('auto', '0', '1'):
@@ -68,7 +68,7 @@ def compile_kernel(fn):
 # --- for kernel modules that exist only compiled (imported only when :func:`enabled`) -----------
 
 def njit(fn):
-    """Decorator: compile ``fn`` with numba (``nopython``, cached on disk, no GIL)."""
+    """Compile ``fn`` with numba (``nopython``, cached on disk, no GIL); a decorator."""
     import numba
     return numba.njit(cache=True, nogil=True)(fn)
 

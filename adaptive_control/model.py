@@ -65,7 +65,7 @@ class ArmParams:
 # --- dynamics --------------------------------------------------------------------------------
 
 def H(theta, q) -> np.ndarray:
-    """Inertia matrix ``H(q)`` (symmetric positive definite)."""
+    """Inertia matrix ``H`` at ``q`` (symmetric positive definite)."""
     c2 = math.cos(q[1])
     h11 = theta[0] + 2.0 * theta[1] * c2
     h12 = theta[2] + theta[1] * c2
@@ -73,7 +73,7 @@ def H(theta, q) -> np.ndarray:
 
 
 def C(theta, q, q_dot) -> np.ndarray:
-    """Coriolis/centrifugal matrix ``C(q, q_dot)``, Christoffel form (``H_dot - 2C`` skew)."""
+    """Coriolis/centrifugal matrix ``C`` at ``(q, q_dot)``: Christoffel, ``H_dot - 2C`` skew."""
     t2s2 = theta[1] * math.sin(q[1])
     return np.array([[-t2s2 * q_dot[1], -t2s2 * (q_dot[0] + q_dot[1])],
                      [t2s2 * q_dot[0], 0.0]])
@@ -86,7 +86,7 @@ def H_dot(theta, q, q_dot) -> np.ndarray:
 
 
 def g(theta, q) -> np.ndarray:
-    """Gravity torques ``g(q)``."""
+    """Gravity torques ``g`` at ``q``."""
     s12 = math.sin(q[0] + q[1])
     return np.array([theta[3] * math.sin(q[0]) + theta[4] * s12, theta[4] * s12])
 
@@ -264,7 +264,7 @@ def rk4_hold(theta, v_c: float, tau, h: float, n: int, q1: float, q2: float, v1:
 # --- regressors ------------------------------------------------------------------------------
 
 def Y(q, q_dot, q_r_dot, q_r_ddot, v_c: float, out: np.ndarray | None = None) -> np.ndarray:
-    """Control regressor ``Y_a = Y(q, q_dot, q_r_dot, q_r_ddot)`` of (27), 2 x 9.
+    """Control regressor ``Y_a`` of (27) at ``(q, q_dot, q_r_dot, q_r_ddot)``, 2 x 9.
 
     ``Y_a theta = H(q) q_r_ddot + C(q, q_dot) q_r_dot + D q_r_dot + f_c(q_dot) + g(q)``;
     with ``q_r = q`` it is the regressor of the model (1) itself. Coulomb friction uses the
@@ -298,7 +298,7 @@ def Y(q, q_dot, q_r_dot, q_r_ddot, v_c: float, out: np.ndarray | None = None) ->
 
 
 def Y_1(q, q_dot, out: np.ndarray | None = None) -> np.ndarray:
-    """Momentum regressor: ``Y_1(q, q_dot) theta = H(q) q_dot`` (SPEC 4)."""
+    """Momentum regressor ``Y_1``: ``Y_1 theta = H(q) q_dot`` (SPEC 4)."""
     v1, v2 = q_dot[0], q_dot[1]
     c2 = math.cos(q[1])
     if out is None:
@@ -468,7 +468,7 @@ class FilteredRegressor:
                             math.sin(q1 + q2), sgn_c(v1, v_c), sgn_c(v2, v_c))
 
     def reset(self, q, q_dot) -> np.ndarray:
-        """Initial conditions at a first sample: ``w_1 = Y_1``, ``w_2 = 0``, ``tau_f = 0``.
+        """Set the initial conditions at a first sample: ``w_1 = Y_1``, ``w_2 = 0``, ``tau_f = 0``.
 
         Returns ``Y_f`` (zero) at that sample.
         """
@@ -565,8 +565,10 @@ class FilteredRegressor:
 
 
 def _y12_entries(v1, v2, c2, s2, s1, s12, sg1, sg2):
-    """Non-zero entries of ``Y_1`` (5) and ``Y_2`` (8), with the arithmetic of :func:`Y_1`
-    and :func:`Y_2` (order of :attr:`FilteredRegressor.W1_ENTRIES`, ``W2_ENTRIES``).
+    """Return the non-zero entries of ``Y_1`` (5) and ``Y_2`` (8).
+
+    With the arithmetic of :func:`Y_1` and :func:`Y_2`, in the order of
+    :attr:`FilteredRegressor.W1_ENTRIES`, ``W2_ENTRIES``.
 
     Arguments: joint velocities, ``cos q2``, ``sin q2``, ``sin q1``, ``sin(q1 + q2)`` and the
     Coulomb signs ``sgn_c(v1)``, ``sgn_c(v2)``.

@@ -48,7 +48,7 @@ def config_dir() -> Path:
 
 
 def default_params_file() -> Path:
-    """The shipped file with the paper's Section IV values."""
+    """Return the shipped file with the paper's Section IV values."""
     return config_dir() / DEFAULT_FILE
 
 

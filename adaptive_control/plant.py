@@ -29,8 +29,11 @@ _kernel = None
 
 
 def integrator():
-    """The function that integrates one period: :func:`~adaptive_control.model.rk4_hold`,
-    numba-compiled when :func:`adaptive_control.jit.enabled` (decided once per process)."""
+    """Return the function that integrates one period.
+
+    That is :func:`~adaptive_control.model.rk4_hold`, numba-compiled when
+    :func:`adaptive_control.jit.enabled` (decided once per process).
+    """
     global _kernel
     if _kernel is None:
         kernel = jit.compile_kernel(rk4_hold) or rk4_hold
@@ -43,7 +46,7 @@ def integrator():
 
 
 def period_ns(rate_hz: float) -> int:
-    """Sampling period in integer nanoseconds."""
+    """Return the sampling period in integer nanoseconds."""
     if not rate_hz > 0.0:
         raise ValueError(f'rate must be > 0, got {rate_hz}')
     return int(round(NS_PER_S / rate_hz))
@@ -98,7 +101,7 @@ class Plant(_PlantInterface):
         self.theta = theta
 
     def apply(self, tau) -> np.ndarray:
-        """The torque that reaches the joints for a commanded ``tau`` (saturation)."""
+        """Return the torque that reaches the joints for a commanded ``tau`` (saturation)."""
         t1, t2 = self._saturated(tau)
         return np.array([t1, t2])
 

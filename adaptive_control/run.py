@@ -1,5 +1,6 @@
-"""One closed-loop run as arrays: what the simulator returns, a bag decodes to, and the
-comparison consumes.
+"""One closed-loop run as arrays.
+
+What the simulator returns, a bag decodes to, and the comparison consumes.
 
 Rows are controller samples; ``n`` joints, ``p`` parameters. ``tau`` is the commanded torque of
 each sample; ``tau_applied`` the torque the plant applied (after saturation). ``signals`` are

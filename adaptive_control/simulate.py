@@ -1,7 +1,6 @@
-"""Reference closed-loop simulator: an arm (any :class:`~adaptive_control.robots.RobotModel`)
-and one adaptive law, without ROS.
+"""Reference closed-loop simulator of an arm and one adaptive law, without ROS.
 
-Two modes:
+The arm is any :class:`~adaptive_control.robots.RobotModel`. Two modes:
 
 - **sampled** (default, the controller at ``rate`` Hz): exactly the protocol of the ROS graph
   in lock-step -- at sample ``k`` (stamp ``k * period_ns``) the law sees ``(q, q_dot)`` and the
@@ -43,7 +42,7 @@ from .trajectory import Trajectory
 
 
 def load_setup(params_file=None, robot: str = 'reyes_kelly'):
-    """Controller and plant parameters (flat dicts) from a params file over the defaults.
+    """Return the controller and plant parameters (flat dicts): a params file over the defaults.
 
     The defaults are ``config/paper.yaml`` for the paper's arm and ``config/arm.yaml`` (gains
     for any arm; bounds, trajectory and initial state from the model) for every other robot.
@@ -54,8 +53,11 @@ def load_setup(params_file=None, robot: str = 'reyes_kelly'):
 
 
 def setup_model(robot, params: dict):
-    """The robot model for ``robot`` (a name, a path or a RobotModel); for the paper's arm its
-    parameters come from ``params`` (``model.theta``, ``model.v_c``, ``tau_max``)."""
+    """Return the robot model for ``robot`` (a name, a path or a RobotModel).
+
+    For the paper's arm its parameters come from ``params`` (``model.theta``, ``model.v_c``,
+    ``tau_max``).
+    """
     from .robots import RobotModel, load
     from .robots.reyes_kelly import ReyesKelly
 

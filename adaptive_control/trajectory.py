@@ -191,7 +191,7 @@ class Trajectory:
                    w=w, k_e=k_e, q0=q0)
 
     def to_params(self) -> dict:
-        """The flat parameters :meth:`from_params` reads (degrees), e.g. for a params file."""
+        """Return the flat parameters :meth:`from_params` reads (degrees), e.g. for a file."""
         return {'trajectory.k1_deg': [math.degrees(v) for v in self.k1],
                 'trajectory.k2_deg': [math.degrees(v) for v in self.k2],
                 'trajectory.w': list(self.w), 'trajectory.k_e': list(self.k_e),
@@ -202,7 +202,7 @@ class Trajectory:
                     position_fraction: float = DEFAULT_POSITION_FRACTION,
                     velocity_fraction: float = DEFAULT_VELOCITY_FRACTION,
                     k_e: float = DEFAULT_K_E, w_scale: float = DEFAULT_W_SCALE) -> 'Trajectory':
-        """A trajectory for ``model`` derived from its joint limits, exciting every parameter.
+        """Return a trajectory for ``model``, from its joint limits, exciting every parameter.
 
         One sinusoid per joint about the middle of its range, with distinct incommensurate
         frequencies, so that the regressor sees every combination of joint motions (each
@@ -407,9 +407,11 @@ class Trajectory:
         return Reference(out[0], out[1], out[2])
 
     def _formulas(self, t, q, q_dot, q_ddot) -> None:
-        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` (a column of times, broadcast
-        against the joints) into the given arrays, in the order of operations of
-        :meth:`evaluate`."""
+        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` into the given arrays.
+
+        ``t`` is a column of times, broadcast against the joints; the order of operations is
+        that of :meth:`evaluate`.
+        """
         Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v  # noqa: N806 (arrays)
         t2 = t * t
         wt = W * t

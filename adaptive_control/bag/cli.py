@@ -36,7 +36,7 @@ def _stamp(ns: int) -> str:
 
 
 def format_info(summary: BagSummary, metadata_issues: list[str]) -> str:
-    """The human-readable ``bag info`` text."""
+    """Return the human-readable ``bag info`` text."""
     size = sum(f.stat().st_size for f in summary.files if f.exists())
     lines = [
         f'Files:             {", ".join(f.name for f in summary.files)}',

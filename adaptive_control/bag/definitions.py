@@ -161,7 +161,7 @@ def _full_text(root: str, fmt: str) -> str:
 
 @lru_cache(maxsize=None)
 def message_definition(type_name: str) -> MessageDefinition:
-    """The complete definition of ``type_name`` (``ros2msg``, else ``ros2idl``, else unknown).
+    """Return the full definition of ``type_name`` (``ros2msg``, else ``ros2idl``, else unknown).
 
     Never raises for a missing package: an unknown type gets encoding ``unknown`` and an empty
     text, as rosbag2 stores it (the bag stays writable, readers report it undecodable).
@@ -180,7 +180,7 @@ def message_definition(type_name: str) -> MessageDefinition:
 
 @lru_cache(maxsize=None)
 def type_hash(type_name: str) -> str:
-    """The ``RIHS01_...`` hash of ``type_name`` from its type description JSON, or ``''``."""
+    """Return the ``RIHS01_...`` hash of ``type_name`` from its type description JSON, or ``''``."""
     try:
         pkg, ns, name = split_type(type_name)
     except ValueError:

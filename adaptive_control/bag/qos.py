@@ -59,7 +59,7 @@ def profile(history: str = 'keep_last', depth: int = 10, reliability: str = 'rel
             deadline_ns: int = INFINITE_NS, lifespan_ns: int = INFINITE_NS,
             liveliness_lease_ns: int = INFINITE_NS,
             avoid_ros_namespace_conventions: bool = False) -> dict:
-    """A profile dict in rosbag2's field order."""
+    """Return a profile dict in rosbag2's field order."""
     return {
         'history': history, 'depth': int(depth), 'reliability': reliability,
         'durability': durability, 'deadline': duration(deadline_ns),
@@ -70,7 +70,10 @@ def profile(history: str = 'keep_last', depth: int = 10, reliability: str = 'rel
 
 
 def normalize(p: dict) -> dict:
-    """A profile from metadata of any version (integer or string policies) in version 9 form."""
+    """Return a profile from metadata of any version in version 9 form.
+
+    The metadata's policies may be integers or strings.
+    """
     out = profile()
     for key, names in _POLICIES.items():
         value = p.get(key, out[key])
@@ -86,7 +89,7 @@ def normalize(p: dict) -> dict:
 
 
 def dump(profiles: Iterable[dict]) -> str:
-    """The MCAP channel metadata string: the profiles as a YAML sequence."""
+    """Return the MCAP channel metadata string: the profiles as a YAML sequence."""
     profiles = [normalize(p) for p in profiles]
     if not profiles:
         return ''
@@ -123,7 +126,7 @@ def from_rclpy(qos) -> dict:
 
 
 def to_rclpy(p: dict, min_depth: int = 100):
-    """A publisher QoS offering what ``p`` recorded (history KEEP_LAST >= ``min_depth``).
+    """Return a publisher QoS offering what ``p`` recorded (history KEEP_LAST >= ``min_depth``).
 
     History does not affect compatibility, so it is always KEEP_LAST (rosbag2 does the same);
     unknown policies fall back to the ROS defaults (reliable, volatile, automatic).

@@ -401,7 +401,7 @@ class BagReader:
 
 
 def message_class(type_name: str):
-    """The installed Python class of ``pkg/msg/Type`` (ImportError/AttributeError if none)."""
+    """Return the installed Python class of ``pkg/msg/Type`` (else ImportError/AttributeError)."""
     from .definitions import split_type
     pkg, ns, name = split_type(type_name)
     module = importlib.import_module(f'{pkg}.{ns}')

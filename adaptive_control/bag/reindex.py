@@ -23,7 +23,7 @@ from .writer import BagError
 
 def metadata_from_summary(summary: BagSummary, custom_data: dict | None = None,
                           ros_distro: str = '') -> BagMetadata:
-    """A :class:`BagMetadata` describing exactly what ``summary`` counted."""
+    """Return a :class:`BagMetadata` describing exactly what ``summary`` counted."""
     topics = [TopicMetadata(name=t.name, type=t.type, serialization_format=t.serialization_format,
                             offered_qos_profiles=t.offered_qos_profiles,
                             type_description_hash=t.type_description_hash,

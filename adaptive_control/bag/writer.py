@@ -234,7 +234,7 @@ class BagWriter:
 
     @property
     def topics(self) -> dict[str, TopicMetadata]:
-        """Registered topics (metadata without counts)."""
+        """Return the registered topics, as metadata without counts."""
         return dict(self._topics)
 
     def add_topic(self, name: str, type_name: str, offered_qos_profiles: Iterable[dict] = (),

@@ -89,7 +89,7 @@ class BagError(ValueError):
 # --- files ------------------------------------------------------------------------------------
 
 def bag_files(bag: str | Path) -> list[Path]:
-    """The ``.mcap`` file(s) of a bag directory (``metadata.yaml`` order), or ``[bag]``."""
+    """Return the ``.mcap`` file(s) of a bag directory (``metadata.yaml`` order), or ``[bag]``."""
     bag = Path(bag)
     if bag.is_file():
         return [bag]
@@ -119,8 +119,10 @@ def read_metadata_yaml(bag: Path) -> dict | None:
 
 
 def _read(path: Path, topics: list[str], notes: list[str]) -> tuple[dict[str, list], bool]:
-    """``{topic: [(log ns, message), ...]}`` in file order, and whether the file was read to
-    the end; damage (truncation, an undecodable message) ends the reading with a note."""
+    """Return ``{topic: [(log ns, message), ...]}`` in file order, and whether all was read.
+
+    Damage (truncation, an undecodable message) ends the reading with a note.
+    """
     out: dict[str, list] = defaultdict(list)
     with open(path, 'rb') as f:
         try:
@@ -254,7 +256,7 @@ def _numeric(v: str) -> float | None:
 
 
 def _diagnostics(msgs: list, notes: list[str]) -> tuple[dict, str | None]:
-    """Controller timing from ``diagnostic_msgs/DiagnosticArray`` messages, and its law.
+    """Return the controller timing and law from ``diagnostic_msgs/DiagnosticArray`` messages.
 
     Statuses whose name or hardware id contains ``controller``; numeric key-values only.
     Counters (e.g. ``deadline_misses``) take the last message's value; per-window statistics

@@ -99,7 +99,7 @@ DEFAULT_TIMES = (1, 2, 5, 10)
 
 
 def _num(x: Any) -> float | None:
-    """A finite Python float, or None."""
+    """Return a finite Python float, or None."""
     try:
         v = float(x)
     except (TypeError, ValueError):
@@ -227,7 +227,7 @@ def _stability(run: Run, bound: float) -> tuple[bool, float | None]:
 def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAULT_TIMES,
             eps1: float = 0.01, rho1: float = 2.5, gamma: Sequence[float] = (0.1, 0.1),
             hf_cutoff: float = 50.0, q_tilde_bound: float = math.pi) -> dict:
-    """The summary metrics of one run as a flat, JSON-able dict (see the module docstring).
+    """Return the summary metrics of one run as a flat, JSON-able dict (see the module docstring).
 
     Parameters
     ----------

@@ -155,7 +155,7 @@ def _panel(ax, styles: _Styles, series: Sequence[np.ndarray], ylabel: str, title
 
 
 def _handles(ax, n: int) -> list:
-    """The run lines of ``ax`` in run order (``_panel`` draws them in reverse)."""
+    """Return the run lines of ``ax`` in run order (``_panel`` draws them in reverse)."""
     return list(reversed(ax.lines[:n]))
 
 
@@ -204,8 +204,10 @@ def _letter(i: int) -> str:
 
 
 def _columns(n_slots: int) -> int:
-    """Grid columns for ``n_slots`` panels: 2 up to 4 slots, 3 up to 6, then 4 (more than
-    20: about the square root)."""
+    """Return the number of grid columns for ``n_slots`` panels.
+
+    2 up to 4 slots, 3 up to 6, then 4 (more than 20: about the square root).
+    """
     if n_slots <= 4:
         return 2
     if n_slots <= 6:
@@ -242,7 +244,7 @@ def _theta_tilde_panel(ax, st: _Styles, runs: Sequence[Run], radius: float,
 
 def make_fig1(runs: Sequence[Run], *, labels: Sequence[str] | None = None,
               S_radius: float | None = None, transient: float | None = 2.0) -> Figure:
-    """The paper's Fig. 1 and more, laws overlaid (see the module docstring).
+    """Return the paper's Fig. 1 and more, laws overlaid (see the module docstring).
 
     Two joints, rows: tracking errors; velocity errors; ||theta_tilde|| (log) and ||q_tilde||
     (log); commanded torques; applied torques (after saturation). Any other joint count
@@ -396,7 +398,7 @@ def make_fig1_joints(runs: Sequence[Run], *, labels: Sequence[str] | None = None
 
 
 def _param_units(run: Run) -> tuple[str, ...]:
-    """The run's parameter units; unknown: the two-link arm's for 9 parameters, else ''."""
+    """Return the run's parameter units; unknown: the two-link arm's for 9 parameters, else ''."""
     if run.param_units is not None:
         return tuple(run.param_units)
     p = np.asarray(run.theta_hat).shape[1]

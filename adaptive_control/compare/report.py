@@ -38,7 +38,7 @@ FILES = ('report.md', 'metrics.csv', 'metrics.json', 'fig1.png', 'theta_hat.png'
 
 def load_run(path: str | Path, plant_params: Mapping[str, Any] | None = None,
              law: str | None = None) -> Run:
-    """A run from a ``.npz`` file or a bag (directory or ``.mcap``)."""
+    """Return a run from a ``.npz`` file or a bag (directory or ``.mcap``)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f'input not found: {path}')
@@ -81,8 +81,11 @@ def load_runs(paths: Sequence[str | Path], plant_params: Mapping[str, Any] | Non
 
 
 def node_params(path: str | Path | None, node: str) -> dict:
-    """``merged_params(path, node)``, or the shipped defaults if the file has no section
-    for ``node`` (a file may configure only the controller, or only the plant)."""
+    """Return ``merged_params(path, node)``, or the shipped defaults.
+
+    The defaults if the file has no section for ``node`` (a file may configure only the
+    controller, or only the plant).
+    """
     if path is not None:
         p = Path(path)
         if not p.is_file():

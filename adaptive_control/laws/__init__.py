@@ -25,9 +25,11 @@ _CLASSES = {'arteaga_tang': 'ArteagaTang', 'yao_tomizuka': 'YaoTomizuka', 'tomei
 
 
 def law_class(name: str, model=None) -> type[AdaptiveLaw]:
-    """The class implementing law ``name`` for ``model``: the canonical form, or the law's
-    fast path for this model where there is one (the two-link Arteaga-Tang step; compiled when
-    the kernels are, :mod:`adaptive_control.jit`)."""
+    """Return the class implementing law ``name`` for ``model``.
+
+    The canonical form, or the law's fast path for this model where there is one (the two-link
+    Arteaga-Tang step; compiled when the kernels are, :mod:`adaptive_control.jit`).
+    """
     if name not in _CLASSES:
         raise ValueError(f"parameter 'law': unknown law {name!r}; choose one of "
                          + ', '.join(LAW_NAMES))
@@ -44,8 +46,10 @@ def _is_two_link(model) -> bool:
 
 
 def make_law(name: str, params: dict, model=None) -> AdaptiveLaw:
-    """Build law ``name`` from flat parameters (``K_p``, ``Lambda``, ``<name>.*``, ...) for
-    ``model`` (default: the closed-form two-link arm of ``params``' ``model.*``)."""
+    """Build law ``name`` for ``model`` from flat parameters (``K_p``, ``Lambda``, ``<name>.*``).
+
+    ``model`` defaults to the closed-form two-link arm of ``params``' ``model.*``.
+    """
     model = default_model(params) if model is None else model
     return law_class(name, model).from_params(params, model)
 

@@ -214,9 +214,12 @@ def bounded_step(theta_hat: np.ndarray, nominal: np.ndarray, g: ArteagaTangGains
 
 
 def lambda_min(P: np.ndarray) -> float:
-    """Smallest eigenvalue of the symmetric matrix ``P``: LAPACK ``dsyevr`` for the first
-    eigenvalue only (what ``scipy.linalg.eigh(P, eigvals_only=True, subset_by_index=[0, 0])``
-    calls, without its wrapper)."""
+    """Return the smallest eigenvalue of the symmetric matrix ``P``.
+
+    LAPACK ``dsyevr`` for the first eigenvalue only (what
+    ``scipy.linalg.eigh(P, eigvals_only=True, subset_by_index=[0, 0])`` calls, without its
+    wrapper).
+    """
     p = P.shape[0]
     lwork, liwork = _evr_work(p)
     w, _, _, _, info = lapack.dsyevr(P, 0, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
@@ -226,8 +229,10 @@ def lambda_min(P: np.ndarray) -> float:
 
 
 def solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``A^-1 b`` for a symmetric positive definite ``A``, by Cholesky (LAPACK ``dposv``, the
-    routine behind ``scipy.linalg.cho_factor`` and ``cho_solve``)."""
+    """Return ``A^-1 b`` for a symmetric positive definite ``A``, by Cholesky.
+
+    LAPACK ``dposv``, the routine behind ``scipy.linalg.cho_factor`` and ``cho_solve``.
+    """
     _, x, info = lapack.dposv(A, b, 0, 0, 0)
     if info != 0:
         raise LinAlgError(f'{info}-th leading minor of Gamma + T rho P is not positive '

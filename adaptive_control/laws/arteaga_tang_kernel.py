@@ -1,8 +1,8 @@
 """One sampled step of the Arteaga-Tang law as a kernel that numba compiles (dt > 0).
 
-This is :meth:`adaptive_control.laws.arteaga_tang_two_link.ArteagaTangTwoLink.update` (items 1-4 of that
-module's docstring, then the torque (3) and the signals) written with scalars and explicit
-loops over preallocated arrays, so that numba compiles it to machine code
+This is :meth:`adaptive_control.laws.arteaga_tang_two_link.ArteagaTangTwoLink.update` (items
+1-4 of that module's docstring, then the torque (3) and the signals) written with scalars and
+explicit loops over preallocated arrays, so that numba compiles it to machine code
 (:mod:`adaptive_control.jit`). Every operation that feeds ``tau``, ``theta_hat``, ``Z``, ``r``,
 ``Y_f`` and ``tau_f`` is the floating-point operation of the Python form, in the same order,
 with the same LAPACK routines (``dsyevr``, ``dposv``) called with the same arguments: the two

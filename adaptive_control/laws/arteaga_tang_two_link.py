@@ -326,8 +326,10 @@ class ArteagaTangTwoLink(ArteagaTang):
         return tau.copy()
 
     def _lambda_min(self, P: np.ndarray) -> float:
-        """``lambda_min(P)`` by LAPACK ``dsyevr`` (the driver of ``scipy.linalg.eigvalsh``
-        with ``subset_by_index=[0, 0]``), called directly."""
+        """Return ``lambda_min(P)`` by a direct call of LAPACK ``dsyevr``.
+
+        That is the driver of ``scipy.linalg.eigvalsh`` with ``subset_by_index=[0, 0]``.
+        """
         lwork, liwork = self._evr_lwork
         w, _, _, _, info = _dsyevr(P, 0, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
         if info != 0:
@@ -384,8 +386,10 @@ class ArteagaTangTwoLink(ArteagaTang):
 
 
 def _array_property(array: str, start: int, stop: int | None = None, kind=None):
-    """An attribute stored in the float array ``self.<array>``: entries ``start:stop`` as a
-    list, or (``stop`` None) entry ``start`` converted by ``kind``."""
+    """Return an attribute stored in the float array ``self.<array>``.
+
+    Entries ``start:stop`` as a list, or (``stop`` None) entry ``start`` converted by ``kind``.
+    """
     if stop is None:
         def get(self):
             return kind(getattr(self, array)[start])
@@ -491,8 +495,10 @@ class ArteagaTangCompiled(ArteagaTangTwoLink):
         self._dt_key = None
 
     def _set_period(self, dt: float) -> None:
-        """Hold weights of the filters and of ``Z``, ``r`` for period ``dt`` (as the Python
-        form computes them)."""
+        """Set the hold weights of the filters and of ``Z``, ``r`` for period ``dt``.
+
+        They are computed as the Python form computes them.
+        """
         k, sc, lf = self._kernel, self._scal, self.filt.lambda_f
         e, w0, w1 = hold_weights(lf, dt)
         sc[k.SC_LF] = lf
@@ -539,9 +545,11 @@ class ArteagaTangCompiled(ArteagaTangTwoLink):
 
 
 def compiled_class():
-    """:class:`ArteagaTangCompiled` when the kernels are compiled in this process
-    (:func:`adaptive_control.jit.enabled`), else ``None``; a kernel that cannot be built
-    gives a warning and ``None`` (the Python form is used)."""
+    """Return :class:`ArteagaTangCompiled` if the kernels are compiled, else ``None``.
+
+    Compiled in this process (:func:`adaptive_control.jit.enabled`); a kernel that cannot be
+    built gives a warning and ``None`` (the Python form is used).
+    """
     from .. import jit
 
     if not jit.enabled():
@@ -577,8 +585,11 @@ def _compile_now() -> None:
 
 
 def _lapack_buffers(kernel):
-    """``(chars, iw, fw)`` of the kernel (layout in its module docstring), with the LAPACK
-    arguments :meth:`ArteagaTangTwoLink._lambda_min` and the ``dposv`` call of the Python form use."""
+    """Return the kernel's ``(chars, iw, fw)`` (layout in its module docstring).
+
+    They hold the LAPACK arguments that :meth:`ArteagaTangTwoLink._lambda_min` and the
+    ``dposv`` call of the Python form use.
+    """
     lwork, liwork = (int(v) for v in lapack.dsyevr_lwork(N_PARAMS, 1)[:2])
     n_iw, n_fw = kernel.work_sizes(lwork, liwork)
     iw = np.zeros(n_iw, dtype=np.int32)
@@ -589,8 +600,10 @@ def _lapack_buffers(kernel):
 
 
 def _vec2(x):
-    """``x`` as a float64 array of shape (2,), or ``None`` if it is not one (any strides: the
-    kernel is compiled for them too)."""
+    """Return ``x`` as a float64 array of shape (2,), or ``None`` if it is not one.
+
+    Any strides: the kernel is compiled for them too.
+    """
     if x.__class__ is not np.ndarray or x.dtype is not _F64:
         try:
             x = np.asarray(x, dtype=float)
@@ -613,7 +626,7 @@ _dist = math.dist
 
 
 def _pair(x):
-    """A 2-vector (array or sequence) as two Python floats."""
+    """Return a 2-vector (array or sequence) as two Python floats."""
     if x.__class__ is np.ndarray and x.dtype is _F64:
         a, b = x.tolist()
     else:

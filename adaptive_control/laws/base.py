@@ -33,8 +33,10 @@ from ..trajectory import Reference
 
 
 def default_model(p: dict):
-    """The arm a law is built for when none is given: the paper's two-link arm, with
-    ``model.theta``, ``model.v_c``, ``tau_max`` from ``p`` (SPEC 2)."""
+    """Return the arm a law is built for when none is given: the paper's two-link arm.
+
+    Its ``model.theta``, ``model.v_c`` and ``tau_max`` come from ``p`` (SPEC 2).
+    """
     from ..robots.reyes_kelly import ReyesKelly
     return ReyesKelly.from_params(p)
 
@@ -45,9 +47,11 @@ def per_joint(prefix: str, n: int) -> tuple[str, ...]:
 
 
 def vector(p: dict, name: str, length: int, default=None, **checks) -> np.ndarray:
-    """Parameter ``name`` as a checked float vector of ``length``; a number (not a list) is
-    repeated (``K_p: 100.0`` means 100 on every joint); ``default`` (an array) when it is
-    absent, else a ValueError naming the missing parameter."""
+    """Return parameter ``name`` as a checked float vector of ``length``.
+
+    A number (not a list) is repeated (``K_p: 100.0`` means 100 on every joint); ``default``
+    (an array) when it is absent, else a ValueError naming the missing parameter.
+    """
     if name not in p and default is not None:
         value = default
     else:
@@ -84,8 +88,10 @@ class CommonGains:
 
     @classmethod
     def from_params(cls, p: dict, model=None) -> 'CommonGains':
-        """From flat parameters ``K_p``, ``Lambda`` (n values or one), ``gamma0`` (p or one),
-        ``theta_hat0``, ``bounds.m``, ``bounds.M`` (p values) for ``model``.
+        """Build the common gains for ``model`` from flat parameters.
+
+        The parameters: ``K_p``, ``Lambda`` (n values or one), ``gamma0`` (p or one),
+        ``theta_hat0``, ``bounds.m``, ``bounds.M`` (p values).
 
         Defaults where a parameter is absent: the model's bounds ``model.m``, ``model.M`` and
         ``theta_hat0 = 0`` clipped into them (the paper starts at ``m = 0``). Without ``K_p``,
@@ -157,8 +163,10 @@ class AdaptiveLaw(ABC):
     @classmethod
     @abstractmethod
     def from_params(cls, p: dict, model=None) -> 'AdaptiveLaw':
-        """Build from flat ROS-style parameters for ``model`` (default:
-        :func:`default_model`); ``ValueError`` names a bad parameter."""
+        """Build from flat ROS-style parameters for ``model`` (default: :func:`default_model`).
+
+        A ``ValueError`` names a bad parameter.
+        """
 
     @abstractmethod
     def configure(self, p: dict) -> None:
@@ -180,7 +188,7 @@ class AdaptiveLaw(ABC):
         return self._tau.copy()
 
     def signals(self) -> np.ndarray:
-        """Internal signals of the last update, ordered as :attr:`signal_names` (a copy)."""
+        """Return a copy of the last update's internal signals, ordered as :attr:`signal_names`."""
         return self._signals.copy()
 
     def signal_dict(self) -> dict[str, float]:
@@ -214,7 +222,7 @@ class AdaptiveLaw(ABC):
     # --- continuous time (reference simulator) ----------------------------------------------
     @abstractmethod
     def ct_initial(self, q, q_dot) -> np.ndarray:
-        """Initial continuous-time state vector (``theta_hat`` first, then the law's own)."""
+        """Return the initial continuous-time state (``theta_hat`` first, then the law's own)."""
 
     @abstractmethod
     def ct_rhs(self, t: float, x: np.ndarray, q, q_dot, ref: Reference,

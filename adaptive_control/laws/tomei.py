@@ -117,14 +117,13 @@ class Tomei(AdaptiveLaw):
 
     @classmethod
     def from_params(cls, p: dict, model=None) -> 'Tomei':
-        """From flat parameters: the common gains, ``tomei.k_s``, ``tomei.k_y`` and
-        ``tomei.eps``."""
+        """Build from flat parameters: the common gains, ``tomei.k_s``, ``.k_y`` and ``.eps``."""
         model = default_model(p) if model is None else model
         common, k_s, k_y, eps = cls._validate(p, model)
         return cls(common, model, k_s, k_y, eps)
 
     def configure(self, p: dict) -> None:
-        """New gains from flat parameters; ``theta_hat`` is kept.
+        """Set new gains from flat parameters; ``theta_hat`` is kept.
 
         Everything is validated before anything changes. If the ball shrinks below the
         current estimate, the estimate is projected onto it.

@@ -63,8 +63,10 @@ NORMS = ('fro', '2')
 
 
 def matrix_norm(Y_a: np.ndarray, kind: str) -> float:
-    """``||Y_a||``: Frobenius (``'fro'``) or spectral (``'2'``, the largest singular value)
-    norm of an n x p matrix."""
+    """Return ``||Y_a||`` of an n x p matrix: Frobenius (``'fro'``) or spectral (``'2'``).
+
+    The spectral norm is the largest singular value.
+    """
     if kind == 'fro':
         return math.sqrt(float(np.vdot(Y_a, Y_a)))
     return float(np.linalg.norm(Y_a, 2))
@@ -126,14 +128,17 @@ class YaoTomizuka(AdaptiveLaw):
 
     @classmethod
     def from_params(cls, p: dict, model=None) -> 'YaoTomizuka':
-        """From flat parameters: the common gains, ``yao_tomizuka.delta``,
-        ``yao_tomizuka.eps`` and ``yao_tomizuka.norm`` (default ``fro``)."""
+        """Build from flat parameters: the common gains and ``yao_tomizuka.*``.
+
+        That is ``yao_tomizuka.delta``, ``yao_tomizuka.eps`` and ``yao_tomizuka.norm``
+        (default ``fro``).
+        """
         model = default_model(p) if model is None else model
         common, delta, eps, norm = cls._validate(p, model)
         return cls(common, model, delta, eps, norm)
 
     def configure(self, p: dict) -> None:
-        """New gains from flat parameters; ``theta_hat`` and ``z`` are kept.
+        """Set new gains from flat parameters; ``theta_hat`` and ``z`` are kept.
 
         Everything is validated before anything changes. If the bounds change, the current
         estimate is projected onto the new box (the invariant of (29)).
@@ -169,7 +174,7 @@ class YaoTomizuka(AdaptiveLaw):
         np.minimum(theta_hat, self.common.M, out=theta_hat)
 
     def _n_at_bound(self, theta_hat) -> int:
-        """Number of components of ``theta_hat`` at (or beyond) a bound."""
+        """Return the number of components of ``theta_hat`` at (or beyond) a bound."""
         return sum(1 for x, lo, hi in zip(theta_hat.tolist(), self._m, self._M)
                    if x <= lo or x >= hi)
 

@@ -18,8 +18,10 @@ PLANT_KINDS = ('builtin', 'pinocchio', 'mujoco')
 
 
 def _urdf_model(model):
-    """``model`` itself if it is a URDF model, else a URDF model of the same arm (its
-    shipped URDF), with the same joint names and Coulomb regularisation."""
+    """Return ``model`` if it is a URDF model, else a URDF model of the same arm.
+
+    The latter from its shipped URDF, with the same joint names and Coulomb regularisation.
+    """
     from ..robots.urdf import UrdfModel
 
     if isinstance(model, UrdfModel):
@@ -32,7 +34,7 @@ def _urdf_model(model):
 
 def make_plant(kind: str, model, q0=None, q_dot0=None, substeps: int = 10,
                saturate: bool = True) -> Plant:
-    """A plant of ``kind`` (:data:`PLANT_KINDS`) for the arm ``model`` (a RobotModel).
+    """Return a plant of ``kind`` (:data:`PLANT_KINDS`) for the arm ``model`` (a RobotModel).
 
     ``q0``, ``q_dot0`` default to zeros; ``substeps`` integration steps per period.
     """

@@ -16,8 +16,10 @@ import numpy as np
 
 
 def saturate(tau, tau_max) -> np.ndarray:
-    """``clip(tau, -tau_max, tau_max)`` element-wise (``np.clip`` semantics: NaN passes, an
-    infinite limit does not clip)."""
+    """Return ``clip(tau, -tau_max, tau_max)`` element-wise.
+
+    ``np.clip`` semantics: NaN passes, an infinite limit does not clip.
+    """
     tau_max = np.asarray(tau_max, dtype=float)
     return np.clip(np.asarray(tau, dtype=float), -tau_max, tau_max)
 
@@ -65,7 +67,7 @@ class Plant(ABC):
         self.tau_applied = np.zeros(self.n)
 
     def apply(self, tau) -> np.ndarray:
-        """The torque that reaches the joints for a commanded ``tau`` (saturation)."""
+        """Return the torque that reaches the joints for a commanded ``tau`` (saturation)."""
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise ValueError(f'torque: expected {self.n} values, got shape {tau.shape}')

@@ -13,8 +13,9 @@ from .base import Plant
 
 
 class RigidPlant(Plant):
-    """Classical RK4 of ``q_ddot = model.forward_dynamics(q, q_dot, tau)``, ``substeps`` steps
-    per period.
+    """A plant integrated by classical RK4, ``substeps`` steps per period.
+
+    The dynamics: ``q_ddot = model.forward_dynamics(q, q_dot, tau)``.
 
     The smooth Coulomb term ``tanh(v / v_c)`` makes the arm stiff near ``v = 0``
     (eigenvalue about ``f_c / (v_c H_min)``); RK4 needs ``h`` times that below 2.78, hence the

@@ -30,8 +30,9 @@ def shipped_urdf(name: str) -> Path:
 
 
 def load(name_or_path: str | os.PathLike, **options) -> RobotModel:
-    """The robot model ``name_or_path``: a name of :data:`ROBOT_NAMES`, a URDF file, or URDF
-    text (starting with ``<``).
+    """Return the robot model ``name_or_path``.
+
+    That is a name of :data:`ROBOT_NAMES`, a URDF file, or URDF text (starting with ``<``).
 
     Raises
     ------

@@ -113,9 +113,11 @@ class RobotModel(ABC):
 
     @property
     def home(self) -> np.ndarray:
-        """A reference posture: the middle of each joint's range (0 where a limit is
-        infinite). The default trajectory moves around it; default gains are scaled by the
-        inertia there."""
+        """A reference posture: the middle of each joint's range.
+
+        0 where a limit is infinite. The default trajectory moves around it; default gains are
+        scaled by the inertia there.
+        """
         lo, hi = self.limits.lower, self.limits.upper
         finite = np.isfinite(lo) & np.isfinite(hi)
         return np.where(finite, 0.5 * (np.where(finite, lo, 0.0) + np.where(finite, hi, 0.0)),
@@ -129,8 +131,11 @@ class RobotModel(ABC):
     # --- regressors ------------------------------------------------------------------------
     @abstractmethod
     def Y_a(self, q, q_dot, q_r_dot, q_r_ddot) -> np.ndarray:
-        """Control regressor (27), n x p: ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot +
-        D q_r_dot + f_c(q_dot) + g(q)``. Coulomb friction uses the measured ``q_dot``."""
+        """Control regressor (27), n x p.
+
+        ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot + D q_r_dot + f_c(q_dot) + g(q)``.
+        Coulomb friction uses the measured ``q_dot``.
+        """
 
     @abstractmethod
     def Y_1(self, q, q_dot) -> np.ndarray:
@@ -138,29 +143,36 @@ class RobotModel(ABC):
 
     @abstractmethod
     def Y_2(self, q, q_dot) -> np.ndarray:
-        """Acceleration-free remainder, n x p:
-        ``Y_2 theta = -C(q, q_dot)^T q_dot + D q_dot + f_c(q_dot) + g(q)``."""
+        """Acceleration-free remainder, n x p.
+
+        ``Y_2 theta = -C(q, q_dot)^T q_dot + D q_dot + f_c(q_dot) + g(q)``.
+        """
 
     # --- dynamics of the model's own arm ---------------------------------------------------
     @abstractmethod
     def forward_dynamics(self, q, q_dot, tau) -> np.ndarray:
-        """Joint accelerations of the arm the model describes (nominal ``theta``) under the
-        applied torque ``tau`` (no saturation here: plants saturate)."""
+        """Return the joint accelerations under the applied torque ``tau``.
+
+        Of the arm the model describes (nominal ``theta``); no saturation here: plants
+        saturate.
+        """
 
     def inverse_dynamics(self, q, q_dot, q_ddot, theta=None) -> np.ndarray:
-        """``tau = H q_ddot + C q_dot + D q_dot + f_c(q_dot) + g(q)`` (``Y_a`` with
-        ``q_r = q``) for ``theta`` (default: the nominal one)."""
+        """Return ``tau = H q_ddot + C q_dot + D q_dot + f_c(q_dot) + g(q)`` for ``theta``.
+
+        That is ``Y_a`` with ``q_r = q``; ``theta`` defaults to the nominal one.
+        """
         th = self.theta if theta is None else np.asarray(theta, dtype=float)
         return self.Y_a(q, q_dot, q_dot, q_ddot) @ th
 
     def H(self, q, theta=None) -> np.ndarray:
-        """Inertia matrix ``H(q)`` from :meth:`Y_1` (column j is ``Y_1(q, e_j) theta``)."""
+        """Inertia matrix ``H`` at ``q`` from :meth:`Y_1` (column j is ``Y_1(q, e_j) theta``)."""
         th = self.theta if theta is None else np.asarray(theta, dtype=float)
         eye = np.eye(self.n)
         return np.column_stack([self.Y_1(q, eye[j]) @ th for j in range(self.n)])
 
     def g(self, q, theta=None) -> np.ndarray:
-        """Gravity torques ``g(q)`` (``Y_2`` at rest)."""
+        """Gravity torques ``g`` at ``q`` (``Y_2`` at rest)."""
         th = self.theta if theta is None else np.asarray(theta, dtype=float)
         return self.Y_2(q, np.zeros(self.n)) @ th
 

@@ -59,8 +59,10 @@ class ReyesKelly(RobotModel):
 
     @classmethod
     def from_params(cls, p: dict) -> 'ReyesKelly':
-        """From flat parameters ``model.theta``, ``model.v_c``, ``tau_max``, ``joint_names``
-        (the ``/**`` section of ``config/paper.yaml``); absent ones take the defaults."""
+        """Build from flat parameters ``model.theta``, ``model.v_c``, ``tau_max``, ``joint_names``.
+
+        These are the ``/**`` section of ``config/paper.yaml``; absent ones take the defaults.
+        """
         return cls(p.get('model.theta', THETA), p.get('model.v_c', 1e-3),
                    p.get('tau_max', TAU_MAX), p.get('joint_names', ('joint1', 'joint2')))
 

@@ -168,8 +168,11 @@ def _float_attr(elem, attr, where, default=None):
 
 
 def _check_inertial(link, where):
-    """Mass and inertia of a link's ``<inertial>``: mass > 0, inertia positive definite and
-    its principal moments satisfying the triangle inequality (as MuJoCo requires)."""
+    """Check the mass and inertia of a link's ``<inertial>``.
+
+    Mass > 0, inertia positive definite and its principal moments satisfying the triangle
+    inequality (as MuJoCo requires).
+    """
     inertial = link.find('inertial')
     if inertial is None:
         return
@@ -298,8 +301,10 @@ def _parse(text: str, source: str):
 
 
 def _build_pinocchio(text: str, source: str) -> pin.Model:
-    """``pinocchio.buildModelFromXML`` with its C++ messages (printed by urdfdom on stderr)
-    caught and put into a ValueError naming ``source``."""
+    """Call ``pinocchio.buildModelFromXML``, its C++ messages caught.
+
+    The messages (printed by urdfdom on stderr) go into a ValueError naming ``source``.
+    """
     with tempfile.TemporaryFile(mode='w+b') as err:
         saved = os.dup(2)
         try:
@@ -551,7 +556,7 @@ class UrdfModel(RobotModel):
     # --- construction ---------------------------------------------------------------------
     @classmethod
     def from_file(cls, path, **options) -> 'UrdfModel':
-        """The model of the URDF file ``path``; options as for :class:`UrdfModel`."""
+        """Return the model of the URDF file ``path``; options as for :class:`UrdfModel`."""
         p = Path(path).expanduser()
         try:
             text = p.read_text(encoding='utf-8')
@@ -563,8 +568,10 @@ class UrdfModel(RobotModel):
 
     @classmethod
     def from_string(cls, xml: str, **options) -> 'UrdfModel':
-        """The model of the URDF text ``xml`` (the ``robot_description`` convention); errors
-        name the source ``'<string>'``; options as for :class:`UrdfModel`."""
+        """Return the model of the URDF text ``xml`` (the ``robot_description`` convention).
+
+        Errors name the source ``'<string>'``; options as for :class:`UrdfModel`.
+        """
         if not isinstance(xml, str):
             raise ValueError(f'<string>: the URDF must be text, got {type(xml).__name__}')
         return cls(xml, source='<string>', **options)
@@ -583,8 +590,10 @@ class UrdfModel(RobotModel):
         return new
 
     def _sample_states(self, rng, count):
-        """``count`` random ``(q, q_dot, q_r_dot, q_r_ddot)``: ``q`` in the position limits
-        (``[-pi, pi]`` where infinite), the rest standard normal."""
+        """Return ``count`` random ``(q, q_dot, q_r_dot, q_r_ddot)``.
+
+        ``q`` in the position limits (``[-pi, pi]`` where infinite), the rest standard normal.
+        """
         lo = np.where(np.isfinite(self.limits.lower), self.limits.lower, -math.pi)
         hi = np.where(np.isfinite(self.limits.upper), self.limits.upper, math.pi)
         n = self.n
@@ -592,8 +601,10 @@ class UrdfModel(RobotModel):
                  rng.standard_normal(n)) for _ in range(count)]
 
     def _reduce(self, cand, rng):
-        """Base parameters (module docstring, steps 1-6): sets ``ind``, ``dep``, ``K``,
-        ``reduction``; checks ``H(q)`` on the way."""
+        """Reduce to the base parameters (module docstring, steps 1-6).
+
+        Sets ``ind``, ``dep``, ``K``, ``reduction``; checks ``H(q)`` on the way.
+        """
         src = self.source
         states = self._sample_states(rng, self.n_samples)
         rows = []
@@ -670,8 +681,10 @@ class UrdfModel(RobotModel):
 
     # --- Pinocchio configuration ----------------------------------------------------------
     def pin_configuration(self, q) -> np.ndarray:
-        """Pinocchio's configuration vector of the joint positions ``q`` (n,) (a continuous
-        joint's angle becomes ``(cos, sin)``)."""
+        """Return Pinocchio's configuration vector of the joint positions ``q`` (n,).
+
+        A continuous joint's angle becomes ``(cos, sin)``.
+        """
         q = np.asarray(q, dtype=float)
         if not self._has_cont:
             return q
@@ -765,9 +778,11 @@ class UrdfModel(RobotModel):
 
     # --- the regressors in base parameters -------------------------------------------------
     def _base(self, rb, fv, fc):
-        """Base columns ``[rb[:, ind_rb] | diag(fv) | diag(fc)]`` (one ``take`` from the
-        flattened pieces with the index array of :meth:`_index_base`); times ``T^-1`` if
-        aligned."""
+        """Return the base columns ``[rb[:, ind_rb] | diag(fv) | diag(fc)]``.
+
+        One ``take`` from the flattened pieces with the index array of :meth:`_index_base`;
+        times ``T^-1`` if aligned.
+        """
         if self.friction:
             src = np.concatenate((rb.ravel(), fv, fc, _ZERO1))
         else:
@@ -778,9 +793,11 @@ class UrdfModel(RobotModel):
         return out
 
     def _index_base(self):
-        """Index array of :meth:`_base`: output entry ``(i, k)`` of the base regressor comes
-        from ``rb[i, ind_rb[k]]``, from ``fv[i]`` / ``fc[i]`` on the friction diagonals, or
-        from the trailing zero."""
+        """Return the index array of :meth:`_base`.
+
+        Output entry ``(i, k)`` of the base regressor comes from ``rb[i, ind_rb[k]]``, from
+        ``fv[i]`` / ``fc[i]`` on the friction diagonals, or from the trailing zero.
+        """
         n, nr = self.n, self._n_rb
         p_b = len(self.ind)
         take = np.empty((n, p_b), dtype=np.intp)
@@ -794,8 +811,10 @@ class UrdfModel(RobotModel):
         self._take = take.ravel()
 
     def Y_a(self, q, q_dot, q_r_dot, q_r_ddot) -> np.ndarray:
-        """Control regressor (27), ``n x p``: ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot
-        + g + D q_r_dot + f_c(q_dot)`` (Christoffel ``C``, by polarisation)."""
+        """Control regressor (27), ``n x p`` (Christoffel ``C``, by polarisation).
+
+        ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot + g + D q_r_dot + f_c(q_dot)``.
+        """
         q, v, w, a = (np.asarray(x, dtype=float) for x in (q, q_dot, q_r_dot, q_r_ddot))
         rb = self._rb_a(self.pin_configuration(q), v, w, a)
         return self._base(rb, w, sgn_c(v, self.v_c) if self.friction else None)
@@ -812,17 +831,21 @@ class UrdfModel(RobotModel):
         return self._base(rb, v, sgn_c(v, self.v_c) if self.friction else None)
 
     def forward_dynamics(self, q, q_dot, tau) -> np.ndarray:
-        """Accelerations of the URDF's arm (``pinocchio.aba``) under ``tau - D q_dot -
-        f_c sgn_c(q_dot)`` (the nominal friction); independent of later changes to
-        :attr:`theta`."""
+        """Return the accelerations of the URDF's arm (``pinocchio.aba``).
+
+        Under ``tau - D q_dot - f_c sgn_c(q_dot)`` (the nominal friction); independent of
+        later changes to :attr:`theta`.
+        """
         q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
         t = np.asarray(tau, dtype=float) - self.damping * v - self.coulomb * sgn_c(v, self.v_c)
         return np.array(pin.aba(self.pin_model, self._data_fd, self.pin_configuration(q), v, t))
 
     # --- description ----------------------------------------------------------------------
     def base_expression(self, i: int) -> str:
-        """Base parameter ``i`` (of the unaligned model) as a sum of standard parameters,
-        e.g. ``'link1.Iyy + 0.2025 link2.m + ...'``."""
+        """Return base parameter ``i`` (of the unaligned model) as a sum of standard parameters.
+
+        E.g. ``'link1.Iyy + 0.2025 link2.m + ...'``.
+        """
         terms = [self.full_names[self.ind[i]]]
         for k, c in zip(self.dep, self.K[i]):
             if c != 0.0:
@@ -832,7 +855,7 @@ class UrdfModel(RobotModel):
     # --- another model's coordinates --------------------------------------------------------
     def aligned_to(self, reference: RobotModel, n_samples: int | None = None,
                    seed: int | None = 1, tol: float = 1e-9) -> 'UrdfModel':
-        """This arm in the parameter coordinates of ``reference``.
+        """Return this arm in the parameter coordinates of ``reference``.
 
         The adaptive laws are not invariant under a change of parameter coordinates, so a
         URDF-path run compares with a run of ``reference`` only in the same coordinates. The

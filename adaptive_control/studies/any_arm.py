@@ -43,7 +43,7 @@ def _at(run, t: float, values):
 
 
 def summarise(run, z_min: dict | None = None) -> dict:
-    """The per-run numbers of the module docstring."""
+    """Return the per-run numbers of the module docstring."""
     transient = run.t <= 2.0 + 1e-12
     q_tilde = np.degrees(np.abs(run.q - run.q_d))
     rel = run.theta_tilde_norm / np.linalg.norm(run.theta)
@@ -87,7 +87,7 @@ def study(robot: str = 'panda', duration: float = 10.0, rate: float = 1000.0,
 
 
 def table(result: dict) -> str:
-    """The study as a Markdown table, one row per (plant, law)."""
+    """Return the study as a Markdown table, one row per (plant, law)."""
     n = result['n']
     lines = [f"{result['robot']}: n = {n} joints, p = {result['p']} base parameters", '',
              '| plant | law | max abs q_tilde 0-2 s (deg), per joint | theta_tilde rel. 1/2/5/10 s '

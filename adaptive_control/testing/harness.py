@@ -68,7 +68,10 @@ def executable(name: str) -> str:
 
 
 def fastdds_profile() -> str:
-    """The installed Fast DDS profile (``share/adaptive_control/config/fastdds_profile.xml``)."""
+    """Return the installed Fast DDS profile.
+
+    That is ``share/adaptive_control/config/fastdds_profile.xml``.
+    """
     path = venv_prefix() / 'share' / PACKAGE / 'config' / 'fastdds_profile.xml'
     if not path.is_file():
         raise FileNotFoundError(f'{path} is missing: the package is not installed in {sys.prefix}')
@@ -117,7 +120,7 @@ class DomainLease:
 
 
 def allocate_domain() -> DomainLease:
-    """A domain id unique per test: derived from the pid and a counter, locked machine-wide.
+    """Return a domain id unique per test: derived from the pid and a counter, locked machine-wide.
 
     The first candidate is ``DOMAIN_IDS[(pid * 37 + counter) % len]``; a candidate another
     pytest process holds (a ``flock`` on a file under the temp dir) is skipped.
@@ -276,8 +279,11 @@ class RosProcess:
 # --- the test process's own node ---------------------------------------------------------
 
 def make_executor(context):
-    """The test node's executor: EventsExecutor (keeps up with 1 kHz topics; its
-    ``spin_once`` works, ``spin()`` hangs on this stack), else SingleThreadedExecutor."""
+    """Return the test node's executor: EventsExecutor, else SingleThreadedExecutor.
+
+    EventsExecutor keeps up with 1 kHz topics (its ``spin_once`` works, ``spin()`` hangs on
+    this stack).
+    """
     try:
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
@@ -287,7 +293,7 @@ def make_executor(context):
 
 
 def make_test_node(name: str, domain_id: int):
-    """An rclpy Node on its own Context (initialised on ``domain_id``), with an executor.
+    """Return an rclpy Node on its own Context (initialised on ``domain_id``), with an executor.
 
     Destroy it with :func:`destroy_test_node`.
     """
@@ -372,8 +378,10 @@ def observe_qos():
 
 
 def collect(node, msg_type, topic: str, qos=None) -> list:
-    """Subscribe ``topic`` on ``node`` (default QoS :func:`observe_qos`); returns the list the
-    messages are appended to."""
+    """Subscribe ``topic`` on ``node``; return the list the messages are appended to.
+
+    The default QoS is :func:`observe_qos`.
+    """
     qos = observe_qos() if qos is None else qos
     received: list = []
     node.create_subscription(msg_type, topic, received.append, qos)
@@ -395,8 +403,11 @@ def call_service(node, srv_type, name: str, request, timeout: float = 10.0):
 
 
 def assert_params_file_rejected(launch, exe: str, path, needles) -> None:
-    """``exe --ros-args --params-file path`` exits 2 at start-up with an ``error:`` line that
-    names the file and every one of ``needles``, and no traceback."""
+    """Assert that ``exe --ros-args --params-file path`` exits 2 at start-up.
+
+    With an ``error:`` line that names the file and every one of ``needles``, and no
+    traceback.
+    """
     proc = launch(exe, '--ros-args', '--params-file', str(path), name=exe)
     code = proc.wait(30)
     out = proc.output()
