@@ -1,5 +1,6 @@
-"""Speed of the ROS-free numerical core (issue 2 item 7, issue 6 item 1): plant, trajectory,
-offline simulator and comparison metrics.
+"""Speed of the ROS-free numerical core (issue 2 item 7, issue 6 item 1).
+
+The plant, trajectory, offline simulator and comparison metrics.
 
 Every figure has a baseline measured in the same run, on the same inputs, because the machine
 is shared and its speed moves with the load (recorded before and after):
@@ -70,8 +71,10 @@ TARGETS = {'simulator_x_real_time': 20.0}
 # --- reference formulations (the floors) ---------------------------------------------------
 
 def reference_plant_step(theta, v_c, tau_max, saturate, substeps, q, q_dot, tau, dt):
-    """One period of the plant in its reference form: ``np.clip``, then RK4 with one
-    :func:`forward_dynamics` call per stage. Returns ``(q, q_dot, tau_applied)``."""
+    """Step one period of the plant in its reference form; return ``(q, q_dot, tau_applied)``.
+
+    ``np.clip``, then RK4 with one :func:`forward_dynamics` call per stage.
+    """
     tau_a = np.clip(np.asarray(tau, dtype=float), -tau_max, tau_max) if saturate \
         else np.asarray(tau, dtype=float).copy()
     tau_t = (float(tau_a[0]), float(tau_a[1]))
@@ -159,7 +162,7 @@ def _setup():
 # --- the measurements ----------------------------------------------------------------------
 
 def bench_simulator(duration: float, laws, p_ctrl, p_plant, rate: float = 1000.0) -> dict:
-    """x real time of :func:`simulate` per law, and of the same loop with :class:`NullLaw`."""
+    """Measure x real time of :func:`simulate` per law, and of the loop with :class:`NullLaw`."""
     out = {}
     n = int(round(duration * rate)) + 1
     arm = ArmParams.from_params(p_plant)
@@ -245,7 +248,7 @@ def bench_plant(steps: int, arm: ArmParams, torques: np.ndarray, states: np.ndar
 
 
 def _bench_plant_jit(theta, v_c, substeps, dt, torques, states) -> dict:
-    """The numba-compiled integrator (:mod:`adaptive_control.jit`), if numba is importable."""
+    """Time the numba-compiled integrator (:mod:`adaptive_control.jit`), if numba is importable."""
     try:
         t0 = time.perf_counter()
         import numba
@@ -295,7 +298,7 @@ def bench_trajectory(traj: Trajectory, times: np.ndarray) -> dict:
 
 
 def bench_compare(run) -> dict:
-    """x real time of the comparison metrics on one run."""
+    """Measure x real time of the comparison metrics on one run."""
     from adaptive_control.compare import metrics
     gc.collect()
     wall = time.perf_counter()
@@ -436,7 +439,7 @@ def table_rows(res: dict) -> list[tuple]:
 
 
 def format_table(res: dict) -> str:
-    """The result of :func:`run` as a text table."""
+    """Return the result of :func:`run` as a text table."""
     header = ('metric', 'value', 'floor', 'vs floor', 'target / check')
     rows = [header] + [tuple(str(x) for x in r) for r in table_rows(res)]
     widths = [max(len(r[i]) for r in rows) for i in range(len(header))]

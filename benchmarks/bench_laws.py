@@ -146,7 +146,7 @@ def run(steps: int = 10000, source: str = 'arteaga_tang', rate: float = 1000.0,
 
 
 def format_table(res: dict) -> str:
-    """The result of :func:`run` as a text table."""
+    """Return the result of :func:`run` as a text table."""
     sat = ', saturated' if res['saturate'] else ''
     lines = [f"law step cost, {res['steps']} steps at {res['rate']:g} Hz replaying a "
              f"{res['source']} closed loop{sat} (us); load average {res['load_avg']:.2f}; "

@@ -165,7 +165,7 @@ def _wait_idle(proc: Proc, limit: float, threshold: float = 10.0) -> None:
 # --- the two measurements -------------------------------------------------------------------
 
 def throughput(rates, step_seconds: float, pause: float, domain: int, work: Path) -> dict:
-    """The staircase (see the module docstring); one entry per step plus the verdict."""
+    """Return the staircase (see the module docstring); one entry per step plus the verdict."""
     env = ros_env(domain, work / 'ros_log')
     bag = work / 'throughput_bag'
     res: dict = {'rates': list(rates), 'step_seconds': step_seconds,
@@ -347,7 +347,7 @@ def _f(v, spec='{:.0f}'):
 
 
 def format_table(res: dict) -> str:
-    """The result of :func:`run` as a text table."""
+    """Return the result of :func:`run` as a text table."""
     ls, le = res.get('load_start', {}), res.get('load_end', {})
     lines = [f"recorder: domain {res.get('domain')}; load {ls.get('1min')} -> {le.get('1min')}"
              f" on {ls.get('cpus')} cores"]

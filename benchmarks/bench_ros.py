@@ -134,7 +134,7 @@ def share_dir() -> Path:
 
 
 def params_file() -> str:
-    """The installed ``config/paper.yaml`` (the shipped parameters).
+    """Return the installed ``config/paper.yaml`` (the shipped parameters).
 
     Raises
     ------
@@ -175,7 +175,7 @@ def executable(name: str, wait: float = 20.0) -> str:
 
 
 def choose_domain(domain: int | None = None) -> tuple[int, object | None]:
-    """The domain id to use and, when free, a ``flock`` lease on it (the test harness's lock).
+    """Return the domain id to use and, when free, a ``flock`` lease on it (the harness's lock).
 
     ``domain``, else ``ROS_DOMAIN_ID``, else :data:`DEFAULT_DOMAIN`. The lease keeps the test
     harness from handing the same id to a test meanwhile; an id already locked (e.g. by the
@@ -206,8 +206,11 @@ def release_domain(handle) -> None:
 
 
 class Proc(RosProcess):
-    """A node process (the test harness's :class:`RosProcess`: own process group, output to a
-    log file, SIGINT then SIGKILL of the group on stop), sampled with psutil."""
+    """A node process, sampled with psutil.
+
+    The test harness's :class:`RosProcess`: own process group, output to a log file, SIGINT
+    then SIGKILL of the group on stop.
+    """
 
     def __init__(self, name: str, cmd: list[str], env: dict, log_dir: Path):
         super().__init__(cmd, env=env, log_path=Path(log_dir) / f'{name}.log', name=name)
@@ -307,12 +310,12 @@ def _parse(text: str, patterns: dict, anchor: str | None = None) -> dict:
 
 
 def parse_plant_summary(text: str) -> dict:
-    """The numbers of ``sim_plant``'s final summary line (``duration reached: ...``)."""
+    """Return the numbers of ``sim_plant``'s final summary line (``duration reached: ...``)."""
     return _parse(text, _PLANT_PATTERNS, anchor='states (sim time')
 
 
 def parse_controller_summary(text: str) -> dict:
-    """The numbers of the controller's ``run summary`` line (empty if it logged none)."""
+    """Return the numbers of the controller's ``run summary`` line (empty if it logged none)."""
     return _parse(text, _CONTROLLER_PATTERNS, anchor='run summary')
 
 
@@ -522,7 +525,7 @@ class Probe:
         return [v for _, name, v in self.diagnostics if name_part in name]
 
     def states(self) -> dict:
-        """The stored arrays, for :func:`analyze_realtime`."""
+        """Return the stored arrays, for :func:`analyze_realtime`."""
         n, m, r = self.ns, self.nt, self.nr
         return {'t': self.s_src[:n].copy(), 't_rcv': self.s_rcv[:n].copy(),
                 'seq': self.s_seq[:n].copy(), 'stamp': self.s_stamp[:n].copy(),
@@ -715,8 +718,10 @@ def _plant_cmd(pfile: str, mode: str, duration: float, min_subscribers: int) -> 
 
 
 def _composed_cmd(pfile: str, law: str, duration: float, log_dir: Path) -> list[str]:
-    """The ``composed`` executable in lock-step (per-node values in a params file: a ``-p``
-    override would reach both nodes)."""
+    """Return the command of the ``composed`` executable in lock-step.
+
+    Per-node values go in a params file: a ``-p`` override would reach both nodes.
+    """
     over = log_dir / 'composed_lockstep.yaml'
     over.write_text(f'sim_plant:\n  ros__parameters:\n    mode: lockstep\n'
                     f'    duration: {float(duration)!r}\n    min_subscribers: 1\n'
@@ -979,7 +984,7 @@ def lockstep_phase(target: str, steps: int, domain: int, log_dir: Path,
 
 def transport_floor_phase(round_trips: int, domain: int, log_dir: Path,
                           warmup: int | None = None) -> dict:
-    """The bare ping-pong of ``pingpong.py``, cross-process and in one process.
+    """Return the bare ping-pong of ``pingpong.py``, cross-process and in one process.
 
     ``{'cross_process': {...}, 'one_process': {...}}``, each with ``round_trips_per_s``,
     ``rtt_us`` (p50/p99/max/n), ``exit_codes``, ``load_start``/``load_end``; ``error`` (the
@@ -1019,8 +1024,10 @@ def _ratio(a, b):
 
 
 def compare(rt: dict, ls: dict, floor: dict | None = None) -> dict:
-    """Controller against the echo floor (and lock-step against the ping-pong floors):
-    differences, ratios, targets."""
+    """Compare the controller with the echo floor (and lock-step with the ping-pong floors).
+
+    Differences, ratios, targets.
+    """
     e, c = rt.get('echo', {}), rt.get('controller', {})
     out: dict = {}
     for src, key in (('probe', 'latency_us'), ('plant', 'latency_plant_us'),
@@ -1106,8 +1113,11 @@ def _add_plant_latency(res: dict) -> None:
 
 
 def _attempt(phase, tries: int = 2) -> dict:
-    """Run ``phase()``; once more if it fails (a node crashed, e.g. while another user of the
-    shared venv reinstalled the package). The first failure is kept as ``first_error``."""
+    """Run ``phase()``; once more if it fails.
+
+    A node may crash, e.g. while another user of the shared venv reinstalled the package. The
+    first failure is kept as ``first_error``.
+    """
     first = None
     for _ in range(tries):
         try:
@@ -1129,8 +1139,10 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         keep_logs=None, verbose: bool = True, quick: bool = False,
         probe_loop: bool = True, pingpong_round_trips: int | None = None,
         phases=PHASES) -> dict:
-    """Real-time loop and lock-step with the echo node and the controller, and the bare
-    ping-pong transport floor; print a table.
+    """Measure the real-time loop and lock-step, and the ping-pong floor; print a table.
+
+    The real-time loop and lock-step with the echo node and the controller, and the bare
+    ping-pong transport floor.
 
     Parameters
     ----------
@@ -1311,7 +1323,7 @@ _FLOOR_NAMES = {'echo': 'echo', 'pingpong_cross_process': 'bare ping-pong (cross
 
 
 def lockstep_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
-    """The lock-step rows: controller, echo, and the bare ping-pong floors of the same run.
+    """Return the lock-step rows: controller, echo, and the bare ping-pong floors of the same run.
 
     The controller's row carries the target and the floors of this run it lies above (no
     node can beat the bare round trip of its own set-up).
@@ -1356,7 +1368,7 @@ def lockstep_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
 
 
 def format_table(res: dict) -> str:
-    """The result of :func:`run` as a text table."""
+    """Return the result of :func:`run` as a text table."""
     ls, le = res.get('load_start', {}), res.get('load_end', {})
     lines = [f"ROS loop: {res.get('seconds', 0):g} s real time at 1 kHz (+{res.get('warmup', 0):g}"
              f" s warm-up), {res.get('lockstep_steps')} lock-step steps and "

@@ -24,9 +24,12 @@ def fmt(v, spec: str = '{:.1f}') -> str:
 
 
 def work_dir(keep, prefix: str) -> tuple[Path, str | None]:
-    """Where a benchmark writes its logs and bags: ``keep`` (created) if given, else a new
-    temporary directory. Returns ``(path, temporary)``; ``temporary`` (None when ``keep`` was
-    given) is for the caller to remove at the end."""
+    """Return where a benchmark writes its logs and bags, and the temporary directory if any.
+
+    ``keep`` (created) if given, else a new temporary directory. Returns ``(path,
+    temporary)``; ``temporary`` (None when ``keep`` was given) is for the caller to remove at
+    the end.
+    """
     if keep:
         path = Path(keep)
         path.mkdir(parents=True, exist_ok=True)

@@ -40,7 +40,7 @@ TORQUE_LABELS = ('tau_1', 'tau_2')
 
 
 def encode_stamp(sec: int, nanosec: int) -> tuple[float, float]:
-    """The torque the echo node answers a state stamped ``(sec, nanosec)`` with."""
+    """Return the torque the echo node answers a state stamped ``(sec, nanosec)`` with."""
     return (nanosec * 1e-9, sec * 1e-3)
 
 

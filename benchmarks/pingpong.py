@@ -65,7 +65,7 @@ PONG_POLL_S = 0.01
 
 
 def encode_stamp(sec: int, nanosec: int) -> tuple[float, float]:
-    """The answer to a state stamped ``(sec, nanosec)`` (as ``echo_node.encode_stamp``)."""
+    """Return the answer to a state stamped ``(sec, nanosec)`` (as ``echo_node.encode_stamp``)."""
     return (nanosec * 1e-9, sec * 1e-3)
 
 
@@ -81,7 +81,7 @@ def percentiles_us(values_ns) -> dict:
 
 
 def _node_classes():
-    """The two node classes (imported late: ``--help`` needs no ROS)."""
+    """Return the two node classes (imported late: ``--help`` needs no ROS)."""
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -107,7 +107,7 @@ def _node_classes():
             self.answered += 1
 
         def run(self, executor) -> int:
-            """The controller's loop: ``spin_once``, a sweep when no callback ran."""
+            """Run the controller's loop: ``spin_once``, a sweep when no callback ran."""
             executor.add_node(self)
             try:
                 while ok():
@@ -222,7 +222,7 @@ def _node_classes():
 
 
 def parse_result(text: str) -> dict | None:
-    """The last ``PINGPONG_RESULT`` of a pinger's output (None if there is none)."""
+    """Return the last ``PINGPONG_RESULT`` of a pinger's output (None if there is none)."""
     for line in reversed(text.splitlines()):
         if line.startswith(RESULT_MARK):
             return json.loads(line[len(RESULT_MARK):])
@@ -268,8 +268,9 @@ SETUPS = {'cross_process': 'cross-process', 'one_process': 'one-process'}
 
 def run(n: int = 5000, warmup: int = 500, *, domain: int, log_dir,
         setups=('cross_process', 'one_process'), timeout: float = 120.0) -> dict:
-    """Both set-ups as real processes on ``domain``; ``{setup: result}`` (keys of
-    :data:`SETUPS`: ``cross_process``, ``one_process``), one after the other.
+    """Run both set-ups as real processes on ``domain``, one after the other.
+
+    Returns ``{setup: result}`` (keys of :data:`SETUPS`: ``cross_process``, ``one_process``).
 
     Each result has ``round_trips_per_s``, ``rtt_us`` (p50/p99/max/n), ``wrong_answers``,
     ``retries``, ``exit_codes``, ``load_start`` / ``load_end``, or ``error`` (with the log

@@ -53,7 +53,7 @@ MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('ros', 'bench_ros'),
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:
-    """The keyword arguments of ``fn`` this run sets."""
+    """Return the keyword arguments of ``fn`` this run sets."""
     params = inspect.signature(fn).parameters
     has_var = any(p.kind is p.VAR_KEYWORD for p in params.values())
     want = {}

@@ -33,7 +33,7 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture
 def ros_domain(monkeypatch):
-    """A ROS_DOMAIN_ID no other test (in this or another pytest process) is using."""
+    """Yield a ROS_DOMAIN_ID no other test (in this or another pytest process) is using."""
     lease = harness.allocate_domain()
     monkeypatch.setenv('ROS_DOMAIN_ID', str(lease.domain_id))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -62,10 +62,11 @@ def ros_env_dict(ros_domain, ros_log_dir):
 
 @pytest.fixture
 def launch(ros_env_dict, tmp_path):
-    """Start real executables: ``launch('sim_plant', '--ros-args', ..., name='plant')``.
+    """Yield a function that starts real executables and stops them at teardown.
 
-    Each process gets a log file ``<tmp_path>/<name>.log``; at teardown every process still
-    running gets SIGINT, then SIGKILL (whole group) after 10 s.
+    For example ``launch('sim_plant', '--ros-args', ..., name='plant')``. Each process gets a
+    log file ``<tmp_path>/<name>.log``; at teardown every process still running gets SIGINT,
+    then SIGKILL (whole group) after 10 s.
     """
     started: list[harness.RosProcess] = []
     names: dict[str, int] = {}
@@ -91,7 +92,7 @@ def launch(ros_env_dict, tmp_path):
 
 @pytest.fixture
 def ros_node(ros_domain, ros_log_dir, request):
-    """An rclpy Node in the test process on this test's domain (its own Context)."""
+    """Yield an rclpy Node in the test process on this test's domain (its own Context)."""
     name = 'test_' + ''.join(c if c.isalnum() else '_' for c in request.node.name)[:50]
     node = harness.make_test_node(name, ros_domain)
     yield node

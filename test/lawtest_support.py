@@ -1,5 +1,8 @@
-"""Shared pieces of the law tests: the true theta, references, a sampled closed loop, and the
-inverse model written from the model matrices (independent of the regressor ``Y``)."""
+"""Shared pieces of the law tests.
+
+The true theta, references, a sampled closed loop, and the inverse model written from the
+model matrices (independent of the regressor ``Y``).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -17,7 +20,7 @@ def ref_of(q_d, q_d_dot, q_d_ddot) -> Reference:
 
 
 def closed_loop(law, p, duration, rate=1000.0, saturate=True):
-    """Sampled closed loop with the plant; yields ``(k, t, q, q_dot, ref, tau)`` per sample."""
+    """Run a sampled closed loop with the plant; yield ``(k, t, q, q_dot, ref, tau)`` per sample."""
     arm = ArmParams.from_params(p)
     traj = Trajectory.from_params(p)
     plant = Plant(arm, saturate=saturate)

@@ -47,7 +47,7 @@ def _h_error(p, pp, v_c, rate, seconds=2.0):
 
 
 def test_h_equals_Z_theta_tilde(setup):  # noqa: N802 (paper symbols)
-    """h = Z theta_tilde along a closed-loop run (8), to O(T^2) of the sampled filters."""
+    """Along a closed-loop run h = Z theta_tilde (8), to O(T^2) of the sampled filters."""
     p, pp = setup
     e1 = _h_error(p, pp, 0.05, 1000)
     e4 = _h_error(p, pp, 0.05, 4000)
@@ -199,8 +199,11 @@ def test_missing_parameter_is_named(setup, key):
 
 
 def test_absent_bounds_and_initial_estimate_come_from_the_model(setup):
-    """Without ``bounds.*`` and ``theta_hat0`` the law takes the model's bounds (the paper's
-    m = 0, M = 10 theta for the two-link arm) and ``theta_hat(0) = 0`` clipped into them."""
+    """Without ``bounds.*`` and ``theta_hat0`` the law takes them from the model.
+
+    The model's bounds (the paper's m = 0, M = 10 theta for the two-link arm), and
+    ``theta_hat(0) = 0`` clipped into them.
+    """
     p, _ = setup
     law = ArteagaTang.from_params({k: v for k, v in p.items()
                                    if k not in ('bounds.m', 'bounds.M', 'theta_hat0')})

@@ -17,7 +17,7 @@ PERIOD_NS = 1_000_000   # 1 kHz
 
 
 def joint_state(k: int, period_ns: int = PERIOD_NS):
-    """JointState sample ``k``: stamp ``k * period``, values that identify ``k``."""
+    """Return the JointState sample ``k``: stamp ``k * period``, values that identify ``k``."""
     from sensor_msgs.msg import JointState
     m = JointState()
     ns = k * period_ns
@@ -39,7 +39,7 @@ def torque(k: int):
 def write_bag(path, n: int = 1000, *, period_ns: int = 10_000_000, t0_ns: int | None = None,
               chunk_duration: float = 0.5, extra_topics=(), close: bool = True,
               flush_every: int | None = None):
-    """A bag with ``n`` JointStates on /joint_states and ``n`` torques on /joint_torques.
+    """Return a bag with ``n`` JointStates on /joint_states and ``n`` torques on /joint_torques.
 
     Receive times are ``t0 + k * period_ns`` (torques 100 us later). ``flush_every``: close
     a chunk every that many samples (several chunks in a short bag). ``extra_topics``:
@@ -84,7 +84,7 @@ def run_cli(*args, env=None, timeout=60) -> subprocess.CompletedProcess:
 
 
 def can_mount_tmpfs(where: Path) -> bool:
-    """True if this process may mount a tmpfs (root in a permissive container)."""
+    """Return True if this process may mount a tmpfs (root in a permissive container)."""
     if os.geteuid() != 0:
         return False
     where.mkdir(parents=True, exist_ok=True)
@@ -117,7 +117,7 @@ class Tmpfs:
 # --- process tests: publishing from the test node --------------------------------------------
 
 def control_publishers(node, depth: int | None = None):
-    """Publishers of /joint_states and /joint_torques with the nodes' QoS (QOS_CONTROL)."""
+    """Create publishers of /joint_states and /joint_torques with the nodes' QoS (QOS_CONTROL)."""
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray

@@ -43,8 +43,11 @@ def test_bringup_lockstep_runs_and_exits_0(launch, ros_domain, tmp_path):
 
 @pytest.mark.slow
 def test_bringup_composed_records_the_whole_run(launch, ros_domain, tmp_path):
-    """``--composed``: one process for plant and controller, the per-node options still
-    reach the right node (law, duration), and the recorder still sees every message."""
+    """``--composed``: one process for plant and controller.
+
+    The per-node options still reach the right node (law, duration), and the recorder still
+    sees every message.
+    """
     bag = tmp_path / 'bag'
     proc = bringup(launch, ros_domain, '--composed', '--duration', '0.3', '--law', 'tomei',
                    '--record', str(bag), '--log-dir', str(tmp_path / 'logs'))

@@ -32,7 +32,7 @@ def direction() -> np.ndarray:
 
 def synthetic_run(duration: float = 10.0, rate: float = 1000.0, law: str = 'synthetic',
                   a=(0.01, 0.02), decay: float = 1.0) -> Run:
-    """A run with closed-form metrics.
+    """Return a run with closed-form metrics.
 
     - ``q_tilde_j = a_j sin(2 pi t)`` on [0, 2], ``0.1 a_j sin(2 pi t)`` after;
       ``q_d = (0.5 sin t, 0.3 cos t)``.
@@ -62,7 +62,7 @@ def synthetic_run(duration: float = 10.0, rate: float = 1000.0, law: str = 'synt
 
 def synthetic_run_n(n: int = 7, p: int = 40, duration: float = 10.0, rate: float = 1000.0,
                     law: str = 'synthetic', decay: float = 1.0, tau_max: float = 15.0) -> Run:
-    """A run of an ``n``-joint, ``p``-parameter arm with closed-form metrics.
+    """Return a run of an ``n``-joint, ``p``-parameter arm with closed-form metrics.
 
     - ``q_tilde_j = a_j sin(2 pi t)`` on [0, 2], ``0.1 a_j sin(2 pi t)`` after, with
       ``a_j = 0.01 j`` (j = 1 .. n); ``q_d_j = 0.5 sin(t + j)``.

@@ -1,5 +1,7 @@
-"""End to end (issue 4 item 5): a bag recorded from the real ROS graph in lock-step gives the
-same run and the same metrics as the reference simulator's arrays.
+"""End to end (issue 4 item 5): a lock-step bag of the real ROS graph equals the simulator.
+
+A bag recorded from the real ROS graph in lock-step gives the same run and the same metrics
+as the reference simulator's arrays.
 
 Real processes (sim_plant, controller, recorder via ``adaptive-control bringup``), real DDS,
 the real recorder's MCAP file; decoded by compare.from_bag, compared with
@@ -70,7 +72,7 @@ def test_lockstep_bag_equals_simulator(law, launch, ros_domain, tmp_path):
 
 
 def _head(run: Run, n: int) -> Run:
-    """The first ``n`` samples of ``run``."""
+    """Return the first ``n`` samples of ``run``."""
     return dataclasses.replace(
         run, t=run.t[:n], q=run.q[:n], q_dot=run.q_dot[:n], q_d=run.q_d[:n],
         q_d_dot=run.q_d_dot[:n], tau=run.tau[:n], tau_applied=run.tau_applied[:n],

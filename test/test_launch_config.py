@@ -147,7 +147,7 @@ def test_imports_without_launch_or_rclpy():
 # --- the real executables with what the launch file passes them ---------------------------
 
 def node_command(process: lc.ProcessLaunch) -> list[str]:
-    """The command launch_ros' ``Node(executable=..., name=..., ros_arguments=...)`` runs.
+    """Return the command launch_ros' ``Node(executable=..., name=..., ros_arguments=...)`` runs.
 
     As in launch_ros (Jazzy) ``actions/node.py``: the executable, ``--ros-args`` and the
     ``ros_arguments``, then its own ``--ros-args`` with ``-r __node:=<name>`` (when a name is
@@ -160,9 +160,12 @@ def node_command(process: lc.ProcessLaunch) -> list[str]:
 
 
 def old_launch_command(tmp_path, params_file: str, overrides: dict) -> list[str]:
-    """What the old launch file ran for the controller: ``Node(name='adaptive_controller',
-    parameters=[params_file, {'law': law, ...}])``; launch_ros writes the dict to a temp file
-    under ``/**`` (the node has no namespace) and passes both files after the name."""
+    """Return what the old launch file ran for the controller.
+
+    That was ``Node(name='adaptive_controller', parameters=[params_file, {'law': law, ...}])``;
+    launch_ros writes the dict to a temp file under ``/**`` (the node has no namespace) and
+    passes both files after the name.
+    """
     wildcard = tmp_path / 'launch_params_old.yaml'
     wildcard.write_text(yaml.safe_dump({'/**': {'ros__parameters': overrides}}))
     return ['controller', '--ros-args', '-r', '__node:=adaptive_controller',
@@ -208,8 +211,10 @@ def test_law_argument_reaches_the_controller_and_the_old_form_did_not(launch, ro
 
 
 def _conflicting_params_file(tmp_path) -> Path:
-    """paper.yaml plus, in each node's own section, a value for every overridden parameter
-    (each one different from what the test launches with)."""
+    """Write paper.yaml plus a value for every overridden parameter in each node's section.
+
+    Each value differs from what the test launches with.
+    """
     doc = yaml.safe_load(Path(PAPER).read_text())
     doc['sim_plant']['ros__parameters'].update(
         {'mode': 'realtime', 'duration': 99.0, 'min_subscribers': 1})
@@ -279,8 +284,10 @@ def test_composed_process_gets_each_nodes_overrides(launch, ros_node, tmp_path):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_pypi_bringup_law_beats_the_params_file(launch, ros_domain, tmp_path):
-    """The same bug in ``adaptive-control bringup`` (the launcher of the PyPI install): with
-    ``--params config/paper.yaml`` its ``-p law:=tomei`` lost to the file's node section."""
+    """The same bug in ``adaptive-control bringup`` (the launcher of the PyPI install).
+
+    With ``--params config/paper.yaml`` its ``-p law:=tomei`` lost to the file's node section.
+    """
     logs = tmp_path / 'logs'
     proc = launch('adaptive-control', 'bringup', '--domain-id', str(ros_domain), '--params',
                   PAPER, '--law', 'tomei', '--duration', '0.2', '--log-dir', str(logs),

@@ -75,7 +75,7 @@ def test_norm_choice(params):
 # --- the torque at a fixed state -------------------------------------------------------------
 
 def test_torque_by_hand_at_rest_with_zero_estimate(params):
-    """q = q_dot = 0, theta_hat = 0, z = 0: every entry of (28) written out by hand."""
+    """At q = q_dot = 0, theta_hat = 0, z = 0: every entry of (28) written out by hand."""
     law = YaoTomizuka.from_params(params)
     law.reset([0.0, 0.0], [0.0, 0.0], theta_hat=np.zeros(9))
     ref = ref_of([0.1, -0.2], [0.0, 0.0], [0.0, 0.0])
@@ -149,7 +149,7 @@ def test_zero_dt_does_not_advance(params):
 # --- projection (29) -------------------------------------------------------------------------
 
 def test_projection_invariant_along_a_closed_loop_run(params):
-    """m <= theta_hat <= M at every sample, at 1 kHz with the paper's gains (saturated arm).
+    """At every sample m <= theta_hat <= M, at 1 kHz with the paper's gains (saturated arm).
 
     The lower bounds are active from the start (theta_hat(0) = m); with tight upper bounds
     M = theta and a faster adaptation the upper bounds are hit too.

@@ -85,7 +85,7 @@ def test_cicese_physical_data_gives_nominal_theta(arm):
 
 
 def _filter_error(arm, rate, v_c, seconds=2.0):
-    """max ||Y_f theta - tau_f|| along an open-loop run with a torque history with steps."""
+    """Return max ||Y_f theta - tau_f|| along an open-loop run with a torque history with steps."""
     arm = ArmParams(theta=arm.theta, v_c=v_c, tau_max=arm.tau_max)
     plant = Plant(arm, substeps=max(1, 40000 // rate), saturate=False)
     T = 1.0 / rate

@@ -126,9 +126,11 @@ def test_launch_file_compiles_and_imports_only_what_ros_has(tmp_path):
 
 
 def test_launch_file_is_a_shell_over_bringup_processes():
-    """The processes, params files and overrides come from launch_config (tested there);
-    no ``parameters=`` on a Node: launch_ros would write them under ``/**``, after the ROS
-    arguments, where the node's own section of the params file beats them (issue 11)."""
+    """The processes, params files and overrides come from launch_config (tested there).
+
+    No ``parameters=`` on a Node: launch_ros would write them under ``/**``, after the ROS
+    arguments, where the node's own section of the params file beats them (issue 11).
+    """
     tree = ast.parse(LAUNCH_FILE.read_text())
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)]
     called = {getattr(c.func, 'id', getattr(c.func, 'attr', None)) for c in calls}
@@ -205,9 +207,11 @@ def _undeclared(imports: dict, keys: set[str], pip: set[str], local=()) -> list[
 
 
 def test_package_xml_declares_every_import_of_the_package():
-    """A static scan: every non-stdlib import of the package's code (and of the launch file)
-    is an exec_depend (or a ``pip:`` comment where rosdep has no key). A new third-party
-    import fails here until package.xml (and PROVIDERS, if its key is not its name) has it."""
+    """A static scan: every non-stdlib import of the package's code is an exec_depend.
+
+    Also of the launch file; or a ``pip:`` comment where rosdep has no key. A new third-party
+    import fails here until package.xml (and PROVIDERS, if its key is not its name) has it.
+    """
     run, _, pip = _package_xml()
     code = [*(ROOT / 'adaptive_control').rglob('*.py'), *(ROOT / 'sim_plant').rglob('*.py'),
             *(ROOT / 'launch').glob('*.launch.py')]

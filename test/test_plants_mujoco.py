@@ -59,8 +59,10 @@ PLANAR = """<?xml version="1.0"?>
 
 
 class PinocchioArm(RobotModel):
-    """A RobotModel of a URDF as far as plants need it (names, limits, ``urdf``), with
-    ``forward_dynamics`` = ``pinocchio.aba`` (no friction); no regressors."""
+    """A RobotModel of a URDF as far as plants need it (names, limits, ``urdf``).
+
+    ``forward_dynamics`` = ``pinocchio.aba`` (no friction); no regressors.
+    """
 
     def __init__(self, urdf: str, urdf_path: str | None = None, joint_names=None):
         self.pin = pin.buildModelFromXML(urdf)
@@ -96,8 +98,10 @@ def _arm(which: str) -> PinocchioArm:
 
 
 def _forward(plant: MujocoPlant, q, v, tau) -> np.ndarray:
-    """MuJoCo's ``qacc`` at ``(q, v)`` with ``qfrc_applied = tau`` (MuJoCo joint order =
-    the model's order for these URDFs)."""
+    """Return MuJoCo's ``qacc`` at ``(q, v)`` with ``qfrc_applied = tau``.
+
+    MuJoCo's joint order is the model's order for these URDFs.
+    """
     m, d = plant.mjmodel, plant.mjdata
     d.qpos[:] = q
     d.qvel[:] = v
@@ -213,8 +217,10 @@ def _rk4_aba(arm, q, v, tau, dt, substeps):
 
 
 def test_one_second_open_loop_run_matches_rk4_of_pinocchio_aba():
-    """Gravity compensation at the sampled state plus small sinusoids, 1 kHz, 10 substeps,
-    from the middle of the joint ranges; measured max |q_mujoco - q_rk4| = 9.5e-15 rad."""
+    """Gravity compensation at the sampled state plus small sinusoids, 1 kHz, 10 substeps.
+
+    From the middle of the joint ranges; measured max |q_mujoco - q_rk4| = 9.5e-15 rad.
+    """
     arm = _arm('panda')
     q0 = 0.5 * (arm.limits.lower + arm.limits.upper)
     amp = np.array([1.0, 1.0, 0.5, 0.5, 0.1, 0.1, 0.01])

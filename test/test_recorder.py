@@ -37,9 +37,12 @@ def _decoded(bag, topic, cls):
 
 
 def test_round_trip_at_1khz_and_a_late_topic(launch, ros_node, tmp_path):
-    """Every message, bit for bit. The publishers keep 1000 samples for repairs: with the
-    nodes' depth 10 a loaded machine loses samples before the recorder ever sees them (the
-    recorder then reports them, see the next test)."""
+    """Every message, bit for bit.
+
+    The publishers keep 1000 samples for repairs: with the nodes' depth 10 a loaded machine
+    loses samples before the recorder ever sees them (the recorder then reports them, see the
+    next test).
+    """
     bag = tmp_path / 'bag'
     rec = _recorder(launch, bag, topics=('/joint_states', '/joint_torques', '/late'))
     pubs = control_publishers(ros_node, depth=1000)
@@ -76,10 +79,12 @@ def test_round_trip_at_1khz_and_a_late_topic(launch, ros_node, tmp_path):
 
 @pytest.mark.parametrize('lost_events', [False, True], ids=['stamp-gaps', 'with-lost-events'])
 def test_lost_messages_are_counted(launch, ros_node, tmp_path, lost_events):
-    """Freeze the recorder (SIGSTOP) for 1.5 s while depth-10 publishers go on at 1 kHz: the
-    samples it misses are gone for good; the bag and the recorder's report account for them.
-    The middleware's message-lost events are counted only when asked for
-    (``count_lost_events``); otherwise the metadata says so instead of a 0."""
+    """Freeze the recorder (SIGSTOP) for 1.5 s while depth-10 publishers go on at 1 kHz.
+
+    The samples it misses are gone for good; the bag and the recorder's report account for
+    them. The middleware's message-lost events are counted only when asked for
+    (``count_lost_events``); otherwise the metadata says so instead of a 0.
+    """
     bag = tmp_path / 'bag'
     rec = _recorder(launch, bag, f'count_lost_events:={str(lost_events).lower()}')
     pubs = control_publishers(ros_node)            # QOS_CONTROL: KEEP_LAST 10
@@ -259,8 +264,11 @@ def test_unknown_type_is_reported_and_skipped(launch, ros_node, ros_env_dict, tm
 
 
 def test_only_gap_topics_count_as_drops(launch, ros_node, tmp_path):
-    """A JointState stream with gaps on purpose (a controller skipping stale states publishes
-    its reference only for the states it answers) is reported per topic, not as drops."""
+    """A JointState stream with gaps on purpose is reported per topic, not as drops.
+
+    A controller skipping stale states publishes its reference only for the states it
+    answers.
+    """
     from adaptive_control.nodes.common import QOS_STREAM
     bag = tmp_path / 'bag'
     rec = _recorder(launch, bag, topics=('/joint_states', '/joint_torques', '/reference'))

@@ -27,7 +27,7 @@ PER_SAMPLE = ('/joint_states', '/clock') + CONTROLLER_TOPICS
 
 @pytest.fixture(scope='module')
 def lockstep_bag(tmp_path_factory):
-    """A bag of a real lock-step run (own domain and processes, module-scoped: slow)."""
+    """Yield a bag of a real lock-step run (own domain and processes, module-scoped: slow)."""
     from adaptive_control.testing import harness
     tmp = tmp_path_factory.mktemp('lockstep')
     lease = harness.allocate_domain()

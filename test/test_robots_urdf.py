@@ -1,5 +1,8 @@
-"""UrdfModel (robots/urdf.py) on multi-joint, non-planar arms: the regressors against
-Pinocchio's own dynamics, the reduction to base parameters, alignment, and bad input."""
+"""UrdfModel (robots/urdf.py) on multi-joint, non-planar arms.
+
+The regressors against Pinocchio's own dynamics, the reduction to base parameters,
+alignment, and bad input.
+"""
 from __future__ import annotations
 
 import math
@@ -20,8 +23,11 @@ from adaptive_control.robots.urdf import UrdfModel
 # --- test arms --------------------------------------------------------------------------------
 
 def _inertial(rng, mass, com):
-    """An ``<inertial>`` of a box of random size (its principal moments satisfy the triangle
-    inequality) in a randomly rotated frame (non-zero products of inertia)."""
+    """Return an ``<inertial>`` of a box of random size in a randomly rotated frame.
+
+    Its principal moments satisfy the triangle inequality; the rotation gives non-zero
+    products of inertia.
+    """
     a, b, c = rng.uniform(0.04, 0.3, 3)
     ixx, iyy, izz = (mass / 12 * (b * b + c * c), mass / 12 * (a * a + c * c),
                      mass / 12 * (a * a + b * b))
@@ -37,9 +43,12 @@ def _inertial(rng, mass, com):
 def arm_urdf(types=('revolute', 'revolute', 'prismatic', 'continuous'),
              axes=('0 0 1', '0 1 0', '0.6 0 0.8', '1 0 0'), seed=3, tool=True,
              name='test_arm', friction=True, tilt=True):
-    """A serial, non-planar arm: joint ``i`` of type ``types[i]`` about/along ``axes[i]``,
-    links with random masses, centres of mass and full inertia tensors, a tool link on a
-    fixed joint (merged into the last body by Pinocchio), friction in ``<dynamics>``."""
+    """Return a serial, non-planar arm: joint ``i`` of type ``types[i]`` about ``axes[i]``.
+
+    (Along ``axes[i]`` for a prismatic joint.) Links with random masses, centres of mass and
+    full inertia tensors, a tool link on a fixed joint (merged into the last body by
+    Pinocchio), friction in ``<dynamics>``.
+    """
     rng = np.random.default_rng(seed)
     parts = [f'<robot name="{name}">', '<link name="world"/>']
     parent = 'world'
@@ -67,7 +76,7 @@ def arm_urdf(types=('revolute', 'revolute', 'prismatic', 'continuous'),
 
 
 def seven_joint_urdf(seed=7):
-    """A 7-joint revolute arm with Panda-like alternating axes (for timing and accuracy)."""
+    """Return a 7-joint revolute arm with Panda-like alternating axes (for timing and accuracy)."""
     return arm_urdf(types=('revolute',) * 7,
                     axes=('0 0 1', '0 1 0', '0 0 1', '0 -1 0', '0 0 1', '0 -1 0', '0 0 1'),
                     seed=seed, name='seven')
@@ -146,8 +155,10 @@ def _pin_C(model, q, v):  # noqa: N802 (the paper's C)
 
 
 def test_Y_a_uses_the_christoffel_C(arm):  # noqa: N802 (paper symbols)
-    """C(q, v) w from Y_a is bilinear and symmetric in (v, w) and equals Pinocchio's C v on
-    the diagonal, which makes it the Christoffel form; H_dot - 2 C is then skew."""
+    """C(q, v) w from Y_a is bilinear and symmetric in (v, w), and Pinocchio's C v at v = w.
+
+    That makes it the Christoffel form; H_dot - 2 C is then skew.
+    """
     z = np.zeros(arm.n)
     th = arm.theta
     for q, v, w, _ in states(arm, 30):
@@ -192,8 +203,10 @@ def test_Y_2_fd_against_exact_entrywise():  # noqa: N802 (paper symbols)
 
 
 def test_torque_is_d_dt_Y_1_theta_plus_Y_2_theta_along_a_motion():  # noqa: N802 (paper symbols)
-    """SPEC 4's split along a simulated motion of the URDF arm (forward_dynamics); a wide
-    v_c keeps the Coulomb term smooth enough for the integrator and the difference."""
+    """SPEC 4's split along a simulated motion of the URDF arm (forward_dynamics).
+
+    A wide v_c keeps the Coulomb term smooth enough for the integrator and the difference.
+    """
     arm = UrdfModel.from_string(ARM, v_c=0.1)
     th = arm.theta
 
@@ -257,8 +270,11 @@ def test_base_parameter_count_is_the_rank(arm):
 
 @pytest.mark.parametrize('axis, expected', [('0 0 1', 1), ('0 1 0', 3)])
 def test_base_parameters_of_one_joint(axis, expected):
-    """One revolute joint: about the vertical only ``Izz`` acts (1); about a horizontal
-    axis ``Iyy`` and the two first moments across the axis (3). Plus 2 friction."""
+    """One revolute joint: 1 base parameter about the vertical, 3 about a horizontal axis.
+
+    About the vertical only ``Izz`` acts (1); about a horizontal axis ``Iyy`` and the two
+    first moments across the axis (3). Plus 2 friction.
+    """
     model = UrdfModel.from_string(arm_urdf(types=('revolute',), axes=(axis,), tool=False,
                                            tilt=False))
     assert model.p == expected + 2
@@ -266,8 +282,10 @@ def test_base_parameters_of_one_joint(axis, expected):
 
 
 def test_base_regressor_identities(arm):
-    """Y_full theta_full = Y_b theta_b, and Y_full[:, dep] = Y_full[:, ind] K, at fresh
-    states, for all three regressors."""
+    """Y_full theta_full = Y_b theta_b, and Y_full[:, dep] = Y_full[:, ind] K.
+
+    At fresh states, for all three regressors.
+    """
     for q, v, w, a in states(arm, 20, seed=99):
         # Y_2's finite difference has rounding noise of its own in each column (~1e-11)
         for full, base, rel in ((arm._full_Y_a(q, v, w, a), arm.Y_a(q, v, w, a), 1e-11),
@@ -339,8 +357,10 @@ def test_split_gravity_and_zero_params():
 # --- alignment -------------------------------------------------------------------------------
 
 class Reparameterised(RobotModel):
-    """A model whose regressors are another model's times a fixed matrix ``S``:
-    ``Y_ref = Y S``, ``theta_ref = S^-1 theta`` (another choice of coordinates)."""
+    """A model whose regressors are another model's times a fixed matrix ``S``.
+
+    ``Y_ref = Y S``, ``theta_ref = S^-1 theta`` (another choice of coordinates).
+    """
 
     def __init__(self, model, S, drop=None):
         keep = [k for k in range(S.shape[1]) if k != drop]
@@ -507,8 +527,11 @@ def test_bad_options(option, value, pattern):
 
 
 def test_rounded_right_angles_add_no_base_parameter():
-    """rpy="-1.57079632679" (-pi/2 to 11 digits) leaves structurally absent terms of 5e-12;
-    they must not become base parameters (column scaling would blow them up)."""
+    """Rounded right angles leave terms of 5e-12 that must not become base parameters.
+
+    rpy="-1.57079632679" (-pi/2 to 11 digits) leaves structurally absent terms of 5e-12;
+    column scaling would blow them up.
+    """
     def two_joints(roll):
         return ('<robot name="r"><link name="base"/>'
                 '<joint name="j1" type="continuous"><parent link="base"/><child link="a"/>'
@@ -530,8 +553,11 @@ PANDA = Path(robots.__file__).resolve().parent / 'data' / 'panda.urdf'
 
 @pytest.mark.skipif(not PANDA.exists(), reason='robots/data/panda.urdf not shipped')
 def test_the_shipped_panda():
-    """43 rigid-body base parameters (the classical count for the Panda's kinematics) and 14
-    friction parameters; the regressors agree with Pinocchio's RNEA."""
+    """The Panda has 43 rigid-body and 14 friction base parameters; Y_a agrees with RNEA.
+
+    43 is the classical count for the Panda's kinematics; the regressors agree with
+    Pinocchio's RNEA.
+    """
     model = load('panda')
     assert (model.n, model.p) == (7, 43 + 14)
     kept, dropped = model.reduction['gap']

@@ -1,5 +1,8 @@
-"""The desired trajectory (SPEC 3): the paper's two joints and any n, its excitation of the
-parameters, and the default derived from a model's joint limits."""
+"""The desired trajectory (SPEC 3).
+
+The paper's two joints and any n, its excitation of the parameters, and the default derived
+from a model's joint limits.
+"""
 import math
 import re
 
@@ -87,7 +90,7 @@ def test_default_trajectory_excites_all_nine_parameters(config):
 # --- any number of joints ---------------------------------------------------------------------
 
 def _loop_reference(traj, t):
-    """The module docstring's formulas, joint by joint with math (independent of both paths)."""
+    """Evaluate the module docstring's formulas per joint with math (independent of both paths)."""
     n = traj.n
     q, v, a = np.zeros(n), np.zeros(n), np.zeros(n)
     for i in range(n):
@@ -104,10 +107,12 @@ def _loop_reference(traj, t):
 
 
 def test_paper_path_equals_the_generic_paths(traj):
-    """The written-out two-joint evaluate, the joint loop (a three-joint trajectory whose
-    first two joints are the paper's) and the numpy sample() give the same numbers: the same
-    operations in the same order (bit for bit with the same libm; 1e-14 allows numpy's own
-    sin/cos where it has them)."""
+    """The written-out two-joint evaluate, the joint loop and sample() give the same numbers.
+
+    The joint loop runs a three-joint trajectory whose first two joints are the paper's; the
+    numpy sample() the same operations in the same order (bit for bit with the same libm;
+    1e-14 allows numpy's own sin/cos where it has them).
+    """
     three = Trajectory(k1=traj.k1 + (0.1,), k2=traj.k2 + (0.4,), w=traj.w + (2.2,),
                        k_e=traj.k_e + (1.0,))
     assert traj._paper and not three._paper
@@ -235,8 +240,11 @@ PANDA_VELOCITY = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]
 
 
 class Pendulums(RobotModel):
-    """Stand-in model: n independent pendulums, 4 parameters each (inertia, gravity,
-    viscous, Coulomb). Enough to see whether every joint's motion excites its columns."""
+    """Stand-in model: n independent pendulums, 4 parameters each.
+
+    Inertia, gravity, viscous, Coulomb: enough to see whether every joint's motion excites its
+    columns.
+    """
 
     def __init__(self, lower, upper, velocity):
         n = len(lower)
