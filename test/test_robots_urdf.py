@@ -569,8 +569,10 @@ def test_the_shipped_panda():
 
 
 def test_a_massless_frame_on_a_fixed_joint_is_accepted():
-    """A tool frame with mass 0 and no inertia (as UR's ``ee_link``) is a frame, not an
-    inconsistent body: the model loads, with the same base parameters as without it."""
+    """A tool frame with mass 0 and no inertia (as UR's ``ee_link``) is a frame.
+
+    Not an inconsistent body: the model loads, with the same base parameters as without it.
+    """
     from adaptive_control.robots import shipped_urdf
 
     text = shipped_urdf('reyes_kelly').read_text()

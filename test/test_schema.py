@@ -1,5 +1,8 @@
-"""The declarative parameter schemas of the nodes (issue 11): every parameter defined once,
-the docs generated from them, the simple checks, and where an override comes from."""
+"""The declarative parameter schemas of the nodes (issue 11).
+
+Every parameter defined once, the docs generated from them, the simple checks, and where an
+override comes from.
+"""
 from __future__ import annotations
 
 import math
@@ -20,8 +23,11 @@ DOCS = Path(__file__).resolve().parent.parent / 'docs' / 'parameters.md'
 
 @pytest.mark.parametrize('schema', [CONTROLLER, PLANT], ids=lambda s: s.node)
 def test_the_shipped_file_holds_deployment_data_of_the_schema_only(schema):
-    """Every value of the node's sections in config/paper.yaml is a parameter of the schema
-    whose default is that value (FROM_FILE); every other default is in the schema."""
+    """Every value of the node's sections in config/paper.yaml is a schema default.
+
+    Each is a parameter of the schema whose default is that value (FROM_FILE); every other
+    default is in the schema.
+    """
     shipped = load_params(None, schema.node)
     assert set(shipped) == set(schema.from_file())
     defaults = schema.defaults()
@@ -71,8 +77,10 @@ def test_defaults_build_the_node_configurations():
 
 
 def test_docs_are_generated_from_the_schemas():
-    """``docs/parameters.md`` is :func:`markdown` of the schemas (regenerate it with
-    ``python -m adaptive_control.nodes.schema > docs/parameters.md``)."""
+    """``docs/parameters.md`` is :func:`markdown` of the schemas.
+
+    Regenerate it with ``python -m adaptive_control.nodes.schema > docs/parameters.md``.
+    """
     text = markdown(all_schemas())
     assert DOCS.read_text() == text
     assert '| `arteaga_tang.rho1` | double | 2.5 (paper.yaml) |  | in [2, 1e+09]; > 2 |' in text
@@ -156,7 +164,7 @@ def test_groups_cover_what_the_controller_applies():
 # --- where an override comes from ---------------------------------------------------------
 
 def _overrides(args, ros_domain):
-    """The overrides real rclpy resolves for a node ``adaptive_controller`` from ``args``."""
+    """Return the overrides real rclpy resolves for a node ``adaptive_controller`` from ``args``."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -175,9 +183,11 @@ def _overrides(args, ros_domain):
 
 
 def test_param_sources_resolve_as_rclpy_does(tmp_path, ros_domain):
-    """ParamSources names, for every override, the entry whose value rclpy put in force
-    (checked against rclpy itself): node sections beat /** sections in the order the
-    sections first appear, a later value beats an earlier one within a section."""
+    """For every override, ParamSources names the entry whose value rclpy put in force.
+
+    Checked against rclpy itself: node sections beat /** sections in the order the sections
+    first appear, a later value beats an earlier one within a section.
+    """
     from adaptive_control.nodes.common import ParamSources
 
     f = tmp_path / 'f.yaml'

@@ -1,6 +1,9 @@
-"""The controller's per-sample session (ROS-free): exactly the simulator's protocol, resume,
-restarts, law swap, gaps, divergence guard, clipping, watchdog decisions, and the
-rate-limited messages after watchdog trips (issue 11 item 5)."""
+"""The controller's per-sample session (ROS-free).
+
+Exactly the simulator's protocol, resume, restarts, law swap, gaps, divergence guard,
+clipping, watchdog decisions, and the rate-limited messages after watchdog trips (issue 11
+item 5).
+"""
 from __future__ import annotations
 
 import math
@@ -210,9 +213,11 @@ def test_auto_mode_switches_to_lockstep_when_clock_is_published():
 
 
 def test_messages_after_watchdog_trips_are_rate_limited():
-    """A source that stalls every few ms (a loaded machine) trips the watchdog again and
-    again: one 'resumed' and one 'restarted' line per second at most, the next one saying how
-    many were suppressed; the counters keep every event."""
+    """A source that stalls every few ms (a loaded machine) trips the watchdog again and again.
+
+    One 'resumed' and one 'restarted' line per second at most, the next one saying how many
+    were suppressed; the counters keep every event.
+    """
     s, _ = _session(**{'watchdog.mode': 'realtime'})
     loop = Loop(s)
     wall = 0

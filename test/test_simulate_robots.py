@@ -1,5 +1,8 @@
-"""``adaptive-control simulate`` on any arm: the shipped Panda through both URDF plants, the
-files it writes, and clear errors for robots and URDFs that are not usable."""
+"""``adaptive-control simulate`` on any arm.
+
+The shipped Panda through both URDF plants, the files it writes, and clear errors for robots
+and URDFs that are not usable.
+"""
 from __future__ import annotations
 
 import csv
