@@ -30,8 +30,9 @@ then the controller and the recorder get SIGINT (the recorder closes the bag). W
 
 ``--composed`` runs plant and controller as one process (the ``composed`` executable,
 :mod:`adaptive_control.nodes.composed`): the same nodes and topics, no process boundary in
-the control loop (faster lock-step; ``benchmarks/bench_ros.py`` measures it). The per-node overrides (mode, duration, law) then go in a params file in the log
-directory, because a ``-p`` override would reach both nodes.
+the control loop (faster lock-step; ``benchmarks/bench_ros.py`` measures it). The per-node
+overrides (mode, duration, law) then go in a params file in the log directory, because a
+``-p`` override would reach both nodes.
 """
 from __future__ import annotations
 
@@ -313,7 +314,7 @@ def main(argv=None) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
     env = graph_env(domain, log_dir, keystore=args.keystore)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                            'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
+                                           'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
     for key in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_SECURITY_KEYSTORE',
                 'ROS_SECURITY_ENABLE', 'ROS_SECURITY_STRATEGY'):
         if key in env:

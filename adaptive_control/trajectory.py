@@ -126,7 +126,7 @@ class Trajectory:
         # the paper's case (two joints, no offset) has the written-out evaluate()
         paper = n == 2 and not any(q0)
         object.__setattr__(self, '_paper', paper)
-        K1, K2, W, KE, Q0 = (np.array(v, dtype=float)
+        K1, K2, W, KE, Q0 = (np.array(v, dtype=float)  # noqa: N806 (arrays of k1, k2, w, k_e, q0)
                              for v in (k1, self.k2, self.w, self.k_e, q0))
         # constant prefixes of the products in the formulas, per joint (see evaluate())
         object.__setattr__(self, '_v', (Q0, K1, K2, W, K2 * W, -K2 * W * W, -KE, 3.0 * KE,
@@ -191,7 +191,7 @@ class Trajectory:
                    w=w, k_e=k_e, q0=q0)
 
     def to_params(self) -> dict:
-        """The flat parameters :meth:`from_params` reads (degrees), e.g. for a params file."""
+        """Return the flat parameters :meth:`from_params` reads (degrees), e.g. for a file."""
         return {'trajectory.k1_deg': [math.degrees(v) for v in self.k1],
                 'trajectory.k2_deg': [math.degrees(v) for v in self.k2],
                 'trajectory.w': list(self.w), 'trajectory.k_e': list(self.k_e),
@@ -202,7 +202,7 @@ class Trajectory:
                     position_fraction: float = DEFAULT_POSITION_FRACTION,
                     velocity_fraction: float = DEFAULT_VELOCITY_FRACTION,
                     k_e: float = DEFAULT_K_E, w_scale: float = DEFAULT_W_SCALE) -> 'Trajectory':
-        """A trajectory for ``model`` derived from its joint limits, exciting every parameter.
+        """Return a trajectory for ``model``, from its joint limits, exciting every parameter.
 
         One sinusoid per joint about the middle of its range, with distinct incommensurate
         frequencies, so that the regressor sees every combination of joint motions (each
@@ -307,7 +307,7 @@ class Trajectory:
 
         Since ``0 <= b(t) < 1``, ``|q_d - q0| = |a| b <= |k1| + |k2|``.
         """
-        Q0, K1, K2 = self._v[0], self._v[1], self._v[2]
+        Q0, K1, K2 = self._v[0], self._v[1], self._v[2]  # noqa: N806 (arrays)
         r = np.abs(K1) + np.abs(K2)
         return Q0 - r, Q0 + r
 
@@ -317,7 +317,7 @@ class Trajectory:
         From ``q_d_dot = k2 (w cos(w t) b + sin(w t) b') + k1 b'`` with ``b <= 1`` and
         ``b' <= b'_max`` (:func:`startup_rate_peak`).
         """
-        K1, K2, W = self._v[1], self._v[2], self._v[3]
+        K1, K2, W = self._v[1], self._v[2], self._v[3]  # noqa: N806 (arrays)
         bp = startup_rate_peak(self.k_e)
         return np.abs(K2) * np.hypot(W, bp) + np.abs(K1) * bp
 
@@ -407,10 +407,12 @@ class Trajectory:
         return Reference(out[0], out[1], out[2])
 
     def _formulas(self, t, q, q_dot, q_ddot) -> None:
-        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` (a column of times, broadcast
-        against the joints) into the given arrays, in the order of operations of
-        :meth:`evaluate`."""
-        Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v
+        """Write ``q_d``, ``q_d_dot``, ``q_d_ddot`` at ``t`` into the given arrays.
+
+        ``t`` is a column of times, broadcast against the joints; the order of operations is
+        that of :meth:`evaluate`.
+        """
+        Q0, K1, K2, W, KW, KWW, NKE, KE3, KE6, KE9 = self._v  # noqa: N806 (arrays)
         t2 = t * t
         wt = W * t
         sw = np.sin(wt)

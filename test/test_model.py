@@ -34,7 +34,7 @@ def test_control_regressor_matches_dynamics(arm, v_c):
         np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-12 * max(1.0, np.abs(rhs).max()))
 
 
-def test_H_symmetric_positive_definite_and_skew_property(arm):
+def test_H_symmetric_positive_definite_and_skew_property(arm):  # noqa: N802 (paper symbols)
     th = arm.theta
     for q, q_dot, x, _ in random_states():
         Hq = H(th, q)
@@ -85,7 +85,7 @@ def test_cicese_physical_data_gives_nominal_theta(arm):
 
 
 def _filter_error(arm, rate, v_c, seconds=2.0):
-    """max ||Y_f theta - tau_f|| along an open-loop run with a torque history with steps."""
+    """Return max ||Y_f theta - tau_f|| along an open-loop run with a torque history with steps."""
     arm = ArmParams(theta=arm.theta, v_c=v_c, tau_max=arm.tau_max)
     plant = Plant(arm, substeps=max(1, 40000 // rate), saturate=False)
     T = 1.0 / rate

@@ -1,5 +1,8 @@
-"""The desired trajectory (SPEC 3): the paper's two joints and any n, its excitation of the
-parameters, and the default derived from a model's joint limits."""
+"""The desired trajectory (SPEC 3).
+
+The paper's two joints and any n, its excitation of the parameters, and the default derived
+from a model's joint limits.
+"""
 import math
 import re
 
@@ -87,26 +90,29 @@ def test_default_trajectory_excites_all_nine_parameters(config):
 # --- any number of joints ---------------------------------------------------------------------
 
 def _loop_reference(traj, t):
-    """The module docstring's formulas, joint by joint with math (independent of both paths)."""
+    """Evaluate the module docstring's formulas per joint with math (independent of both paths)."""
     n = traj.n
     q, v, a = np.zeros(n), np.zeros(n), np.zeros(n)
     for i in range(n):
         k1, k2, w, ke, q0 = traj.k1[i], traj.k2[i], traj.w[i], traj.k_e[i], traj.q0[i]
         tt = max(t, 0.0)
         A = k1 + k2 * math.sin(w * tt)
-        A1 = k2 * w * math.cos(w * tt)
-        A2 = -k2 * w * w * math.sin(w * tt)
+        A1 = k2 * w * math.cos(w * tt)  # noqa: N806 (a' of the docstring)
+        A2 = -k2 * w * w * math.sin(w * tt)  # noqa: N806 (a'')
         e = math.exp(-ke * tt ** 3)
-        B, B1, B2 = 1.0 - e, 3 * ke * tt ** 2 * e, (6 * ke * tt - 9 * ke ** 2 * tt ** 4) * e
+        B, B1, B2 = (1.0 - e, 3 * ke * tt ** 2 * e,  # noqa: N806 (b, b', b'')
+                     (6 * ke * tt - 9 * ke ** 2 * tt ** 4) * e)
         q[i], v[i], a[i] = q0 + A * B, A1 * B + A * B1, A2 * B + 2 * A1 * B1 + A * B2
     return q, v, a
 
 
 def test_paper_path_equals_the_generic_paths(traj):
-    """The written-out two-joint evaluate, the joint loop (a three-joint trajectory whose
-    first two joints are the paper's) and the numpy sample() give the same numbers: the same
-    operations in the same order (bit for bit with the same libm; 1e-14 allows numpy's own
-    sin/cos where it has them)."""
+    """The written-out two-joint evaluate, the joint loop and sample() give the same numbers.
+
+    The joint loop runs a three-joint trajectory whose first two joints are the paper's; the
+    numpy sample() the same operations in the same order (bit for bit with the same libm;
+    1e-14 allows numpy's own sin/cos where it has them).
+    """
     three = Trajectory(k1=traj.k1 + (0.1,), k2=traj.k2 + (0.4,), w=traj.w + (2.2,),
                        k_e=traj.k_e + (1.0,))
     assert traj._paper and not three._paper
@@ -234,8 +240,11 @@ PANDA_VELOCITY = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]
 
 
 class Pendulums(RobotModel):
-    """Stand-in model: n independent pendulums, 4 parameters each (inertia, gravity,
-    viscous, Coulomb). Enough to see whether every joint's motion excites its columns."""
+    """Stand-in model: n independent pendulums, 4 parameters each.
+
+    Inertia, gravity, viscous, Coulomb: enough to see whether every joint's motion excites its
+    columns.
+    """
 
     def __init__(self, lower, upper, velocity):
         n = len(lower)

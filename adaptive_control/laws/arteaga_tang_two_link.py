@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, lapack
@@ -38,6 +37,7 @@ from ..model import N_JOINTS, N_PARAMS, FilteredRegressor, hold_weights
 from ..trajectory import Reference
 from .arteaga_tang import ArteagaTang, ArteagaTangGains, _outward_root, sigma
 from .base import AdaptiveLaw, CommonGains
+
 
 class ArteagaTangTwoLink(ArteagaTang):
     """:class:`~adaptive_control.laws.arteaga_tang.ArteagaTang` on the two-link arm, unrolled.
@@ -125,10 +125,10 @@ class ArteagaTangTwoLink(ArteagaTang):
     def _strictly_inside(self, theta_hat) -> bool:
         """All ``l_i < theta_hat_i < u_i`` (then ``sigma = 0`` and ``f_b = 0``)."""
         return all([lo < x < hi for x, lo, hi in zip(np.asarray(theta_hat, dtype=float).tolist(),
-                                                      self._bounds[1], self._bounds[2])])
+                                                     self._bounds[1], self._bounds[2])])
 
     @staticmethod
-    def _Yf_T(yf, x1: float, x2: float) -> list:
+    def _Yf_T(yf, x1: float, x2: float) -> list:  # noqa: N802 (the paper's Y_f)
         """``Y_f^T x`` for the 12 non-zero entries ``yf`` of ``Y_f`` (as in ``Y_f.T @ x``)."""
         f00, f01, f02, f03, f04, f05, f07, f11, f12, f14, f16, f18 = yf
         return [f00 * x1, f01 * x1 + f11 * x2, f02 * x1 + f12 * x2, f03 * x1,
@@ -326,8 +326,10 @@ class ArteagaTangTwoLink(ArteagaTang):
         return tau.copy()
 
     def _lambda_min(self, P: np.ndarray) -> float:
-        """``lambda_min(P)`` by LAPACK ``dsyevr`` (the driver of ``scipy.linalg.eigvalsh``
-        with ``subset_by_index=[0, 0]``), called directly."""
+        """Return ``lambda_min(P)`` by a direct call of LAPACK ``dsyevr``.
+
+        That is the driver of ``scipy.linalg.eigvalsh`` with ``subset_by_index=[0, 0]``.
+        """
         lwork, liwork = self._evr_lwork
         w, _, _, _, info = _dsyevr(P, 0, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
         if info != 0:
@@ -384,8 +386,10 @@ class ArteagaTangTwoLink(ArteagaTang):
 
 
 def _array_property(array: str, start: int, stop: int | None = None, kind=None):
-    """An attribute stored in the float array ``self.<array>``: entries ``start:stop`` as a
-    list, or (``stop`` None) entry ``start`` converted by ``kind``."""
+    """Return an attribute stored in the float array ``self.<array>``.
+
+    Entries ``start:stop`` as a list, or (``stop`` None) entry ``start`` converted by ``kind``.
+    """
     if stop is None:
         def get(self):
             return kind(getattr(self, array)[start])
@@ -464,11 +468,11 @@ class ArteagaTangCompiled(ArteagaTangTwoLink):
     _sigma_nonzero = _array_property('_xs', 22, kind=bool)
 
     @property
-    def _YtY(self):
+    def _YtY(self):  # noqa: N802 (Y_f^T Y_f)
         return self._S_views[self._slot]
 
     @_YtY.setter
-    def _YtY(self, value):
+    def _YtY(self, value):  # noqa: N802 (Y_f^T Y_f)
         for k in (1, 2):
             if value is self._S_views[k]:
                 self._slot = k
@@ -491,8 +495,10 @@ class ArteagaTangCompiled(ArteagaTangTwoLink):
         self._dt_key = None
 
     def _set_period(self, dt: float) -> None:
-        """Hold weights of the filters and of ``Z``, ``r`` for period ``dt`` (as the Python
-        form computes them)."""
+        """Set the hold weights of the filters and of ``Z``, ``r`` for period ``dt``.
+
+        They are computed as the Python form computes them.
+        """
         k, sc, lf = self._kernel, self._scal, self.filt.lambda_f
         e, w0, w1 = hold_weights(lf, dt)
         sc[k.SC_LF] = lf
@@ -539,9 +545,11 @@ class ArteagaTangCompiled(ArteagaTangTwoLink):
 
 
 def compiled_class():
-    """:class:`ArteagaTangCompiled` when the kernels are compiled in this process
-    (:func:`adaptive_control.jit.enabled`), else ``None``; a kernel that cannot be built
-    gives a warning and ``None`` (the Python form is used)."""
+    """Return :class:`ArteagaTangCompiled` if the kernels are compiled, else ``None``.
+
+    Compiled in this process (:func:`adaptive_control.jit.enabled`); a kernel that cannot be
+    built gives a warning and ``None`` (the Python form is used).
+    """
     from .. import jit
 
     if not jit.enabled():
@@ -577,8 +585,11 @@ def _compile_now() -> None:
 
 
 def _lapack_buffers(kernel):
-    """``(chars, iw, fw)`` of the kernel (layout in its module docstring), with the LAPACK
-    arguments :meth:`ArteagaTangTwoLink._lambda_min` and the ``dposv`` call of the Python form use."""
+    """Return the kernel's ``(chars, iw, fw)`` (layout in its module docstring).
+
+    They hold the LAPACK arguments that :meth:`ArteagaTangTwoLink._lambda_min` and the
+    ``dposv`` call of the Python form use.
+    """
     lwork, liwork = (int(v) for v in lapack.dsyevr_lwork(N_PARAMS, 1)[:2])
     n_iw, n_fw = kernel.work_sizes(lwork, liwork)
     iw = np.zeros(n_iw, dtype=np.int32)
@@ -589,8 +600,10 @@ def _lapack_buffers(kernel):
 
 
 def _vec2(x):
-    """``x`` as a float64 array of shape (2,), or ``None`` if it is not one (any strides: the
-    kernel is compiled for them too)."""
+    """Return ``x`` as a float64 array of shape (2,), or ``None`` if it is not one.
+
+    Any strides: the kernel is compiled for them too.
+    """
     if x.__class__ is not np.ndarray or x.dtype is not _F64:
         try:
             x = np.asarray(x, dtype=float)
@@ -613,7 +626,7 @@ _dist = math.dist
 
 
 def _pair(x):
-    """A 2-vector (array or sequence) as two Python floats."""
+    """Return a 2-vector (array or sequence) as two Python floats."""
     if x.__class__ is np.ndarray and x.dtype is _F64:
         a, b = x.tolist()
     else:

@@ -75,7 +75,6 @@ from ..trajectory import Reference
 from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
 
 
-
 class Tomei(AdaptiveLaw):
     """Tomei law (30)-(31); see the module docstring for the equations and scheme.
 
@@ -118,14 +117,13 @@ class Tomei(AdaptiveLaw):
 
     @classmethod
     def from_params(cls, p: dict, model=None) -> 'Tomei':
-        """From flat parameters: the common gains, ``tomei.k_s``, ``tomei.k_y`` and
-        ``tomei.eps``."""
+        """Build from flat parameters: the common gains, ``tomei.k_s``, ``.k_y`` and ``.eps``."""
         model = default_model(p) if model is None else model
         common, k_s, k_y, eps = cls._validate(p, model)
         return cls(common, model, k_s, k_y, eps)
 
     def configure(self, p: dict) -> None:
-        """New gains from flat parameters; ``theta_hat`` is kept.
+        """Set new gains from flat parameters; ``theta_hat`` is kept.
 
         Everything is validated before anything changes. If the ball shrinks below the
         current estimate, the estimate is projected onto it.
@@ -153,7 +151,7 @@ class Tomei(AdaptiveLaw):
         return (float(th @ th) - self.theta_M ** 2) / self._p_den
 
     def projected_rate(self, theta_hat: np.ndarray, pi: np.ndarray,
-                        p: float | None = None) -> tuple[np.ndarray, bool]:
+                       p: float | None = None) -> tuple[np.ndarray, bool]:
         """Right-hand side of (31) and whether the projection branch is active.
 
         ``p`` is ``p(theta_hat)`` if the caller already has it.

@@ -109,7 +109,7 @@ import copy
 import math
 import os
 import tempfile
-import xml.etree.ElementTree as ET
+import xml.etree.ElementTree as ET  # noqa: N817 (the stdlib docs' alias)
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -168,9 +168,11 @@ def _float_attr(elem, attr, where, default=None):
 
 
 def _check_inertial(link, where):
-    """Mass and inertia of a link's ``<inertial>``: mass > 0, inertia positive definite and
-    its principal moments satisfying the triangle inequality (as MuJoCo requires); or mass 0
-    and no inertia at all (a frame)."""
+    """Check the mass and inertia of a link's ``<inertial>``.
+
+    Mass > 0, inertia positive definite and its principal moments satisfying the triangle
+    inequality (as MuJoCo requires); or mass 0 and no inertia at all (a frame).
+    """
     inertial = link.find('inertial')
     if inertial is None:
         return
@@ -306,8 +308,10 @@ def _parse(text: str, source: str):
 
 
 def _build_pinocchio(text: str, source: str) -> pin.Model:
-    """``pinocchio.buildModelFromXML`` with its C++ messages (printed by urdfdom on stderr)
-    caught and put into a ValueError naming ``source``."""
+    """Call ``pinocchio.buildModelFromXML``, its C++ messages caught.
+
+    The messages (printed by urdfdom on stderr) go into a ValueError naming ``source``.
+    """
     with tempfile.TemporaryFile(mode='w+b') as err:
         saved = os.dup(2)
         try:
@@ -559,7 +563,7 @@ class UrdfModel(RobotModel):
     # --- construction ---------------------------------------------------------------------
     @classmethod
     def from_file(cls, path, **options) -> 'UrdfModel':
-        """The model of the URDF file ``path``; options as for :class:`UrdfModel`."""
+        """Return the model of the URDF file ``path``; options as for :class:`UrdfModel`."""
         p = Path(path).expanduser()
         try:
             text = p.read_text(encoding='utf-8')
@@ -571,8 +575,10 @@ class UrdfModel(RobotModel):
 
     @classmethod
     def from_string(cls, xml: str, **options) -> 'UrdfModel':
-        """The model of the URDF text ``xml`` (the ``robot_description`` convention); errors
-        name the source ``'<string>'``; options as for :class:`UrdfModel`."""
+        """Return the model of the URDF text ``xml`` (the ``robot_description`` convention).
+
+        Errors name the source ``'<string>'``; options as for :class:`UrdfModel`.
+        """
         if not isinstance(xml, str):
             raise ValueError(f'<string>: the URDF must be text, got {type(xml).__name__}')
         return cls(xml, source='<string>', **options)
@@ -591,8 +597,10 @@ class UrdfModel(RobotModel):
         return new
 
     def _sample_states(self, rng, count):
-        """``count`` random ``(q, q_dot, q_r_dot, q_r_ddot)``: ``q`` in the position limits
-        (``[-pi, pi]`` where infinite), the rest standard normal."""
+        """Return ``count`` random ``(q, q_dot, q_r_dot, q_r_ddot)``.
+
+        ``q`` in the position limits (``[-pi, pi]`` where infinite), the rest standard normal.
+        """
         lo = np.where(np.isfinite(self.limits.lower), self.limits.lower, -math.pi)
         hi = np.where(np.isfinite(self.limits.upper), self.limits.upper, math.pi)
         n = self.n
@@ -600,8 +608,10 @@ class UrdfModel(RobotModel):
                  rng.standard_normal(n)) for _ in range(count)]
 
     def _reduce(self, cand, rng):
-        """Base parameters (module docstring, steps 1-6): sets ``ind``, ``dep``, ``K``,
-        ``reduction``; checks ``H(q)`` on the way."""
+        """Reduce to the base parameters (module docstring, steps 1-6).
+
+        Sets ``ind``, ``dep``, ``K``, ``reduction``; checks ``H(q)`` on the way.
+        """
         src = self.source
         states = self._sample_states(rng, self.n_samples)
         rows = []
@@ -615,7 +625,7 @@ class UrdfModel(RobotModel):
         # -pi/2 leaves 5e-12 of a structurally absent term): not scaled up, so it is dropped
         tiny = scale <= self.base_tol * scale.max()
         scale[tiny] = scale.max() if scale.max() > 0.0 else 1.0
-        Ws = W / scale
+        Ws = W / scale  # noqa: N806 (W scaled)
         _, R, _ = scipy.linalg.qr(Ws, mode='economic', pivoting=True)
         d = np.abs(np.diag(R))
         d = d / d[0]
@@ -640,7 +650,7 @@ class UrdfModel(RobotModel):
                              f'clear at base_tol {self.base_tol:g}; change base_tol or n_samples')
         ind_l = np.array(ind_l, dtype=int)
         dep_l = np.setdiff1d(np.arange(Ws.shape[1]), ind_l)
-        Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]
+        Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]  # noqa: N806 (K scaled)
         Ks[np.abs(Ks) < self.base_tol] = 0.0
         self.ind, self.dep = cols[ind_l], cols[dep_l]
         s_i, s_d = scale[ind_l], scale[dep_l]
@@ -661,7 +671,7 @@ class UrdfModel(RobotModel):
                              f'fresh states (relative error {err:.3g} > base_tol '
                              f'{self.base_tol:g}); change base_tol or n_samples')
 
-    def _check_H(self, q):
+    def _check_H(self, q):  # noqa: N802 (the paper's H)
         """``H(q)`` positive definite, else a ValueError naming the joints that move no mass."""
         Hq = pin.crba(self.pin_model, self._data, self.pin_configuration(q))
         Hq = np.triu(Hq) + np.triu(Hq, 1).T
@@ -678,8 +688,10 @@ class UrdfModel(RobotModel):
 
     # --- Pinocchio configuration ----------------------------------------------------------
     def pin_configuration(self, q) -> np.ndarray:
-        """Pinocchio's configuration vector of the joint positions ``q`` (n,) (a continuous
-        joint's angle becomes ``(cos, sin)``)."""
+        """Return Pinocchio's configuration vector of the joint positions ``q`` (n,).
+
+        A continuous joint's angle becomes ``(cos, sin)``.
+        """
         q = np.asarray(q, dtype=float)
         if not self._has_cont:
             return q
@@ -756,26 +768,28 @@ class UrdfModel(RobotModel):
         out[self._rows, self._n_rb + n + self._rows] = fc
         return out
 
-    def _full_Y_a(self, q, v, w, a):
+    def _full_Y_a(self, q, v, w, a):  # noqa: N802 (the paper's Y_a)
         q, v, w, a = (np.asarray(x, dtype=float) for x in (q, v, w, a))
         rb = self._rb_a(self.pin_configuration(q), v, w, a)
         return self._with_friction(rb, w, sgn_c(v, self.v_c))
 
-    def _full_Y_1(self, q, v):
+    def _full_Y_1(self, q, v):  # noqa: N802 (the paper's Y_1)
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         rb = self._rb_1(self.pin_configuration(q), v)
         return self._with_friction(rb, 0.0, 0.0)
 
-    def _full_Y_2(self, q, v):
+    def _full_Y_2(self, q, v):  # noqa: N802 (the paper's Y_2)
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         rb = self._rb_2(q, self.pin_configuration(q), v)
         return self._with_friction(rb, v, sgn_c(v, self.v_c))
 
     # --- the regressors in base parameters -------------------------------------------------
     def _base(self, rb, fv, fc):
-        """Base columns ``[rb[:, ind_rb] | diag(fv) | diag(fc)]`` (one ``take`` from the
-        flattened pieces with the index array of :meth:`_index_base`); times ``T^-1`` if
-        aligned."""
+        """Return the base columns ``[rb[:, ind_rb] | diag(fv) | diag(fc)]``.
+
+        One ``take`` from the flattened pieces with the index array of :meth:`_index_base`;
+        times ``T^-1`` if aligned.
+        """
         if self.friction:
             src = np.concatenate((rb.ravel(), fv, fc, _ZERO1))
         else:
@@ -786,9 +800,11 @@ class UrdfModel(RobotModel):
         return out
 
     def _index_base(self):
-        """Index array of :meth:`_base`: output entry ``(i, k)`` of the base regressor comes
-        from ``rb[i, ind_rb[k]]``, from ``fv[i]`` / ``fc[i]`` on the friction diagonals, or
-        from the trailing zero."""
+        """Return the index array of :meth:`_base`.
+
+        Output entry ``(i, k)`` of the base regressor comes from ``rb[i, ind_rb[k]]``, from
+        ``fv[i]`` / ``fc[i]`` on the friction diagonals, or from the trailing zero.
+        """
         n, nr = self.n, self._n_rb
         p_b = len(self.ind)
         take = np.empty((n, p_b), dtype=np.intp)
@@ -802,8 +818,10 @@ class UrdfModel(RobotModel):
         self._take = take.ravel()
 
     def Y_a(self, q, q_dot, q_r_dot, q_r_ddot) -> np.ndarray:
-        """Control regressor (27), ``n x p``: ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot
-        + g + D q_r_dot + f_c(q_dot)`` (Christoffel ``C``, by polarisation)."""
+        """Control regressor (27), ``n x p`` (Christoffel ``C``, by polarisation).
+
+        ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot + g + D q_r_dot + f_c(q_dot)``.
+        """
         q, v, w, a = (np.asarray(x, dtype=float) for x in (q, q_dot, q_r_dot, q_r_ddot))
         rb = self._rb_a(self.pin_configuration(q), v, w, a)
         return self._base(rb, w, sgn_c(v, self.v_c) if self.friction else None)
@@ -820,17 +838,21 @@ class UrdfModel(RobotModel):
         return self._base(rb, v, sgn_c(v, self.v_c) if self.friction else None)
 
     def forward_dynamics(self, q, q_dot, tau) -> np.ndarray:
-        """Accelerations of the URDF's arm (``pinocchio.aba``) under ``tau - D q_dot -
-        f_c sgn_c(q_dot)`` (the nominal friction); independent of later changes to
-        :attr:`theta`."""
+        """Return the accelerations of the URDF's arm (``pinocchio.aba``).
+
+        Under ``tau - D q_dot - f_c sgn_c(q_dot)`` (the nominal friction); independent of
+        later changes to :attr:`theta`.
+        """
         q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
         t = np.asarray(tau, dtype=float) - self.damping * v - self.coulomb * sgn_c(v, self.v_c)
         return np.array(pin.aba(self.pin_model, self._data_fd, self.pin_configuration(q), v, t))
 
     # --- description ----------------------------------------------------------------------
     def base_expression(self, i: int) -> str:
-        """Base parameter ``i`` (of the unaligned model) as a sum of standard parameters,
-        e.g. ``'link1.Iyy + 0.2025 link2.m + ...'``."""
+        """Return base parameter ``i`` (of the unaligned model) as a sum of standard parameters.
+
+        E.g. ``'link1.Iyy + 0.2025 link2.m + ...'``.
+        """
         terms = [self.full_names[self.ind[i]]]
         for k, c in zip(self.dep, self.K[i]):
             if c != 0.0:
@@ -840,7 +862,7 @@ class UrdfModel(RobotModel):
     # --- another model's coordinates --------------------------------------------------------
     def aligned_to(self, reference: RobotModel, n_samples: int | None = None,
                    seed: int | None = 1, tol: float = 1e-9) -> 'UrdfModel':
-        """This arm in the parameter coordinates of ``reference``.
+        """Return this arm in the parameter coordinates of ``reference``.
 
         The adaptive laws are not invariant under a change of parameter coordinates, so a
         URDF-path run compares with a run of ``reference`` only in the same coordinates. The
@@ -880,19 +902,19 @@ class UrdfModel(RobotModel):
         base._T_inv = None
         count = n_samples or self.n_samples
         rng = np.random.default_rng(seed)
-        A, B, A2, B2 = [], [], [], []
+        A, B, A2, B2 = [], [], [], []  # noqa: N806 (matrices)
         for q, v, w, a in self._sample_states(rng, count):
             A += [base.Y_a(q, v, w, a), base.Y_1(q, v)]
             B += [reference.Y_a(q, v, w, a), reference.Y_1(q, v)]
             A2.append(base.Y_2(q, v))
             B2.append(reference.Y_2(q, v))
-        A, B, A2, B2 = np.vstack(A), np.vstack(B), np.vstack(A2), np.vstack(B2)
+        A, B, A2, B2 = np.vstack(A), np.vstack(B), np.vstack(A2), np.vstack(B2)  # noqa: N806
         sa = np.linalg.norm(A, axis=0)
         sb = np.linalg.norm(B, axis=0)
         sa[sa == 0] = 1.0
         sb[sb == 0] = 1.0
-        As, Bs = A / sa, B / sb
-        Ts, *_ = np.linalg.lstsq(Bs, As, rcond=None)
+        As, Bs = A / sa, B / sb  # noqa: N806 (A, B scaled)
+        Ts, *_ = np.linalg.lstsq(Bs, As, rcond=None)  # noqa: N806 (T scaled)
         res = np.linalg.norm(As - Bs @ Ts) / np.linalg.norm(As)
         sv = np.linalg.svd(Ts, compute_uv=False) if Ts.shape[0] == Ts.shape[1] else None
         if res > tol or sv is None or sv[-1] <= 1e-9 * sv[0]:
@@ -914,7 +936,7 @@ class UrdfModel(RobotModel):
         aligned.M = np.array(reference.M, dtype=float)
         return aligned
 
-    def _span_message(self, reference, As, Bs, res, tol):
+    def _span_message(self, reference, As, Bs, res, tol):  # noqa: N803 (A, B scaled)
         """Why ``aligned_to(reference)`` fails: the columns each side cannot express."""
         def outside(X, Y, names):
             coef, *_ = np.linalg.lstsq(Y, X, rcond=None)
