@@ -87,9 +87,11 @@ def test_law_class_picks_the_fast_path_only_for_the_two_link_arm(setup):
 
 
 def test_bounded_step_equals_the_cases_of_item_4(setup):
-    """:func:`bounded_step` (interior components in one array operation, the others one by
-    one) gives, component by component, what the inward formula and :func:`_outward_root`
-    give, in every region of (12)."""
+    """Check :func:`bounded_step` against the cases of item 4, component by component.
+
+    Interior components go through one array operation, the others one by one; both must give
+    what the inward formula and :func:`_outward_root` give, in every region of (12).
+    """
     from adaptive_control.laws.arteaga_tang import (ArteagaTangGains, CommonGains,
                                                     _outward_root, bounded_step)
 
@@ -105,14 +107,14 @@ def test_bounded_step_equals_the_cases_of_item_4(setup):
         out, _ = bounded_step(theta_hat, theta_hat + delta, g)
         for i in range(9):
             x0, d = theta_hat[i], (theta_hat + delta)[i] - theta_hat[i]
+            up_ramp = min(max((x0 - g.u[i]) / (g.U[i] - g.u[i]), 0.0), 1.0)
+            low_ramp = min(max((g.l[i] - x0) / (g.l[i] - g.L[i]), 0.0), 1.0)
             if d < 0.0:
-                want = (x0 + d * (1.0 + g.kappa[i] * min(max((x0 - g.u[i]) / (g.U[i] - g.u[i]),
-                                                              0.0), 1.0))
-                        if x0 > g.u[i] else _outward_root(x0, d, g.kappa[i], g.l[i], g.L[i]))
+                want = (x0 + d * (1.0 + g.kappa[i] * up_ramp) if x0 > g.u[i]
+                        else _outward_root(x0, d, g.kappa[i], g.l[i], g.L[i]))
             elif d > 0.0:
-                want = (x0 + d * (1.0 + g.kappa[i] * min(max((g.l[i] - x0) / (g.l[i] - g.L[i]),
-                                                              0.0), 1.0))
-                        if x0 < g.l[i] else _outward_root(x0, d, g.kappa[i], g.u[i], g.U[i]))
+                want = (x0 + d * (1.0 + g.kappa[i] * low_ramp) if x0 < g.l[i]
+                        else _outward_root(x0, d, g.kappa[i], g.u[i], g.U[i]))
             else:
                 want = x0 + d
             assert out[i] == min(max(want, g.L[i]), g.U[i]), (i, x0, d)
