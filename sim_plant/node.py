@@ -183,7 +183,7 @@ class SimPlantNode(Node):
 
     # --- start-up --------------------------------------------------------------------------------
     def controller_ready(self) -> bool:
-        """A node subscribes the states and publishes torques; endpoints are matched."""
+        """Return whether a node subscribes the states and publishes torques, endpoints matched."""
         if self.state_pub.get_subscription_count() < max(1, self.cfg.min_subscribers):
             return False
         if self.torque_sub.get_publisher_count() < 1:
@@ -222,7 +222,7 @@ class SimPlantNode(Node):
 
     # --- the two modes ----------------------------------------------------------------------
     def run(self, executor) -> int:
-        """Main loop (called by :func:`run_node_with_loop`); returns the exit code."""
+        """Run the main loop (called by :func:`run_node_with_loop`); return the exit code."""
         executor.add_node(self)
         try:
             ready = self._wait_for_controller(executor)

@@ -89,8 +89,10 @@ def test_lockstep_equals_reference_simulator(launch, ros_node):
 
 
 def test_composed_lockstep_equals_reference_simulator(launch, ros_node, tmp_path):
-    """The same run with plant and controller in one process (``composed``); it exits 0 by
-    itself when the plant's duration is reached."""
+    """The same run with plant and controller in one process (``composed``).
+
+    It exits 0 by itself when the plant's duration is reached.
+    """
     data, _, proc, code = run_lockstep(launch, ros_node, 'arteaga_tang', DURATION,
                                        composed_params=tmp_path / 'composed.yaml')
     assert code == 0, proc.output()

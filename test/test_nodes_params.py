@@ -135,8 +135,10 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
 
 
 def test_parameter_descriptors(launch, ros_node):
-    """Every parameter of the schema is declared with its descriptor: type, description with
-    the unit, ROS range, the validators in ``additional_constraints``."""
+    """Every parameter of the schema is declared with its descriptor.
+
+    Type, description with the unit, ROS range, the validators in ``additional_constraints``.
+    """
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import DescribeParameters, ListParameters
 
@@ -198,8 +200,10 @@ def test_missing_params_file(launch, tmp_path):
 
 
 def test_bad_override_names_its_source(launch, tmp_path):
-    """A bad ``-p`` value is reported as the command line's, a bad file value as the
-    file's, even when both are given (issue 11 item 6: ``-p`` was blamed on the file)."""
+    """A bad ``-p`` value is reported as the command line's, a bad file value as the file's.
+
+    Even when both are given (issue 11 item 6: ``-p`` was blamed on the file).
+    """
     from adaptive_control.params import default_params_file
 
     shipped = str(default_params_file())

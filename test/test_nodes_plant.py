@@ -38,8 +38,10 @@ def _fake_controller(node, tau=(0.0, 0.0)):
 
 
 def test_seeded_measurement_noise(launch, ros_node):
-    """At rest with zero torque the arm stays at q = 0: what is published is the noise,
-    and it is exactly numpy's default_rng(seed) sequence."""
+    """At rest with zero torque the arm stays at q = 0: what is published is the noise.
+
+    And it is exactly numpy's default_rng(seed) sequence.
+    """
     states, _, _ = _fake_controller(ros_node)
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'duration:=0.3',
                    '-p', 'noise.seed:=7', '-p', 'noise.position_std:=0.01', '-p',
@@ -61,8 +63,10 @@ def test_seeded_measurement_noise(launch, ros_node):
 
 
 def test_payload_change_equals_offline_loop(launch, ros_node):
-    """A payload step at t = 0.1 s (Plant.set_theta) through ROS equals the same offline loop
-    (Plant + make_law + Trajectory, the simulator's protocol)."""
+    """A payload step at t = 0.1 s (Plant.set_theta) through ROS equals the same offline loop.
+
+    The offline loop: Plant + make_law + Trajectory, the simulator's protocol.
+    """
     from std_msgs.msg import Float64MultiArray
 
     from adaptive_control.laws import make_law

@@ -42,7 +42,7 @@ def test_realtime_1khz_without_lost_torques(launch, ros_node):
                   r'(\d+), rejected (\d+).*?tick period p50 ([\d.]+) us', out_p)
     assert m, out_p
     published, wall, received, rejected, tick_p50 = (int(m[1]), float(m[2]), int(m[3]),
-                                                      int(m[4]), float(m[5]))
+                                                     int(m[4]), float(m[5]))
     c = re.search(r'run summary: (\d+) samples', out_c)
     assert c, out_c
     answered = int(c[1])
@@ -89,7 +89,7 @@ def test_clean_shutdown_mid_run(launch, ros_node, mode):
     ctrl = launch('controller', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', f'mode:={mode}', name='sim_plant')
     assert harness.spin_until(ros_node, lambda: len(torques) > 300, 60), (plant.output(),
-                                                                           ctrl.output())
+                                                                          ctrl.output())
     # SIGTERM for one, SIGINT for the other: both are a clean stop
     assert plant.stop(signal.SIGTERM if mode == 'realtime' else signal.SIGINT) == 0, \
         plant.output()

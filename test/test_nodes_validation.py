@@ -95,7 +95,8 @@ def test_controller_rejects_bad_states_and_counts_them(launch, ros_node):
         harness.spin_for(ros_node, 0.1)  # one at a time (a burst is answered newest-only)
 
     good = 0
-    send(state(0), 0); good += 1
+    send(state(0), 0)
+    good += 1
     bad = [
         (state(1, names=('joint1',), pos=(0.0,), vel=(0.0,), eff=(0.0,)), 1),   # names
         (state(1, pos=(0.0,)), 1),                                             # length
@@ -105,7 +106,8 @@ def test_controller_rejects_bad_states_and_counts_them(launch, ros_node):
     ]
     for msg, k in bad:
         send(msg, k)
-    send(state(2, names=('joint2', 'joint1')), 2); good += 1   # reordered: fine
+    send(state(2, names=('joint2', 'joint1')), 2)   # reordered: fine
+    good += 1
     send(state(1), 1)                                          # older than 2: stamp_order
     assert harness.spin_until(ros_node, lambda: len(torques) >= good + 1, 10)
     harness.spin_for(ros_node, 0.5)
@@ -133,8 +135,10 @@ def test_controller_rejects_bad_states_and_counts_them(launch, ros_node):
 @pytest.mark.ros
 @pytest.mark.parametrize('skip_stale', [True, False])
 def test_burst_of_states_newest_first_or_all(launch, ros_node, skip_stale):
-    """A burst of queued states: with skip_stale only the newest are answered (none lost:
-    answered + skipped = sent); without it every one is answered in order."""
+    """A burst of queued states: with skip_stale only the newest are answered.
+
+    None lost: answered + skipped = sent; without skip_stale every one is answered in order.
+    """
     from builtin_interfaces.msg import Time
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray

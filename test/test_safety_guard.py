@@ -1,5 +1,7 @@
-"""Divergence guard, ``~/reset`` and the controller's torque limit, with real processes
-(issue 5 item 3)."""
+"""Divergence guard, ``~/reset`` and the controller's torque limit, with real processes.
+
+Issue 5 item 3.
+"""
 from __future__ import annotations
 
 import signal
@@ -121,9 +123,11 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
 
 
 def test_clip_torque_limits_what_is_published(launch, ros_node):
-    """Tomei with the paper's gains demands more than tau_max: with ``clip_torque`` the
-    controller publishes the saturated torque (what the plant applies), the demand is in the
-    internals, and nothing faults."""
+    """Tomei with the paper's gains demands more than tau_max.
+
+    With ``clip_torque`` the controller publishes the saturated torque (what the plant
+    applies), the demand is in the internals, and nothing faults.
+    """
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 

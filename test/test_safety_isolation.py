@@ -63,8 +63,10 @@ def test_bringup_checks_the_enclaves_first(launch, ros_domain, tmp_path):
 
 @pytest.mark.ros
 def test_enforced_enclave_reaches_rcl(launch, ros_domain, tmp_path):
-    """Enclave directories without keys: rcl finds the enclave, then the node cannot be
-    created (here: no DDS Security in the RMW; on a full install: no certificates)."""
+    """Enclave directories without keys: rcl finds the enclave, the node cannot be created.
+
+    Here: no DDS Security in the RMW; on a full install: no certificates.
+    """
     ks = tmp_path / 'keystore'
     for name in bringup.ENCLAVES.values():
         (ks / 'enclaves' / name.lstrip('/')).mkdir(parents=True)

@@ -1,5 +1,8 @@
-"""The ROS-free safety pieces (issue 5 items 1-3): watchdog, divergence guard, safety
-parameters, stream restarts of the validator, and the guard's defaults on the paper runs."""
+"""The ROS-free safety pieces (issue 5 items 1-3).
+
+Watchdog, divergence guard, safety parameters, stream restarts of the validator, and the
+guard's defaults on the paper runs.
+"""
 from __future__ import annotations
 
 import math
@@ -57,7 +60,7 @@ NAMES = ('s_1', 's_2', 'rho', 'other')
 
 
 def _guard(**limits):
-    """A guard with the schema's default limits (``guard.*``), some replaced."""
+    """Return a guard with the schema's default limits (``guard.*``), some replaced."""
     cfg = SafetyConfig.from_params({})
     return DivergenceGuard(limits.get('theta_hat_max', cfg.theta_hat_max),
                            limits.get('s_max', cfg.s_max), limits.get('rho_max', cfg.rho_max))
@@ -199,9 +202,11 @@ def test_input_limits_types():
 @pytest.mark.slow
 @pytest.mark.parametrize('law', ['arteaga_tang', 'yao_tomizuka', 'tomei'])
 def test_default_guard_passes_paper_runs(law):
-    """10 s of each law with the paper's gains and the saturated plant (the comparison's
-    setup): no sample would latch a FAULT with the default limits, although B and C demand
-    up to ~1e4 N m (clipped by the plant, never a fault)."""
+    """No sample of the paper runs would latch a FAULT with the default limits.
+
+    10 s of each law with the paper's gains and the saturated plant (the comparison's setup),
+    although B and C demand up to ~1e4 N m (clipped by the plant, never a fault).
+    """
     from adaptive_control.laws import make_law
     from adaptive_control.simulate import load_setup, simulate
 

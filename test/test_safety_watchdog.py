@@ -46,8 +46,10 @@ def _timed(node, msg_type, topic, qos=None):
 
 
 def _safety(diags):
-    """Every ``adaptive_controller: safety`` status received, oldest first, as
-    ``(receive time, level, message, values)``."""
+    """Return every ``adaptive_controller: safety`` status received, oldest first.
+
+    As ``(receive time, level, message, values)``.
+    """
     out = []
     for t, arr in diags:
         for st in arr.status:
@@ -60,8 +62,8 @@ def _matched(node, timeout=30.0):
     subs = [s for s in node.subscriptions if s.topic_name != '/parameter_events']
     pubs = list(node.publishers)
     return spin_until(node, lambda: all(s.get_publisher_count() > 0 for s in subs) and
-                              all(p.get_subscription_count() > 0 for p in pubs
-                                  if p.topic_name == '/joint_states'), timeout, period=0.05)
+                      all(p.get_subscription_count() > 0 for p in pubs
+                          if p.topic_name == '/joint_states'), timeout, period=0.05)
 
 
 def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ros_node):

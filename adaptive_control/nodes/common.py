@@ -1,5 +1,7 @@
-"""Small pieces every node shares: QoS, labelled array layouts, the spin loop, clean exit,
-and start-up errors that name the parameter and where it was given (params file or ``-p``).
+"""Small pieces every node shares.
+
+QoS, labelled array layouts, the spin loop, clean exit, and start-up errors that name the
+parameter and where it was given (params file or ``-p``).
 
 Facts measured on the PyPI rclpy 7.1 / Fast DDS 2.14 stack that shape this module:
 ``EventsExecutor.spin()`` hangs, while a ``spin_once`` loop on it holds 1 kHz with ~0.5 ms
@@ -44,7 +46,7 @@ LABEL_SEPARATOR = ','
 
 
 def labelled_layout(labels: Sequence[str]) -> MultiArrayLayout:
-    """A one-dimensional layout whose ``dim[0].label`` lists the entries' names.
+    """Return a one-dimensional layout whose ``dim[0].label`` lists the entries' names.
 
     ``dim[0].label = "tau_1,tau_2"``, ``size = stride = len(labels)``; :func:`labels_of`
     reads it back. (std_msgs has no per-entry label, this is the documented convention.)
@@ -62,14 +64,14 @@ def labels_of(layout: MultiArrayLayout) -> list[str]:
 
 
 def labelled_array(labels: Sequence[str], values) -> Float64MultiArray:
-    """A Float64MultiArray with a :func:`labelled_layout`."""
+    """Return a Float64MultiArray with a :func:`labelled_layout`."""
     msg = Float64MultiArray(layout=labelled_layout(labels))
     msg.data = [float(v) for v in values]
     return msg
 
 
 def make_executor():
-    """The executor every node spins on (EventsExecutor, driven by :func:`spin`)."""
+    """Return the executor every node spins on (EventsExecutor, driven by :func:`spin`)."""
     from rclpy.experimental import EventsExecutor
     return EventsExecutor()
 
@@ -78,12 +80,12 @@ _STOP = threading.Event()
 
 
 def stop_requested() -> bool:
-    """True after SIGINT/SIGTERM in a node started with ``graceful=True``."""
+    """Return True after SIGINT/SIGTERM in a node started with ``graceful=True``."""
     return _STOP.is_set()
 
 
 def ok() -> bool:
-    """``rclpy.ok()`` and no stop requested: the condition of every node loop."""
+    """Return True while rclpy is ok and no stop is requested (the condition of node loops)."""
     return rclpy.ok() and not _STOP.is_set()
 
 
@@ -136,8 +138,10 @@ def sweep(subscription, callback: Callable) -> int:
 
 
 def wait_for_all_acked(publishers, timeout_sec: float = 1.0) -> bool:
-    """Wait (at most ``timeout_sec`` in total) until every reliable reader has acknowledged
-    everything ``publishers`` published. Returns True if all did."""
+    """Wait until every reliable reader has acknowledged everything ``publishers`` published.
+
+    Waits at most ``timeout_sec`` in total. Returns True if all did.
+    """
     import time
 
     from rclpy.duration import Duration
@@ -153,7 +157,7 @@ def wait_for_all_acked(publishers, timeout_sec: float = 1.0) -> bool:
 
 
 def run_node(factory: Callable[[], Node], args=None) -> int:
-    """``main()`` body of a node: init, build, spin, clean shutdown; exit code 0 on SIGINT.
+    """Run a node's ``main()`` body: init, build, spin, clean shutdown; exit code 0 on SIGINT.
 
     ``factory`` may raise ``ValueError`` (bad parameters): the message is printed and the
     exit code is 2.
@@ -189,8 +193,10 @@ ROS_BUILTIN_PREFIXES = ('qos_overrides.',)
 
 
 def _ros_args(args=None) -> list[tuple[str, str]]:
-    """The ``--params-file`` and ``-p``/``--param`` arguments inside ``--ros-args`` of
-    ``args`` (default sys.argv), in order, as ``(option, value)`` pairs."""
+    """Return the ``--params-file`` and ``-p``/``--param`` arguments inside ``--ros-args``.
+
+    Those of ``args`` (default sys.argv), in order, as ``(option, value)`` pairs.
+    """
     args = list(sys.argv if args is None else args)
     out, in_ros = [], False
     i = 0
@@ -208,7 +214,10 @@ def _ros_args(args=None) -> list[tuple[str, str]]:
 
 
 def params_files(args=None) -> list[str]:
-    """The ``--params-file`` arguments inside ``--ros-args`` of ``args`` (default sys.argv)."""
+    """Return the ``--params-file`` arguments inside ``--ros-args`` of ``args``.
+
+    ``args`` defaults to sys.argv.
+    """
     return [v for opt, v in _ros_args(args) if opt == '--params-file']
 
 
@@ -237,8 +246,9 @@ def declared_overrides(node: Node) -> dict:
 
 
 class ParamSources:
-    """Where each parameter override of one node comes from: a params file (its node section
-    or its ``/**`` section) or the command line (``-p``), resolved as rcl and rclpy do.
+    """Where each parameter override of one node comes from, resolved as rcl and rclpy do.
+
+    A params file (its node section or its ``/**`` section) or the command line (``-p``).
 
     rcl collects every ``--params-file`` and ``-p`` into one table of node sections, in the
     order of their first appearance (a plain ``-p name:=value`` is a ``/**`` entry, ``-p
@@ -306,8 +316,10 @@ class ParamSources:
         return bare in self._names or key.endswith('/' + self.node)
 
     def sources(self, name: str) -> list[tuple[str, bool]]:
-        """``(label, shared)`` of every entry setting ``name`` for this node, lowest
-        precedence first (the last one is in force); ``shared``: a ``/**`` section."""
+        """Return ``(label, shared)`` of every entry setting ``name`` for this node.
+
+        Lowest precedence first (the last one is in force); ``shared``: a ``/**`` section.
+        """
         out = []
         for key, entries in self._sections.items():
             if self._matches(key):
@@ -320,8 +332,11 @@ class ParamSources:
         return found[-1][0] if found else None
 
     def shadowed(self) -> list[tuple[str, str, str]]:
-        """``(name, -p label, winner)`` of every plain ``-p`` (a ``/**`` entry) that a node
-        section sets again: ROS ignores such a ``-p`` (``-p node:name:=value`` is needed)."""
+        """Return ``(name, -p label, winner)`` of every plain ``-p`` a node section sets again.
+
+        A plain ``-p`` is a ``/**`` entry: ROS ignores such a ``-p`` (``-p node:name:=value``
+        is needed).
+        """
         out = []
         for label, flat in self._sections.get('/**', []):
             if not label.startswith('command line'):
@@ -333,8 +348,10 @@ class ParamSources:
         return out
 
     def only_shared(self, name: str) -> bool:
-        """``name`` is set only in ``/**`` sections of params files (shared by every node:
-        not necessarily a parameter of this one)."""
+        """Return whether ``name`` is set only in ``/**`` sections of params files.
+
+        Those are shared by every node: not necessarily a parameter of this one.
+        """
         found = self.sources(name)
         return bool(found) and all(shared and label.startswith('params file')
                                    for label, shared in found)
@@ -350,8 +367,10 @@ class ParamSources:
         return '; '.join(labels) if labels else 'defaults'
 
     def where(self, exc: Exception) -> str:
-        """Where the parameter ``exc`` names was given (its :meth:`winner`), else
-        :meth:`summary`."""
+        """Return where the parameter ``exc`` names was given.
+
+        Its :meth:`winner`, else :meth:`summary`.
+        """
         name = getattr(exc, 'parameter', None)
         if name is None:
             import re
@@ -370,8 +389,11 @@ class ParameterError(ValueError):
 
 def startup_error(exc: Exception, node_name: str = '', args=None,
                   sources: ParamSources | None = None) -> ValueError:
-    """A ValueError for a parameter error at start-up, naming the parameter and where it was
-    given: the params file (or its ``/**`` section) or the command line (``-p``)."""
+    """Return a ValueError for a parameter error at start-up.
+
+    It names the parameter and where it was given: the params file (or its ``/**`` section)
+    or the command line (``-p``).
+    """
     sources = sources or ParamSources(node_name, args)
     return ValueError(f'invalid parameter ({sources.where(exc)}): {exc}')
 
@@ -480,8 +502,10 @@ def _shown(value) -> str:
 
 
 def check_overrides(node: Node, schema, args=None) -> None:
-    """Reject overrides (params files, ``-p``) that ``node`` does not declare, or whose type
-    differs from the schema's (:class:`~adaptive_control.nodes.schema.Schema`).
+    """Reject overrides (params files, ``-p``) that ``node`` does not declare, or of a wrong type.
+
+    A wrong type: one that differs from the schema's
+    (:class:`~adaptive_control.nodes.schema.Schema`).
 
     rclpy ignores an override for an undeclared parameter silently (a typo such as
     ``arteaga_tang.rho_1`` would leave the default in force) and reports a wrong type with a
@@ -517,7 +541,7 @@ def check_overrides(node: Node, schema, args=None) -> None:
 
 
 def startup_values(node: Node, schema, defaults: dict, validate: Callable[[dict], object]):
-    """The parameter values ``node`` starts with, validated before anything is declared.
+    """Return the parameter values ``node`` starts with, validated before any is declared.
 
     The overrides are checked against ``schema`` (:func:`check_overrides`), laid over
     ``defaults``, and the whole set is passed to ``validate`` (which raises ``ValueError``
@@ -548,15 +572,17 @@ def startup_values(node: Node, schema, defaults: dict, validate: Callable[[dict]
 
 
 def declare_parameters(node: Node, schema, defaults: dict) -> dict:
-    """Declare every parameter of ``schema`` with its default and descriptor (the overrides
-    apply); returns the values in force (plain Python)."""
+    """Declare every parameter of ``schema`` with its default and descriptor.
+
+    The overrides apply; returns the values in force (plain Python).
+    """
     for name in schema.names:
         node.declare_parameter(name, defaults[name], schema.descriptor(name))
     return {name: plain(node.get_parameter(name).value) for name in schema.names}
 
 
 def plain(value):
-    """rclpy parameter value -> plain Python (arrays become lists)."""
+    """Convert an rclpy parameter value to plain Python (arrays become lists)."""
     if isinstance(value, (str, bool, int, float)) or value is None:
         return value
     if hasattr(value, 'tolist'):

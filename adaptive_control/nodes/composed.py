@@ -1,4 +1,4 @@
-"""``sim_plant`` and ``adaptive_controller`` composed in one process, on one executor.
+r"""``sim_plant`` and ``adaptive_controller`` composed in one process, on one executor.
 
 The same two nodes, topics, parameters and messages as the two executables, but in one
 process (ROS 2 composition; in rclpy, several nodes on one executor, as in ros2/examples'
@@ -19,7 +19,7 @@ Usage (parameters as for the two nodes: a params file's node sections apply to e
 ``/**`` to both; a ``-p`` override applies to both nodes, so give node-specific values in a
 params file)::
 
-    ros2 run adaptive_control composed --ros-args --params-file config/paper.yaml \\
+    ros2 run adaptive_control composed --ros-args --params-file config/paper.yaml \
         --params-file my_plant.yaml          # e.g. sim_plant: {ros__parameters: {mode: lockstep}}
 """
 from __future__ import annotations

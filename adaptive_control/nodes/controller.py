@@ -225,7 +225,7 @@ class AdaptiveControllerNode(Node):
 
     # --- control ---------------------------------------------------------------------------
     def _newest(self, msg: JointState) -> JointState:
-        """The newest state waiting in the subscription's queue (``msg`` if none).
+        """Return the newest state waiting in the subscription's queue (``msg`` if none).
 
         When the controller falls behind (real time on a loaded machine), answering every
         queued state would answer each one late; skipping to the newest keeps the latency at
@@ -269,7 +269,7 @@ class AdaptiveControllerNode(Node):
         self.torques_published += 1
 
     def _publish_safe(self, tau) -> None:
-        """A safe torque, unasked (watchdog; marked, see :data:`SAFE_TORQUE_MARK`)."""
+        """Publish a safe torque, unasked (watchdog; marked, see :data:`SAFE_TORQUE_MARK`)."""
         self._safe_msg.data = tau
         self.torque_pub.publish(self._safe_msg)
         self.torques_published += 1
@@ -377,9 +377,12 @@ class AdaptiveControllerNode(Node):
         return 0
 
     def idle(self) -> None:
-        """When a wait saw no state: take the states waiting without an executor event (see
-        :func:`~adaptive_control.nodes.common.sweep`), then check the watchdog. Called by
-        :meth:`run`, and by the plant's loop when both run in one process (``composed``)."""
+        """Take the states waiting without an executor event, then check the watchdog.
+
+        For when a wait saw no state (see :func:`~adaptive_control.nodes.common.sweep`).
+        Called by :meth:`run`, and by the plant's loop when both run in one process
+        (``composed``).
+        """
         sweep(self.state_sub, self._on_state)
         self.check_watchdog()
 
@@ -428,7 +431,7 @@ class AdaptiveControllerNode(Node):
                                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
     def _publish_safety_now(self) -> None:
-        """The safety status alone, at once (a transition must not wait for the 1 Hz report)."""
+        """Publish the safety status alone, at once (a transition must not wait for 1 Hz)."""
         arr = DiagnosticArray(status=[self._safety_status()])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)

@@ -1,5 +1,6 @@
-"""The parameters of the ``adaptive_controller`` node: its schema and validated configuration
-(ROS-free).
+"""The parameters of the ``adaptive_controller`` node (ROS-free).
+
+Its schema and validated configuration.
 
 :data:`SCHEMA` declares every parameter once (see :mod:`adaptive_control.nodes.schema`); the
 node declares, describes and checks them from it. :class:`ControllerConfig` builds the whole
@@ -145,8 +146,10 @@ SCHEMA = Schema(NODE_NAME, [
 
 
 def controller_defaults() -> dict:
-    """Every parameter of the node with its default (the schema; deployment data from the
-    shipped config/paper.yaml)."""
+    """Return every parameter of the node with its default.
+
+    The schema's defaults; deployment data from the shipped config/paper.yaml.
+    """
     return SCHEMA.defaults()
 
 

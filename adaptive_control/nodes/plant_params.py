@@ -54,8 +54,10 @@ SCHEMA = Schema(NODE_NAME, [
 
 
 def plant_defaults() -> dict:
-    """Every parameter of the node with its default (the schema; deployment data from the
-    shipped config/paper.yaml)."""
+    """Return every parameter of the node with its default.
+
+    The schema's defaults; deployment data from the shipped config/paper.yaml.
+    """
     return SCHEMA.defaults()
 
 

@@ -68,7 +68,10 @@ CLOSE_SWEEP_SECONDS = 1.0
 
 
 def request_qos(offers: list, depth: int) -> QoSProfile:
-    """The subscription QoS that connects to every offer (rosbag2's ``adapt_request_to_offers``)."""
+    """Return the subscription QoS that connects to every offer.
+
+    As rosbag2's ``adapt_request_to_offers``.
+    """
     reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     transient = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                      for o in offers)

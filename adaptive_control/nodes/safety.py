@@ -90,8 +90,10 @@ class SafetyConfig:
 
     @classmethod
     def from_params(cls, p: dict) -> 'SafetyConfig':
-        """From flat parameters (missing ones take the schema's defaults); the schema's checks,
-        then the cross-field one ``|safe_torque_j| <= tau_max_j``."""
+        """Build the configuration from flat parameters (missing ones: the schema's defaults).
+
+        The schema's checks, then the cross-field one ``|safe_torque_j| <= tau_max_j``.
+        """
         from .controller_params import SCHEMA
         v = SCHEMA.resolve(p, cls.PARAMETERS)
         safe, tau_max = v['safe_torque'], v['tau_max']   # as many: one per joint each
@@ -123,7 +125,7 @@ class Watchdog:
         self.reactions_ns: list[int] = []   # trip time - last feed, per trip
 
     def feed(self, now_ns: int, arm_within_ns: int | None = None) -> bool:
-        """A valid state arrived; returns True if it ends a STALE period.
+        """Note that a valid state arrived; return True if it ends a STALE period.
 
         The watchdog *arms* (``WAITING -> OK``) when a valid state follows the previous one
         within ``arm_within_ns`` (default: the timeout): it supervises a stream that runs at
@@ -207,7 +209,7 @@ class DivergenceGuard:
 
     @classmethod
     def from_config(cls, cfg: SafetyConfig) -> 'DivergenceGuard':
-        """A guard with the limits of ``cfg``."""
+        """Return a guard with the limits of ``cfg``."""
         return cls(cfg.theta_hat_max, cfg.s_max, cfg.rho_max)
 
     @property
@@ -227,7 +229,7 @@ class DivergenceGuard:
 
     def find(self, tau: Sequence[float], theta_hat: Sequence[float], names: Sequence[str],
              signals: Sequence[float], t: float) -> Fault | None:
-        """The first problem in one update, or None (does not latch)."""
+        """Return the first problem in one update, or None (does not latch)."""
         # fast path: a sum of finite numbers is finite (an overflow to inf is caught below)
         if not (math.isfinite(sum(tau)) and math.isfinite(sum(theta_hat))
                 and math.isfinite(sum(signals))):
@@ -276,8 +278,11 @@ class DivergenceGuard:
         return fault
 
     def restart_theta_hat(self, theta_hat: Sequence[float]) -> list[float] | None:
-        """The estimate a restarted law keeps: ``theta_hat`` if finite and within
-        ``theta_hat_max``, else None (meaning: start from ``theta_hat0``)."""
+        """Return the estimate a restarted law keeps.
+
+        ``theta_hat`` if finite and within ``theta_hat_max``, else None (meaning: start from
+        ``theta_hat0``).
+        """
         values = [float(v) for v in theta_hat]
         if all(math.isfinite(v) and abs(v) <= self.theta_hat_max for v in values):
             return values

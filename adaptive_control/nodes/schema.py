@@ -1,5 +1,7 @@
-"""Declarative parameter schemas of the nodes (ROS-free), after ros2_controllers'
-``generate_parameter_library``: one table per node declares every parameter once.
+"""Declarative parameter schemas of the nodes (ROS-free).
+
+After ros2_controllers' ``generate_parameter_library``: one table per node declares every
+parameter once.
 
 A :class:`Param` holds the name, the ROS type, the default, a description with the unit, the
 ROS range of a scalar, ``read_only``, the simple validators (:func:`gt`, :func:`ge`,
@@ -61,8 +63,10 @@ def _num(x: float) -> str:
 
 @dataclass(frozen=True)
 class Validator:
-    """One simple check: ``check(name, value, values)`` raises ``ValueError``; ``text`` is its
-    line in the docs and in the descriptor's ``additional_constraints``."""
+    """One simple check: ``check(name, value, values)`` raises ``ValueError``.
+
+    ``text`` is its line in the docs and in the descriptor's ``additional_constraints``.
+    """
 
     text: str
     check: Callable[[str, Any, Mapping[str, Any]], None] = field(repr=False, compare=False)
@@ -96,8 +100,10 @@ def ge(limit: float) -> Validator:
 
 
 def one_of(*choices: str, what: str | None = None) -> Validator:
-    """``value`` is one of ``choices``; ``what`` names the kind in the message
-    (``unknown law 'pid'; choose one of ...``)."""
+    """Check that ``value`` is one of ``choices``.
+
+    ``what`` names the kind in the message (``unknown law 'pid'; choose one of ...``).
+    """
     listed = ', '.join(choices)
 
     def check(name, value, _values):
@@ -183,7 +189,7 @@ class Param:
         return self.type[:-len('_array')] if self.is_array else self.type
 
     def coerce(self, value):
-        """A default in the declared type (an int written for a double becomes a float)."""
+        """Return a default in the declared type (an int written for a double: a float)."""
         if self.element_type != 'double':
             return list(value) if self.is_array else value
 
@@ -235,7 +241,7 @@ class Param:
 
     # --- documentation ------------------------------------------------------------------
     def constraints(self) -> str:
-        """The constraints in words (range and validators), ``''`` if none."""
+        """Return the constraints in words (range and validators), ``''`` if none."""
         parts = []
         if self.range is not None:
             parts.append(f'in [{_num(self.range[0])}, {_num(self.range[1])}]')
@@ -243,7 +249,7 @@ class Param:
         return '; '.join(parts)
 
     def full_description(self) -> str:
-        """The description with the unit: what the descriptor carries."""
+        """Return the description with the unit: what the descriptor carries."""
         return f'{self.description} [{self.unit}]' if self.unit else self.description
 
 
@@ -319,7 +325,7 @@ class Schema:
         return out
 
     def check(self, values: Mapping[str, Any], names: Sequence[str] | None = None) -> None:
-        """The simple checks of ``names`` (default: all) on the flat ``values``.
+        """Run the simple checks of ``names`` (default: all) on the flat ``values``.
 
         Raises
         ------
@@ -332,8 +338,11 @@ class Schema:
             self.params[name].check(values[name], values)
 
     def resolve(self, values: Mapping[str, Any], names: Sequence[str]) -> dict[str, Any]:
-        """``values`` of ``names``, checked; what ``values`` lacks comes from :meth:`defaults`
-        (a size validator may refer to a parameter that is not among ``names``)."""
+        """Return ``values`` of ``names``, checked.
+
+        What ``values`` lacks comes from :meth:`defaults` (a size validator may refer to a
+        parameter that is not among ``names``).
+        """
         full = dict(values)
         if any(n not in full for n in self.params):
             for name, value in self.defaults().items():
@@ -342,13 +351,15 @@ class Schema:
         return {n: full[n] for n in names}
 
     def ros_type(self, name: str):
-        """The rclpy ``Parameter.Type`` of ``name``."""
+        """Return the rclpy ``Parameter.Type`` of ``name``."""
         from rclpy.parameter import Parameter
         return getattr(Parameter.Type, self.params[name].type.upper().replace('INT', 'INTEGER'))
 
     def descriptor(self, name: str, *, read_only: bool | None = None):
-        """The ``rcl_interfaces/ParameterDescriptor`` of ``name``: type, description with the
-        unit, ROS range, additional constraints, read-only."""
+        """Return the ``rcl_interfaces/ParameterDescriptor`` of ``name``.
+
+        Type, description with the unit, ROS range, additional constraints, read-only.
+        """
         from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
         p = self.params[name]
         desc = ParameterDescriptor(
@@ -365,7 +376,7 @@ class Schema:
         return desc
 
     def read_only(self) -> 'Schema':
-        """The same schema with every parameter read-only."""
+        """Return the same schema with every parameter read-only."""
         return Schema(self.node, [replace(p, read_only=True) for p in self])
 
 
@@ -381,7 +392,7 @@ def _shown_default(p: Param, defaults: Mapping[str, Any]) -> str:
 
 
 def markdown(schemas: Sequence[Schema]) -> str:
-    """The parameter reference of ``schemas`` (``docs/parameters.md``)."""
+    """Return the parameter reference of ``schemas`` (``docs/parameters.md``)."""
     lines = ['# Node parameters', '',
              'Generated from the schemas in `adaptive_control/nodes/*_params.py` by',
              '`python -m adaptive_control.nodes.schema`; do not edit by hand '
@@ -407,7 +418,7 @@ def markdown(schemas: Sequence[Schema]) -> str:
 
 
 def all_schemas() -> list[Schema]:
-    """The schemas of the shipped nodes (plant, controller)."""
+    """Return the schemas of the shipped nodes (plant, controller)."""
     from .controller_params import SCHEMA as CONTROLLER
     from .plant_params import SCHEMA as PLANT
     return [PLANT, CONTROLLER]

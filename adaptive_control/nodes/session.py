@@ -1,6 +1,8 @@
-"""The controller's per-sample session logic, free of ROS (the ``pid`` of control_toolbox's
-``pid`` / ``pid_ros`` split; the node in :mod:`adaptive_control.nodes.controller` is the
-``pid_ros``: topics, parameters, timers, diagnostics).
+"""The controller's per-sample session logic, free of ROS.
+
+The ``pid`` of control_toolbox's ``pid`` / ``pid_ros`` split; the node in
+:mod:`adaptive_control.nodes.controller` is the ``pid_ros``: topics, parameters, timers,
+diagnostics.
 
 A :class:`ControlSession` is fed validated samples (:meth:`ControlSession.check` runs the
 :class:`~adaptive_control.nodes.validation.JointStateValidator` with the flags the watchdog
@@ -140,14 +142,14 @@ class ControlSession:
         self.pending_law = law
 
     def configure_gains(self, p: dict, make: Callable[[], object]) -> None:
-        """New gains: ``law.configure(p)``, or a pending law rebuilt with ``make()``."""
+        """Apply new gains: ``law.configure(p)``, or a pending law rebuilt with ``make()``."""
         if self.pending_law is not None:
             self.pending_law = make()
         else:
             self.law.configure(p)
 
     def set_joint_names(self, joint_names: Sequence[str]) -> None:
-        """New joint names (stream and counts are kept)."""
+        """Apply new joint names (stream and counts are kept)."""
         v = self.validator
         self.validator = JointStateValidator(joint_names, v.limits, last_ns=v.last_ns,
                                              counts=v.counts, accepted=v.accepted)
@@ -178,21 +180,23 @@ class ControlSession:
         return bool(self._messages)
 
     def take_messages(self) -> list[tuple[str, str]]:
-        """The queued ``(level, text)`` messages (levels ``info``, ``warn``, ``error``)."""
+        """Return the queued ``(level, text)`` messages (levels ``info``, ``warn``, ``error``)."""
         out, self._messages = self._messages, []
         return out
 
     # --- input --------------------------------------------------------------------------
     def watchdog_limit_ns(self) -> int:
-        """The watchdog timeout in force: lock-step or real time."""
+        """Return the watchdog timeout in force: lock-step or real time."""
         if self.lockstep:
             return int(round(self.safety.lockstep_timeout * 1e9))
         return self.watchdog.timeout_ns
 
     def check(self, names, position, velocity, effort, ns: int, nanosec: int | None = None,
               skipped: int = 0) -> Sample:
-        """Validate one JointState (``skipped``: states the node skipped before it, their
-        stamps are allowed in the gap); raises :class:`InvalidSample`."""
+        """Validate one JointState; raises :class:`InvalidSample`.
+
+        ``skipped``: states the node skipped before it, their stamps are allowed in the gap.
+        """
         wd = self.watchdog
         return self.validator.check(
             names, position, velocity, effort, ns, nanosec=nanosec,
@@ -200,8 +204,11 @@ class ControlSession:
             restart_immediately=self.lockstep and wd.state == STALE)
 
     def rejected(self, exc: InvalidSample, now_ns: int) -> list | None:
-        """A sample :meth:`check` rejected: the torque to publish again for a repeated state
-        (lock-step retry), else None (a rate-limited warning is queued)."""
+        """Handle a sample :meth:`check` rejected.
+
+        Returns the torque to publish again for a repeated state (lock-step retry), else None
+        (a rate-limited warning is queued).
+        """
         if exc.kind == 'duplicate' and self._last_tau is not None:
             self.repeated_answers += 1
             self.watchdog.feed(now_ns, self.watchdog_limit_ns())
@@ -327,7 +334,7 @@ class ControlSession:
     # --- faults -------------------------------------------------------------------------
     @property
     def state(self) -> str:
-        """``FAULT``, else the watchdog's state (``WAITING``, ``OK``, ``STALE``)."""
+        """Return ``FAULT``, else the watchdog's state: ``WAITING``, ``OK`` or ``STALE``."""
         return FAULT if self.guard.latched else self.watchdog.state
 
     @property
@@ -335,14 +342,16 @@ class ControlSession:
         return self.guard.fault
 
     def safe_torque_now(self, now_ns: int) -> list:
-        """The safe torque, to be published unasked now (counted)."""
+        """Return the safe torque, to be published unasked now (counted)."""
         self.safe_torques += 1
         self.last_safe_ns = int(now_ns)
         return list(self.safety.safe_torque)
 
     def callback_error(self, exc: BaseException, now_ns: int) -> list:
-        """An exception in the node's state callback: latch a FAULT; returns the safe torque
-        to publish."""
+        """Latch a FAULT after an exception in the node's state callback.
+
+        Returns the safe torque to publish.
+        """
         self.callback_errors += 1
         self.guard.latch_exception(exc, self.last_t)
         return self.safe_torque_now(now_ns)
@@ -361,8 +370,11 @@ class ControlSession:
 
     # --- watchdog -----------------------------------------------------------------------
     def poll_timeout(self) -> float:
-        """How long the node's loop may wait (s): fine-grained only while the real-time
-        watchdog is armed, or a non-zero safe torque is to be kept alive."""
+        """Return how long the node's loop may wait (s).
+
+        Fine-grained only while the real-time watchdog is armed, or a non-zero safe torque is
+        to be kept alive.
+        """
         wd = self.watchdog
         if (wd.state == OK and not self.lockstep) or (
                 wd.state == STALE and any(self.safety.safe_torque)):
@@ -371,8 +383,10 @@ class ControlSession:
 
     def check_watchdog(self, now_ns: int,
                        clock_published: Callable[[], bool] | None = None) -> WatchdogAction:
-        """Trip the watchdog when no valid state came for the timeout (see the module
-        docstring); ``clock_published()`` as for :meth:`step`."""
+        """Trip the watchdog when no valid state came for the timeout.
+
+        See the module docstring; ``clock_published()`` as for :meth:`step`.
+        """
         wd = self.watchdog
         now = int(now_ns)
         if wd.state == STALE:

@@ -8,7 +8,7 @@ import numpy as np
 
 
 def samples_ns() -> array:
-    """A compact record of per-sample durations in ns (8 bytes each, not a list of ints).
+    """Return a compact record of per-sample durations in ns (8 bytes each, not a list of ints).
 
     The nodes keep every sample of a run for their end-of-run percentiles; a Python list costs
     ~36 bytes per int and grew the plant's RSS 5.7 % between 10 s and 60 s at 1 kHz.

@@ -47,8 +47,10 @@ class InvalidSample(ValueError):
 
 @dataclass(frozen=True)
 class InputLimits:
-    """Largest plausible absolute position (rad), velocity (rad/s), effort (N m), and the
-    largest forward step between two stamps of a stream (s)."""
+    """Largest plausible absolute position (rad), velocity (rad/s), effort (N m), stamp step.
+
+    The stamp step: the largest forward step between two stamps of a stream (s).
+    """
 
     position: float = math.inf
     velocity: float = math.inf
@@ -79,8 +81,11 @@ class InputLimits:
 
     @classmethod
     def from_params(cls, p: dict) -> 'InputLimits':
-        """From ``input_limits.position``, ``.velocity``, ``.effort``, ``.max_stamp_gap``
-        (missing ones take the controller schema's defaults, which also checks them)."""
+        """Build the limits from the ``input_limits.*`` parameters.
+
+        From ``input_limits.position``, ``.velocity``, ``.effort``, ``.max_stamp_gap``;
+        missing ones take the controller schema's defaults, which also checks them.
+        """
         from .controller_params import SCHEMA
         v = SCHEMA.resolve(p, cls.PARAMETERS)
         return cls(*(v[n] for n in cls.PARAMETERS))
