@@ -16,6 +16,7 @@ import pinocchio as pin
 import pytest
 
 from adaptive_control.plants.mujoco import MujocoPlant, urdf_for_mujoco
+from adaptive_control.plants.rigid import RigidPlant
 from adaptive_control.robots import DATA_DIR
 from adaptive_control.robots.base import JointLimits, RobotModel
 
@@ -201,19 +202,10 @@ def test_damping_from_the_urdf_enters_the_dynamics_as_d_q_dot():
 
 
 def _rk4_aba(arm, q, v, tau, dt, substeps):
-    h = dt / substeps
-    f = arm.forward_dynamics
-    for _ in range(substeps):
-        k1q, k1v = v, f(q, v, tau)
-        k2q = v + 0.5 * h * k1v
-        k2v = f(q + 0.5 * h * k1q, k2q, tau)
-        k3q = v + 0.5 * h * k2v
-        k3v = f(q + 0.5 * h * k2q, k3q, tau)
-        k4q = v + h * k3v
-        k4v = f(q + h * k3q, k4q, tau)
-        q = q + (h / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-        v = v + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    return q, v
+    """Return the state after one period of the Pinocchio plant's RK4 of ``pinocchio.aba``."""
+    plant = RigidPlant(arm, q, v, substeps=substeps, saturate=False)
+    plant.step(tau, dt)
+    return plant.q, plant.q_dot
 
 
 def test_one_second_open_loop_run_matches_rk4_of_pinocchio_aba():
