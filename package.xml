@@ -52,6 +52,8 @@
   <test_depend>pydocstyle</test_depend>
   <!-- pip: pytest-rerunfailures (test/conftest.py reruns a failed process-level test once;
        no rosdep key) -->
+  <!-- pip: pep8-naming (the naming checks of test/test_flake8.py, a flake8 plugin run through
+       python -m flake8; no rosdep key) -->
 
   <export>
     <build_type>ament_python</build_type>
