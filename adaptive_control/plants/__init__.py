@@ -43,8 +43,7 @@ def make_plant(kind: str, model, q0=None, q_dot0=None, substeps: int = 10,
     if kind == 'builtin':
         if isinstance(model, ReyesKelly):
             from ..plant import Plant as TwoLinkPlant
-            return TwoLinkPlant(model, *_state(model, q0, q_dot0), substeps=substeps,
-                                saturate=saturate)
+            return TwoLinkPlant(model, q0, q_dot0, substeps=substeps, saturate=saturate)
         kind = 'pinocchio'
     if kind == 'pinocchio':
         from .rigid import RigidPlant
@@ -53,12 +52,6 @@ def make_plant(kind: str, model, q0=None, q_dot0=None, substeps: int = 10,
         from .mujoco import MujocoPlant
         return MujocoPlant(_urdf_model(model), q0, q_dot0, substeps=substeps, saturate=saturate)
     raise ValueError(f'unknown plant {kind!r}; choose one of {", ".join(PLANT_KINDS)}')
-
-
-def _state(model, q0, q_dot0):
-    import numpy as np
-    z = np.zeros(model.n)
-    return (z if q0 is None else q0), (z if q_dot0 is None else q_dot0)
 
 
 __all__ = ['PLANT_KINDS', 'Plant', 'make_plant', 'saturate']
