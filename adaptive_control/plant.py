@@ -123,20 +123,26 @@ class Plant(_PlantInterface):
     def step(self, tau, dt: float) -> np.ndarray:
         """Hold ``tau`` (after saturation) for ``dt`` seconds; return the applied torque.
 
-        The RK4 stages are written out in scalar code (:func:`~adaptive_control.model.rk4_hold`),
-        with exactly the arithmetic of :func:`~adaptive_control.model.forward_dynamics`.
+        As :meth:`Plant.step <adaptive_control.plants.base.Plant.step>`, with the saturation
+        in scalar code (:meth:`_saturated`, the cheapest form for two joints).
         """
         tau_t = self._saturated(tau)
         tau_a = np.array(tau_t)
         self.tau_applied = tau_a
+        self._integrate(tau_t, dt)
+        return tau_a
+
+    def _integrate(self, tau, dt: float) -> None:
+        """Integrate the period by the RK4 of :func:`~adaptive_control.model.rk4_hold`.
+
+        Scalar code with exactly the arithmetic of
+        :func:`~adaptive_control.model.forward_dynamics`; ``tau`` is the saturated torque as
+        two floats.
+        """
         q1, q2 = self.q.tolist()
         v1, v2 = self.q_dot.tolist()
         q1, q2, v1, v2 = float(q1), float(q2), float(v1), float(v2)   # (q may be set as ints)
-        q1, q2, v1, v2 = self._kernel(self.theta, float(self.arm.v_c), tau_t,
+        q1, q2, v1, v2 = self._kernel(self.theta, float(self.arm.v_c), tau,
                                       dt / self.substeps, self.substeps, q1, q2, v1, v2)
         self.q = np.array([q1, q2])
         self.q_dot = np.array([v1, v2])
-        return tau_a
-
-    def _integrate(self, tau, dt: float) -> None:   # (step() above integrates directly)
-        raise NotImplementedError

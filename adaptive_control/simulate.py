@@ -157,20 +157,13 @@ def _empty(n, law):
 
 
 def _make_run(law, model, t, rows) -> Run:
-    run = Run(law=law.name, t=t, q=rows['q'], q_dot=rows['q_dot'], q_d=rows['q_d'],
-              q_d_dot=rows['q_d_dot'], tau=rows['tau'], tau_applied=rows['tau_applied'],
-              theta_hat=rows['theta_hat'], theta=np.array(model.theta, dtype=float),
-              tau_max=np.array(model.tau_max, dtype=float),
-              signals={name: rows['signals'][:, i] for i, name in enumerate(law.signal_names)})
-    _label(run, model)
-    return run
-
-
-def _label(run: Run, model) -> None:
-    """Joint and parameter names of the model on the run (where the run keeps them)."""
-    for attr, value in (('joint_names', model.joint_names), ('param_names', model.param_names)):
-        if hasattr(run, attr):
-            setattr(run, attr, tuple(value))
+    return Run(law=law.name, t=t, q=rows['q'], q_dot=rows['q_dot'], q_d=rows['q_d'],
+               q_d_dot=rows['q_d_dot'], tau=rows['tau'], tau_applied=rows['tau_applied'],
+               theta_hat=rows['theta_hat'], theta=np.array(model.theta, dtype=float),
+               tau_max=np.array(model.tau_max, dtype=float),
+               signals={name: rows['signals'][:, i] for i, name in enumerate(law.signal_names)},
+               joint_names=model.joint_names, param_names=model.param_names,
+               param_units=model.param_units)
 
 
 def _sampled(law, plant, traj, n, rate, observe=None) -> Run:

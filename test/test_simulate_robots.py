@@ -33,6 +33,8 @@ def test_simulate_the_shipped_panda(tmp_path, plant, capsys):
     assert 'theta_hat_57' in cols and 'theta_hat_58' not in cols
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['meta']['robot'] == 'panda' and summary['meta']['plant'] == plant
+    assert summary['meta']['joint_names'] == [f'panda_joint{i}' for i in range(1, 8)]
+    assert summary['meta']['param_names'][-1] == 'panda_joint7.f_c'
     m = summary['metrics']
     assert m['theta_tilde_norm_1s'] < m['theta_norm']          # it identified something
     assert m['stable']
