@@ -31,11 +31,12 @@ import math
 import warnings
 
 import numpy as np
-from scipy.linalg import LinAlgError, lapack
+from scipy.linalg import LinAlgError
 
 from ..model import N_JOINTS, N_PARAMS, FilteredRegressor, hold_weights
 from ..trajectory import Reference
-from .arteaga_tang import ArteagaTang, ArteagaTangGains, _outward_root, sigma
+from .arteaga_tang import (ArteagaTang, ArteagaTangGains, _evr_work, _outward_root, lambda_min,
+                           sigma, solve_spd)
 from .base import AdaptiveLaw, CommonGains
 
 
@@ -71,7 +72,6 @@ class ArteagaTangTwoLink(ArteagaTang):
         self._A = np.zeros((N_PARAMS, N_PARAMS))
         self._A_diag = self._A.reshape(-1)[::N_PARAMS + 1]
         self._c0d = np.zeros(())
-        self._evr_lwork = tuple(int(v) for v in lapack.dsyevr_lwork(N_PARAMS, 1)[:2])
         self._elapsed = 0.0
         self._clips = 0
         self._cached = (None, None)
@@ -242,7 +242,7 @@ class ArteagaTangTwoLink(ArteagaTang):
             r = self._r
         # robust gain (9) with P = Z + Y_f^T Y_f
         P = _add(self.Z, self._YtY, out=self._P)
-        lam_min = max(self._lambda_min(P), 0.0)
+        lam_min = max(lambda_min(P), 0.0)
         rho = g.rho1 * nrm / (g.eps1 * (lam_min + g.eps2)) + g.rho2
         if self._gamma_const is None:
             gamma = self.gamma(self._elapsed)
@@ -273,10 +273,7 @@ class ArteagaTangTwoLink(ArteagaTang):
                           g6 * x6 - dt * (y6 - rho * (r6 + b6)),
                           g7 * x7 - dt * (y7 - rho * (r7 + b7)),
                           g8 * x8 - dt * (y8 - rho * (r8 + b8))])
-            _, sol, info = _dposv(A, rhs, 0, 0, 0)
-            if info != 0:
-                raise LinAlgError(f'{info}-th leading minor of Gamma + T rho P is not positive '
-                                  'definite' if info > 0 else f'dposv: illegal argument {-info}')
+            sol = solve_spd(A, rhs)
             # nominal step: delta = sol - theta_hat, new = theta_hat + delta
             n0, n1, n2, n3, n4, n5, n6, n7, n8 = sol.tolist()
             new = [x0 + (n0 - x0), x1 + (n1 - x1), x2 + (n2 - x2), x3 + (n3 - x3),
@@ -324,17 +321,6 @@ class ArteagaTangTwoLink(ArteagaTang):
             sig[9:] = sig_ramp if dt > 0.0 else sigma(th_arr, g)
             self._sigma_nonzero = True
         return tau.copy()
-
-    def _lambda_min(self, P: np.ndarray) -> float:
-        """Return ``lambda_min(P)`` by a direct call of LAPACK ``dsyevr``.
-
-        That is the driver of ``scipy.linalg.eigvalsh`` with ``subset_by_index=[0, 0]``.
-        """
-        lwork, liwork = self._evr_lwork
-        w, _, _, _, info = _dsyevr(P, 0, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
-        if info != 0:
-            raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
-        return float(w[0])
 
     def _bounded_step(self, th: list, sol, new: list, gl: list, dt: float):
         """Item 4 of the module docstring for every component, with the guard clip.
@@ -587,10 +573,10 @@ def _compile_now() -> None:
 def _lapack_buffers(kernel):
     """Return the kernel's ``(chars, iw, fw)`` (layout in its module docstring).
 
-    They hold the LAPACK arguments that :meth:`ArteagaTangTwoLink._lambda_min` and the
-    ``dposv`` call of the Python form use.
+    They hold the LAPACK arguments that :func:`~.arteaga_tang.lambda_min` and
+    :func:`~.arteaga_tang.solve_spd` of the Python form use.
     """
-    lwork, liwork = (int(v) for v in lapack.dsyevr_lwork(N_PARAMS, 1)[:2])
+    lwork, liwork = _evr_work(N_PARAMS)
     n_iw, n_fw = kernel.work_sizes(lwork, liwork)
     iw = np.zeros(n_iw, dtype=np.int32)
     iw[:11] = (N_PARAMS, N_PARAMS, 1, 1, 0, 1, lwork, liwork, 0, 1, N_PARAMS)
@@ -619,8 +605,6 @@ _dot = np.dot
 _add = np.add
 _multiply = np.multiply
 _outer = np.multiply.outer
-_dposv = lapack.dposv
-_dsyevr = lapack.dsyevr
 _hypot = math.hypot
 _dist = math.dist
 
