@@ -231,7 +231,9 @@ def _sampled(law, plant, traj, n, rate, observe=None) -> Run:
         r_applied[k] = effort
     else:
         diverged_at = None
-    run = _make_run(law, plant.model, t, rows)
+    # theta, names and limits of the law's model: the parameters theta_hat estimates (for the
+    # paper's arm on a URDF plant, the nominal theta, 0.2 % from the CICESE data it simulates)
+    run = _make_run(law, law.model, t, rows)
     run.meta['diverged_at'] = diverged_at
     return run
 
