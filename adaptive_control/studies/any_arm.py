@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import robots
+from ..compare import metrics
 from ..laws import LAW_NAMES
 from ..simulate import load_setup, simulate
 
@@ -35,32 +36,30 @@ TIMES = (1.0, 2.0, 5.0, 10.0)
 Z_TIMES = (2.0, 5.0, 10.0)
 
 
-def _at(run, t: float, values):
-    """``values`` at the sample nearest ``t`` (NaN past the end of the run)."""
-    if t > run.t[-1] + 1e-9:
-        return float('nan')
-    return float(values[int(np.argmin(np.abs(run.t - t)))])
-
-
 def summarise(run, z_min: dict | None = None) -> dict:
-    """Return the per-run numbers of the module docstring."""
-    transient = run.t <= 2.0 + 1e-12
-    q_tilde = np.degrees(np.abs(run.q - run.q_d))
-    rel = run.theta_tilde_norm / np.linalg.norm(run.theta)
-    tau_max = np.asarray(run.tau_max, dtype=float)
-    saturated = np.any(np.abs(run.tau) > tau_max, axis=1)
-    dt = float(run.t[1] - run.t[0]) if run.t.size > 1 else 0.0
+    """Return the per-run numbers of the module docstring, read from :func:`metrics.compute`.
+
+    Saturation is the time with at least one joint's commanded torque at or beyond its limit.
+    """
+    m = metrics.compute(run)
+    n = run.q.shape[1]
     out = {
         'diverged_at': run.meta.get('diverged_at'),
-        'q_tilde_max_deg_0_2s': np.nanmax(q_tilde[transient], axis=0).round(4).tolist(),
-        'theta_tilde_rel': {f'{t:g}s': round(_at(run, t, rel), 5) for t in TIMES},
-        'tau_peak_Nm': np.nanmax(np.abs(run.tau), axis=0).round(3).tolist(),
-        'saturation_time_s': round(float(np.count_nonzero(saturated)) * dt, 3),
+        'q_tilde_max_deg_0_2s': [_rounded(m[f'q_tilde_{j}_max_deg_transient'], 4)
+                                 for j in range(1, n + 1)],
+        'theta_tilde_rel': {f'{t:g}s': _rounded(m[f'theta_tilde_rel_{t:g}s'], 5) for t in TIMES},
+        'tau_peak_Nm': [_rounded(m[f'tau_{j}_peak_Nm'], 3) for j in range(1, n + 1)],
+        'saturation_time_s': _rounded(m['tau_sat_time_s'], 3),
         'wall_s': round(run.meta.get('wall_time_s', float('nan')), 1),
     }
     if z_min:
         out['lambda_min_Z'] = z_min
     return out
+
+
+def _rounded(value, digits: int):
+    """``value`` rounded, NaN for a metric that is undefined (None)."""
+    return float('nan') if value is None else round(float(value), digits)
 
 
 def study(robot: str = 'panda', duration: float = 10.0, rate: float = 1000.0,
