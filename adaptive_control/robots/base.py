@@ -187,20 +187,5 @@ class RobotModel(ABC):
             raise ValueError(f'{name}: not finite: {a.tolist()}')
         return a
 
-    def describe(self) -> dict:
-        """Name, joints, parameters (name, unit, nominal, bounds) and limits, for reports."""
-        return {
-            'name': self.name, 'n': self.n, 'p': self.p,
-            'joint_names': list(self.joint_names),
-            'parameters': [{'name': k, 'unit': u, 'nominal': float(t), 'm': float(lo),
-                            'M': float(hi)}
-                           for k, u, t, lo, hi in zip(self.param_names, self.param_units,
-                                                      self.theta, self.m, self.M)],
-            'effort_limits': self.limits.effort.tolist(),
-            'position_limits': [self.limits.lower.tolist(), self.limits.upper.tolist()],
-            'velocity_limits': self.limits.velocity.tolist(),
-            'v_c': self.v_c,
-        }
-
     def __repr__(self) -> str:
         return f'<{type(self).__name__} {self.name!r}: n = {self.n}, p = {self.p}>'
