@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from .laws import LAW_NAMES
+from .laws import PAPER_LAWS as LAW_NAMES  # the demo runs the paper's three laws
 
 
 def _bringup_cmd(law, args, bag_dir) -> list[str]:

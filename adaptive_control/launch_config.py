@@ -65,8 +65,8 @@ LAUNCH_ARGUMENTS = (
     LaunchArgument('mode', 'lockstep',
                    'lockstep (the plant waits for each torque; exits after duration) | '
                    'realtime (1 kHz wall clock)'),
-    LaunchArgument('law', '', 'arteaga_tang | yao_tomizuka | tomei (empty = the params '
-                              "file's law; paper.yaml: arteaga_tang)"),
+    LaunchArgument('law', '', ' | '.join(LAW_NAMES) + " (empty = the params file's law; "
+                              'paper.yaml: arteaga_tang)'),
     LaunchArgument('duration', '10.0', 'simulated seconds, then the launch stops '
                                        '(0 = run until Ctrl-C)'),
     LaunchArgument('params_file', '', 'ROS 2 params file for both nodes (empty = the '

@@ -76,3 +76,15 @@ adaptive_controller:
       k_s: 15.0
       k_y: 15.0
       eps: 0.01
+    # Baselines (issue 13); they share K_p, Lambda, gamma0, theta_hat0 and the bounds above.
+    # Slotine & Li 1987: no gains of its own (tau = Y_a theta_hat - K_p s, law B's projection).
+    # Composite adaptation (Slotine & Li 1989), constant gain Gamma = diag(gamma0).
+    composite:
+      # pole of the torque filter W(s), as arteaga_tang.lambda_f
+      lambda_f: 1.0
+      # weight R of the prediction error in theta_hat_dot = -Gamma^-1 (Y_a^T s + R Y_f^T eps)
+      R: 1.0
+    # PD + gravity compensation: tau = g(q; theta_nom) - K_p s, theta_nom = theta_scale theta.
+    pd_gravity:
+      theta_scale: 1.0
+    # Computed torque with the true parameters (model.theta): K_p, Lambda only.

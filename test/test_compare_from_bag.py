@@ -12,7 +12,7 @@ import pytest
 
 from adaptive_control.compare import metrics
 from adaptive_control.compare.from_bag import BagError, run_from_bag
-from adaptive_control.laws import LAW_NAMES
+from adaptive_control.laws import PAPER_LAWS
 from adaptive_control.simulate import simulate
 from test_compare_common import paper_params, synthetic_run, write_bag
 
@@ -24,7 +24,7 @@ def params():
     return paper_params()
 
 
-@pytest.fixture(scope='module', params=LAW_NAMES)
+@pytest.fixture(scope='module', params=PAPER_LAWS)
 def sim_run(request):
     return simulate(request.param, duration=0.6, saturate=True)
 

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from adaptive_control.laws import LAW_NAMES
+from adaptive_control.laws import PAPER_LAWS
 
 
 @pytest.mark.ros
@@ -15,7 +15,7 @@ def test_demo_leaves_a_bag_per_law_and_a_report(ros_domain, tmp_path):
     proc = subprocess.run([sys.executable, '-m', 'adaptive_control.cli', 'demo', '--duration',
                            '1', '--out', str(out)], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    for law in LAW_NAMES:
+    for law in PAPER_LAWS:
         bag = out / 'bags' / law
         assert (bag / 'metadata.yaml').is_file()
         assert len(list(bag.glob('*.mcap'))) == 1
@@ -23,7 +23,7 @@ def test_demo_leaves_a_bag_per_law_and_a_report(ros_domain, tmp_path):
     for name in ('report.md', 'metrics.csv', 'metrics.json', 'fig1.png', 'theta_hat.png'):
         assert (report / name).is_file(), name
     metrics = json.loads((report / 'metrics.json').read_text())
-    assert set(metrics) == set(LAW_NAMES)
+    assert set(metrics) == set(PAPER_LAWS)
     assert metrics['arteaga_tang']['n_samples'] == 1001
     assert 'report.md' in proc.stdout
 

@@ -40,11 +40,14 @@ from ..run import Run
 from .metrics import _stability, residual_radius
 
 #: Fixed colour per law, so every figure of a report uses the same one.
-LAW_COLOURS = {'arteaga_tang': '#1f77b4', 'yao_tomizuka': '#ff7f0e', 'tomei': '#2ca02c'}
-_CYCLE = ('#d62728', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f', '#bcbd22', '#17becf')
+LAW_COLOURS = {'arteaga_tang': '#1f77b4', 'yao_tomizuka': '#ff7f0e', 'tomei': '#2ca02c',
+               'slotine_li': '#d62728', 'composite': '#9467bd', 'pd_gravity': '#8c564b',
+               'computed_torque': '#7f7f7f'}
+_CYCLE = ('#e377c2', '#bcbd22', '#17becf', '#393b79', '#637939', '#8c6d31', '#843c39')
 #: Readable law names for legends.
 LAW_TITLES = {'arteaga_tang': 'Arteaga-Tang (3)', 'yao_tomizuka': 'Yao-Tomizuka (28)',
-              'tomei': 'Tomei (30)'}
+              'tomei': 'Tomei (30)', 'slotine_li': 'Slotine-Li', 'composite': 'composite',
+              'pd_gravity': 'PD + gravity', 'computed_torque': 'computed torque'}
 DEG = 180.0 / math.pi
 #: Largest parameter count drawn as one panel per parameter; more: heat maps.
 MAX_PARAM_PANELS = 16

@@ -1,8 +1,20 @@
-"""The three adaptive laws, one module each, behind one interface (:class:`AdaptiveLaw`).
+"""The control laws, one module each, behind one interface (:class:`AdaptiveLaw`).
+
+The paper's three (:data:`PAPER_LAWS`, what the demo and the paper comparison run):
 
 - ``arteaga_tang`` -- Arteaga & Tang 2002, eq. (3), (6)-(12) (the paper's contribution);
 - ``yao_tomizuka`` -- Yao & Tomizuka 1994, paper eq. (27)-(29);
 - ``tomei`` -- Tomei 1999, paper eq. (30)-(31).
+
+Four classical baselines (:data:`BASELINE_LAWS`, issue 13):
+
+- ``slotine_li`` -- Slotine & Li 1987, with law B's bound projection;
+- ``composite`` -- Slotine & Li 1989, composite adaptation (tracking and prediction error);
+- ``pd_gravity`` -- PD plus gravity compensation with nominal parameters (not adaptive);
+- ``computed_torque`` -- computed torque with the true parameters, the oracle (not adaptive).
+
+:data:`LAW_NAMES` is every law (what the ``law`` parameter accepts). A non-adaptive law keeps
+a constant ``theta_hat`` (the parameters it uses), so every downstream tool works unchanged.
 
 Each module holds the canonical form of its law, in matrix form for any arm (n joints, p
 parameters). ``make_law(name, params, model)`` builds a law from flat ROS-style parameters (as
@@ -20,8 +32,15 @@ import importlib
 
 from .base import AdaptiveLaw, CommonGains, default_model, sliding_variable
 
-LAW_NAMES = ('arteaga_tang', 'yao_tomizuka', 'tomei')
-_CLASSES = {'arteaga_tang': 'ArteagaTang', 'yao_tomizuka': 'YaoTomizuka', 'tomei': 'Tomei'}
+#: the three laws of the paper (Arteaga & Tang 2002, Section IV)
+PAPER_LAWS = ('arteaga_tang', 'yao_tomizuka', 'tomei')
+#: the classical baselines of issue 13
+BASELINE_LAWS = ('slotine_li', 'composite', 'pd_gravity', 'computed_torque')
+#: every law: the values of the ``law`` parameter
+LAW_NAMES = PAPER_LAWS + BASELINE_LAWS
+_CLASSES = {'arteaga_tang': 'ArteagaTang', 'yao_tomizuka': 'YaoTomizuka', 'tomei': 'Tomei',
+            'slotine_li': 'SlotineLi', 'composite': 'Composite', 'pd_gravity': 'PDGravity',
+            'computed_torque': 'ComputedTorque'}
 
 
 def law_class(name: str, model=None) -> type[AdaptiveLaw]:
@@ -54,5 +73,5 @@ def make_law(name: str, params: dict, model=None) -> AdaptiveLaw:
     return law_class(name, model).from_params(params, model)
 
 
-__all__ = ['AdaptiveLaw', 'CommonGains', 'LAW_NAMES', 'law_class', 'make_law',
-           'sliding_variable']
+__all__ = ['AdaptiveLaw', 'BASELINE_LAWS', 'CommonGains', 'LAW_NAMES', 'PAPER_LAWS', 'law_class',
+           'make_law', 'sliding_variable']

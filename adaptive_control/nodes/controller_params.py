@@ -101,6 +101,16 @@ SCHEMA = Schema(NODE_NAME, [
           range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
     Param('tomei.eps', 'double', 'Tomei: eps of the smooth projection p(theta_hat), eq. (31)',
           range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    # baselines (issue 13): slotine_li and computed_torque have no gains of their own
+    Param('composite.lambda_f', 'double', 'composite (Slotine-Li 1989): pole of the torque '
+          'filter W(s) = lambda_f / (s + lambda_f)', '1/s', range=(0.0, 1.0e6),
+          validators=(gt(0.0),), group='gains'),
+    Param('composite.R', 'double', 'composite: weight R of the prediction error, theta_hat_dot '
+          '= -Gamma^-1 (Y_a^T s + R Y_f^T eps)', range=(0.0, 1.0e12), validators=(ge(0.0),),
+          group='gains'),
+    Param('pd_gravity.theta_scale', 'double', 'PD + gravity: nominal parameters theta_nom = '
+          'theta_scale model.theta of tau = g(q; theta_nom) - K_p s', range=(0.0, 1.0e6),
+          validators=(ge(0.0),), group='gains'),
     # input validation (issue 5)
     Param('input_limits.position', 'double', 'reject joint states with |q| above this', 'rad',
           default=50.0, range=(0.0, 1.0e9), validators=(gt(0.0),), group='input_limits'),

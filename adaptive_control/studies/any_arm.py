@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import robots
 from ..compare import metrics
-from ..laws import LAW_NAMES
+from ..laws import PAPER_LAWS
 from ..simulate import load_setup, simulate
 
 TIMES = (1.0, 2.0, 5.0, 10.0)
@@ -63,7 +63,7 @@ def _rounded(value, digits: int):
 
 
 def study(robot: str = 'panda', duration: float = 10.0, rate: float = 1000.0,
-          plants=('pinocchio', 'mujoco'), laws=LAW_NAMES, params_file=None) -> dict:
+          plants=('pinocchio', 'mujoco'), laws=PAPER_LAWS, params_file=None) -> dict:
     """Run every law on every plant; returns ``{'model': ..., 'runs': {plant: {law: ...}}}``."""
     model = robots.load(robot)
     p_ctrl, p_plant = load_setup(params_file, robot)
