@@ -5,6 +5,8 @@ One invariant per law that a wrong law breaks, on the paper's two-link arm and o
 """
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 import pytest
 
@@ -312,3 +314,45 @@ def test_missing_composite_gain_is_named_and_configure_is_atomic(params):
     del params['composite.R']
     with pytest.raises(ValueError, match="parameter 'composite.R': missing"):
         make_law('composite', params)
+
+
+# --- through the controller node -------------------------------------------------------------------
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_controller_node_starts_with_slotine_li_and_swaps_baselines(launch, ros_node):
+    """``law: slotine_li`` at start-up adapts; run-time swaps to composite, computed torque."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from adaptive_control.nodes.common import labels_of
+    from adaptive_control.testing import harness
+    from test_nodes_params import get_params, set_params
+
+    theta = harness.collect(ros_node, Float64MultiArray, '/adaptive_controller/theta_hat')
+    internals = harness.collect(ros_node, Float64MultiArray, '/adaptive_controller/internals')
+    harness.collect(ros_node, JointState, '/joint_states')      # the plant waits for 2 readers
+    ctrl = launch('controller', '--ros-args', '-p', 'law:=slotine_li', name='controller')
+    plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',
+                   name='sim_plant')
+    assert harness.spin_until(ros_node, lambda: len(theta) > 200, 60), \
+        (plant.output(), ctrl.output())
+    assert get_params(ros_node, ['law']) == ['slotine_li']
+    assert labels_of(internals[-1].layout)[:3] == ['s_1', 's_2', 'n_at_bound']
+    assert np.linalg.norm(theta[-1].data) > 0.0                # adapting from theta_hat0 = 0
+
+    def swap_to(law, first_label):
+        (res,) = set_params(ros_node, {'law': law})
+        assert res.successful, res.reason
+        n = len(internals)
+        assert harness.spin_until(ros_node, lambda: len(internals) > n + 20 and labels_of(
+            internals[-1].layout)[:3] == ['s_1', 's_2', first_label], 30), ctrl.output()
+
+    swap_to('composite', 'eps_1')
+    swap_to('computed_torque', 'stamp')
+    np.testing.assert_array_equal(theta[-1].data, THETA)         # the true parameters
+    (res,) = set_params(ros_node, {'composite.R': -1.0})
+    assert not res.successful and 'composite.R' in res.reason
+    assert plant.stop(signal.SIGINT) == 0, plant.output()
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+    assert 'law swaps 2' in ctrl.output()
