@@ -316,7 +316,7 @@ def test_missing_composite_gain_is_named_and_configure_is_atomic(params):
         make_law('composite', params)
 
 
-# --- through the controller node -------------------------------------------------------------------
+# --- through the controller node ---------------------------------------------------------------
 
 @pytest.mark.ros
 @pytest.mark.slow
