@@ -285,6 +285,21 @@ def test_a_swap_into_a_fixed_law_keeps_its_parameters(law, params):
     np.testing.assert_array_equal(fixed.theta_hat, before)
 
 
+@pytest.mark.parametrize('law', BASELINE_LAWS)
+def test_default_guard_passes_the_baseline_runs(law, params):
+    """10 s of the comparison's setup: no sample would latch the node's divergence FAULT."""
+    from adaptive_control.nodes.safety import DivergenceGuard, SafetyConfig
+
+    run = simulate(law, params, 10.0, 1000.0, saturate=True)
+    guard = DivergenceGuard.from_config(SafetyConfig.from_params(params))
+    names = list(make_law(law, params).signal_names)
+    sig = np.column_stack([run.signals[n] for n in names])
+    for k in range(0, len(run.t), 5):
+        fault = guard.find(run.tau[k].tolist(), run.theta_hat[k].tolist(), names,
+                           sig[k].tolist(), float(run.t[k]))
+        assert fault is None, fault.describe()
+
+
 # --- bad input ------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize('law, name, value, message', [

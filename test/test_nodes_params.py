@@ -142,6 +142,7 @@ def test_parameter_descriptors(launch, ros_node):
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import DescribeParameters, ListParameters
 
+    from adaptive_control.laws import LAW_NAMES
     from adaptive_control.nodes.controller_params import SCHEMA
     from adaptive_control.params import merged_params
 
@@ -159,7 +160,7 @@ def test_parameter_descriptors(launch, ros_node):
     assert rho1.floating_point_range[0].from_value == 2.0
     assert rho1.additional_constraints == 'in [2, 1e+09]; > 2'
     assert law.type == ParameterType.PARAMETER_STRING
-    assert law.additional_constraints == 'one of arteaga_tang, yao_tomizuka, tomei'
+    assert law.additional_constraints == 'one of ' + ', '.join(LAW_NAMES)    # all 7 laws
     assert k_p.type == ParameterType.PARAMETER_DOUBLE_ARRAY and k_p.description
     assert k_p.additional_constraints == 'one per joint; > 0'
     assert timeout.description.endswith('[s]') and not timeout.read_only
