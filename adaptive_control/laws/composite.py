@@ -1,8 +1,8 @@
 """Baseline: Slotine & Li's composite adaptive control (1989), the paper's reference [13].
 
 J.-J. E. Slotine and W. Li, "Composite adaptive control of robot manipulators", Automatica
-25(4), 1989; Slotine & Li, *Applied Nonlinear Control* (1991), Sections 8.8 (composite
-adaptation) and 9.2. The parameters are driven by the tracking error ``s`` *and* by a
+25(4), 1989; Slotine & Li, *Applied Nonlinear Control* (1991), Ch. 8 (composite adaptation)
+and Ch. 9 (robots). The parameters are driven by the tracking error ``s`` *and* by a
 prediction error of the filtered torque model.
 
 Filtered model (SPEC 4, the filter of Arteaga-Tang's ``Y_f``: ``W(s) = lambda_f / (s +

@@ -1,7 +1,7 @@
 """Baseline: computed torque with the true parameters, the oracle bound (not adaptive).
 
-Inverse dynamics control (Luh, Walker & Paul 1980; Craig, *Introduction to Robotics*, Sec.
-10.4; Spong, Hutchinson & Vidyasagar, *Robot Modeling and Control*, Sec. 8.3): cancel the
+Inverse dynamics control (Luh, Walker & Paul 1980; Craig, *Introduction to Robotics*, Ch. 10;
+Spong, Hutchinson & Vidyasagar, *Robot Modeling and Control*, inverse dynamics): cancel the
 dynamics (1) with the exact model and impose linear error dynamics. With the gains of the
 other laws, the commanded acceleration is ``q_r_ddot`` and the feedback ``-K_p s``::
 

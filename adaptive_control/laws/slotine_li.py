@@ -1,7 +1,7 @@
 """Baseline: Slotine & Li's adaptive control (1987), with the bound projection of law B.
 
 J.-J. E. Slotine and W. Li, "On the adaptive control of robot manipulators", Int. J. Robotics
-Research 6(3), 1987; Slotine & Li, *Applied Nonlinear Control* (1991), Section 9.2. With the
+Research 6(3), 1987; Slotine & Li, *Applied Nonlinear Control* (1991), Ch. 9. With the
 standard reference velocity ``q_r_dot = q_d_dot - Lambda q_tilde`` (so
 ``s = q_tilde_dot + Lambda q_tilde``) and ``Y_a = Y(q, q_dot, q_r_dot, q_r_ddot)`` of the
 paper's (27)::
