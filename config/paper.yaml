@@ -83,6 +83,7 @@ adaptive_controller:
       # pole of the torque filter W(s), as arteaga_tang.lambda_f
       lambda_f: 1.0
       # weight R of the prediction error in theta_hat_dot = -Gamma^-1 (Y_a^T s + R Y_f^T eps)
+      # (R = 0 is Slotine-Li; 10 s at 1 kHz: ||theta_tilde|| 6.5 against Slotine-Li's 32)
       R: 1.0
     # PD + gravity compensation: tau = g(q; theta_nom) - K_p s, theta_nom = theta_scale theta.
     pd_gravity:

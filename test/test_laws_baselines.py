@@ -201,6 +201,16 @@ def test_composite_lyapunov_function_decreases_in_continuous_time(params):
     assert integral(run.t, eps2)[-1] > 0.0
 
 
+def test_composite_reports_a_diverged_loop_as_nan_not_an_exception(params):
+    law = make_law('composite', params)
+    ref = ref_of([0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    law.reset(np.zeros(2), np.zeros(2))
+    law.update(0.001, np.zeros(2), np.zeros(2), ref, 0.001, np.zeros(2))
+    with np.errstate(all='ignore'):
+        tau = law.update(0.002, np.zeros(2), np.array([1e160, 0.0]), ref, 0.001, np.zeros(2))
+    assert not np.all(np.isfinite(law.theta_hat)) and not np.all(np.isfinite(tau))
+
+
 # --- PD + gravity -------------------------------------------------------------------------------
 
 def set_point(model, offset):

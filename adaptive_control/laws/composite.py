@@ -43,7 +43,8 @@ this sample:
 
    (Cholesky; a contraction of the prediction part for every ``R``, the explicit Euler step of
    Slotine-Li for ``R = 0``), then ``theta_hat+ = clip(theta_hat+, m, M)``, so
-   ``m <= theta_hat <= M`` holds exactly at every sample;
+   ``m <= theta_hat <= M`` holds exactly at every sample. A diverged loop (``Y_f`` not
+   finite) gives a NaN estimate, so the divergence shows in the run as for the other laws;
 3. ``tau`` with ``theta_hat+``.
 
 Continuous time (:meth:`Composite.ct_rhs`): state ``x = [theta_hat | w_1 | w_2 | tau_f]``.
@@ -53,6 +54,7 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+from scipy.linalg import LinAlgError
 
 from ..filters import FilteredRegressor
 from ..params import as_scalar, require
@@ -161,7 +163,10 @@ class Composite(AdaptiveLaw):
             if self.R > 0.0:
                 A = (dt * self.R) * (Y_f.T @ Y_f)
                 A[np.diag_indices_from(A)] += self.common.gamma0
-                th = solve_spd(A, rhs)
+                try:
+                    th = solve_spd(A, rhs)
+                except LinAlgError:        # Y_f no longer finite: the loop has diverged
+                    th = np.full(self.p, np.nan)
             else:
                 th = rhs * self._gamma_inv
             self._theta_hat = th = clip_box(th, self.common.m, self.common.M)
