@@ -3,7 +3,8 @@
 ``ros2 launch`` is not on PyPI, so this is the small launcher of the PyPI install (a
 ``launch/bringup.launch.py`` ships for full ROS installs)::
 
-    adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--params FILE]
+    adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--robot NAME|URDF]
+                             [--plant builtin|pinocchio|mujoco] [--params FILE]
                              [--duration S] [--record DIR [--overwrite]] [--domain-id N]
                              [--log-dir DIR] [--quiet] [--keystore DIR] [--composed]
 
@@ -50,6 +51,8 @@ import yaml
 
 from .laws import LAW_NAMES
 from .params import config_dir, load_params
+from .plants import PLANT_KINDS
+from .robots import ROBOT_NAMES
 
 DEFAULT_DOMAIN_ID = 42
 #: SROS2 enclave of each node (and of this command's own progress node) with ``--keystore``
@@ -162,6 +165,11 @@ def parse_args(argv):
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     ap.add_argument('--law', choices=LAW_NAMES, default=None,
                     help='adaptive law (default: the params file\'s, arteaga_tang)')
+    ap.add_argument('--robot', default=None,
+                    help='the robot of both nodes: a shipped name (reyes_kelly, panda) or a '
+                         'URDF path (default: the params file\'s, reyes_kelly)')
+    ap.add_argument('--plant', choices=PLANT_KINDS, default=None,
+                    help="sim_plant's engine (default: the params file's, builtin)")
     ap.add_argument('--params', help='ROS 2 params file for both nodes (over the defaults)')
     ap.add_argument('--duration', type=float, default=10.0,
                     help='simulated seconds (0 = until Ctrl-C; default 10)')
@@ -196,6 +204,15 @@ def _override_args(node: str, values: dict, prefix: str = '') -> list[str]:
     return out
 
 
+def robot_overrides(robot: str | None) -> dict:
+    """Return the parameters naming ``robot`` (a shipped name or a URDF path) for both nodes."""
+    if robot is None:
+        return {}
+    if robot in ROBOT_NAMES:
+        return {'robot': robot}
+    return {'urdf': str(Path(robot).resolve())}
+
+
 def missing_enclaves(keystore: str, names) -> list[str]:
     """Enclaves of ``names`` (keys of :data:`ENCLAVES`) that ``keystore`` lacks."""
     root = Path(keystore) / 'enclaves'
@@ -218,6 +235,10 @@ def _check(args) -> str | None:
             except ValueError as exc:
                 if 'no parameters for node' not in str(exc):
                     return str(exc)
+    if args.robot is not None and args.robot not in ROBOT_NAMES and \
+            not Path(args.robot).is_file():
+        return (f'--robot {args.robot}: neither a shipped robot ({", ".join(ROBOT_NAMES)}) '
+                'nor a URDF file')
     if args.record and Path(args.record).exists() and not args.overwrite:
         return f'{args.record} exists (use --overwrite to replace it)'
     if args.keystore and args.composed:
@@ -327,8 +348,10 @@ def main(argv=None) -> int:
     # per node: the plant's mode and duration; the controller's watchdog must know the mode
     # (in lock-step it sends no torque unasked)
     plant_over = {'mode': args.mode, 'duration': float(args.duration),
-                  'min_subscribers': 2 if args.record else 1}
-    ctrl_over = {'watchdog': {'mode': args.mode}, **({'law': args.law} if args.law else {})}
+                  'min_subscribers': 2 if args.record else 1, **robot_overrides(args.robot),
+                  **({'engine': args.plant} if args.plant else {})}
+    ctrl_over = {'watchdog': {'mode': args.mode}, **({'law': args.law} if args.law else {}),
+                 **robot_overrides(args.robot)}
     plant_cmd = executable('sim_plant') + ['--ros-args', *enclave('sim_plant'), *params,
                                            *_override_args('sim_plant', plant_over)]
     ctrl_cmd = executable('controller') + ['--ros-args', *enclave('controller'), *params,
@@ -346,7 +369,8 @@ def main(argv=None) -> int:
         stop_requested.append(signum)
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    print(f'[bringup] {args.mode}, law {args.law or "(params file)"}, duration '
+    print(f'[bringup] {args.mode}, law {args.law or "(params file)"}, robot '
+          f'{args.robot or "(params file)"}, plant {args.plant or "(params file)"}, duration '
           f'{args.duration:g} s, ROS_DOMAIN_ID={domain}, discovery '
           f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}'
           + (f', SROS2 keystore {env["ROS_SECURITY_KEYSTORE"]} '

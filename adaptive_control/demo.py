@@ -1,6 +1,7 @@
 """The project's main job: the three laws through the ROS graph, recorded, then compared.
 
-``adaptive-control demo [--mode lockstep|realtime] [--duration S] [--params FILE] --out DIR``
+``adaptive-control demo [--mode lockstep|realtime] [--duration S] [--robot NAME|URDF]
+[--plant builtin|pinocchio|mujoco] [--params FILE] --out DIR``
 
 For each law in turn it runs ``adaptive-control bringup`` (sim_plant + adaptive_controller +
 recorder, real processes on an isolated localhost graph), which leaves a rosbag2 directory in
@@ -22,6 +23,7 @@ import time
 from pathlib import Path
 
 from .laws import LAW_NAMES
+from .plants import PLANT_KINDS
 
 
 def _bringup_cmd(law, args, bag_dir) -> list[str]:
@@ -29,6 +31,10 @@ def _bringup_cmd(law, args, bag_dir) -> list[str]:
            '--law', law, '--duration', str(args.duration), '--record', str(bag_dir)]
     if args.params:
         cmd += ['--params', str(args.params)]
+    if args.robot:
+        cmd += ['--robot', args.robot]
+    if args.plant:
+        cmd += ['--plant', args.plant]
     return cmd
 
 
@@ -37,6 +43,10 @@ def main(argv=None) -> int:
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     ap.add_argument('--duration', type=float, default=10.0, help='simulated seconds per law')
     ap.add_argument('--laws', nargs='+', choices=LAW_NAMES, default=list(LAW_NAMES))
+    ap.add_argument('--robot', help='the arm: reyes_kelly (default), panda or a URDF path; the '
+                    'report rebuilds its model from the bags (robot_description)')
+    ap.add_argument('--plant', choices=PLANT_KINDS,
+                    help='the simulator engine of sim_plant (default builtin)')
     ap.add_argument('--params', help='ROS 2 params YAML for plant and controller')
     ap.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
     ap.add_argument('--continuous-reference', action='store_true',
@@ -83,15 +93,20 @@ def main(argv=None) -> int:
 
 def _continuous_reference(args, out: Path) -> int:
     """Continuous-time runs of every law, saved as ``run.npz``, and their comparison."""
+    from . import bringup
     from .compare import report
-    from .simulate import load_setup, simulate
-    p_ctrl, p_plant = load_setup(args.params)
+    from .robot_params import load_model
+    from .simulate import simulate
+    from .robot_params import node_params
+    robot = bringup.robot_overrides(args.robot)
+    p_ctrl = node_params(robot, 'adaptive_controller', args.params)
+    p_plant = node_params(robot, 'sim_plant', args.params)
     saturate = bool(p_plant.get('saturate', True))
     files = []
     for law in args.laws:
         t0 = time.monotonic()
         run = simulate(law, p_ctrl, args.duration, plant_params=p_plant, saturate=saturate,
-                       continuous=True)
+                       continuous=True, robot=load_model(p_plant))
         path = out / 'reference' / f'{law}.npz'
         path.parent.mkdir(parents=True, exist_ok=True)
         run.save_npz(path)

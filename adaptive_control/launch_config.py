@@ -67,6 +67,10 @@ LAUNCH_ARGUMENTS = (
                    'realtime (1 kHz wall clock)'),
     LaunchArgument('law', '', 'arteaga_tang | yao_tomizuka | tomei (empty = the params '
                               "file's law; paper.yaml: arteaga_tang)"),
+    LaunchArgument('robot', '', 'the robot of both nodes: reyes_kelly | panda | a URDF path '
+                                "(empty = the params file's; paper.yaml: reyes_kelly)"),
+    LaunchArgument('plant', '', "sim_plant's engine: builtin | pinocchio | mujoco (empty = "
+                                "the params file's; builtin)"),
     LaunchArgument('duration', '10.0', 'simulated seconds, then the launch stops '
                                        '(0 = run until Ctrl-C)'),
     LaunchArgument('params_file', '', 'ROS 2 params file for both nodes (empty = the '
@@ -180,9 +184,33 @@ def _params_file(value: Any) -> str:
     return str(path.resolve())
 
 
-def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10.0',
-                      params_file: Any = '', record: Any = '', overwrite: Any = 'false',
-                      composed: Any = 'false') -> list[ProcessLaunch]:
+def _robot(value: Any) -> dict:
+    """Return the parameters naming the robot ``value`` (a shipped name or a URDF path)."""
+    from .robots import ROBOT_NAMES
+    text = '' if value is None else str(value).strip()
+    if not text:
+        return {}
+    if text in ROBOT_NAMES:
+        return {'robot': text}
+    path = Path(os.path.expanduser(text))
+    if not path.is_file():
+        raise ValueError(f"launch argument 'robot': neither a shipped robot "
+                         f"({', '.join(ROBOT_NAMES)}) nor a URDF file: {value}")
+    return {'urdf': str(path.resolve())}
+
+
+def _plant(value: Any) -> dict:
+    from .plants import PLANT_KINDS
+    text = '' if value is None else str(value).strip()
+    if text and text not in PLANT_KINDS:
+        raise ValueError(f"launch argument 'plant': unknown engine {text!r}; choose one of "
+                         + ', '.join(PLANT_KINDS))
+    return {'engine': text} if text else {}
+
+
+def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', plant: Any = '',
+                      duration: Any = '10.0', params_file: Any = '', record: Any = '',
+                      overwrite: Any = 'false', composed: Any = 'false') -> list[ProcessLaunch]:
     """Return the processes of ``ros2 launch adaptive_control bringup.launch.py``, in order.
 
     The arguments are the launch arguments (:data:`LAUNCH_ARGUMENTS`), as strings or as
@@ -190,9 +218,11 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10
     ``record``), the controller, then the plant, which starts sample 0 when the controller
     (and the recorder) subscribe; or the recorder and the ``composed`` process.
 
-    Per node, the overrides are: the plant's ``mode``, ``duration`` and ``min_subscribers``
-    (2 with a recorder); the controller's ``watchdog.mode`` (= ``mode``: in lock-step the
-    watchdog sends no torque unasked) and ``law`` (if given); the recorder's ``output`` and
+    Per node, the overrides are: the plant's ``mode``, ``duration``, ``min_subscribers``
+    (2 with a recorder) and ``engine`` (= ``plant``, if given); the controller's
+    ``watchdog.mode`` (= ``mode``: in lock-step the watchdog sends no torque unasked) and
+    ``law`` (if given); for both, the robot (``robot`` for a shipped name, ``urdf`` for a
+    path, if given); the recorder's ``output`` and
     ``overwrite``. Every process reads the params file (a ``recorder:`` section may set the
     recorder's ``topics``).
 
@@ -218,8 +248,10 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10
     replace = _flag('overwrite', overwrite)
     one_process = _flag('composed', composed)
 
-    plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1}
-    controller = {'watchdog.mode': mode, **({'law': law} if law else {})}
+    arm, engine = _robot(robot), _plant(plant)
+    plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1,
+             **arm, **engine}
+    controller = {'watchdog.mode': mode, **({'law': law} if law else {}), **arm}
     out: list[ProcessLaunch] = []
     if recording:
         bag = str(Path(os.path.expanduser(record)).resolve())

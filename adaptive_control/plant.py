@@ -100,6 +100,10 @@ class Plant(_PlantInterface):
             raise ValueError(f'theta must be 9 finite numbers, got {theta}')
         self.theta = theta
 
+    def set_effort_limits(self, tau_max) -> None:
+        super().set_effort_limits(tau_max)
+        self._tau_max = tuple(float(v) for v in self._tau_max)
+
     def apply(self, tau) -> np.ndarray:
         """Return the torque that reaches the joints for a commanded ``tau`` (saturation)."""
         t1, t2 = self._saturated(tau)

@@ -133,14 +133,35 @@ def share_dir() -> Path:
     return venv_prefix() / 'share' / PACKAGE
 
 
+#: the params file of the runs when not the shipped ``paper.yaml`` (set by :func:`run` for a
+#: ``robot``: the complete file of ``adaptive-control params``, with the plant's ``engine``)
+PARAMS_FILE: str | None = None
+
+
+def robot_params_file(robot: str, engine: str | None, directory: Path) -> str:
+    """Write the complete params file of ``robot`` (and ``engine``) into ``directory``."""
+    import yaml
+
+    from adaptive_control.robot_params import params_file_text
+    key = 'urdf' if robot.endswith(('.urdf', '.xml')) else 'robot'
+    doc = yaml.safe_load(params_file_text({key: robot}))
+    if engine:
+        doc['sim_plant']['ros__parameters']['engine'] = engine
+    path = Path(directory) / f'{Path(robot).stem}_params.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return str(path)
+
+
 def params_file() -> str:
-    """Return the installed ``config/paper.yaml`` (the shipped parameters).
+    """Return the params file of the runs: :data:`PARAMS_FILE`, else the installed ``paper.yaml``.
 
     Raises
     ------
     FileNotFoundError
         If the package is not installed in this interpreter's prefix.
     """
+    if PARAMS_FILE is not None:
+        return PARAMS_FILE
     path = share_dir() / 'config' / 'paper.yaml'
     if not path.is_file():
         raise FileNotFoundError(f'{path} is missing: install the package first '
@@ -823,8 +844,8 @@ def realtime_phase(target: str, seconds: float, warmup: float, domain: int, log_
         if probe_loop:
             tau_max = (150.0, 15.0)
             try:
-                from adaptive_control.params import merged_params
-                tau_max = tuple(float(v) for v in merged_params(None, 'sim_plant')['tau_max'])
+                from adaptive_control.params import load_params
+                tau_max = tuple(float(v) for v in load_params(pfile, 'sim_plant')['tau_max'])
             except Exception:
                 pass
             stats = analyze_realtime(data, period_ns, int(warmup * 1e9), int(duration * 1e9),
@@ -1138,7 +1159,7 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         long: bool = False, law: str = 'arteaga_tang', domain: int | None = None,
         keep_logs=None, verbose: bool = True, quick: bool = False,
         probe_loop: bool = True, pingpong_round_trips: int | None = None,
-        phases=PHASES) -> dict:
+        phases=PHASES, robot: str | None = None, engine: str | None = None) -> dict:
     """Measure the real-time loop and lock-step, and the ping-pong floor; print a table.
 
     The real-time loop and lock-step with the echo node and the controller, and the bare
@@ -1164,6 +1185,10 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         Timed round trips of each ping-pong set-up (default ``lockstep_steps``).
     phases : sequence of str
         Which of :data:`PHASES` to run (``realtime``, ``floor``, ``lockstep``); default all.
+    robot, engine : str, optional
+        Another robot than the paper's arm (a shipped name or a URDF path) and the plant's
+        engine (``builtin``, ``pinocchio``, ``mujoco``): the runs use its complete params file
+        (:func:`robot_params_file`).
 
     Returns
     -------
@@ -1186,13 +1211,16 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         raise ValueError(f'unknown phase(s) {unknown}: expected some of {", ".join(PHASES)}')
     if seconds <= 0 or lockstep_steps < 1 or pingpong_round_trips < 1:
         raise ValueError('seconds, lockstep_steps and pingpong_round_trips must be positive')
+    global PARAMS_FILE
     domain_id, lease = choose_domain(domain)
     log_root, tmp = work_dir(keep_logs, 'bench_ros_')
+    PARAMS_FILE = robot_params_file(robot, engine, log_root) if robot or engine else None
     out: dict = {'seconds': float(seconds), 'warmup': float(warmup),
                  'lockstep_steps': int(lockstep_steps), 'law': law, 'long': bool(long),
                  'probe_loop': bool(probe_loop), 'phases': list(phases),
                  'pingpong_round_trips': int(pingpong_round_trips),
                  'domain': domain_id, 'domain_lease': lease is not None,
+                 'robot': robot or 'reyes_kelly', 'engine': engine or 'builtin',
                  'load_start': load_average(), 'python': platform.python_version(),
                  'targets': TARGETS, 'realtime': {}, 'transport_floor': {}, 'lockstep': {}}
     rss_times = (10.0, 60.0)
@@ -1215,6 +1243,7 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
             out['lockstep'][target] = _attempt(
                 lambda: lockstep_phase(target, lockstep_steps, domain_id, d, law=law))
     finally:
+        PARAMS_FILE = None
         release_domain(lease)
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -1418,12 +1447,16 @@ def main(argv=None) -> int:
     ap.add_argument('--no-probe', action='store_true',
                     help='no probe on the 1 kHz topics: the nodes\' own figures only')
     ap.add_argument('--json', help='also write the results to this JSON file')
+    ap.add_argument('--robot', help='another arm: panda or a URDF path (default: the paper\'s)')
+    ap.add_argument('--engine', choices=('builtin', 'pinocchio', 'mujoco'),
+                    help="the plant's engine (default builtin)")
     args = ap.parse_args(argv)
     res = run(args.seconds, warmup=args.warmup, lockstep_steps=args.lockstep_steps,
               long=args.long, law=args.law, domain=args.domain, keep_logs=args.keep_logs,
               quick=args.quick, probe_loop=not args.no_probe,
               pingpong_round_trips=args.pingpong,
-              phases=[p.strip() for p in args.phases.split(',') if p.strip()])
+              phases=[p.strip() for p in args.phases.split(',') if p.strip()],
+              robot=args.robot, engine=args.engine)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(_clean(res), indent=2))

@@ -3,6 +3,7 @@
     ros2 launch adaptive_control bringup.launch.py                      # lock-step, 10 s, exits
     ros2 launch adaptive_control bringup.launch.py mode:=realtime duration:=0   # until Ctrl-C
     ros2 launch adaptive_control bringup.launch.py law:=tomei record:=/tmp/bag composed:=true
+    ros2 launch adaptive_control bringup.launch.py robot:=panda plant:=mujoco
 
 The same graph as ``adaptive-control bringup`` (the PyPI install has no ``ros2 launch``).
 ``ros2 launch adaptive_control bringup.launch.py --show-args`` lists the arguments. When the

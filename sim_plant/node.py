@@ -1,7 +1,16 @@
-"""The ``sim_plant`` node: the simulated two-link arm on the ROS graph.
+"""The ``sim_plant`` node: a simulated arm on the ROS graph.
 
-A thin wrapper over :class:`adaptive_control.plant.Plant` (the integrator the offline
-simulator uses too). Sample ``k`` has ``header.stamp = k * period_ns(rate)`` (simulated
+A thin wrapper over a plant of :mod:`adaptive_control.plants` (the integrators the offline
+simulator uses too), chosen by ``engine``: ``builtin`` (the compiled closed form of the
+paper's arm; Pinocchio for a URDF robot), ``pinocchio`` (RK4 of ``pinocchio.aba``, ``substeps``
+steps per period) or ``mujoco`` (MuJoCo loading the URDF, at the fixed timestep
+``1 / (rate * substeps)``, finer than the control period). The robot: ``robot``, ``urdf`` or
+``robot_description`` (as the controller's); it is published once on ``robot_description``
+(std_msgs/String, transient local, the URDF text). The torque is saturated at ``tau_max``
+(default: the URDF's effort limits) with ``saturate``. ``payload.mass`` adds a mass on a link
+at ``payload.time`` (any engine; :func:`adaptive_control.plants.payload_change`).
+
+Sample ``k`` has ``header.stamp = k * period_ns(rate)`` (simulated
 time); ``effort`` is the torque *applied* (after saturation) during the period that ended at
 that stamp, zeros at sample 0.
 
@@ -23,7 +32,7 @@ published again (the controller answers a repeated stamp with the torque it alre
 
 Topics (remappable): publishes ``joint_states`` (sensor_msgs/JointState), ``clock``
 (rosgraph_msgs/Clock, lock-step only), ``diagnostics``; subscribes ``joint_torques``
-(std_msgs/Float64MultiArray, labels ``tau_1,tau_2`` for the two-link arm).
+(std_msgs/Float64MultiArray, labels ``tau_<joint>``).
 
 ``duration > 0``: after sample ``N = round(duration * rate)`` (``N + 1`` samples, like the
 simulator) the node logs a summary and exits 0.
@@ -32,8 +41,8 @@ Safe behaviour when the controller dies (issue 5 item 6): in real time the plant
 torque ``torque_timeout`` (20 ms) after the last torque and keeps doing so until torques come
 again (a restarted controller takes over at the current state); in lock-step it waits for the
 torque (re-publishing the state every ``lockstep_retry``), so the simulated arm does not move.
-A torque that is not one finite value per joint labelled ``tau_1 .. tau_n`` is rejected
-(zero torque, counted).
+A torque that is not one finite value per joint labelled ``tau_<joint>`` is rejected (zero
+torque, counted; the error names the joints without a torque: a controller of another robot).
 
 Parameters: :data:`adaptive_control.nodes.plant_params.SCHEMA` (reference:
 ``docs/parameters.md``), every one read-only; the deployment data (arm, rate, initial state)
@@ -53,19 +62,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
-from adaptive_control.nodes.common import (QOS_STREAM, declare_parameters, labels_of, ok,
-                                           percentiles_us, run_node_with_loop, samples_ns,
+from adaptive_control.nodes.common import (QOS_LATCHED, QOS_STREAM, declare_parameters,
+                                           labels_of, ok, percentiles_us, run_node_with_loop,
+                                           samples_ns,
                                            startup_error, startup_values, sweep,
                                            wait_for_all_acked)
 from adaptive_control.nodes.plant_params import NODE_NAME, SCHEMA, PlantConfig, plant_defaults
 from adaptive_control.plant import NS_PER_S, seconds
-
-
-def torque_labels(n: int) -> list[str]:
-    """``dim[0]`` labels of a torque for ``n`` joints: ``tau_1 .. tau_n``."""
-    return [f'tau_{i + 1}' for i in range(n)]
+from adaptive_control.robot_params import torque_labels
 
 
 class SimPlantNode(Node):
@@ -76,20 +82,23 @@ class SimPlantNode(Node):
         #: callables run when a wait for a torque saw nothing (composition: the other nodes
         #: of this process sweep their own subscriptions, see adaptive_control.nodes.composed)
         self.idle_hooks: list = []
-        defaults = plant_defaults()
         # unknown or mistyped overrides, bad values: fail before declaring, naming them
-        startup_values(self, SCHEMA, defaults, PlantConfig)
+        _, _, defaults = startup_values(self, SCHEMA, plant_defaults, PlantConfig)
         values = declare_parameters(self, SCHEMA, defaults)
         try:
             self.cfg = PlantConfig(values)
         except ValueError as exc:
             raise startup_error(exc, NODE_NAME) from None
         cfg = self.cfg
-        self.plant = cfg.make_plant()
+        try:
+            self.plant = cfg.make_plant()
+            self._payload = cfg.make_payload_change()
+        except ValueError as exc:
+            raise startup_error(exc, NODE_NAME) from None
         self.rng = np.random.default_rng(cfg.noise_seed)
         self.k = 0
         self.n = cfg.n_joints
-        self.torque_labels = torque_labels(self.n)
+        self.torque_labels = torque_labels(cfg.joint_names)
         self.tau_cmd = np.zeros(self.n)
         self.effort = np.zeros(self.n)     # applied during the period ending at sample k
         self.torque_seq = 0                # torques received (valid or not)
@@ -116,6 +125,11 @@ class SimPlantNode(Node):
         self.clock_pub = (self.create_publisher(Clock, 'clock', QOS_STREAM)
                           if cfg.mode == 'lockstep' else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        # the robot, for the recorder (compare rebuilds the model from it), viewers and
+        # robot_state_publisher-style consumers: latched (transient local)
+        self.description_pub = self.create_publisher(String, 'robot_description',
+                                                     QOS_LATCHED)
+        self.description_pub.publish(String(data=cfg.model.urdf or ''))
         self.torque_sub = self.create_subscription(Float64MultiArray, 'joint_torques',
                                                    self._on_torque, QOS_STREAM)
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
@@ -143,9 +157,17 @@ class SimPlantNode(Node):
                 or not all(math.isfinite(v) for v in data):
             self.torque_rejects += 1
             self.tau_cmd = np.zeros(self.n)
+            why = ''
+            if labels and labels != self.torque_labels:
+                missing = [j for j, lab in zip(self.cfg.joint_names, self.torque_labels)
+                           if lab not in labels]
+                why = (f'; the joints {missing} of robot {self.cfg.model.name!r} have no torque '
+                       f'(labels {labels}; expected {self.torque_labels}): is the controller '
+                       'running another robot?' if missing else
+                       f'; labels {labels}, expected {self.torque_labels}')
             self.get_logger().error(
-                f'invalid torque (labels {labels}, data {list(data)}): applying zero torque',
-                throttle_duration_sec=1.0)
+                f'invalid torque (labels {labels}, data {list(data)}): applying zero torque'
+                + why, throttle_duration_sec=1.0)
             return
         self.tau_cmd = np.array(data, dtype=float)
 
@@ -174,10 +196,13 @@ class SimPlantNode(Node):
         """Integrate over the period starting at sample k (payload change first), k += 1."""
         t_k = seconds(self.k * self.cfg.period_ns)
         if not self.payload_done and t_k >= self.cfg.payload_time:
-            self.plant.set_theta(self.cfg.payload_theta)
+            self.plant = self._payload(self.plant)
             self.payload_done = True
-            self.get_logger().info(f'payload change at t = {t_k:.6f} s: theta := '
-                                   f'{self.cfg.payload_theta}')
+            cfg = self.cfg
+            what = (f'{cfg.payload_mass:g} kg on {cfg.payload_link or "the last link"} at '
+                    f'{cfg.payload_offset}' if cfg.payload_mass > 0.0 else
+                    f'theta := {cfg.payload_theta}')
+            self.get_logger().info(f'payload change at t = {t_k:.6f} s: {what}')
         self.effort = self.plant.step(tau, seconds(self.cfg.period_ns))
         self.k += 1
 

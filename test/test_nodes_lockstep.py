@@ -114,7 +114,7 @@ def _assert_equals_simulator(data):
     assert n == int(round(DURATION * RATE)) + 1
     # exactly one answer per sample, in order
     assert len(data['torques']) == n and len(data['theta_hat']) == n
-    assert labels_of(data['torques'][0].layout) == ['tau_1', 'tau_2']
+    assert labels_of(data['torques'][0].layout) == ['tau_joint1', 'tau_joint2']
     assert labels_of(data['theta_hat'][0].layout) == list(PARAM_NAMES)
     tau = np.array([m.data for m in data['torques']])
     theta_hat = np.array([m.data for m in data['theta_hat']])

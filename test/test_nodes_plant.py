@@ -32,7 +32,7 @@ def _fake_controller(node, tau=(0.0, 0.0)):
     def on_state(msg):
         states.append(msg)
         if enabled[0]:
-            pub.publish(labelled_array(['tau_1', 'tau_2'], tau))
+            pub.publish(labelled_array(['tau_joint1', 'tau_joint2'], tau))
     node.create_subscription(JointState, '/joint_states', on_state, harness.observe_qos())
     return states, pub, enabled
 

@@ -160,8 +160,8 @@ def test_malformed_joint_states_are_rejected_cleanly(launch, ros_node):
 # --- torque commands to the plant ---------------------------------------------------------------
 
 TORQUES = [
-    ('nan-torque', ['tau_1', 'tau_2'], [math.nan, 0.0]),
-    ('inf-torque', ['tau_1', 'tau_2'], [0.0, -math.inf]),
+    ('nan-torque', ['tau_joint1', 'tau_joint2'], [math.nan, 0.0]),
+    ('inf-torque', ['tau_joint1', 'tau_joint2'], [0.0, -math.inf]),
     ('three-torques', ['tau_1', 'tau_2', 'tau_3'], [1.0, 1.0, 1.0]),
     ('one-torque', ['tau_1'], [1.0]),
     ('wrong-labels', ['effort_1', 'effort_2'], [1.0, 1.0]),
@@ -184,7 +184,8 @@ def test_malformed_torques_rejected_by_the_plant(launch, ros_node):
                        30), plant.output()
     results = []
     for case_id, labels, data in TORQUES:
-        pub.publish(labelled_array(['tau_1', 'tau_2'], [3.0, 0.3]))    # a valid torque first
+        # a valid torque first
+        pub.publish(labelled_array(['tau_joint1', 'tau_joint2'], [3.0, 0.3]))
         _spin_until(ros_node, lambda: list(states[-1].effort) == [3.0, 0.3], 5)
         msg = labelled_array(labels, [0.0] * len(labels))
         msg.data = data

@@ -42,7 +42,8 @@ def test_the_shipped_file_holds_deployment_data_of_the_schema_only(schema):
 def test_shared_parameters_are_defined_once_for_both_nodes():
     for p in SHARED:
         assert CONTROLLER[p.name].description == PLANT[p.name].description == p.description
-        assert not CONTROLLER[p.name].read_only and PLANT[p.name].read_only
+        # the robot is fixed at start-up on both nodes; the rest can change on the controller
+        assert CONTROLLER[p.name].read_only == (p.group == 'robot') and PLANT[p.name].read_only
 
 
 @pytest.mark.parametrize('schema', [CONTROLLER, PLANT], ids=lambda s: s.node)
@@ -156,7 +157,7 @@ def test_sizes_follow_the_arm():
 def test_groups_cover_what_the_controller_applies():
     groups = {p.group for p in CONTROLLER}
     assert groups == {'law', 'gains', 'initial', 'trajectory', 'input_limits', 'joints',
-                      'safety', 'rate', 'diagnostics', 'skip_stale'}
+                      'safety', 'rate', 'diagnostics', 'skip_stale', 'robot'}
     assert CONTROLLER['theta_hat0'].group == 'initial'      # applied at a reset only
     assert CONTROLLER['tau_max'].group == 'safety'
 

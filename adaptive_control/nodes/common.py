@@ -38,6 +38,11 @@ QOS_CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+#: QoS of ``robot_description``: reliable, transient local, depth 1 (as robot_state_publisher's):
+#: a subscriber that comes later still gets the last message
+QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: aliases: the QoS for publishers of the streams and for observers (recorder, tests)
 QOS_PUBLISH = QOS_STREAM
 QOS_OBSERVE = QOS_STREAM
@@ -540,13 +545,15 @@ def check_overrides(node: Node, schema, args=None) -> None:
                                        f'{_shown(param.value)}')
 
 
-def startup_values(node: Node, schema, defaults: dict, validate: Callable[[dict], object]):
+def startup_values(node: Node, schema, defaults, validate: Callable[[dict], object]):
     """Return the parameter values ``node`` starts with, validated before any is declared.
 
     The overrides are checked against ``schema`` (:func:`check_overrides`), laid over
     ``defaults``, and the whole set is passed to ``validate`` (which raises ``ValueError``
     naming the parameter), so that the error names the offending parameter and where it was
     given (:func:`startup_error`), not the first one rclpy happens to declare.
+    ``defaults`` may be a callable ``defaults(overrides) -> dict``: defaults that depend on
+    the overrides (the robot's, :mod:`adaptive_control.robot_params`).
 
     Returns
     -------
@@ -554,6 +561,8 @@ def startup_values(node: Node, schema, defaults: dict, validate: Callable[[dict]
         Flat plain values: the defaults with the overrides.
     config
         What ``validate(values)`` returned.
+    defaults : dict
+        The defaults used.
     """
     sources = ParamSources(node.get_name(), None, node.get_fully_qualified_name())
     for name, given, winner in sources.shadowed():
@@ -563,10 +572,12 @@ def startup_values(node: Node, schema, defaults: dict, validate: Callable[[dict]
             f'{node.get_name()}:{name}:=...')
     try:
         check_overrides(node, schema)
+        overrides = {k: plain(v) for k, v in declared_overrides(node).items() if k in schema}
+        if callable(defaults):
+            defaults = defaults(overrides)
         values = dict(defaults)
-        values.update({k: plain(v) for k, v in declared_overrides(node).items()
-                       if k in schema})
-        return values, validate(values)
+        values.update(overrides)
+        return values, validate(values), defaults
     except (ValueError, TypeError, KeyError) as exc:
         raise startup_error(exc, sources=sources) from None
 

@@ -11,8 +11,9 @@ Topics (all remappable):
 
 - subscribes ``joint_states`` (sensor_msgs/JointState; joints mapped by name);
 - serves ``~/reset`` (std_srvs/Trigger: clear a latched FAULT);
-- publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_1 .. tau_n``),
-  ``~/theta_hat`` (labels ``theta_1 .. theta_p``), ``~/reference`` (sensor_msgs/JointState:
+- publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>`` for the
+  model's joints), ``~/theta_hat`` (labels: the model's parameter names, ``theta_1 ..
+  theta_9`` for the paper's arm), ``~/reference`` (sensor_msgs/JointState:
   position = q_d, velocity = q_d_dot, effort = q_d_ddot, same stamp as the state it answers),
   ``~/internals`` (labels = ``law.signal_names`` + ``stamp, dt, compute_time, tau_cmd_1 ..
   tau_cmd_n, fault``) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
@@ -20,9 +21,15 @@ Topics (all remappable):
   states, rejected inputs per kind, the safety state; at once on every watchdog trip, resume,
   fault and reset).
 
+The robot (read-only): ``robot`` (a shipped name, default the paper's arm), ``urdf`` (a
+path) or ``robot_description`` (the URDF text); its model gives the joints, the parameters
+and every label (:mod:`adaptive_control.robot_params`).
+
 Parameters: :data:`adaptive_control.nodes.controller_params.SCHEMA` (reference:
 ``docs/parameters.md``); the deployment data (arm, gains, trajectory) default to the shipped
-``config/paper.yaml``. Unknown or mistyped overrides, and bad values, fail at start-up naming
+``config/paper.yaml`` for the paper's arm, and to ``config/arm.yaml`` expanded for the model
+for any other robot (per-joint and per-parameter arrays of the model's lengths). Unknown or
+mistyped overrides, and bad values, fail at start-up naming
 the parameter and where it was given: the params file or the command line
 (:func:`~adaptive_control.nodes.common.startup_values`). Each change is validated in the
 on-set callback (registered before the parameters are declared) by building the whole
@@ -75,6 +82,7 @@ from std_srvs.srv import Trigger
 
 from ..laws import make_law
 from ..plant import period_ns, stamp_ns
+from ..robot_params import load_model, torque_labels
 from ..trajectory import Trajectory
 from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, declare_parameters, labelled_layout,
                      ok, percentiles_us, plain, run_node_with_loop, startup_values, sweep,
@@ -90,7 +98,7 @@ SAFE_TORQUE_MARK = 'watchdog_safe_torque'
 
 
 def labels(prefix: str, n: int) -> tuple[str, ...]:
-    """``prefix_1 .. prefix_n`` (torque and estimate labels)."""
+    """``prefix_1 .. prefix_n`` (labels of the law's demand in the internals)."""
     return tuple(f'{prefix}_{i + 1}' for i in range(n))
 
 
@@ -99,17 +107,19 @@ class AdaptiveControllerNode(Node):
 
     def __init__(self):
         super().__init__(NODE_NAME)
-        self._defaults = controller_defaults()
-        # the start-up set (defaults + every override) is validated as a whole before the
-        # parameters are declared: the error names the offending parameter and its source
-        self._startup_values, _ = startup_values(self, SCHEMA, self._defaults, ControllerConfig)
+        # the start-up set (the robot's defaults + every override) is validated as a whole
+        # before the parameters are declared: the error names the offending parameter and its
+        # source
+        self._startup_values, _, self._defaults = startup_values(
+            self, SCHEMA, controller_defaults, ControllerConfig)
         self._declaring = True
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self._values = declare_parameters(self, SCHEMA, self._defaults)
         self._declaring = False
         cfg = ControllerConfig(self._values)
-        self.joint_names = list(cfg.arm.joint_names)
+        self.model = cfg.model
+        self.joint_names = list(cfg.joint_names)
         self.session = ControlSession(cfg.law, cfg.trajectory, cfg.period_ns, self.joint_names,
                                       cfg.limits, cfg.safety)
         self._skip_stale = cfg.skip_stale
@@ -133,15 +143,10 @@ class AdaptiveControllerNode(Node):
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
         self.session.reset_name = self.reset_srv.srv_name
         self.diag_timer = self.create_timer(cfg.diagnostics_period, self._publish_diagnostics)
-        n = len(self.joint_names)
-        self._tau_msg = Float64MultiArray(layout=labelled_layout(labels('tau', n)))
-        # a safe torque of the watchdog answers no state: marked by a second, empty dimension
-        # (the plant reads dim[0] only), so a reader of the bag can tell it from the answers
-        safe_layout = labelled_layout(labels('tau', n))
-        safe_layout.dim.append(MultiArrayDimension(label=SAFE_TORQUE_MARK, size=0, stride=0))
-        self._safe_msg = Float64MultiArray(layout=safe_layout)
-        self._theta_msg = Float64MultiArray(
-            layout=labelled_layout(labels('theta', len(cfg.law.theta_hat))))
+        self._tau_msg = Float64MultiArray()
+        self._safe_msg = Float64MultiArray()
+        self._set_torque_layout()
+        self._theta_msg = Float64MultiArray(layout=labelled_layout(self.model.param_names))
         self._ref_msg = JointState(name=self.joint_names)
         self._internals_msg = Float64MultiArray()
         self._set_internals_layout()
@@ -193,20 +198,21 @@ class AdaptiveControllerNode(Node):
         groups = {SCHEMA[n].group for n in names if n in SCHEMA}
         s = self.session
         if 'law' in groups:
-            s.swap_law(make_law(v['law'], v))
+            s.swap_law(make_law(v['law'], v, load_model(v)))
             self.get_logger().info(f"law := {v['law']} (from the next sample, theta_hat "
                                    'carried over)')
         elif 'gains' in groups:
-            s.configure_gains(v, lambda: make_law(v['law'], v))
+            s.configure_gains(v, lambda: make_law(v['law'], v, load_model(v)))
             self.get_logger().info(f'gains changed: {names}')
         if 'trajectory' in groups:
-            s.trajectory = Trajectory.from_params(v)
+            s.trajectory = Trajectory.from_params(v, len(self.joint_names))
         if 'input_limits' in groups:
             s.set_limits(InputLimits.from_params(v))
         if 'joints' in groups:
             self.joint_names = [str(n) for n in v['joint_names']]
             self._ref_msg.name = self.joint_names
             s.set_joint_names(self.joint_names)
+            self._set_torque_layout()
         if 'skip_stale' in groups:
             self._skip_stale = v['skip_stale']
         if 'rate' in groups:
@@ -217,6 +223,15 @@ class AdaptiveControllerNode(Node):
                                                 self._publish_diagnostics)
         if 'safety' in groups:
             s.set_safety(SafetyConfig.from_params(v))
+
+    def _set_torque_layout(self) -> None:
+        names = torque_labels(self.joint_names)
+        self._tau_msg.layout = labelled_layout(names)
+        # a safe torque of the watchdog answers no state: marked by a second, empty dimension
+        # (the plant reads dim[0] only), so a reader of the bag can tell it from the answers
+        safe_layout = labelled_layout(names)
+        safe_layout.dim.append(MultiArrayDimension(label=SAFE_TORQUE_MARK, size=0, stride=0))
+        self._safe_msg.layout = safe_layout
 
     def _set_internals_layout(self) -> None:
         self._internals_msg.layout = labelled_layout(

@@ -6,7 +6,8 @@ Its schema and validated configuration.
 node declares, describes and checks them from it. :class:`ControllerConfig` builds the whole
 configuration from flat values: the schema's simple checks first, then the pieces, each
 with its own cross-field checks (every law's ``from_params``, not only the selected one's;
-``Trajectory.from_params``; ``ArmParams.from_params``; the input limits; ``SafetyConfig``).
+``Trajectory.from_params``; the robot model and its consistency with ``joint_names`` and
+``model.theta`` (:mod:`adaptive_control.robot_params`); the input limits; ``SafetyConfig``).
 
 Groups (what a run-time change rebuilds, see ``AdaptiveControllerNode._apply``): ``law`` a
 new law object, reset at the next sample with the old ``theta_hat``; ``gains``
@@ -17,8 +18,8 @@ reference; ``input_limits``, ``joints``, ``safety``, ``rate``, ``diagnostics``,
 from __future__ import annotations
 
 from ..laws import LAW_NAMES, make_law
-from ..model import ArmParams
 from ..plant import period_ns
+from ..robot_params import check_model_params, load_model, schema_defaults
 from ..trajectory import Trajectory
 from .safety import WATCHDOG_MODES, SafetyConfig
 from .schema import SHARED, Derived, Param, Schema, ge, gt, one_of, size_of
@@ -45,6 +46,10 @@ SCHEMA = Schema(NODE_NAME, [
           validators=(_JOINT,), group='trajectory'),
     Param('trajectory.k_e', 'double_array', 'desired trajectory start-up rates k_ei, SPEC 3',
           '1/s^3', validators=(_JOINT, gt(0.0)), group='trajectory'),
+    Param('trajectory.q0_deg', 'double_array', 'desired trajectory posture q0_i about which it '
+          'moves (the paper: 0)', 'deg',
+          default=Derived(lambda d: [0.0] * len(d['joint_names']), 'zero, one per joint'),
+          validators=(_JOINT,), group='trajectory'),
     # common to the three laws, SPEC 8
     Param('K_p', 'double_array', 'diagonal of K_p, control law (3)', validators=(_JOINT, gt(0.0)),
           group='gains'),
@@ -145,12 +150,14 @@ SCHEMA = Schema(NODE_NAME, [
 ])
 
 
-def controller_defaults() -> dict:
-    """Return every parameter of the node with its default.
+def controller_defaults(values: dict | None = None) -> dict:
+    """Return every parameter of the node with its default, for the robot ``values`` name.
 
-    The schema's defaults; deployment data from the shipped config/paper.yaml.
+    The schema's defaults; deployment data from the shipped params file for that robot
+    (:func:`adaptive_control.robot_params.node_params`: ``config/paper.yaml`` for the paper's
+    arm).
     """
-    return SCHEMA.defaults()
+    return schema_defaults(SCHEMA, values or {})
 
 
 class ControllerConfig:
@@ -164,14 +171,16 @@ class ControllerConfig:
 
     def __init__(self, p: dict):
         SCHEMA.check(p)
+        self.model = load_model(p)
+        check_model_params(p, self.model)
+        self.joint_names = list(self.model.joint_names)
         self.law_name = p['law']
-        self.law = make_law(self.law_name, p)
+        self.law = make_law(self.law_name, p, self.model)
         # the other laws' gains too: a swap to them must not be the first check of their values
         for other in LAW_NAMES:
             if other != self.law_name:
-                make_law(other, p)
-        self.trajectory = Trajectory.from_params(p)
-        self.arm = ArmParams.from_params(p)
+                make_law(other, p, self.model)
+        self.trajectory = Trajectory.from_params(p, self.model.n)
         self.rate = float(p['rate'])
         self.period_ns = period_ns(self.rate)
         self.limits = InputLimits.from_params(p)

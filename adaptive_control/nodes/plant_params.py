@@ -2,13 +2,18 @@
 
 :data:`SCHEMA` declares every parameter once (see :mod:`adaptive_control.nodes.schema`);
 every parameter of the plant is read-only (set at start-up). :class:`PlantConfig` checks the
-flat values against the schema and builds the arm (``ArmParams.from_params``).
+flat values against the schema and builds the robot model
+(:func:`adaptive_control.robot_params.load_model`) and the plant
+(:func:`adaptive_control.plants.make_plant`).
 """
 from __future__ import annotations
 
-from ..model import ArmParams
-from ..plant import Plant, period_ns
-from .schema import SHARED, Derived, Param, Schema, gt, one_of, size_of
+import math
+
+from ..plant import period_ns
+from ..plants import PLANT_KINDS, make_plant, payload_change
+from ..robot_params import check_model_params, load_model, schema_defaults
+from .schema import SHARED, Derived, Param, Schema, ge, gt, length, one_of, size_of
 
 NODE_NAME = 'sim_plant'
 MODES = ('realtime', 'lockstep')
@@ -21,9 +26,14 @@ SCHEMA = Schema(NODE_NAME, [
           'Hz', range=(1.0, 100000.0), validators=(gt(0.0),)),
     Param('q0', 'double_array', 'initial joint positions', 'rad', validators=(_JOINT,)),
     Param('q_dot0', 'double_array', 'initial joint velocities', 'rad/s', validators=(_JOINT,)),
+    Param('engine', 'string', "builtin: the model's own dynamics (the compiled closed form "
+          'for the paper\'s arm, Pinocchio for a URDF); pinocchio: RK4 of pinocchio.aba plus the '
+          "URDF's friction; mujoco: MuJoCo loading the URDF (damping, frictionloss)",
+          default='builtin', validators=(one_of(*PLANT_KINDS, what='engine'),)),
     Param('saturate', 'bool', 'clip the commanded torque to [-tau_max, tau_max]'),
-    Param('substeps', 'int', 'RK4 sub-steps per sampling period (the smooth Coulomb term is '
-          'stiff near v = 0)', range=(1, 10000)),
+    Param('substeps', 'int', 'integration steps per sampling period: RK4 sub-steps (builtin, '
+          'pinocchio; the smooth Coulomb term is stiff near v = 0), or MuJoCo steps of '
+          'timestep 1 / (rate substeps) (mujoco)', range=(1, 10000)),
     Param('mode', 'string', 'realtime: a wall-clock timer at the rate; lockstep: wait for the '
           'torque of each state (and publish /clock)', default='realtime',
           validators=(one_of(*MODES),)),
@@ -35,9 +45,18 @@ SCHEMA = Schema(NODE_NAME, [
           'published position', 'rad', default=0.0, range=(0.0, 10.0)),
     Param('noise.velocity_std', 'double', 'standard deviation of the noise added to the '
           'published velocity', 'rad/s', default=0.0, range=(0.0, 100.0)),
-    Param('payload.time', 'double', 'simulated time of a payload change (theta := '
-          'payload.theta); < 0 = none', 's', default=-1.0, range=(-1.0, 1.0e9)),
-    Param('payload.theta', 'double_array', 'true arm parameters after the payload change',
+    Param('payload.time', 'double', 'simulated time of a payload change (payload.mass, or '
+          'theta := payload.theta); < 0 = none', 's', default=-1.0, range=(-1.0, 1.0e9)),
+    Param('payload.mass', 'double', 'a point mass added at payload.time on payload.link at '
+          'payload.offset (any engine; 0 = none)', 'kg', default=0.0, range=(0.0, 1.0e6),
+          validators=(ge(0.0),)),
+    Param('payload.link', 'string', 'link carrying payload.mass; empty = the child link of '
+          'the last joint', default=''),
+    Param('payload.offset', 'double_array', 'position of payload.mass in the frame of '
+          'payload.link', 'm', default=[0.0, 0.0, 0.0],
+          validators=(length(3, 'x, y, z'),)),
+    Param('payload.theta', 'double_array', "the paper's arm, builtin engine: true parameters "
+          'after the payload change (instead of payload.mass)',
           default=Derived(lambda d: list(d['model.theta']), 'model.theta'),
           validators=(size_of('model.theta', 'one per model parameter'),)),
     Param('torque_timeout', 'double', 'real time: no torque for this long -> apply zero torque '
@@ -53,12 +72,14 @@ SCHEMA = Schema(NODE_NAME, [
 ]).read_only()
 
 
-def plant_defaults() -> dict:
-    """Return every parameter of the node with its default.
+def plant_defaults(values: dict | None = None) -> dict:
+    """Return every parameter of the node with its default, for the robot ``values`` name.
 
-    The schema's defaults; deployment data from the shipped config/paper.yaml.
+    The schema's defaults; deployment data from the shipped params file for that robot
+    (:func:`adaptive_control.robot_params.node_params`: ``config/paper.yaml`` for the paper's
+    arm).
     """
-    return SCHEMA.defaults()
+    return schema_defaults(SCHEMA, values or {})
 
 
 class PlantConfig:
@@ -66,9 +87,12 @@ class PlantConfig:
 
     def __init__(self, p: dict):
         SCHEMA.check(p)
-        self.arm = ArmParams.from_params(p)
-        self.joint_names = list(self.arm.joint_names)
+        self.model = load_model(p)
+        check_model_params(p, self.model)
+        self.joint_names = list(self.model.joint_names)
         self.n_joints = len(self.joint_names)
+        self.engine = p['engine']
+        self.tau_max = [float(v) for v in p['tau_max']]
         self.rate = float(p['rate'])
         self.period_ns = period_ns(self.rate)
         self.q0 = [float(v) for v in p['q0']]
@@ -83,11 +107,41 @@ class PlantConfig:
         self.velocity_std = float(p['noise.velocity_std'])
         self.payload_time = float(p['payload.time'])
         self.payload_theta = [float(v) for v in p['payload.theta']]
+        self.payload_mass = float(p['payload.mass'])
+        self.payload_link = p['payload.link'] or None
+        self.payload_offset = [float(v) for v in p['payload.offset']]
+        theta_changed = any(not math.isclose(a, b, rel_tol=0.0, abs_tol=0.0)
+                            for a, b in zip(self.payload_theta, self.model.theta))
+        if theta_changed and self.payload_mass > 0.0:
+            raise ValueError("parameters 'payload.theta' and 'payload.mass': give the payload "
+                             'one way')
+        if theta_changed and not (self.engine == 'builtin' and self.model.name == 'reyes_kelly'
+                                  and not p.get('urdf') and not p.get('robot_description')):
+            raise ValueError("parameter 'payload.theta': only for the paper's arm on the builtin "
+                             'engine (its closed form takes theta); use payload.mass')
         self.torque_timeout = float(p['torque_timeout'])
         self.wait_for_controller = float(p['wait_for_controller'])
         self.min_subscribers = p['min_subscribers']
         self.lockstep_retry = float(p['lockstep_retry'])
 
-    def make_plant(self) -> Plant:
-        return Plant(self.arm, self.q0, self.q_dot0, substeps=self.substeps,
-                     saturate=self.saturate)
+    def make_plant(self):
+        """Return the plant (:func:`adaptive_control.plants.make_plant`) at ``q0, q_dot0``."""
+        plant = make_plant(self.engine, self.model, self.q0, self.q_dot0,
+                           substeps=self.substeps, saturate=self.saturate)
+        plant.set_effort_limits(self.tau_max)
+        return plant
+
+    def make_payload_change(self):
+        """Return ``change(plant) -> plant`` applying the payload, or None without one."""
+        if self.payload_time < 0.0:
+            return None
+        if self.payload_mass > 0.0:
+            return payload_change(self.engine, self.model, self.payload_mass, self.payload_link,
+                                  self.payload_offset, substeps=self.substeps,
+                                  saturate=self.saturate)
+        theta = list(self.payload_theta)
+
+        def change(plant):
+            plant.set_theta(theta)
+            return plant
+        return change

@@ -70,6 +70,8 @@ class Validator:
 
     text: str
     check: Callable[[str, Any, Mapping[str, Any]], None] = field(repr=False, compare=False)
+    #: :func:`size_of`: the array parameter whose length this one must have
+    per: str | None = None
 
     def __call__(self, name: str, value, values: Mapping[str, Any]) -> None:
         self.check(name, value, values)
@@ -124,7 +126,16 @@ def size_of(other: str, per: str | None = None) -> Validator:
         if len(value) != n:
             raise ValueError(f'parameter {name!r}: expected {n} values ({per}), '
                              f'got {len(value)}')
-    return Validator(per, check)
+    return Validator(per, check, per=other)
+
+
+def length(n: int, what: str) -> Validator:
+    """Exactly ``n`` elements (``what`` they are, e.g. ``x, y, z``)."""
+    def check(name, value, _values):
+        if len(value) != n:
+            raise ValueError(f'parameter {name!r}: expected {n} values ({what}), '
+                             f'got {len(value)}')
+    return Validator(f'{n} values: {what}', check)
 
 
 def unique() -> Validator:
@@ -302,7 +313,8 @@ class Schema:
         """Every parameter with its default, in declaration order.
 
         ``shipped``: the flat values of the shipped params file for this node (default: read
-        ``config/paper.yaml`` with :func:`adaptive_control.params.load_params`).
+        ``config/paper.yaml`` with :func:`adaptive_control.params.load_params`); a
+        :class:`Derived` default gives way to a value there.
         """
         if shipped is None:
             from ..params import load_params
@@ -316,6 +328,9 @@ class Schema:
                                      'the shipped params file does not set it')
                 out[p.name] = p.coerce(shipped[p.name])
             elif isinstance(p.default, Derived):
+                if p.name in shipped:     # deployment data that may be given (q0 of a robot)
+                    out[p.name] = p.coerce(shipped[p.name])
+                    continue
                 out[p.name] = None
                 derived.append(p)
             else:
@@ -375,6 +390,13 @@ class Schema:
                                                                 to_value=float(hi), step=0.0)]
         return desc
 
+    def size_source(self, name: str) -> str | None:
+        """Return the array parameter whose length ``name`` must have (:func:`size_of`), or None."""
+        for v in self.params[name].validators:
+            if v.per is not None:
+                return v.per
+        return None
+
     def read_only(self) -> 'Schema':
         """Return the same schema with every parameter read-only."""
         return Schema(self.node, [replace(p, read_only=True) for p in self])
@@ -428,9 +450,18 @@ def all_schemas() -> list[Schema]:
 
 #: parameters of the ``/**`` section (every node reads them); deployment data
 SHARED = (
+    Param('robot', 'string', 'the robot: a shipped name (reyes_kelly: the paper\'s two-link arm '
+          'in closed form; panda); or set urdf or robot_description instead',
+          default='reyes_kelly', read_only=True, group='robot'),
+    Param('urdf', 'string', 'path of a URDF file describing the robot (instead of robot)',
+          default='', read_only=True, group='robot'),
+    Param('robot_description', 'string', 'the URDF text of the robot, as robot_state_publisher '
+          'takes it (instead of robot)', default='', read_only=True, group='robot'),
     Param('model.theta', 'double_array',
-          'true arm parameters theta = [t1 .. t9] (SPEC 2): kg m^2 (t1-t3), N m (t4, t5), '
-          'N m s/rad (t6, t7), N m (t8, t9)', group='gains'),
+          'true (nominal) parameters theta, one per base parameter of the model; the paper\'s '
+          'arm: [t1 .. t9] (SPEC 2): kg m^2 (t1-t3), N m (t4, t5), N m s/rad (t6, t7), N m '
+          '(t8, t9); a URDF robot: those of its URDF (change the URDF, not this)',
+          group='gains'),
     Param('model.v_c', 'double',
           'Coulomb sign regularisation: sgn_c(v) = tanh(v / v_c), 0 = exact sign', 'rad/s',
           range=(0.0, 10.0), group='gains'),

@@ -12,6 +12,8 @@ Every plant saturates the commanded torque at the model's effort limits (``satur
 """
 from __future__ import annotations
 
+import numpy as np
+
 from .base import Plant, saturate
 
 PLANT_KINDS = ('builtin', 'pinocchio', 'mujoco')
@@ -54,4 +56,50 @@ def make_plant(kind: str, model, q0=None, q_dot0=None, substeps: int = 10,
     raise ValueError(f'unknown plant {kind!r}; choose one of {", ".join(PLANT_KINDS)}')
 
 
-__all__ = ['PLANT_KINDS', 'Plant', 'make_plant', 'saturate']
+def payload_change(kind: str, model, mass: float, link: str | None = None,
+                   offset=(0.0, 0.0, 0.0), substeps: int = 10, saturate: bool = True):
+    """Return ``change(plant) -> plant``: the plant of ``kind`` with a payload from now on.
+
+    The payload is a mass on ``link`` at ``offset`` (:func:`~adaptive_control.robots.urdf.
+    with_payload`). Everything is built here, before the run: ``change`` only switches. For
+    the closed-form two-link arm on the ``builtin`` engine it sets the closed form's ``theta``
+    to that of the arm with the payload (the URDF with and without it, each in the closed
+    form's coordinates, :meth:`~adaptive_control.robots.urdf.UrdfModel.aligned_to`: the
+    payload must lie on the link's line, as the closed form assumes); for every other plant it
+    is a new plant of the URDF with the payload, started at the current state.
+    """
+    from ..robots.reyes_kelly import ReyesKelly
+    from ..robots.urdf import UrdfModel, with_payload
+
+    urdf = _urdf_model(model)
+    text = with_payload(urdf.urdf, mass, link, offset, tuple(model.joint_names),
+                        source=urdf.source)
+    source = f'{urdf.source} + payload'
+    if kind != 'builtin' or not isinstance(model, ReyesKelly):
+        loaded = UrdfModel(text, source, v_c=model.v_c)
+    if kind == 'builtin' and isinstance(model, ReyesKelly):
+        coords = {'split_gravity': True, 'zero_params': ('link1.mx', 'link2.mx')}
+        before = UrdfModel(urdf.urdf, urdf.source, v_c=model.v_c, **coords)
+        try:
+            after = UrdfModel(text, source, v_c=model.v_c, **coords)
+            delta = after.aligned_to(model).theta - before.aligned_to(model).theta
+        except ValueError as exc:
+            raise ValueError(f"parameter 'payload.offset': the closed-form arm takes a payload "
+                             f'on the line of its link only ({exc})') from None
+        theta = np.asarray(model.theta, dtype=float) + delta
+
+        def change(plant):
+            plant.set_theta(theta)
+            return plant
+        return change
+    heavier = make_plant('pinocchio' if kind == 'builtin' else kind, loaded,
+                         substeps=substeps, saturate=saturate)
+
+    def change(plant):
+        heavier.reset(plant.q, plant.q_dot)
+        heavier.set_effort_limits(plant._tau_max)
+        return heavier
+    return change
+
+
+__all__ = ['PLANT_KINDS', 'Plant', 'make_plant', 'payload_change', 'saturate']

@@ -66,6 +66,14 @@ class Plant(ABC):
         self.q_dot = self.model.check_state('q_dot0', q_dot0).copy()
         self.tau_applied = np.zeros(self.n)
 
+    def set_effort_limits(self, tau_max) -> None:
+        """Saturate at ``tau_max`` (n values > 0) instead of the model's effort limits."""
+        tau_max = np.asarray(tau_max, dtype=float)
+        if tau_max.shape != (self.n,) or not np.all(tau_max > 0.0):
+            raise ValueError(f"parameter 'tau_max': expected {self.n} values > 0, got "
+                             f'{tau_max.tolist()}')
+        self._tau_max = tau_max
+
     def apply(self, tau) -> np.ndarray:
         """Return the torque that reaches the joints for a commanded ``tau`` (saturation)."""
         tau = np.asarray(tau, dtype=float)

@@ -965,3 +965,58 @@ def _option_float(src, name, value, lo=None, hi=None, open_lo=False):
         rng = f'{"(" if open_lo else "["}{lo}, {hi if hi is not None else "inf"}]'
         raise ValueError(f'{src}: option {name} must be in {rng}, got {value!r}')
     return x
+
+
+#: radius of the solid sphere :func:`with_payload` gives the payload's inertia (m)
+PAYLOAD_RADIUS = 0.02
+
+
+def with_payload(urdf: str, mass: float, link: str | None = None, offset=(0.0, 0.0, 0.0),
+                 joint_names=None, source: str = 'URDF') -> str:
+    """Return ``urdf`` with a payload: a mass fixed to ``link`` at ``offset`` (its frame).
+
+    The payload is a link ``payload`` on a fixed joint ``payload_joint``: a solid sphere of
+    ``mass`` kg and radius :data:`PAYLOAD_RADIUS` (inertia ``2/5 mass r^2`` about its centre),
+    so Pinocchio and MuJoCo add it to ``link`` alike. ``link`` defaults to the child link of
+    the last joint of ``joint_names`` (default: the last joint of the file that is not fixed).
+
+    Raises
+    ------
+    ValueError
+        Bad XML, no such link, a non-positive or non-finite mass or offset.
+    """
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise ValueError(f"parameter 'payload.mass': must be a finite number > 0, got {mass}")
+    offset = [float(v) for v in offset]
+    if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+        raise ValueError(f"parameter 'payload.offset': expected 3 finite numbers, got {offset}")
+    try:
+        root = ET.fromstring(urdf)
+    except ET.ParseError as exc:
+        raise ValueError(f'{source}: not valid XML ({exc})') from None
+    links = [e.get('name') for e in root.findall('link')]
+    if link is None:
+        joints = [j for j in root.findall('joint') if j.get('type') != 'fixed']
+        if joint_names:
+            joints = [j for j in joints if j.get('name') in joint_names] or joints
+        if not joints:
+            raise ValueError(f'{source}: no movable joint to carry the payload')
+        child = joints[-1].find('child')
+        link = child.get('link') if child is not None else None
+    if link not in links:
+        raise ValueError(f"parameter 'payload.link': {source} has no link {link!r} (its links: "
+                         f'{", ".join(str(n) for n in links)})')
+    if 'payload' in links:
+        raise ValueError(f"{source}: already has a link named 'payload'")
+    inertia = 0.4 * mass * PAYLOAD_RADIUS ** 2
+    body = ET.SubElement(root, 'link', name='payload')
+    inertial = ET.SubElement(body, 'inertial')
+    ET.SubElement(inertial, 'origin', xyz='0 0 0', rpy='0 0 0')
+    ET.SubElement(inertial, 'mass', value=repr(float(mass)))
+    ET.SubElement(inertial, 'inertia', ixx=repr(inertia), iyy=repr(inertia), izz=repr(inertia),
+                  ixy='0', ixz='0', iyz='0')
+    joint = ET.SubElement(root, 'joint', name='payload_joint', type='fixed')
+    ET.SubElement(joint, 'parent', link=link)
+    ET.SubElement(joint, 'child', link='payload')
+    ET.SubElement(joint, 'origin', xyz=' '.join(repr(v) for v in offset), rpy='0 0 0')
+    return ET.tostring(root, encoding='unicode')

@@ -1,0 +1,141 @@
+"""The robot of a node and its complete parameters (ROS-free; issue 12 items 1, 2, 6).
+
+- ``robot`` / ``urdf`` / ``robot_description``: one source, conflicts and bad values refused
+  naming the parameter;
+- the defaults of a URDF robot are ``config/arm.yaml`` expanded to the model's lengths, and
+  both node configurations accept them; the paper's arm keeps ``config/paper.yaml``;
+- per-joint and per-parameter arrays of the wrong length, joint names or ``model.theta``
+  that contradict the URDF: refused naming the expected values;
+- ``adaptive-control params`` writes a file the nodes' defaults equal;
+- a payload (a mass on a link) changes the plant as the physics says, on every engine.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from adaptive_control import robot_params as rp
+from adaptive_control.nodes.controller_params import ControllerConfig, controller_defaults
+from adaptive_control.nodes.plant_params import PlantConfig, plant_defaults
+
+
+@pytest.fixture(scope='module')
+def panda_ctrl():
+    return controller_defaults({'robot': 'panda'})
+
+
+@pytest.fixture(scope='module')
+def panda_plant():
+    return plant_defaults({'robot': 'panda'})
+
+
+def test_one_robot_source():
+    assert rp.robot_source({}).closed_form
+    assert rp.robot_source({'robot': 'panda'}) == rp.RobotSource('robot', 'panda')
+    assert rp.robot_source({'urdf': ' /x.urdf '}) == rp.RobotSource('urdf', '/x.urdf')
+    text = '<robot name="a"/>'
+    assert rp.robot_source({'robot_description': text}).value == text
+    for bad, needle in (({'urdf': 'a.urdf', 'robot_description': text}, 'both set'),
+                        ({'robot': 'panda', 'urdf': 'a.urdf'}, "'urdf' and 'robot'"),
+                        ({'robot': ''}, "'robot': empty"),
+                        ({'robot': 3}, 'expected a string')):
+        with pytest.raises(ValueError, match=needle):
+            rp.robot_source(bad)
+
+
+def test_paper_arm_defaults_are_paper_yaml():
+    from adaptive_control.params import merged_params
+    assert rp.node_params({}, 'adaptive_controller') == merged_params(None,
+                                                                      'adaptive_controller')
+
+
+def test_urdf_robot_defaults_have_the_model_lengths(panda_ctrl, panda_plant):
+    cfg = ControllerConfig(panda_ctrl)
+    model = cfg.model
+    assert (model.n, model.p) == (7, 57)
+    assert panda_ctrl['joint_names'] == list(model.joint_names)
+    for name in ('K_p', 'Lambda', 'tau_max', 'safe_torque', 'trajectory.k1_deg',
+                 'trajectory.q0_deg'):
+        assert len(panda_ctrl[name]) == 7, name
+    for name in ('gamma0', 'theta_hat0', 'bounds.m', 'bounds.M', 'model.theta',
+                 'arteaga_tang.gamma_d', 'arteaga_tang.kappa', 'arteaga_tang.a'):
+        assert len(panda_ctrl[name]) == 57, name
+    assert 'bandwidth.K_p' not in panda_ctrl
+    assert cfg.law.theta_hat.shape == (57,)
+    plant = PlantConfig(panda_plant)
+    np.testing.assert_allclose(plant.q0, cfg.trajectory.evaluate(0.0).q_d, atol=1e-12)
+    assert plant.make_plant().n == 7
+
+
+@pytest.mark.parametrize('name, length', [('K_p', 2), ('Lambda', 8), ('trajectory.w', 6),
+                                          ('gamma0', 9), ('tau_max', 3)])
+def test_wrong_lengths_name_the_expected_length(panda_ctrl, name, length):
+    p = dict(panda_ctrl, **{name: [1.0] * length})
+    expected = '7 values' if len(panda_ctrl[name]) == 7 else '57 values'
+    with pytest.raises(ValueError, match=f"'{name}'.*expected {expected}"):
+        ControllerConfig(p)
+
+
+def test_joint_names_and_theta_must_be_the_urdfs(panda_ctrl, panda_plant):
+    names = list(panda_ctrl['joint_names'])
+    with pytest.raises(ValueError, match=r"missing \['panda_joint7'\].*not in the robot "
+                                         r"\['wrist'\]"):
+        ControllerConfig(dict(panda_ctrl, joint_names=names[:6] + ['wrist']))
+    theta = list(panda_ctrl['model.theta'])
+    theta[3] *= 1.5
+    with pytest.raises(ValueError, match="'model.theta'.*come from its URDF"):
+        PlantConfig(dict(panda_plant, **{'model.theta': theta}))
+
+
+def test_params_file_is_what_the_nodes_default_to(tmp_path, panda_ctrl, panda_plant):
+    out = tmp_path / 'panda.yaml'
+    assert rp.main(['--robot', 'panda', '--out', str(out)]) == 0
+    doc = yaml.safe_load(out.read_text())
+    assert set(doc) == {'/**', 'sim_plant', 'adaptive_controller'}
+    from adaptive_control.params import load_params
+    for node, full in (('adaptive_controller', panda_ctrl), ('sim_plant', panda_plant)):
+        got = load_params(out, node)
+        for k, v in got.items():
+            assert v == full[k], k
+    assert rp.main(['--robot', '/no/such.urdf']) == 2
+
+
+def test_builtin_payload_matches_the_closed_form_physics():
+    """A mass on link 2 at d down its line: delta theta of SPEC 2's physical meaning."""
+    from adaptive_control.plants import make_plant, payload_change
+    from adaptive_control.robots.reyes_kelly import ReyesKelly
+    from adaptive_control.robots.urdf import PAYLOAD_RADIUS
+
+    model = ReyesKelly()
+    plant = make_plant('builtin', model)
+    mp, d, l1, g = 2.0, 0.3, 0.45, 9.81
+    i_s = 0.4 * mp * PAYLOAD_RADIUS ** 2
+    plant = payload_change('builtin', model, mp, 'link2', (0.0, 0.0, -d))(plant)
+    expected = np.array([mp * (l1 ** 2 + d ** 2) + i_s, mp * l1 * d, mp * d ** 2 + i_s,
+                         g * mp * l1, g * mp * d, 0, 0, 0, 0])
+    np.testing.assert_allclose(np.array(plant.theta) - model.theta, expected, atol=1e-9)
+    with pytest.raises(ValueError, match='line of its link'):
+        payload_change('builtin', model, mp, 'link2', (0.1, 0.0, -d))
+
+
+@pytest.mark.parametrize('engine', ['pinocchio', 'mujoco'])
+def test_urdf_payload_adds_the_mass_on_every_engine(engine):
+    """The plant after the change is a new plant of the URDF with the mass: it moves otherwise."""
+    from adaptive_control.plants import make_plant, payload_change
+    from adaptive_control.robots import load
+
+    model = load('panda')
+    q = np.asarray(model.home, dtype=float)
+    plant = make_plant(engine, model, q, np.zeros(7), saturate=False)
+    heavier = payload_change(engine, model, 3.0, None, (0.0, 0.0, 0.1),
+                             saturate=False)(plant)
+    assert heavier is not plant and heavier.n == 7
+    np.testing.assert_array_equal(heavier.q, q)
+    # one step from rest with zero torque: the payload falls faster (larger |q_ddot| sum)
+    a = plant.step(np.zeros(7), 1e-3)
+    b = heavier.step(np.zeros(7), 1e-3)
+    assert np.all(a == 0.0) and np.all(b == 0.0)
+    assert not np.allclose(heavier.q, plant.q, atol=1e-9)
+    with pytest.raises(ValueError, match="no link 'nope'"):
+        payload_change(engine, model, 1.0, 'nope')
