@@ -1044,11 +1044,12 @@ def _ratio(a, b):
         return math.nan
 
 
-def compare(rt: dict, ls: dict, floor: dict | None = None) -> dict:
+def compare(rt: dict, ls: dict, floor: dict | None = None, targets=None) -> dict:
     """Compare the controller with the echo floor (and lock-step with the ping-pong floors).
 
-    Differences, ratios, targets.
+    Differences, ratios, targets (default :data:`TARGETS`).
     """
+    T = TARGETS if targets is None else targets
     e, c = rt.get('echo', {}), rt.get('controller', {})
     out: dict = {}
     for src, key in (('probe', 'latency_us'), ('plant', 'latency_plant_us'),
@@ -1082,7 +1083,7 @@ def compare(rt: dict, ls: dict, floor: dict | None = None) -> dict:
              if isinstance(v, (int, float)) and math.isfinite(v)}
     out['lockstep_floors_per_s'] = known
     out['lockstep_target_above'] = sorted(
-        (k for k, v in known.items() if TARGETS['lockstep_steps_per_s'] > v),
+        (k for k, v in known.items() if T['lockstep_steps_per_s'] > v),
         key=lambda k: known[k])
     # targets: the probe's stamp-matched latency (the plant matches torques to states in
     # order, which is wrong as soon as the controller loses a state); else the plant's
@@ -1095,13 +1096,13 @@ def compare(rt: dict, ls: dict, floor: dict | None = None) -> dict:
         loop_lost = []                      # not known: no verdict
     lost = sum(loop_lost) if loop_lost else None
     meets = {
-        'latency_p50_over_floor_ms': _le(out[lat_key], TARGETS['latency_p50_over_floor_ms']),
+        'latency_p50_over_floor_ms': _le(out[lat_key], T['latency_p50_over_floor_ms']),
         'deadline_miss_percent': _le(_get(c, 'deadline', 'miss_percent'),
-                                     TARGETS['deadline_miss_percent']),
-        'lost_messages': None if lost is None else lost <= TARGETS['lost_messages'],
-        'lockstep_steps_per_s': _le(TARGETS['lockstep_steps_per_s'],
+                                     T['deadline_miss_percent']),
+        'lost_messages': None if lost is None else lost <= T['lost_messages'],
+        'lockstep_steps_per_s': _le(T['lockstep_steps_per_s'],
                                     lc.get('steps_per_s', math.nan)),
-        'lockstep_composed_steps_per_s': _le(TARGETS['lockstep_steps_per_s'],
+        'lockstep_composed_steps_per_s': _le(T['lockstep_steps_per_s'],
                                              lcomp.get('steps_per_s', math.nan)),
     }
     growth = [_get(c, 'rss_mb', n, 'growth_percent') for n in ('sim_plant', 'controller')]
@@ -1109,7 +1110,7 @@ def compare(rt: dict, ls: dict, floor: dict | None = None) -> dict:
     out['rss_growth_percent_max'] = max(growth) if all(math.isfinite(g) for g in growth) \
         else math.nan
     if all(math.isfinite(g) for g in growth):
-        meets['rss_growth_percent'] = all(abs(g) <= TARGETS['rss_growth_percent']
+        meets['rss_growth_percent'] = all(abs(g) <= T['rss_growth_percent']
                                           for g in growth)
     out['latency_target_source'] = lat_key
     out['meets_targets'] = meets
@@ -1159,7 +1160,8 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         long: bool = False, law: str = 'arteaga_tang', domain: int | None = None,
         keep_logs=None, verbose: bool = True, quick: bool = False,
         probe_loop: bool = True, pingpong_round_trips: int | None = None,
-        phases=PHASES, robot: str | None = None, engine: str | None = None) -> dict:
+        phases=PHASES, robot: str | None = None, engine: str | None = None,
+        targets=None) -> dict:
     """Measure the real-time loop and lock-step, and the ping-pong floor; print a table.
 
     The real-time loop and lock-step with the echo node and the controller, and the bare
@@ -1189,6 +1191,8 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         Another robot than the paper's arm (a shipped name or a URDF path) and the plant's
         engine (``builtin``, ``pinocchio``, ``mujoco``): the runs use its complete params file
         (:func:`robot_params_file`).
+    targets : dict, optional
+        Instead of :data:`TARGETS` (e.g. those of the 7-joint arm, ``bench_ros_arm.py``).
 
     Returns
     -------
@@ -1222,7 +1226,8 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
                  'domain': domain_id, 'domain_lease': lease is not None,
                  'robot': robot or 'reyes_kelly', 'engine': engine or 'builtin',
                  'load_start': load_average(), 'python': platform.python_version(),
-                 'targets': TARGETS, 'realtime': {}, 'transport_floor': {}, 'lockstep': {}}
+                 'targets': dict(TARGETS if targets is None else targets), 'realtime': {},
+                 'transport_floor': {}, 'lockstep': {}}
     rss_times = (10.0, 60.0)
     try:
         for target in ('echo', 'controller') if 'realtime' in phases else ():
@@ -1248,7 +1253,8 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
     out['load_end'] = load_average()
-    out['vs_floor'] = compare(out['realtime'], out['lockstep'], out['transport_floor'])
+    out['vs_floor'] = compare(out['realtime'], out['lockstep'], out['transport_floor'],
+                              out['targets'])
     if keep_logs:
         out['logs'] = str(log_root)
     if verbose:
@@ -1262,6 +1268,7 @@ def _f(v, spec='{:.1f}'):
 
 def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
     """``(metric, controller, echo floor, controller vs floor, target)`` rows of :func:`run`."""
+    T = res.get('targets') or TARGETS
     e = res.get('realtime', {}).get('echo', {})
     c = res.get('realtime', {}).get('controller', {})
     v = res.get('vs_floor', {})
@@ -1292,7 +1299,7 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
             target = ''
             if q == 'p50' and v.get('latency_target_source') == \
                     f'latency_{src}_p50_over_floor_ms':
-                target = f"<= +{TARGETS['latency_p50_over_floor_ms']} ms" + \
+                target = f"<= +{T['latency_p50_over_floor_ms']} ms" + \
                     ok('latency_p50_over_floor_ms')
             rows.append((f'latency ({src}) {q} us', _f(_get(c, key, q)), _f(_get(e, key, q)),
                          f"{_f(v.get(f'latency_{src}_{q}_over_floor_ms'), '{:+.3f}')} ms "
@@ -1301,7 +1308,7 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
                  _f(_get(c, 'deadline', 'miss_percent'), '{:.3f}'),
                  _f(_get(e, 'deadline', 'miss_percent'), '{:.3f}'),
                  _f(v.get('deadline_miss_percent_over_floor'), '{:+.3f}'),
-                 f"<= {TARGETS['deadline_miss_percent']} %" + ok('deadline_miss_percent')))
+                 f"<= {T['deadline_miss_percent']} %" + ok('deadline_miss_percent')))
     rows.append(('one period late %', _f(_get(c, 'deadline', 'late_1_percent'), '{:.2f}'),
                  _f(_get(e, 'deadline', 'late_1_percent'), '{:.2f}'), '', ''))
     rows.append(('plant ticks without a new torque',
@@ -1338,7 +1345,7 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
                          f"({_f(rc.get('growth_percent'), '{:+.1f}')} %)",
                          f"{_f(re_.get('10s'))} -> {_f(re_.get('60s'))} "
                          f"({_f(re_.get('growth_percent'), '{:+.1f}')} %)", '',
-                         f"<= {TARGETS['rss_growth_percent']} %" + ok('rss_growth_percent')))
+                         f"<= {T['rss_growth_percent']} %" + ok('rss_growth_percent')))
         elif isinstance(rc, dict):
             rows.append((f'RSS {label} at end MB', _f(rc.get('end')),
                          _f(re_.get('end') if isinstance(re_, dict) else None), '', ''))
@@ -1362,8 +1369,10 @@ def lockstep_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
     lc = res.get('lockstep', {}).get('controller', {})
     le = res.get('lockstep', {}).get('echo', {})
     fl = res.get('transport_floor', {}) or {}
-    m = meets.get('lockstep_steps_per_s')
-    target = f">= {TARGETS['lockstep_steps_per_s']:.0f}" + (
+    T = res.get('targets') or TARGETS
+    goal = T['lockstep_steps_per_s']
+    m = meets.get('lockstep_steps_per_s') if math.isfinite(goal) else None
+    target = (f'>= {goal:.0f}' if math.isfinite(goal) else 'no target') + (
         '' if m is None else (' ok' if m else ' MISSED'))
     above = v.get('lockstep_target_above')
     floors = v.get('lockstep_floors_per_s', {})
@@ -1382,8 +1391,9 @@ def lockstep_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
                      _f(lcomp.get('steps_per_s'), '{:.0f}'), '',
                      f"x{_f(v.get('lockstep_composed_vs_pingpong_one_process_ratio'), '{:.2f}')}"
                      ' of one-process ping-pong',
-                     f">= {TARGETS['lockstep_steps_per_s']:.0f}" +
-                     ('' if mc is None else (' ok' if mc else ' MISSED'))))
+                     (f'>= {goal:.0f}' if math.isfinite(goal) else '') +
+                     ('' if mc is None or not math.isfinite(goal) else
+                      (' ok' if mc else ' MISSED'))))
     for key, label in (('cross_process', 'cross-process'), ('one_process', 'one process')):
         f = fl.get(key) or {}
         rtt = f.get('rtt_us') or {}

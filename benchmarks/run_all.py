@@ -49,7 +49,7 @@ DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 
 #: (result key, module name) in the order they run
 MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('arm', 'bench_arm'),
-           ('ros', 'bench_ros'), ('recorder', 'bench_recorder'))
+           ('ros', 'bench_ros'), ('ros_arm', 'bench_ros_arm'), ('recorder', 'bench_recorder'))
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:
