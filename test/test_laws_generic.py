@@ -118,3 +118,53 @@ def test_bounded_step_equals_the_cases_of_item_4(setup):
             else:
                 want = x0 + d
             assert out[i] == min(max(want, g.L[i]), g.U[i]), (i, x0, d)
+
+
+def test_lambda_min_tracker_equals_dsyevr_along_a_panda_run():
+    """The tracked lambda_min(P) of a 57-parameter run is dsyevr's to its tolerance.
+
+    At every sample, for the P of the run itself. Not compared: whole runs with the tracker
+    and with dsyevr. The saturated 7-joint loop amplifies a 1e-13 difference in lambda_min
+    (near 0 at the start, rho ~ 1e5) to 1e-7 in theta_hat within 10 samples and to percents
+    within 0.1 s: both runs are equally valid, neither equals the other.
+    """
+    from adaptive_control.laws.arteaga_tang import (TRACK_MIN_P, LambdaMinTracker,
+                                                    lambda_min)
+    from adaptive_control.robot_params import load_model, node_params
+    from adaptive_control.simulate import simulate
+
+    p = node_params({'robot': 'panda'}, 'adaptive_controller')
+    pp = node_params({'robot': 'panda'}, 'sim_plant')
+    model = load_model(pp)
+    assert model.p > TRACK_MIN_P
+    errors = []
+
+    def observe(k, t, law):
+        tracker = law._lambda_min
+        assert isinstance(tracker, LambdaMinTracker)
+        P = law.Z + law._YtY
+        lam = law.signal_dict()['lambda_min_P']
+        exact = max(lambda_min(P), 0.0)
+        tol = tracker.atol + tracker.rtol * max(1.0, float(P.diagonal().max()))
+        errors.append(abs(lam - exact) / tol)
+
+    run = simulate('arteaga_tang', p, 0.6, robot=model, plant='pinocchio', saturate=True,
+                   plant_params=pp, observe=observe)
+    assert len(errors) == len(run.t) and max(errors) <= 1.0, max(errors)
+
+
+def test_lambda_min_tracker_certificate_catches_a_jump():
+    """A matrix whose smallest eigenvalue drops far below the last one: dsyevr again."""
+    from adaptive_control.laws.arteaga_tang import LambdaMinTracker, lambda_min
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(30, 30))
+    P = A @ A.T / 30 + 0.5 * np.eye(30)
+    tracker = LambdaMinTracker()
+    assert tracker(P) == lambda_min(P) and tracker.fallbacks == 1
+    p_2 = P + 1e-6 * np.eye(30)
+    assert abs(tracker(p_2) - lambda_min(p_2)) < 1e-11 and tracker.fallbacks == 1
+    w, V = np.linalg.eigh(p_2)
+    p_3 = p_2 - 0.4 * np.outer(V[:, 3], V[:, 3])        # a new smallest eigenvalue elsewhere
+    assert abs(tracker(p_3) - lambda_min(p_3)) < 1e-11
+    assert tracker.fallbacks == 2
