@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .laws import LAW_NAMES
+from .laws import PAPER_LAWS as LAW_NAMES  # the demo runs the paper's three laws
 from .plants import PLANT_KINDS
 
 

@@ -65,8 +65,8 @@ LAUNCH_ARGUMENTS = (
     LaunchArgument('mode', 'lockstep',
                    'lockstep (the plant waits for each torque; exits after duration) | '
                    'realtime (1 kHz wall clock)'),
-    LaunchArgument('law', '', 'arteaga_tang | yao_tomizuka | tomei (empty = the params '
-                              "file's law; paper.yaml: arteaga_tang)"),
+    LaunchArgument('law', '', ' | '.join(LAW_NAMES) + " (empty = the params file's law; "
+                              'paper.yaml: arteaga_tang)'),
     LaunchArgument('robot', '', 'the robot of both nodes: reyes_kelly | panda | a URDF path '
                                 "(empty = the params file's; paper.yaml: reyes_kelly)"),
     LaunchArgument('plant', '', "sim_plant's engine: builtin | pinocchio | mujoco (empty = "
