@@ -12,12 +12,25 @@ Topic contract (names can be remapped with ``topics=``):
 - ``/adaptive_controller/reference`` -- JointState per controller sample: q_d, q_d_dot,
   q_d_ddot (in effort); stamp = the state it answers;
 - ``/joint_torques`` -- Float64MultiArray, commanded tau, one per sample, in sample order;
-- ``/adaptive_controller/theta_hat`` -- Float64MultiArray, 9 entries, one per sample, in order;
+- ``/adaptive_controller/theta_hat`` -- Float64MultiArray, ``p`` entries, one per sample, in
+  order; torques and estimates (``n`` and ``p`` entries: the robot's joints and parameters)
+  are decoded by position; their ``dim[0].label``, when present, must be the model's names
+  (``tau_<joint>``, the model's ``param_names``) or the positional ``tau_1 .. tau_n`` /
+  ``theta_1 .. theta_p`` of older bags, else :class:`BagError` names both;
 - ``/adaptive_controller/internals`` -- Float64MultiArray, ``dim[0].label`` = comma-separated
   names; ``t`` (or ``stamp``, the controller's name for it) = sample time in seconds; the
   other entries become ``run.signals``;
 - optional: ``/diagnostics`` (controller timing, the law's name), ``/parameter_events``
-  (the controller's ``law`` parameter).
+  (the controller's ``law`` parameter), ``/robot_description`` (std_msgs/String, the URDF
+  text the plant published, latched).
+
+The robot. The model (joint names, n, p, the true theta and tau_max) is rebuilt from the bag's
+``/robot_description`` with :func:`adaptive_control.robots.model_from_description` (the
+shipped two-link URDF: the closed form with its parameters from ``params``, as the nodes do;
+any other URDF: its own model), so no URDF file is needed. Without that message, a
+``metadata.yaml`` ``robot_description_sha256`` of a shipped URDF gives its text; a bag with
+neither (older bags) is the paper's two-link arm of ``params``, as before. ``meta['robot']``
+and ``meta['robot_source']`` say which.
 
 Alignment. The controller samples are the reference messages (one per state the controller
 answered). Per sample with stamp ``s_k``: ``q, q_dot`` from the JointState stamped ``s_k``;
@@ -43,7 +56,7 @@ where reading stopped.
 The law name comes from, in order: the ``law`` argument; an MCAP metadata record or
 ``metadata.yaml`` ``custom_data`` entry ``law``; the ``law`` value in the controller's
 diagnostics; a ``law`` parameter event of the controller; the bag directory's name if it is a
-law name (``DIR/bags/<law>/``). The true theta and tau_max come from ``params``.
+law name (``DIR/bags/<law>/``). The true theta and tau_max are the robot model's (above).
 """
 from __future__ import annotations
 
@@ -62,8 +75,8 @@ with _warnings.catch_warnings():  # the module warns about mcap_ros1's reader on
     _warnings.simplefilter('ignore', DeprecationWarning)
     from mcap_ros2.reader import read_ros2_messages
 
+from ..bag import robot as robot_mod
 from ..laws import LAW_NAMES
-from ..model import ArmParams
 from ..plant import seconds, stamp_ns
 from ..run import Run
 
@@ -76,6 +89,7 @@ TOPICS = {
     'internals': '/adaptive_controller/internals',
     'diagnostics': '/diagnostics',
     'parameter_events': '/parameter_events',
+    'robot_description': robot_mod.TOPIC,
 }
 #: Labels of the internals entry holding the sample time in seconds.
 TIME_LABELS = ('t', 'stamp')
@@ -181,8 +195,9 @@ def _labels(msg) -> list[str]:
 class _JointMap:
     """Index of the configured joints in a JointState's ``name`` list."""
 
-    def __init__(self, names: tuple[str, ...]):
+    def __init__(self, names: tuple[str, ...], source: str = 'the parameters'):
         self.names = names
+        self.source = source
         self.index: list[int] | None = None
 
     def __call__(self, msg, topic: str) -> list[int]:
@@ -193,8 +208,8 @@ class _JointMap:
             elif all(n in got for n in self.names):
                 self.index = [got.index(n) for n in self.names]
             else:
-                raise BagError(f'{topic}: joint names {got} do not contain the configured '
-                               f'joint_names {list(self.names)}')
+                raise BagError(f'{topic}: joint names {got} do not contain the joints '
+                               f'{list(self.names)} of the robot ({self.source})')
         return self.index
 
 
@@ -311,6 +326,90 @@ def _param_event_laws(msgs: list) -> list[tuple[int, str]]:
     return out
 
 
+# --- the robot ----------------------------------------------------------------------------------
+
+def _robot_model(bag: Path, msgs: list, custom: Mapping[str, str], params: dict, topic: str,
+                 notes: list[str]):
+    """Return ``(model, source)``: the robot of the bag (see the module docstring)."""
+    from ..robots import model_from_description
+    from ..robots.reyes_kelly import ReyesKelly
+
+    texts = robot_mod.texts_of(m for _, m in msgs)
+    want = custom.get(robot_mod.SHA_KEY, '').strip().lower()
+    text = None
+    if texts:
+        text, source = texts[0], f'{topic} in the bag'
+        if len(texts) > 1:
+            notes.append(f'{topic}: {len(texts)} different URDF texts; the first one is the '
+                         'robot')
+        if want and want != robot_mod.sha256(text):
+            notes.append(f'{topic}: the recorded URDF does not hash to metadata.yaml '
+                         f'{robot_mod.SHA_KEY} {want}')
+    elif want:
+        found = robot_mod.shipped_text_by_sha256(want)
+        if found is None:
+            raise BagError(f'{bag}: no {topic} message, and metadata.yaml names the robot '
+                           f'{custom.get(robot_mod.NAME_KEY) or "(unnamed)"} by a '
+                           f'{robot_mod.SHA_KEY} ({want[:12]}...) that is no shipped URDF: '
+                           'its model cannot be rebuilt')
+        text = found[1]
+        source = f'metadata.yaml {robot_mod.SHA_KEY}: the shipped {found[0]} URDF'
+        notes.append(f'{topic}: not in the bag; the robot is the shipped {found[0]} URDF '
+                     f'named by metadata.yaml {robot_mod.SHA_KEY}')
+    if text is None:
+        try:
+            return (ReyesKelly.from_params(params),
+                    f'the parameters: the two-link arm, no {topic} in the bag')
+        except ValueError as exc:
+            raise BagError(f'{bag}: no {topic} in the bag and the parameters do not make the '
+                           f'two-link arm: {exc}') from None
+    try:
+        return model_from_description(text, params), source
+    except (ValueError, RuntimeError) as exc:
+        raise BagError(f'{bag}: {source}: cannot build the robot model: {exc}') from None
+
+
+def _short(names: list[str], k: int = 8) -> str:
+    """``names`` comma-separated, the first ``k`` of them if there are more."""
+    names = [str(x) for x in names]
+    if len(names) <= k:
+        return ', '.join(names)
+    return ', '.join(names[:k]) + f', ... ({len(names)} in all)'
+
+
+def _check_arrays(bag: Path, topic: str, msgs: list, expected: list[str], prefix: str,
+                  what: str, model, source: str) -> None:
+    """Raise :class:`BagError` if a message of ``topic`` does not fit the robot's ``expected``.
+
+    Every message must hold ``len(expected)`` entries; a ``dim[0].label`` present must be
+    ``expected`` (the model's names) or the positional ``prefix_1 .. prefix_n`` (older bags).
+    """
+    n = len(expected)
+    positional = [f'{prefix}_{i + 1}' for i in range(n)]
+    accepted = {','.join(expected), ','.join(positional)}
+    robot = f'the robot {model.name!r} ({source})'
+    checked = None
+    for i, (_, msg) in enumerate(msgs):
+        size = len(msg.data)
+        if size != n:
+            raise BagError(f'{bag}: {topic}: message {i} has {size} entries, {robot} has {n} '
+                           f'{what}: {_short(expected)}')
+        dims = getattr(msg.layout, 'dim', None) or []
+        label = dims[0].label if dims else ''
+        if not label or label == checked:
+            continue
+        if label not in accepted:
+            got = label.split(',')
+            k = next((j for j, (a, b) in enumerate(zip(got, expected)) if a != b),
+                     min(len(got), n))
+            first = (f'entry {k + 1} is {got[k]!r}, the model names it {expected[k]!r}'
+                     if k < min(len(got), n) else f'{len(got)} labels for {n} {what}')
+            raise BagError(f'{bag}: {topic}: labels [{_short(got)}] do not match the {what} '
+                           f'of {robot}: [{_short(expected)}] (or {positional[0]} .. '
+                           f'{positional[-1]}); {first}')
+        checked = label
+
+
 # --- the run ----------------------------------------------------------------------------------
 
 def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *,
@@ -323,8 +422,10 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
         A rosbag2 directory with ``.mcap`` file(s) (and normally ``metadata.yaml``), or a
         ``.mcap`` file.
     params : dict, optional
-        Flat plant parameters, ``merged_params(path, 'sim_plant')``: ``model.theta`` (the true
-        theta), ``tau_max``, ``joint_names``. Default: the shipped configuration.
+        Flat plant parameters, ``merged_params(path, 'sim_plant')``: for the two-link arm
+        (its shipped URDF as ``/robot_description``, or no description) ``model.theta`` (the
+        true theta), ``tau_max``, ``joint_names``; for any URDF ``model.v_c``. Default: the
+        shipped configuration.
     law : str, optional
         Law name; default: found in the bag (see the module docstring).
     topics : dict, optional
@@ -341,12 +442,13 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
         No bag / no ``.mcap`` file.
     BagError (a ValueError)
         A required topic (joint states, reference, torques) is missing or unusable; the
-        message names the bag and lists what it holds.
+        message names the bag and lists what it holds. Torques or estimates that do not fit
+        the robot (entry count, labels); the message names both.
     """
     if params is None:
         from ..params import merged_params
         params = merged_params(None, 'sim_plant')
-    arm = ArmParams.from_params(dict(params))
+    params = dict(params)
     names = {**TOPICS, **(dict(topics) if topics else {})}
     bag = Path(bag_dir)
     files = bag_files(bag)
@@ -360,7 +462,8 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
     records: dict[str, str] = {}
     all_topics: set[str] = set()
     essential = list(by_topic)
-    extra_topics = [names['diagnostics'], names['parameter_events']]
+    optional_roles = ('diagnostics', 'parameter_events', 'robot_description')
+    extra_topics = [names[r] for r in optional_roles]
     for path in files:
         records.update(_metadata_records(path))
         # One pass for every topic; if it breaks off (damage, or an optional topic that does
@@ -376,7 +479,7 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
                 msgs.update(again)
         for topic in essential:
             got[by_topic[topic]].extend(msgs.get(topic, []))
-        for role in ('diagnostics', 'parameter_events'):
+        for role in optional_roles:
             optional[role].extend(msgs.get(names[role], []))
         all_topics |= _topics_in(path)
     counts = {names[r]: len(got[r]) for r in roles}
@@ -402,8 +505,11 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
                 notes.append(f'{topic}: metadata.yaml lists {expected} messages, '
                              f'{counts[topic]} were readable')
 
-    n_j = 2
-    jmap = _JointMap(tuple(arm.joint_names))
+    custom = {str(k): str(v) for k, v in ((info or {}).get('custom_data') or {}).items()}
+    model, robot_source = _robot_model(bag, optional['robot_description'], custom, params,
+                                       names['robot_description'], notes)
+    n_j, n_p = model.n, model.p
+    jmap = _JointMap(tuple(model.joint_names), robot_source)
     # Joint states by stamp (first occurrence), and the stamps in order.
     state_of: dict[int, tuple] = {}
     repeat_logs: list[int] = []
@@ -439,6 +545,10 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
     if len(got['torques']) != n_before:
         notes.append(f"{names['torques']}: {n_before - len(got['torques'])} watchdog safe "
                      'torque(s) left out')
+    _check_arrays(bag, names['torques'], got['torques'],
+                  [f'tau_{j}' for j in model.joint_names], 'tau', 'joints', model, robot_source)
+    _check_arrays(bag, names['theta_hat'], got['theta_hat'], list(model.param_names), 'theta',
+                  'parameters', model, robot_source)
     tau_idx = _align_ordered(names['torques'], got['torques'], ref_log,
                              np.array([lt for lt, _ in got['torques']], dtype=np.int64),
                              notes, repeat_logs, same_tau)
@@ -501,7 +611,7 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
     t = np.empty(n)
     q, q_dot, q_d, q_d_dot = (np.empty((n, n_j)) for _ in range(4))
     tau, tau_applied = np.empty((n, n_j)), np.full((n, n_j), np.nan)
-    theta_hat = np.full((n, 9), np.nan)
+    theta_hat = np.full((n, n_p), np.nan)
     sig = {name: np.full(n, np.nan) for name in signal_names}
     no_next = 0
     for row, k in enumerate(keep):
@@ -518,7 +628,7 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
         else:
             no_next += 1
         if has_theta:
-            theta_hat[row] = _vec(got['theta_hat'][th_idx[k]][1].data, 9)
+            theta_hat[row] = _vec(got['theta_hat'][th_idx[k]][1].data, n_p)
         if int_idx[k] >= 0:
             for name, value in int_rows[int_idx[k]].items():
                 if name in sig:
@@ -530,7 +640,6 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
     # Law name, timing, recorder information.
     timing, diag_law = _diagnostics(optional['diagnostics'], notes)
     event_laws = _param_event_laws(optional['parameter_events'])
-    custom = {str(k): str(v) for k, v in ((info or {}).get('custom_data') or {}).items()}
     law_name, law_source = law, 'argument'
     candidates = [(records.get('law'), 'MCAP metadata record'),
                   (custom.get('law'), 'metadata.yaml custom_data'),
@@ -554,11 +663,14 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
             'dropped_samples': no_state + no_tau + no_theta, 'warnings': notes,
             'tau_applied_unknown_at_end': no_next,
             'timing': timing, 'recorder': custom,
-            'law_changes': [[seconds(ns), v] for ns, v in event_laws]}
+            'law_changes': [[seconds(ns), v] for ns, v in event_laws],
+            'robot': model.name, 'robot_source': robot_source}
     return Run(law=str(law_name), t=t, q=q, q_dot=q_dot, q_d=q_d, q_d_dot=q_d_dot, tau=tau,
                tau_applied=tau_applied, theta_hat=theta_hat,
-               theta=np.array(arm.theta, dtype=float),
-               tau_max=np.array(arm.tau_max, dtype=float), signals=sig, meta=meta)
+               theta=np.array(model.theta, dtype=float),
+               tau_max=np.array(model.tau_max, dtype=float), signals=sig, meta=meta,
+               joint_names=model.joint_names, param_names=model.param_names,
+               param_units=model.param_units)
 
 
 def _topics_in(path: Path) -> set[str]:
