@@ -158,8 +158,8 @@ def _stamp(ns: int) -> dict:
     return {'sec': int(ns // 1_000_000_000), 'nanosec': int(ns % 1_000_000_000)}
 
 
-def _joint_state(ns, position, velocity, effort):
-    return {'header': {'stamp': _stamp(ns), 'frame_id': ''}, 'name': ['joint1', 'joint2'],
+def _joint_state(ns, position, velocity, effort, names=('joint1', 'joint2')):
+    return {'header': {'stamp': _stamp(ns), 'frame_id': ''}, 'name': list(names),
             'position': [float(v) for v in position], 'velocity': [float(v) for v in velocity],
             'effort': [float(v) for v in effort]}
 
@@ -174,7 +174,8 @@ def write_bag(run: Run, bag_dir: Path, *, law_in_metadata: bool = True,
               drop: dict | None = None, final_state: bool = True,
               q_d_ddot: np.ndarray | None = None, time_label: str | None = 't',
               repeat_states: tuple = (), extra: list | None = None,
-              broken_topic: str | None = None) -> Path:
+              broken_topic: str | None = None, robot_description: str | None = None,
+              tau_labels: list | None = None, theta_labels: list | None = None) -> Path:
     """Write ``run`` as a bag directory ``bag_dir`` (``bag_dir/<name>_0.mcap``).
 
     Sample k of the run is JointState k (stamp ``round(t_k * 1e9)``, effort =
@@ -185,7 +186,10 @@ def write_bag(run: Run, bag_dir: Path, *, law_in_metadata: bool = True,
     ``repeat_states`` state k is published again after the answer and answered with the same
     torque (the lock-step retry). ``extra``: ``(topic, datatype, message dict)`` written at the
     end. ``broken_topic``: a DiagnosticArray channel with one message of 3 bytes (not valid
-    CDR) in the middle of the file.
+    CDR) in the middle of the file. JointStates name the run's ``joint_names``;
+    ``robot_description``: URDF text written first on ``/robot_description`` (std_msgs/String,
+    as the plant latches it). ``tau_labels`` / ``theta_labels``: the labels of the torque and
+    estimate arrays (default: the positional ``tau_1 ..``, ``theta_1 ..`` of older bags).
     """
     from mcap_ros2.writer import Writer
 
@@ -198,6 +202,9 @@ def write_bag(run: Run, bag_dir: Path, *, law_in_metadata: bool = True,
     period = int(np.median(np.diff(ns)))
     qdd = np.zeros_like(run.q_d) if q_d_ddot is None else q_d_ddot
     labels = ([time_label] if time_label else []) + list(run.signals)
+    names = list(run.joint_names)
+    tau_labels = tau_labels or [f'tau_{j + 1}' for j in range(run.n)]
+    theta_labels = theta_labels or [f'theta_{i + 1}' for i in range(run.p)]
     sig = np.column_stack(([run.t] if time_label else [])
                           + [np.asarray(v) for v in run.signals.values()])
     with open(path, 'wb') as f:
@@ -208,6 +215,10 @@ def write_bag(run: Run, bag_dir: Path, *, law_in_metadata: bool = True,
         if law_in_metadata:
             w.add_metadata('adaptive_control', {'law': run.law})
         t0 = 1_700_000_000_000_000_000  # receive times: wall clock, unrelated to stamps
+        if robot_description is not None:
+            st = w.register_msgdef('std_msgs/msg/String', msgdef('std_msgs/msg/String'))
+            w.write_message('/robot_description', st, {'data': robot_description},
+                            log_time=t0 - 1, publish_time=t0 - 1)
 
         def put(topic, schema, msg, k, extra=0):
             if k in drop.get(topic, ()):
@@ -216,13 +227,14 @@ def write_bag(run: Run, bag_dir: Path, *, law_in_metadata: bool = True,
             w.write_message(topic, schema, msg, log_time=log, publish_time=log)
 
         for k in range(n):
-            effort = np.zeros(2) if k == 0 else run.tau_applied[k - 1]
-            put('/joint_states', js, _joint_state(ns[k], run.q[k], run.q_dot[k], effort), k)
+            effort = np.zeros(run.n) if k == 0 else run.tau_applied[k - 1]
+            put('/joint_states', js,
+                _joint_state(ns[k], run.q[k], run.q_dot[k], effort, names), k)
             put('/adaptive_controller/reference', js,
-                _joint_state(ns[k], run.q_d[k], run.q_d_dot[k], qdd[k]), k, 1000)
-            put('/joint_torques', fa, _array(['tau_1', 'tau_2'], run.tau[k]), k, 2000)
-            put('/adaptive_controller/theta_hat', fa,
-                _array([f'theta_{i + 1}' for i in range(9)], run.theta_hat[k]), k, 3000)
+                _joint_state(ns[k], run.q_d[k], run.q_d_dot[k], qdd[k], names), k, 1000)
+            put('/joint_torques', fa, _array(tau_labels, run.tau[k]), k, 2000)
+            put('/adaptive_controller/theta_hat', fa, _array(theta_labels, run.theta_hat[k]),
+                k, 3000)
             put('/adaptive_controller/internals', fa, _array(labels, sig[k]), k, 4000)
             if broken_topic and k == n // 2:
                 raw = w._writer  # the plain mcap Writer underneath: write bytes as they are
@@ -233,12 +245,12 @@ def write_bag(run: Run, bag_dir: Path, *, law_in_metadata: bool = True,
                 raw.add_message(cid, log_time=log, publish_time=log, data=b'\x00\x01\x00',
                                 sequence=0)
             if k in repeat_states:
-                put('/joint_states', js, _joint_state(ns[k], run.q[k], run.q_dot[k], effort), k,
-                    5000)
-                put('/joint_torques', fa, _array(['tau_1', 'tau_2'], run.tau[k]), k, 6000)
+                put('/joint_states', js,
+                    _joint_state(ns[k], run.q[k], run.q_dot[k], effort, names), k, 5000)
+                put('/joint_torques', fa, _array(tau_labels, run.tau[k]), k, 6000)
         if final_state:
             put('/joint_states', js, _joint_state(ns[-1] + period, run.q[-1], run.q_dot[-1],
-                                                  run.tau_applied[-1]), n)
+                                                  run.tau_applied[-1], names), n)
         schemas = {}
         for i, (topic, datatype, msg) in enumerate(extra or []):
             if datatype not in schemas:

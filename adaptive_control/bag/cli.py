@@ -35,8 +35,19 @@ def _stamp(ns: int) -> str:
     return f'{t.strftime("%b %d %Y %H:%M:%S.%f")[:-3]} UTC ({ns * 1e-9:.9f})'
 
 
-def format_info(summary: BagSummary, metadata_issues: list[str]) -> str:
-    """Return the human-readable ``bag info`` text."""
+def _robot_line(custom: dict | None) -> str | None:
+    """``Robot: NAME (sha256 ...)`` from ``custom_data``, or None if it names no robot."""
+    from . import robot as robot_mod
+    custom = custom or {}
+    if robot_mod.SHA_KEY not in custom:
+        return None
+    return (f'Robot:             {custom.get(robot_mod.NAME_KEY) or "(unnamed)"} (URDF sha256 '
+            f'{custom[robot_mod.SHA_KEY]}, {custom.get(robot_mod.BYTES_KEY, "?")} bytes)')
+
+
+def format_info(summary: BagSummary, metadata_issues: list[str],
+                custom_data: dict | None = None) -> str:
+    """Return the human-readable ``bag info`` text (``custom_data``: names the robot)."""
     size = sum(f.stat().st_size for f in summary.files if f.exists())
     lines = [
         f'Files:             {", ".join(f.name for f in summary.files)}',
@@ -49,6 +60,9 @@ def format_info(summary: BagSummary, metadata_issues: list[str]) -> str:
         lines += [f'Start:             {_stamp(summary.start_ns)}',
                   f'End:               {_stamp(summary.end_ns)}']
     lines.append(f'Messages:          {summary.message_count}')
+    robot = _robot_line(custom_data)
+    if robot:
+        lines.append(robot)
     first = True
     for t in sorted(summary.topics.values(), key=lambda t: t.name):
         q = t.offered_qos_profiles[0] if t.offered_qos_profiles else None
@@ -71,8 +85,10 @@ def format_info(summary: BagSummary, metadata_issues: list[str]) -> str:
     return '\n'.join(lines)
 
 
-def _summary_json(summary: BagSummary, metadata_issues: list[str]) -> dict:
+def _summary_json(summary: BagSummary, metadata_issues: list[str],
+                  custom_data: dict | None = None) -> dict:
     return {
+        'custom_data': dict(custom_data or {}),
         'files': [str(f) for f in summary.files],
         'message_count': summary.message_count,
         'start_ns': summary.start_ns, 'end_ns': summary.end_ns,
@@ -96,10 +112,11 @@ def cmd_info(args) -> int:
     issues = check_metadata(summary, reader.metadata) if reader.bag_dir.is_dir() else []
     if reader.metadata_error:
         issues = [reader.metadata_error]
+    custom = reader.metadata.custom_data if reader.metadata is not None else {}
     if args.json:
-        print(json.dumps(_summary_json(summary, issues), indent=2))
+        print(json.dumps(_summary_json(summary, issues, custom), indent=2))
     else:
-        print(format_info(summary, issues))
+        print(format_info(summary, issues, custom))
     damaged = [p for p in summary.problems if p.kind in ('truncated', 'corrupt')]
     return EXIT_DAMAGED if damaged else 0
 

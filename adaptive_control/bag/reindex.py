@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from . import robot as robot_mod
 from .metadata import BagMetadata, FileInfo, TopicMetadata, write_metadata
 from .reader import BagReader, BagSummary
 from .writer import BagError
@@ -114,7 +115,10 @@ def _repair_files(bag_dir: Path, summary: BagSummary) -> list[Path]:
 def reindex(bag_dir, repair: bool = False) -> tuple[BagMetadata, BagSummary]:
     """Scan ``bag_dir`` and (re)write its ``metadata.yaml``; return it and the scan.
 
-    ``custom_data`` of a readable old ``metadata.yaml`` is kept, with ``reindexed: true`` added.
+    ``custom_data`` of a readable old ``metadata.yaml`` is kept, with ``reindexed: true`` added;
+    if it does not name the robot and the bag holds a ``/robot_description`` message, the
+    robot entries of :func:`adaptive_control.bag.robot.custom_data` are added from it (the
+    recorder writes them at close, so a crashed recording gets them back here).
     ``repair``: first rewrite damaged files (see the module docstring); the returned scan is
     the one of the damaged originals (what was wrong), the metadata that of the repaired files.
 
@@ -131,6 +135,11 @@ def reindex(bag_dir, repair: bool = False) -> tuple[BagMetadata, BagSummary]:
     summary = reader.scan()
     custom = dict(reader.metadata.custom_data) if reader.metadata is not None else {}
     custom['reindexed'] = 'true'
+    if robot_mod.SHA_KEY not in custom and robot_mod.TOPIC in summary.topics:
+        texts = robot_mod.texts_of(
+            msg for _, msg in BagReader(bag_dir).decoded_messages([robot_mod.TOPIC]))
+        if texts:
+            custom.update(robot_mod.custom_data(texts[0]))
     described = summary
     if repair:
         repaired = _repair_files(bag_dir, summary)

@@ -13,6 +13,14 @@ with ``t_k = seconds(ns_k)`` from ``header.stamp`` and joints mapped by name
 one per torque, else with the latest state received before the torque. Repeated stamps (a
 lock-step plant re-publishing a state) are fed once.
 
+The law is built for the bag's robot, n joints: the model is rebuilt from the recorded
+``/robot_description`` (:func:`adaptive_control.bag.robot.resolve_model`, the rule the
+controller uses); without one, the paper's two-link arm as before. The parameters are those
+the nodes start from: the shipped ``config/paper.yaml`` for the two-link arm, ``config/arm.yaml``
+(gains for any arm, bounds and the trajectory from the model) for a URDF arm, overlaid with
+``params_file``; the trajectory is ``trajectory.*`` if given (always for the two-link arm),
+else :meth:`Trajectory.default_for` the model, as in :func:`adaptive_control.simulate.simulate`.
+
 ROS-free: messages are decoded with ``mcap_ros2`` from the definitions stored in the bag.
 """
 from __future__ import annotations
@@ -25,6 +33,7 @@ from ..laws import make_law
 from ..params import merged_params
 from ..plant import seconds, stamp_ns
 from ..trajectory import Trajectory
+from . import robot as robot_mod
 from .reader import BagProblem, BagReader
 
 STATE_TOPIC = '/joint_states'
@@ -37,34 +46,44 @@ class RerunResult:
     """Torques of the re-run law against the recorded ones."""
 
     law: str
+    robot: str
+    joint_names: tuple
     states: int
     compared: int
     pairing: str                          # 'internals stamp' | 'receive order'
-    max_abs: np.ndarray                   # (2,) max |tau - tau_recorded| per joint
-    rms: np.ndarray                       # (2,)
-    max_abs_recorded: np.ndarray          # (2,) max |tau_recorded|, for scale
+    max_abs: np.ndarray                   # (n,) max |tau - tau_recorded| per joint
+    rms: np.ndarray                       # (n,)
+    max_abs_recorded: np.ndarray          # (n,) max |tau_recorded|, for scale
     worst_stamp_ns: int | None
     unmatched_torques: int
     problems: list[BagProblem] = field(default_factory=list)
-    tau: np.ndarray | None = None         # (M, 2) re-run torques of the compared samples
+    tau: np.ndarray | None = None         # (M, n) re-run torques of the compared samples
     tau_recorded: np.ndarray | None = None
     stamps_ns: np.ndarray | None = None
+    robot_source: str = ''
+    notes: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
-        return {'law': self.law, 'states': self.states, 'compared': self.compared,
+        return {'law': self.law, 'robot': self.robot, 'robot_source': self.robot_source,
+                'joint_names': list(self.joint_names), 'states': self.states,
+                'compared': self.compared,
                 'pairing': self.pairing, 'max_abs': self.max_abs.tolist(),
                 'rms': self.rms.tolist(), 'max_abs_recorded': self.max_abs_recorded.tolist(),
                 'worst_stamp_ns': self.worst_stamp_ns,
                 'unmatched_torques': self.unmatched_torques,
-                'problems': [str(p) for p in self.problems]}
+                'problems': [str(p) for p in self.problems], 'notes': list(self.notes)}
 
     def text(self) -> str:
-        lines = [f're-ran {self.law} on {self.states} states; compared {self.compared} '
-                 f'recorded torques (paired by {self.pairing}, {self.unmatched_torques} '
-                 'unmatched)']
+        lines = [f're-ran {self.law} for the robot {self.robot} ({self.robot_source}; '
+                 f'{len(self.joint_names)} joints) on {self.states} states; compared '
+                 f'{self.compared} recorded torques (paired by {self.pairing}, '
+                 f'{self.unmatched_torques} unmatched)']
+        lines += [f'  note: {x}' for x in self.notes]
         for j in range(len(self.max_abs)):
-            lines.append(f'  joint {j + 1}: max |tau - tau_recorded| = {self.max_abs[j]:.3e} N m,'
-                         f' rms = {self.rms[j]:.3e} N m (max |tau_recorded| = '
+            name = self.joint_names[j] if j < len(self.joint_names) else ''
+            lines.append(f'  joint {j + 1} {name}: max |tau - tau_recorded| = '
+                         f'{self.max_abs[j]:.3e} N m, rms = {self.rms[j]:.3e} N m '
+                         '(max |tau_recorded| = '
                          f'{self.max_abs_recorded[j]:.3e} N m)')
         if self.worst_stamp_ns is not None:
             lines.append(f'  largest difference at t = {seconds(self.worst_stamp_ns):.6f} s')
@@ -85,9 +104,29 @@ def _labels(layout) -> list[str]:
     return dims[0].label.split(',') if dims and dims[0].label else []
 
 
+def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=None):
+    """Return ``(law, trajectory, model, source, notes)`` for a bag's robot.
+
+    ``texts``: the bag's ``/robot_description`` texts, ``custom``: its ``custom_data`` (see
+    the module docstring for the parameters and the trajectory).
+    """
+    from ..robots.reyes_kelly import ReyesKelly
+    p = merged_params(params_file, 'adaptive_controller')
+    model, source, notes = robot_mod.resolve_model(texts, custom, p)
+    if not isinstance(model, ReyesKelly):
+        p = merged_params(params_file, 'adaptive_controller', 'arm.yaml')
+        model, source, notes = robot_mod.resolve_model(texts, custom, p)
+    law = make_law(law_name, p, model)
+    if 'trajectory.k1_deg' in p or isinstance(model, ReyesKelly):
+        trajectory = Trajectory.from_params(p, model.n)
+    else:
+        trajectory = Trajectory.default_for(model)
+    return law, trajectory, model, source, notes
+
+
 def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_TOPIC,
               torque_topic: str = TORQUE_TOPIC, internals_topic: str = INTERNALS_TOPIC,
-              keep_series: bool = False) -> RerunResult:
+              robot_topic: str = robot_mod.TOPIC, keep_series: bool = False) -> RerunResult:
     """Feed the bag's ``state_topic`` into law ``law_name`` and compare with ``torque_topic``.
 
     Parameters
@@ -97,18 +136,28 @@ def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_
     law_name : str
         One of :data:`adaptive_control.laws.LAW_NAMES`.
     params_file : path, optional
-        ROS 2 params file overlaid on the shipped defaults (``adaptive_controller`` section).
+        ROS 2 params file overlaid on the shipped defaults (``adaptive_controller`` section;
+        see the module docstring).
 
     Raises
     ------
     ValueError
-        Unknown law, bad parameters, no states in the bag, joints missing.
+        Unknown law, bad parameters, no states in the bag, joints missing, torques with
+        fewer entries than the robot has joints, a robot description that makes no model.
     """
-    p = merged_params(params_file, 'adaptive_controller')
-    law = make_law(law_name, p)
-    trajectory = Trajectory.from_params(p)
-    joint_names = [str(n) for n in p.get('joint_names', ('joint1', 'joint2'))]
     reader = BagReader(bag)
+    texts = robot_mod.texts_of(msg for _, msg in reader.decoded_messages([robot_topic]))
+    problems = list(reader.problems)
+    custom = dict(reader.metadata.custom_data) if reader.metadata is not None else {}
+    try:
+        law, trajectory, model, source, notes = setup_for_bag(texts, custom, law_name,
+                                                              params_file)
+    except ValueError as exc:
+        if 'law' in str(exc).split(':')[0]:
+            raise
+        raise ValueError(f'{bag}: {exc}') from None
+    joint_names = list(model.joint_names)
+    n_j = len(joint_names)
     states = []        # (stamp_ns, log_time, q, q_dot, effort)
     torques = []       # (log_time, tau)
     internal_stamps = []
@@ -127,7 +176,14 @@ def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_
             eff = np.asarray(msg.effort, float) if len(msg.effort) else np.zeros(len(pos))
             states.append((ns, m.log_time, pos[index], vel[index], eff[index]))
         elif m.topic == torque_topic:
-            torques.append((m.log_time, np.asarray(msg.data, float)[:len(joint_names)]))
+            dims = getattr(msg.layout, 'dim', None) or []
+            if any(d.label == 'watchdog_safe_torque' for d in dims[1:]):
+                continue      # published by the watchdog, answers no state
+            if len(msg.data) < n_j:
+                raise ValueError(f'{bag}: {torque_topic}: a torque with {len(msg.data)} '
+                                 f'entries for the {n_j} joints of the robot {model.name} '
+                                 f'({source}): {", ".join(joint_names)}')
+            torques.append((m.log_time, np.asarray(msg.data, float)[:n_j]))
         else:
             labels = _labels(msg.layout)
             if 'stamp' in labels:   # t_k = seconds(ns_k) of the state it answered
@@ -169,7 +225,6 @@ def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_
             compared_ns.append(ns)
             ours.append(tau_by_stamp[ns])
             theirs.append(tau)
-    n_j = len(joint_names)
     if ours:
         ours_a, theirs_a = np.vstack(ours), np.vstack(theirs)
         diff = np.abs(ours_a - theirs_a)
@@ -181,11 +236,13 @@ def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_
         max_abs = rms = scale = np.full(n_j, np.nan)
         worst = None
     return RerunResult(
-        law=law_name, states=len(states), compared=len(ours), pairing=pairing,
+        law=law_name, robot=model.name, joint_names=tuple(joint_names), states=len(states),
+        compared=len(ours), pairing=pairing,
         max_abs=max_abs, rms=rms, max_abs_recorded=scale, worst_stamp_ns=worst,
-        unmatched_torques=len(torques) - len(ours), problems=list(reader.problems),
+        unmatched_torques=len(torques) - len(ours), problems=problems + list(reader.problems),
         tau=ours_a if keep_series else None, tau_recorded=theirs_a if keep_series else None,
-        stamps_ns=np.asarray(compared_ns) if keep_series else None)
+        stamps_ns=np.asarray(compared_ns) if keep_series else None, robot_source=source,
+        notes=notes)
 
 
-__all__ = ['RerunResult', 'rerun_law']
+__all__ = ['RerunResult', 'rerun_law', 'setup_for_bag']

@@ -330,43 +330,14 @@ def _param_event_laws(msgs: list) -> list[tuple[int, str]]:
 
 def _robot_model(bag: Path, msgs: list, custom: Mapping[str, str], params: dict, topic: str,
                  notes: list[str]):
-    """Return ``(model, source)``: the robot of the bag (see the module docstring)."""
-    from ..robots import model_from_description
-    from ..robots.reyes_kelly import ReyesKelly
-
-    texts = robot_mod.texts_of(m for _, m in msgs)
-    want = custom.get(robot_mod.SHA_KEY, '').strip().lower()
-    text = None
-    if texts:
-        text, source = texts[0], f'{topic} in the bag'
-        if len(texts) > 1:
-            notes.append(f'{topic}: {len(texts)} different URDF texts; the first one is the '
-                         'robot')
-        if want and want != robot_mod.sha256(text):
-            notes.append(f'{topic}: the recorded URDF does not hash to metadata.yaml '
-                         f'{robot_mod.SHA_KEY} {want}')
-    elif want:
-        found = robot_mod.shipped_text_by_sha256(want)
-        if found is None:
-            raise BagError(f'{bag}: no {topic} message, and metadata.yaml names the robot '
-                           f'{custom.get(robot_mod.NAME_KEY) or "(unnamed)"} by a '
-                           f'{robot_mod.SHA_KEY} ({want[:12]}...) that is no shipped URDF: '
-                           'its model cannot be rebuilt')
-        text = found[1]
-        source = f'metadata.yaml {robot_mod.SHA_KEY}: the shipped {found[0]} URDF'
-        notes.append(f'{topic}: not in the bag; the robot is the shipped {found[0]} URDF '
-                     f'named by metadata.yaml {robot_mod.SHA_KEY}')
-    if text is None:
-        try:
-            return (ReyesKelly.from_params(params),
-                    f'the parameters: the two-link arm, no {topic} in the bag')
-        except ValueError as exc:
-            raise BagError(f'{bag}: no {topic} in the bag and the parameters do not make the '
-                           f'two-link arm: {exc}') from None
+    """Return ``(model, source)``: the robot of the bag (:func:`robot.resolve_model`)."""
     try:
-        return model_from_description(text, params), source
-    except (ValueError, RuntimeError) as exc:
-        raise BagError(f'{bag}: {source}: cannot build the robot model: {exc}') from None
+        model, source, found = robot_mod.resolve_model(
+            robot_mod.texts_of(m for _, m in msgs), custom, params, topic)
+    except ValueError as exc:
+        raise BagError(f'{bag}: {exc}') from None
+    notes.extend(found)
+    return model, source
 
 
 def _short(names: list[str], k: int = 8) -> str:

@@ -11,6 +11,15 @@ if all are), KEEP_LAST ``queue_depth`` (default 10000, 2 s of a 5 kHz topic: a r
 starved of CPU for a while catches up instead of dropping); the publishers' offered QoS and
 type hash go into the bag.
 
+The robot. ``/robot_description`` (in the default ``topics``) is the URDF text the plant
+publishes once, latched (reliable, TRANSIENT_LOCAL, depth 1). The subscription asks for
+TRANSIENT_LOCAL whenever its publishers offer it (above), so the recorder gets that message
+even when it starts after the plant; it is recorded like any other message, and
+``metadata.yaml`` ``custom_data`` names the robot: ``robot_name`` (the URDF's ``<robot
+name>``), ``robot_description_sha256`` and ``robot_description_bytes``
+(:mod:`adaptive_control.bag.robot`); a later, different text is logged and marked
+``robot_description_changed: true``.
+
 Lost messages are counted two ways, logged at the end and stored in ``metadata.yaml``
 ``custom_data``:
 
@@ -51,6 +60,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bag import qos as qos_mod
+from ..bag import robot as robot_mod
 from ..bag.definitions import type_hash
 from ..bag.drops import StampGaps
 from ..bag.reader import message_class
@@ -60,7 +70,7 @@ from .common import run_node_with_loop
 NODE_NAME = 'recorder'
 DEFAULT_TOPICS = ['/joint_states', '/joint_torques', '/adaptive_controller/theta_hat',
                   '/adaptive_controller/reference', '/adaptive_controller/internals',
-                  '/diagnostics', '/parameter_events', '/clock']
+                  '/diagnostics', '/parameter_events', '/clock', robot_mod.TOPIC]
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 EXIT_WRITE_FAILED = 1
 #: at shutdown, take queued messages for at most this long (s)
@@ -114,6 +124,9 @@ class RecorderNode(Node):
         self.queue_depth = int(p['queue_depth'])
         self.count_lost_events = bool(p['count_lost_events'])
         self.gap_topics = {self.resolve_topic_name(t) for t in p['gap_topics']}
+        self.robot_topic = self.resolve_topic_name(robot_mod.TOPIC)
+        self.robot_text: str | None = None
+        self.robot_changed = False
         try:
             self.bag = BagWriter(p['output'], overwrite=p['overwrite'],
                                  chunk_duration=p['chunk_duration'],
@@ -218,6 +231,7 @@ class RecorderNode(Node):
         name = topic.name
         gaps = topic.gaps
         clock = time.time_ns
+        robot = name == self.robot_topic and topic.type_name == robot_mod.TYPE
 
         def on_message(data: bytes) -> None:
             if self.failed:
@@ -230,7 +244,28 @@ class RecorderNode(Node):
                 return
             if gaps is not None:
                 gaps.add_message(data)
+            if robot:
+                self._on_robot_description(data)
         return on_message
+
+    def _on_robot_description(self, data: bytes) -> None:
+        """Keep the first URDF text (for ``custom_data``); note a different later one."""
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import String
+        try:
+            text = deserialize_message(data, String).data
+        except Exception as exc:   # recorded as it came; only the metadata misses it
+            self._report_once('robot:decode', f'{self.robot_topic}: cannot decode ({exc})')
+            return
+        if self.robot_text is None:
+            self.robot_text = text
+            info = robot_mod.custom_data(text)
+            self.get_logger().info(f'robot {info[robot_mod.NAME_KEY] or "(unnamed)"}: '
+                                   f'{self.robot_topic} sha256 {info[robot_mod.SHA_KEY]}')
+        elif text != self.robot_text and not self.robot_changed:
+            self.robot_changed = True
+            self.get_logger().warn(f'{self.robot_topic}: a different URDF text arrived; '
+                                   'metadata.yaml names the first one')
 
     def _lost_callback(self, topic: _Topic):
         def on_lost(info) -> None:
@@ -318,6 +353,10 @@ class RecorderNode(Node):
                                              f"repeated={g['repeated']} "
                                              f"backwards={g['backwards']} "
                                              f"period_ns={g['period_ns']}")
+        if self.robot_text is not None:
+            data.update(robot_mod.custom_data(self.robot_text))
+            if self.robot_changed:
+                data['robot_description_changed'] = 'true'
         if self.failed and self.bag.failure is not None:
             data['write_error'] = str(self.bag.failure)
         return data
