@@ -43,8 +43,16 @@ class RobotSource:
 
     @property
     def closed_form(self) -> bool:
-        """The paper's arm in closed form (its parameters come from ``model.theta``)."""
-        return self.kind == 'robot' and self.value == DEFAULT_ROBOT
+        """The paper's arm in closed form (its parameters come from ``model.theta``).
+
+        ``robot: reyes_kelly``, or the shipped ``reyes_kelly.urdf`` given as ``urdf`` or as
+        ``robot_description``: the rule of
+        :func:`adaptive_control.robots.model_from_description`, which ``compare`` applies to
+        the ``/robot_description`` of a bag.
+        """
+        if self.kind == 'robot':
+            return self.value == DEFAULT_ROBOT
+        return _is_paper_arm(self.kind, self.value)
 
     def describe(self) -> str:
         if self.kind == 'robot_description':
@@ -84,6 +92,19 @@ def robot_source(values: Mapping[str, Any]) -> RobotSource:
         raise ValueError("parameter 'robot': empty; give a robot name, or set 'urdf' or "
                          "'robot_description'")
     return RobotSource('robot', given['robot'])
+
+
+@functools.lru_cache(maxsize=8)
+def _is_paper_arm(kind: str, value: str) -> bool:
+    from . import robots
+    from pathlib import Path
+    if kind == 'urdf':
+        path = Path(value).expanduser()
+        try:
+            return path.is_file() and robots.is_shipped_reyes_kelly(path.read_text())
+        except (OSError, UnicodeDecodeError):
+            return False
+    return robots.is_shipped_reyes_kelly(value)
 
 
 @functools.lru_cache(maxsize=8)

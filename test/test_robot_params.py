@@ -50,6 +50,18 @@ def test_paper_arm_defaults_are_paper_yaml():
                                                                       'adaptive_controller')
 
 
+def test_the_shipped_two_link_urdf_is_the_closed_form_however_given():
+    """As ``compare`` reads a bag's /robot_description (robots.model_from_description)."""
+    from adaptive_control.robots import shipped_urdf
+    from adaptive_control.robots.reyes_kelly import ReyesKelly
+    path = shipped_urdf('reyes_kelly')
+    for values in ({'urdf': str(path)}, {'robot_description': path.read_text()}):
+        assert rp.robot_source(values).closed_form
+        assert isinstance(rp.load_model(values), ReyesKelly)
+        p = rp.node_params(values, 'adaptive_controller')
+        assert len(p['K_p']) == 2 and len(p['gamma0']) == 9
+
+
 def test_urdf_robot_defaults_have_the_model_lengths(panda_ctrl, panda_plant):
     cfg = ControllerConfig(panda_ctrl)
     model = cfg.model
