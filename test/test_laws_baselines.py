@@ -64,6 +64,17 @@ def test_shipped_files_build_every_baseline_for_both_arms(law, params, panda):
     assert seven.signal_names[:7] == tuple(f's_{i}' for i in range(1, 8))
 
 
+@pytest.mark.parametrize('robot', ['reyes_kelly', 'panda'])
+def test_controller_config_starts_with_each_baseline(robot):
+    """The node's configuration (every law built at start-up) for the paper's arm and a URDF."""
+    from adaptive_control.nodes.controller_params import ControllerConfig, controller_defaults
+
+    defaults = controller_defaults({'robot': robot})
+    for law in BASELINE_LAWS:
+        cfg = ControllerConfig(dict(defaults, law=law))
+        assert cfg.law.name == law and cfg.law.n == cfg.model.n
+
+
 # --- computed torque: the oracle ---------------------------------------------------------------
 
 def test_computed_torque_is_the_inverse_dynamics_at_q_r_ddot(params):
