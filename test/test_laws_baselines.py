@@ -212,6 +212,20 @@ def test_composite_lyapunov_function_decreases_in_continuous_time(params):
     assert integral(run.t, eps2)[-1] > 0.0
 
 
+@pytest.mark.parametrize('arm_name', ['reyes_kelly', 'panda'])
+def test_composite_implicit_step_solves_the_p_by_p_system(arm_name, params, panda):
+    """The n x n (Woodbury) solve is ``(Gamma + T R Y_f^T Y_f)^-1 rhs``."""
+    arm, p = (panda[0], panda[1]) if arm_name == 'panda' else (None, params)
+    rng = np.random.default_rng(11)
+    for R in (0.0, 1.0, 1e6):
+        law = make_law('composite', dict(p, **{'composite.R': R}), arm)
+        Y_f = rng.normal(size=(law.n, law.p))
+        rhs = rng.normal(size=law.p)
+        A = np.diag(law.common.gamma0) + 1e-3 * R * Y_f.T @ Y_f
+        np.testing.assert_allclose(A @ law.implicit_step(Y_f, rhs, 1e-3), rhs, rtol=1e-9,
+                                   atol=1e-9 * np.abs(rhs).max())
+
+
 def test_composite_reports_a_diverged_loop_as_nan_not_an_exception(params):
     law = make_law('composite', params)
     ref = ref_of([0.0, 0.0], [0.0, 0.0], [0.0, 0.0])

@@ -41,8 +41,9 @@ this sample:
 
        (Gamma + T R Y_f^T Y_f) theta_hat+ = Gamma theta_hat - T (Y_a^T s - R Y_f^T tau_f)
 
-   (Cholesky; a contraction of the prediction part for every ``R``, the explicit Euler step of
-   Slotine-Li for ``R = 0``), then ``theta_hat+ = clip(theta_hat+, m, M)``, so
+   (solved as an n x n system by the Woodbury identity, :meth:`Composite.implicit_step`; a
+   contraction of the prediction part for every ``R``, the explicit Euler step of Slotine-Li
+   for ``R = 0``), then ``theta_hat+ = clip(theta_hat+, m, M)``, so
    ``m <= theta_hat <= M`` holds exactly at every sample. A diverged loop (``Y_f`` not
    finite) gives a NaN estimate, so the divergence shows in the run as for the other laws;
 3. ``tau`` with ``theta_hat+``.
@@ -54,12 +55,11 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy.linalg import LinAlgError
+from numpy.linalg import LinAlgError
 
 from ..filters import FilteredRegressor
 from ..params import as_scalar, require
 from ..trajectory import Reference
-from .arteaga_tang import solve_spd
 from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
 from .slotine_li import box_rate, clip_box, n_at_bound
 
@@ -151,6 +151,26 @@ class Composite(AdaptiveLaw):
         return out
 
     # --- discrete time ---------------------------------------------------------------------
+    def implicit_step(self, Y_f: np.ndarray, rhs: np.ndarray, dt: float) -> np.ndarray:
+        """Solve ``(Gamma + T R Y_f^T Y_f) x = rhs`` (step 2) through an n x n system.
+
+        ``Gamma`` is diagonal and ``T R Y_f^T Y_f`` has rank n, so by the Woodbury identity
+        ``x = u - Gamma^-1 Y_f^T (I / (T R) + Y_f Gamma^-1 Y_f^T)^-1 Y_f u`` with
+        ``u = Gamma^-1 rhs``: an n x n solve instead of p x p (2 x 2 instead of 9 x 9 on the
+        paper's arm, 7 x 7 instead of 57 x 57 on the Panda). ``R = 0``: ``x = u``. A system
+        that is not finite (a diverged loop) gives NaN.
+        """
+        u = rhs * self._gamma_inv
+        if self.R == 0.0:
+            return u
+        y_g = Y_f * self._gamma_inv                        # Y_f Gamma^-1
+        S = y_g @ Y_f.T
+        S[np.diag_indices_from(S)] += 1.0 / (dt * self.R)
+        try:
+            return u - y_g.T @ np.linalg.solve(S, Y_f @ u)
+        except LinAlgError:                               # Y_f no longer finite
+            return np.full(self.p, np.nan)
+
     def update(self, t: float, q, q_dot, ref: Reference, dt: float,
                tau_applied=None) -> np.ndarray:
         """Advance filters and ``theta_hat`` over ``dt`` (module docstring), return ``tau``."""
@@ -160,15 +180,7 @@ class Composite(AdaptiveLaw):
         if dt > 0.0:
             Y_f = self.filt.update(dt, q, q_dot, self._held_torque(tau_applied))
             rhs = self.common.gamma0 * th - dt * (Y_a.T @ s - self.R * (Y_f.T @ self.filt.tau_f))
-            if self.R > 0.0:
-                A = (dt * self.R) * (Y_f.T @ Y_f)
-                A[np.diag_indices_from(A)] += self.common.gamma0
-                try:
-                    th = solve_spd(A, rhs)
-                except LinAlgError:        # Y_f no longer finite: the loop has diverged
-                    th = np.full(self.p, np.nan)
-            else:
-                th = rhs * self._gamma_inv
+            th = self.implicit_step(Y_f, rhs, dt)
             self._theta_hat = th = clip_box(th, self.common.m, self.common.M)
         self._tau = tau = Y_a @ th - self.common.K_p * s
         eps = self.filt.Y_f @ th - self.filt.tau_f
