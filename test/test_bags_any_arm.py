@@ -181,13 +181,19 @@ def test_compare_command_reports_seven_joints_from_the_bag_alone(panda_run, pand
     expected = metrics.compute(panda_run, **metrics.compute_kwargs_from_params(
         report_mod.node_params(None, 'adaptive_controller')))
     got = doc['arteaga_tang']
-    for key in ('q_tilde_7_max_transient_deg', 'tau_7_peak_Nm', 'theta_tilde_norm_0.5s'):
-        if key in expected:
-            assert got[key] == pytest.approx(expected[key], rel=1e-12), key
+    keys = [k for k in expected if not k.startswith('timing_')]
+    assert 'q_tilde_7_max_deg_transient' in keys and 'theta_tilde_rel_1s' in keys
+    for key in keys:
+        value = expected[key]
+        if isinstance(value, float) and not np.isfinite(value):
+            value = None                                   # metrics.json: null
+        assert got[key] == (pytest.approx(value, rel=1e-12) if isinstance(value, float)
+                            else value), key
     assert {k for k in got if k.startswith('tau_') and k.endswith('_peak_Nm')} >= \
         {f'tau_{j}_peak_Nm' for j in range(1, 8)}
     md = (out / 'report.md').read_text()
-    assert '7 joint(s), 57 parameters' in md and '7: panda_joint7' in md
+    assert '7 joint(s), 57 parameters of the robot `panda`' in md and '7: panda_joint7' in md
+    assert 'robot panda, robot_source /robot_description in the bag' in md
     for name in report_mod.FILES:
         assert (out / name).stat().st_size > 0, name
 
@@ -242,3 +248,12 @@ def test_model_from_description_rule():
     assert robot_mod.robot_name(PANDA) == 'panda' and robot_mod.robot_name('<x/>') == ''
     assert robot_mod.shipped_text_by_sha256(robot_mod.sha256(REYES_KELLY)) == \
         ('reyes_kelly', REYES_KELLY)
+
+
+def test_metric_constants_from_an_any_arm_params_file():
+    # config/arm.yaml gives each adaptation gain as one number for every parameter
+    from adaptive_control.params import merged_params
+    p = merged_params(None, 'adaptive_controller', 'arm.yaml')
+    assert isinstance(p['gamma0'], float)
+    kw = metrics.compute_kwargs_from_params(p)
+    assert kw['gamma'] == (0.1, 0.1) and kw['eps1'] == 0.01 and kw['rho1'] == 2.5

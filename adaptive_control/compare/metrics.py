@@ -140,7 +140,9 @@ def compute_kwargs_from_params(p: Mapping[str, Any]) -> dict:
         out['eps1'] = float(p['arteaga_tang.eps1'])
     if 'arteaga_tang.rho1' in p:
         out['rho1'] = float(p['arteaga_tang.rho1'])
-    gains = [float(v) for key in ('gamma0', 'arteaga_tang.gamma_d') for v in p.get(key, [])]
+    # a gain given as one number is used for every parameter (config/arm.yaml)
+    gains = [float(v) for key in ('gamma0', 'arteaga_tang.gamma_d')
+             for v in np.ravel(np.asarray(p.get(key, []), dtype=float))]
     if gains:
         out['gamma'] = tuple(gains)
     return out

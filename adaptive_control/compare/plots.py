@@ -507,9 +507,10 @@ def make_theta_error_maps(runs: Sequence[Run], *, labels: Sequence[str] | None =
     names = list(runs[0].param_names)
     t0, t1 = _span(runs)
     height = min(max(2.2, 0.09 * p + 1.0), 7.0)
-    fig = Figure(figsize=(13, height * len(runs) + 3.2))
+    rel_height = 3.0
+    fig = Figure(figsize=(13, height * len(runs) + rel_height + 1.2))
     axes = fig.subplots(len(runs) + 1, 1, sharex=True, squeeze=False,
-                        gridspec_kw={'height_ratios': [height] * len(runs) + [2.0]})[:, 0]
+                        gridspec_kw={'height_ratios': [height] * len(runs) + [rel_height]})[:, 0]
     cmap = mcolors.LinearSegmentedColormap.from_list(
         'err', ['#2166ac', '#f7f7f7', '#b2182b']).with_extremes(bad='0.6')
     norm = mcolors.SymLogNorm(linthresh=1e-3, linscale=0.3, vmin=-1.0, vmax=1.0, base=10)
@@ -539,7 +540,9 @@ def make_theta_error_maps(runs: Sequence[Run], *, labels: Sequence[str] | None =
     for r in runs:
         tn = float(np.linalg.norm(np.asarray(r.theta, dtype=float)))
         rel.append(r.theta_tilde_norm / tn if tn > 0 else np.full(r.t.size, np.nan))
-    _panel(axes[-1], st, rel, 'relative', '$\\|\\tilde\\theta\\| / \\|\\theta\\|$', log=True)
+    _panel(axes[-1], st, rel, 'relative (log)',
+           'relative parameter error $\\|\\hat\\theta - \\theta\\| / \\|\\theta\\|$',
+           log=True)
     axes[-1].set_xlabel('t (s)')
     if t1 > t0:
         for ax in axes:

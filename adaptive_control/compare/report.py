@@ -185,8 +185,8 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
           'degrees, torques in N m, times in s; `-` = undefined (e.g. the run never enters '
           'S, or is shorter than the time asked for).\n',
           '## Per joint\n',
-          f'{n_joints} joint(s), {n_params} parameters; one column per joint '
-          '(`number: name`).\n']
+          f'{n_joints} joint(s), {n_params} parameters{_robot_text(runs)}; one column per '
+          'joint (`number: name`).\n']
     for template, caption, total in metrics_mod.JOINT_FAMILIES:
         key = template.replace('{j}', 'j')
         caption = caption.replace('the transient', f'the transient [0, {transient:g}] s')
@@ -207,7 +207,7 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
         meta = run.meta or {}
         bits = [f'law `{run.law}`', f'{run.t.size} samples', f'{by_label[label]["duration_s"]} s',
                 f'joints {", ".join(run.joint_names)}']
-        for key in ('mode', 'saturate', 'rate', 'law_source'):
+        for key in ('robot', 'robot_source', 'mode', 'saturate', 'rate', 'law_source'):
             if key in meta:
                 bits.append(f'{key} {meta[key]}')
         rows.append(f'`{label}`: {meta.get("source", "(in memory)")} -- ' + ', '.join(bits))
@@ -226,6 +226,14 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
     path = out / 'report.md'
     path.write_text('\n'.join(md))
     return path
+
+
+def _robot_text(runs: Sequence[Run]) -> str:
+    """`` of the robot NAME`` if the runs name one robot (``meta['robot']``), else ``''``."""
+    names = {str((r.meta or {}).get('robot') or '') for r in runs}
+    if len(names) != 1 or not next(iter(names)):
+        return ''
+    return f' of the robot `{names.pop()}`'
 
 
 def _fig1_caption(n: int) -> str:
