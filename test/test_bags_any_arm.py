@@ -257,3 +257,14 @@ def test_metric_constants_from_an_any_arm_params_file():
     assert isinstance(p['gamma0'], float)
     kw = metrics.compute_kwargs_from_params(p)
     assert kw['gamma'] == (0.1, 0.1) and kw['eps1'] == 0.01 and kw['rho1'] == 2.5
+
+
+def test_a_description_that_makes_no_model_is_a_clear_error(tmp_path):
+    bag = write_bag(synthetic_run(duration=0.01), tmp_path / 'bag',
+                    robot_description='<robot name="x"><link name="a"/>')
+    with pytest.raises(BagError, match=r'bag: /robot_description in the bag: cannot build the '
+                                       'robot model'):
+        run_from_bag(bag)
+    with pytest.raises(ValueError, match=r'bag: /robot_description in the bag: cannot build '
+                                         'the robot model'):
+        rerun_law(bag, 'arteaga_tang')

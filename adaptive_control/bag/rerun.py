@@ -104,18 +104,25 @@ def _labels(layout) -> list[str]:
     return dims[0].label.split(',') if dims and dims[0].label else []
 
 
-def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=None):
+def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=None,
+                  where: str = 'bag'):
     """Return ``(law, trajectory, model, source, notes)`` for a bag's robot.
 
     ``texts``: the bag's ``/robot_description`` texts, ``custom``: its ``custom_data`` (see
-    the module docstring for the parameters and the trajectory).
+    the module docstring for the parameters and the trajectory). A robot that cannot be
+    rebuilt is a ValueError starting with ``where``.
     """
     from ..robots.reyes_kelly import ReyesKelly
     p = merged_params(params_file, 'adaptive_controller')
-    model, source, notes = robot_mod.resolve_model(texts, custom, p)
-    if not isinstance(model, ReyesKelly):
-        p = merged_params(params_file, 'adaptive_controller', 'arm.yaml')
+    try:
         model, source, notes = robot_mod.resolve_model(texts, custom, p)
+        if not isinstance(model, ReyesKelly):
+            arm = merged_params(params_file, 'adaptive_controller', 'arm.yaml')
+            if arm.get('model.v_c') != p.get('model.v_c'):    # the URDF model depends on v_c
+                model, source, notes = robot_mod.resolve_model(texts, custom, arm)
+            p = arm
+    except ValueError as exc:
+        raise ValueError(f'{where}: {exc}') from None
     law = make_law(law_name, p, model)
     if 'trajectory.k1_deg' in p or isinstance(model, ReyesKelly):
         trajectory = Trajectory.from_params(p, model.n)
@@ -149,13 +156,8 @@ def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_
     texts = robot_mod.texts_of(msg for _, msg in reader.decoded_messages([robot_topic]))
     problems = list(reader.problems)
     custom = dict(reader.metadata.custom_data) if reader.metadata is not None else {}
-    try:
-        law, trajectory, model, source, notes = setup_for_bag(texts, custom, law_name,
-                                                              params_file)
-    except ValueError as exc:
-        if 'law' in str(exc).split(':')[0]:
-            raise
-        raise ValueError(f'{bag}: {exc}') from None
+    law, trajectory, model, source, notes = setup_for_bag(texts, custom, law_name, params_file,
+                                                          str(bag))
     joint_names = list(model.joint_names)
     n_j = len(joint_names)
     states = []        # (stamp_ns, log_time, q, q_dot, effort)

@@ -13,9 +13,13 @@ law, in any mix. :func:`write_report` writes to the output directory:
 - ``fig1.png`` (:func:`~adaptive_control.compare.plots.fig1`) and ``theta_hat.png``
   (:func:`~adaptive_control.compare.plots.theta_hat_panels`).
 
-``--params`` is the same ROS 2 YAML the nodes take: its ``sim_plant`` section gives the true
-theta and tau_max of a bag, its ``adaptive_controller`` section eps1, rho1 and the gains that
-define the residual set S. Without it the shipped ``config/paper.yaml`` applies.
+The robot of a bag (joint names, n, p, the true theta and tau_max) is rebuilt from its
+recorded ``/robot_description`` (:mod:`adaptive_control.compare.from_bag`), so any arm's bags
+compare without the URDF file. ``--params`` is the same ROS 2 YAML the nodes take: its
+``sim_plant`` section gives the true theta and tau_max of a two-link bag (the paper's arm,
+with its shipped URDF as description or none), its ``adaptive_controller`` section eps1, rho1
+and the gains that define the residual set S. Without it the shipped ``config/paper.yaml``
+applies.
 """
 from __future__ import annotations
 

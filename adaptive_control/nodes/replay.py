@@ -18,7 +18,9 @@ Re-run (offline, no ROS graph)::
     replay BAG --rerun-law NAME [--params FILE] [--json FILE] [--tolerance TOL]
 
 feeds the recorded ``/joint_states`` into law NAME (:mod:`adaptive_control.bag.rerun`) and
-reports how far its torques are from the recorded ``/joint_torques``.
+reports how far its torques are from the recorded ``/joint_torques``, per joint. The law is
+built for the bag's robot, rebuilt from its recorded ``/robot_description`` (any number of
+joints; without one, the paper's two-link arm).
 
 Exit codes: 0 done (or SIGINT); 3 the bag is truncated or corrupt: everything readable was
 played, and each problem is printed as ``error: FILE: offset N: reason``; 2 bad usage / not a
