@@ -13,13 +13,13 @@ with ``t_k = seconds(ns_k)`` from ``header.stamp`` and joints mapped by name
 one per torque, else with the latest state received before the torque. Repeated stamps (a
 lock-step plant re-publishing a state) are fed once.
 
-The law is built for the bag's robot, n joints: the model is rebuilt from the recorded
-``/robot_description`` (:func:`adaptive_control.bag.robot.resolve_model`, the rule the
-controller uses); without one, the paper's two-link arm as before. The parameters are those
-the nodes start from: the shipped ``config/paper.yaml`` for the two-link arm, ``config/arm.yaml``
-(gains for any arm, bounds and the trajectory from the model) for a URDF arm, overlaid with
-``params_file``; the trajectory is ``trajectory.*`` if given (always for the two-link arm),
-else :meth:`Trajectory.default_for` the model, as in :func:`adaptive_control.simulate.simulate`.
+The law is built for the bag's robot, n joints, as the controller node builds it: the
+recorded ``/robot_description`` is the controller's ``robot_description`` parameter
+(:func:`setup_for_bag`; the shipped two-link URDF is the closed form), so its parameters are
+the shipped ``config/paper.yaml`` for the two-link arm and ``config/arm.yaml`` expanded for
+the model (:mod:`adaptive_control.robot_params`) for a URDF arm, overlaid with
+``params_file``. A bag without a description is the robot of the parameters (by default the
+paper's two-link arm, as before).
 
 ROS-free: messages are decoded with ``mcap_ros2`` from the definitions stored in the bag.
 """
@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..laws import make_law
-from ..params import merged_params
 from ..plant import seconds, stamp_ns
 from ..trajectory import Trajectory
 from . import robot as robot_mod
@@ -106,29 +105,32 @@ def _labels(layout) -> list[str]:
 
 def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=None,
                   where: str = 'bag'):
-    """Return ``(law, trajectory, model, source, notes)`` for a bag's robot.
+    """Return ``(law, trajectory, model, source, notes)`` for a bag's robot, as the controller.
 
-    ``texts``: the bag's ``/robot_description`` texts, ``custom``: its ``custom_data`` (see
-    the module docstring for the parameters and the trajectory). A robot that cannot be
-    rebuilt is a ValueError starting with ``where``.
+    ``texts``: the bag's ``/robot_description`` texts, ``custom``: its ``custom_data``
+    (:func:`adaptive_control.bag.robot.description_text`). The controller's parameters for
+    that robot (:func:`adaptive_control.robot_params.node_params` with the text as
+    ``robot_description``, overlaid with ``params_file``), its model
+    (:func:`~adaptive_control.robot_params.load_model`), the law and the trajectory built
+    from them as the controller node builds them. A robot that cannot be rebuilt is a
+    ValueError starting with ``where``.
     """
-    from ..robots.reyes_kelly import ReyesKelly
-    p = merged_params(params_file, 'adaptive_controller')
+    from .. import robot_params
     try:
-        model, source, notes = robot_mod.resolve_model(texts, custom, p)
-        if not isinstance(model, ReyesKelly):
-            arm = merged_params(params_file, 'adaptive_controller', 'arm.yaml')
-            if arm.get('model.v_c') != p.get('model.v_c'):    # the URDF model depends on v_c
-                model, source, notes = robot_mod.resolve_model(texts, custom, arm)
-            p = arm
+        text, source, notes = robot_mod.description_text(texts, custom)
     except ValueError as exc:
         raise ValueError(f'{where}: {exc}') from None
+    values = {} if text is None else {'robot_description': text}
+    try:
+        p = robot_params.node_params(values, 'adaptive_controller', params_file)
+        model = robot_params.load_model(p)
+        robot_params.check_model_params(p, model)
+    except (ValueError, RuntimeError) as exc:
+        raise ValueError(f'{where}: {source}: cannot build the robot model: {exc}') from None
+    if text is None:
+        source = f'the parameters ({robot_params.robot_source(p).describe()}), {source}'
     law = make_law(law_name, p, model)
-    if 'trajectory.k1_deg' in p or isinstance(model, ReyesKelly):
-        trajectory = Trajectory.from_params(p, model.n)
-    else:
-        trajectory = Trajectory.default_for(model)
-    return law, trajectory, model, source, notes
+    return law, Trajectory.from_params(p, model.n), model, source, notes
 
 
 def rerun_law(bag, law_name: str, params_file=None, *, state_topic: str = STATE_TOPIC,

@@ -60,48 +60,62 @@ def shipped_text_by_sha256(digest: str) -> tuple[str, str] | None:
     return None
 
 
-def resolve_model(texts: list[str], custom: dict, params: dict, topic: str = TOPIC):
-    """Return ``(model, source, notes)``: the robot model of a bag.
+def description_text(texts: list[str], custom: dict, topic: str = TOPIC):
+    """Return ``(text, source, notes)``: the URDF text of a bag's robot, or ``text = None``.
 
     ``texts`` are the bag's ``/robot_description`` texts (:func:`texts_of`), ``custom`` its
-    ``metadata.yaml`` ``custom_data``, ``params`` flat parameters for
-    :func:`~adaptive_control.robots.model_from_description`. In order: the first recorded
-    text; the shipped URDF whose hash ``custom`` names; none of them (bags recorded before
-    the plant published its description): the paper's two-link arm of ``params``
-    (``ReyesKelly.from_params``). ``source`` says which, ``notes`` what is odd (several
-    texts, a hash that does not match).
+    ``metadata.yaml`` ``custom_data``. In order: the first recorded text; the shipped URDF
+    whose hash ``custom`` names; none (bags recorded before the plant published its
+    description). ``source`` says which, ``notes`` what is odd (several texts, a hash that
+    does not match the text).
 
     Raises
     ------
     ValueError
-        The text does not make a model, or ``custom`` names a robot by a hash that is no
-        shipped URDF (its model cannot be rebuilt); the message names the topic.
+        ``custom`` names the robot by a hash that is no shipped URDF and the bag has no text
+        (its model cannot be rebuilt).
+    """
+    notes: list[str] = []
+    want = str(custom.get(SHA_KEY, '')).strip().lower()
+    if texts:
+        if len(texts) > 1:
+            notes.append(f'{topic}: {len(texts)} different URDF texts; the first one is the '
+                         'robot')
+        if want and want != sha256(texts[0]):
+            notes.append(f'{topic}: the recorded URDF does not hash to metadata.yaml '
+                         f'{SHA_KEY} {want}')
+        return texts[0], f'{topic} in the bag', notes
+    if not want:
+        return None, f'no {topic} in the bag', notes
+    found = shipped_text_by_sha256(want)
+    if found is None:
+        raise ValueError(f'no {topic} message, and metadata.yaml names the robot '
+                         f'{custom.get(NAME_KEY) or "(unnamed)"} by a {SHA_KEY} '
+                         f'({want[:12]}...) that is no shipped URDF: its model cannot be '
+                         'rebuilt')
+    notes.append(f'{topic}: not in the bag; the robot is the shipped {found[0]} URDF named '
+                 f'by metadata.yaml {SHA_KEY}')
+    return found[1], f'metadata.yaml {SHA_KEY}: the shipped {found[0]} URDF', notes
+
+
+def resolve_model(texts: list[str], custom: dict, params: dict, topic: str = TOPIC):
+    """Return ``(model, source, notes)``: the robot model of a bag.
+
+    The text of :func:`description_text` through
+    :func:`~adaptive_control.robots.model_from_description` with the flat parameters
+    ``params``; without a text, the paper's two-link arm of ``params``
+    (``ReyesKelly.from_params``), as for bags recorded before the description.
+
+    Raises
+    ------
+    ValueError
+        The text does not make a model, or see :func:`description_text`; the message names
+        the topic.
     """
     from ..robots import model_from_description
     from ..robots.reyes_kelly import ReyesKelly
 
-    notes: list[str] = []
-    want = str(custom.get(SHA_KEY, '')).strip().lower()
-    text = None
-    if texts:
-        text, source = texts[0], f'{topic} in the bag'
-        if len(texts) > 1:
-            notes.append(f'{topic}: {len(texts)} different URDF texts; the first one is the '
-                         'robot')
-        if want and want != sha256(text):
-            notes.append(f'{topic}: the recorded URDF does not hash to metadata.yaml '
-                         f'{SHA_KEY} {want}')
-    elif want:
-        found = shipped_text_by_sha256(want)
-        if found is None:
-            raise ValueError(f'no {topic} message, and metadata.yaml names the robot '
-                             f'{custom.get(NAME_KEY) or "(unnamed)"} by a {SHA_KEY} '
-                             f'({want[:12]}...) that is no shipped URDF: its model cannot be '
-                             'rebuilt')
-        text = found[1]
-        source = f'metadata.yaml {SHA_KEY}: the shipped {found[0]} URDF'
-        notes.append(f'{topic}: not in the bag; the robot is the shipped {found[0]} URDF '
-                     f'named by metadata.yaml {SHA_KEY}')
+    text, source, notes = description_text(texts, custom, topic)
     if text is None:
         try:
             model = ReyesKelly.from_params(params)
@@ -120,5 +134,5 @@ def texts_of(messages) -> list[str]:
     return list(dict.fromkeys(str(m.data) for m in messages))
 
 
-__all__ = ['BYTES_KEY', 'NAME_KEY', 'SHA_KEY', 'TOPIC', 'TYPE', 'custom_data', 'resolve_model',
-           'robot_name', 'sha256', 'shipped_text_by_sha256', 'texts_of']
+__all__ = ['BYTES_KEY', 'NAME_KEY', 'SHA_KEY', 'TOPIC', 'TYPE', 'custom_data', 'description_text',
+           'resolve_model', 'robot_name', 'sha256', 'shipped_text_by_sha256', 'texts_of']
