@@ -73,7 +73,7 @@ def test_recorder_without_a_description_names_no_robot(launch, ros_node, tmp_pat
 
 
 def test_a_recorded_two_link_description_rebuilds_the_closed_form(launch, ros_node, tmp_path):
-    """compare on a recorded bag: the model from the recorded text, as the controller has it."""
+    """Check compare on a recorded bag: the model from the recorded text, as the controller."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
