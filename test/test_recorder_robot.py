@@ -105,3 +105,35 @@ def test_a_recorded_two_link_description_rebuilds_the_closed_form(launch, ros_no
     assert run.meta['robot'] == 'reyes_kelly'
     assert run.meta['robot_source'] == '/robot_description in the bag'
     assert run.t.size == 20 and list(run.tau[:, 0]) == [float(k) for k in range(20)]
+
+
+def test_a_real_seven_joint_run_compares_and_reruns_as_the_offline_run(tmp_path):
+    """Record `bringup --robot panda`: the real nodes' bag is the offline run, bit for bit."""
+    import numpy as np
+
+    from adaptive_control.bag.rerun import rerun_law
+    from adaptive_control.simulate import simulate
+    from adaptive_control.testing import harness
+
+    from test_bag_support import run_cli
+    duration = 0.3
+    lease = harness.allocate_domain()
+    try:
+        env = harness.ros_env(lease.domain_id, tmp_path / 'ros_log')
+        bag = tmp_path / 'bags' / 'arteaga_tang'
+        done = run_cli('bringup', '--robot', 'panda', '--plant', 'pinocchio', '--law',
+                       'arteaga_tang', '--duration', duration, '--record', bag, env=env,
+                       timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+    finally:
+        lease.release()
+    run = run_from_bag(bag)                     # no URDF, no params: the bag alone
+    assert (run.law, run.meta['robot'], run.n, run.p) == ('arteaga_tang', 'panda', 7, 57)
+    src = simulate('arteaga_tang', robot='panda', plant='pinocchio', duration=duration,
+                   saturate=True)
+    for name in ('t', 'q', 'q_dot', 'q_d', 'tau', 'theta_hat', 'theta', 'tau_max'):
+        np.testing.assert_array_equal(getattr(run, name), getattr(src, name), err_msg=name)
+    # lock-step: the plant stops after the last step, its applied torque is not in the bag
+    np.testing.assert_array_equal(run.tau_applied[:-1], src.tau_applied[:-1])
+    result = rerun_law(bag, 'arteaga_tang')
+    assert result.compared == src.t.size and float(result.max_abs.max()) == 0.0
