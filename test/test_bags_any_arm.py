@@ -268,3 +268,17 @@ def test_a_description_that_makes_no_model_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match=r'bag: /robot_description in the bag: cannot build '
                                          'the robot model'):
         rerun_law(bag, 'arteaga_tang')
+
+
+def test_relative_parameter_error_heads_the_many_parameter_figure():
+    from adaptive_control.compare import plots
+    from test_compare_common import synthetic_run_n
+    runs = [synthetic_run_n(n=7, p=57, duration=1.0, law=law)
+            for law in ('arteaga_tang', 'tomei')]
+    fig = plots.make_theta_hat_panels(runs)
+    maps, rel = fig.axes[:2], fig.axes[2]
+    assert 'relative parameter error' in rel.get_title() and rel.get_yscale() == 'log'
+    assert rel.get_position().y0 > max(ax.get_position().y1 for ax in maps)
+    np.testing.assert_allclose(plots._handles(rel, 2)[0].get_ydata(),
+                               runs[0].theta_tilde_norm / np.linalg.norm(runs[0].theta))
+    assert maps[-1].get_xlabel() == 't (s)' and rel.get_xlabel() == ''

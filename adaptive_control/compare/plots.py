@@ -496,14 +496,16 @@ def make_theta_error_maps(runs: Sequence[Run], *, labels: Sequence[str] | None =
     below 1e-3 (converged), then one shade per decade up to +-1 (red: over-estimated,
     blue: under-estimated; clipped at the parameter's own size), grey: not finite. Decades
     show how far each estimate has converged, where a linear scale would turn white as soon
-    as the error is a few per cent. A line under the maps gives ``||theta_tilde|| / ||theta||``
-    per law. Consecutive samples are averaged into at most ``max_columns`` columns.
+    as the error is a few per cent. The panel above the maps gives the relative parameter
+    error ``||theta_hat - theta|| / ||theta||`` of each law over time (log scale): the one
+    number per law that stays readable for many parameters. Consecutive samples are averaged
+    into at most ``max_columns`` columns.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Axes ``fig.axes[k]`` the map of run ``k``; then the relative-norm panel, then the
-        colour bar.
+        Axes ``fig.axes[k]`` the map of run ``k``; then the relative-norm panel (drawn on top),
+        then the colour bar.
     """
     st = _Styles(runs, labels)
     p = _param_count(runs)
@@ -512,8 +514,12 @@ def make_theta_error_maps(runs: Sequence[Run], *, labels: Sequence[str] | None =
     height = min(max(2.2, 0.09 * p + 1.0), 7.0)
     rel_height = 3.0
     fig = Figure(figsize=(13, height * len(runs) + rel_height + 1.2))
-    axes = fig.subplots(len(runs) + 1, 1, sharex=True, squeeze=False,
-                        gridspec_kw={'height_ratios': [height] * len(runs) + [rel_height]})[:, 0]
+    grid = fig.add_gridspec(len(runs) + 1, 1, height_ratios=[rel_height] + [height] * len(runs))
+    maps = [fig.add_subplot(grid[k + 1, 0]) for k in range(len(runs))]
+    for ax in maps[1:]:
+        ax.sharex(maps[0])
+    top = fig.add_subplot(grid[0, 0], sharex=maps[0])
+    axes = maps + [top]          # fig.axes order: the maps, then the relative norm
     cmap = mcolors.LinearSegmentedColormap.from_list(
         'err', ['#2166ac', '#f7f7f7', '#b2182b']).with_extremes(bad='0.6')
     norm = mcolors.SymLogNorm(linthresh=1e-3, linscale=0.3, vmin=-1.0, vmax=1.0, base=10)
@@ -546,7 +552,10 @@ def make_theta_error_maps(runs: Sequence[Run], *, labels: Sequence[str] | None =
     _panel(axes[-1], st, rel, 'relative (log)',
            'relative parameter error $\\|\\hat\\theta - \\theta\\| / \\|\\theta\\|$',
            log=True)
-    axes[-1].set_xlabel('t (s)')
+    for ax in axes:
+        if ax is not maps[-1]:
+            ax.tick_params(labelbottom=False)
+    maps[-1].set_xlabel('t (s)')
     if t1 > t0:
         for ax in axes:
             ax.set_xlim(t0, t1)
@@ -559,7 +568,8 @@ def make_theta_error_maps(runs: Sequence[Run], *, labels: Sequence[str] | None =
                  y=1.0 - 0.38 / h, fontsize=11)
     fig.tight_layout(rect=(0, 0, 0.89, 1.0 - 0.55 / h))
     if image is not None:
-        cax = fig.add_axes((0.905, 0.3, 0.013, 0.5))
+        y0, y1 = maps[-1].get_position().y0, maps[0].get_position().y1
+        cax = fig.add_axes((0.905, y0 + 0.1 * (y1 - y0), 0.013, 0.8 * (y1 - y0)))
         bar = fig.colorbar(image, cax=cax)
         bar.set_ticks([-1, -0.1, -0.01, -1e-3, 0, 1e-3, 0.01, 0.1, 1])
         bar.set_ticklabels(['-1', '-0.1', '-0.01', '-0.001', '0', '0.001', '0.01', '0.1',

@@ -255,9 +255,10 @@ def _fig1_caption(n: int) -> str:
 def _theta_caption(p: int) -> str:
     if p <= plots.MAX_PARAM_PANELS:
         return 'Parameter estimates theta_hat_i (solid) against the true theta_i (dashed).'
-    return (f'Parameter errors of the {p} parameters, one map per law: theta_tilde_i / s_i '
-            '(s_i = max(|theta_i|, 1 % of the largest |theta_k|)), symmetric-log colours '
-            '(white below 1e-3), and ||theta_tilde|| / ||theta|| below.')
+    return (f'Parameter errors of the {p} parameters: on top the relative parameter error '
+            '||theta_hat - theta|| / ||theta|| of each law (log); below, one map per law of '
+            'theta_tilde_i / s_i (s_i = max(|theta_i|, 1 % of the largest |theta_k|)), '
+            'symmetric-log colours (white below 1e-3).')
 
 
 def main(argv=None) -> int:
