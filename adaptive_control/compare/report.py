@@ -13,9 +13,13 @@ law, in any mix. :func:`write_report` writes to the output directory:
 - ``fig1.png`` (:func:`~adaptive_control.compare.plots.fig1`) and ``theta_hat.png``
   (:func:`~adaptive_control.compare.plots.theta_hat_panels`).
 
-``--params`` is the same ROS 2 YAML the nodes take: its ``sim_plant`` section gives the true
-theta and tau_max of a bag, its ``adaptive_controller`` section eps1, rho1 and the gains that
-define the residual set S. Without it the shipped ``config/paper.yaml`` applies.
+The robot of a bag (joint names, n, p, the true theta and tau_max) is rebuilt from its
+recorded ``/robot_description`` (:mod:`adaptive_control.compare.from_bag`), so any arm's bags
+compare without the URDF file. ``--params`` is the same ROS 2 YAML the nodes take: its
+``sim_plant`` section gives the true theta and tau_max of a two-link bag (the paper's arm,
+with its shipped URDF as description or none), its ``adaptive_controller`` section eps1, rho1
+and the gains that define the residual set S. Without it the shipped ``config/paper.yaml``
+applies.
 """
 from __future__ import annotations
 
@@ -185,8 +189,8 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
           'degrees, torques in N m, times in s; `-` = undefined (e.g. the run never enters '
           'S, or is shorter than the time asked for).\n',
           '## Per joint\n',
-          f'{n_joints} joint(s), {n_params} parameters; one column per joint '
-          '(`number: name`).\n']
+          f'{n_joints} joint(s), {n_params} parameters{_robot_text(runs)}; one column per '
+          'joint (`number: name`).\n']
     for template, caption, total in metrics_mod.JOINT_FAMILIES:
         key = template.replace('{j}', 'j')
         caption = caption.replace('the transient', f'the transient [0, {transient:g}] s')
@@ -207,7 +211,7 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
         meta = run.meta or {}
         bits = [f'law `{run.law}`', f'{run.t.size} samples', f'{by_label[label]["duration_s"]} s',
                 f'joints {", ".join(run.joint_names)}']
-        for key in ('mode', 'saturate', 'rate', 'law_source'):
+        for key in ('robot', 'robot_source', 'mode', 'saturate', 'rate', 'law_source'):
             if key in meta:
                 bits.append(f'{key} {meta[key]}')
         rows.append(f'`{label}`: {meta.get("source", "(in memory)")} -- ' + ', '.join(bits))
@@ -228,6 +232,14 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
     return path
 
 
+def _robot_text(runs: Sequence[Run]) -> str:
+    """`` of the robot NAME`` if the runs name one robot (``meta['robot']``), else ``''``."""
+    names = {str((r.meta or {}).get('robot') or '') for r in runs}
+    if len(names) != 1 or not next(iter(names)):
+        return ''
+    return f' of the robot `{names.pop()}`'
+
+
 def _fig1_caption(n: int) -> str:
     if n == 2:
         return ('Fig. 1 (the paper\'s panels and more): (a), (b) q_tilde; (c), (d) '
@@ -243,9 +255,10 @@ def _fig1_caption(n: int) -> str:
 def _theta_caption(p: int) -> str:
     if p <= plots.MAX_PARAM_PANELS:
         return 'Parameter estimates theta_hat_i (solid) against the true theta_i (dashed).'
-    return (f'Parameter errors of the {p} parameters, one map per law: theta_tilde_i / s_i '
-            '(s_i = max(|theta_i|, 1 % of the largest |theta_k|)), symmetric-log colours '
-            '(white below 1e-3), and ||theta_tilde|| / ||theta|| below.')
+    return (f'Parameter errors of the {p} parameters: on top the relative parameter error '
+            '||theta_hat - theta|| / ||theta|| of each law (log); below, one map per law of '
+            'theta_tilde_i / s_i (s_i = max(|theta_i|, 1 % of the largest |theta_k|)), '
+            'symmetric-log colours (white below 1e-3).')
 
 
 def main(argv=None) -> int:
