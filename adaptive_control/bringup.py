@@ -6,10 +6,12 @@
     adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--params FILE]
                              [--duration S] [--record DIR [--overwrite]] [--domain-id N]
                              [--log-dir DIR] [--quiet] [--keystore DIR] [--composed]
+                             [--discovery localhost|subnet|server[:ADDR:PORT]]
 
 The children run with an isolated environment: ``ROS_DOMAIN_ID`` (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else the project's default 42), discovery restricted to localhost
-(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set) and the project's Fast DDS profile
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set; ``--discovery subnet`` or
+``server[:ADDR:PORT]`` for nodes on several machines, :func:`discovery_env`) and the project's Fast DDS profile
 (fast initial announcements). Each child is in its own process group (a Ctrl-C reaches only
 this command, which then stops the children in order) and writes to ``<log-dir>/<name>.log``.
 The controller is told the mode (``watchdog.mode``: its watchdog publishes no torque unasked
@@ -88,11 +90,64 @@ def executable(name: str) -> list[str]:
     return [sys.executable, '-m', MODULES[name]]
 
 
+#: ``--discovery`` choices (``server`` takes ``:ADDR:PORT``, default :data:`DEFAULT_SERVER`)
+DISCOVERY_MODES = ('localhost', 'subnet', 'server')
+DEFAULT_SERVER = '127.0.0.1:11811'
+
+
+def discovery_env(discovery: str) -> dict:
+    """Environment variables of a discovery choice (``--discovery``, ``discovery:=``).
+
+    - ``localhost`` (the default): ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, only the
+      processes of this machine;
+    - ``subnet``: ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``, multicast discovery on every
+      interface's subnet (plant, controller and recorder on several machines of one LAN);
+    - ``server[:ADDR:PORT]``: a Fast DDS discovery server (``fast-discovery-server -i 0 -l
+      ADDR -p PORT`` on one machine) at ``ADDR:PORT`` (default ``127.0.0.1:11811``):
+      ``ROS_DISCOVERY_SERVER=ADDR:PORT`` (server id 0) and the range ``SUBNET`` (with
+      ``LOCALHOST`` rmw_fastrtps would keep the data on the loopback interface).
+
+    Returns
+    -------
+    dict
+        ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and, for a server, ``ROS_DISCOVERY_SERVER``.
+
+    Raises
+    ------
+    ValueError
+        For anything else, naming the choices.
+    """
+    text = str(discovery).strip()
+    mode, _, rest = text.partition(':')
+    mode = mode.lower()
+    if mode == 'localhost' and not rest:
+        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    if mode == 'subnet' and not rest:
+        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
+    if mode == 'server':
+        addr, _, port = (rest or DEFAULT_SERVER).rpartition(':')
+        ok = bool(addr) and port.isdigit() and 0 < int(port) < 65536 and \
+            all(c.isalnum() or c in '.-' for c in addr)
+        if ok:
+            return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+                    'ROS_DISCOVERY_SERVER': f'{addr}:{int(port)}'}
+        raise ValueError(f'discovery {text!r}: the server must be given as server:ADDR:PORT '
+                         f'(e.g. server:{DEFAULT_SERVER})')
+    raise ValueError(f'discovery {text!r}: expected localhost, subnet or server[:ADDR:PORT]')
+
+
 def graph_env(domain_id: int, log_dir: Path, base: dict | None = None,
-              keystore: str | None = None) -> dict:
-    """Environment of the isolated graph (see the module docstring)."""
+              keystore: str | None = None, discovery: str | None = None) -> dict:
+    """Environment of the isolated graph (see the module docstring).
+
+    ``discovery`` (:func:`discovery_env`) replaces the discovery variables of ``base``;
+    ``None`` keeps them (``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to ``LOCALHOST``).
+    """
     env = dict(os.environ if base is None else base)
     env['ROS_DOMAIN_ID'] = str(int(domain_id))
+    if discovery is not None:
+        env.pop('ROS_DISCOVERY_SERVER', None)
+        env.update(discovery_env(discovery))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if keystore:
         env['ROS_SECURITY_KEYSTORE'] = str(Path(keystore).resolve())
@@ -169,6 +224,10 @@ def parse_args(argv):
     ap.add_argument('--overwrite', action='store_true', help='replace an existing bag DIR')
     ap.add_argument('--domain-id', type=int, default=None,
                     help=f'ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})')
+    ap.add_argument('--discovery', metavar='localhost|subnet|server[:ADDR:PORT]',
+                    help='how the nodes find each other: this machine only (localhost, the '
+                         'default), multicast on the LAN (subnet), or a Fast DDS discovery '
+                         f'server (default {DEFAULT_SERVER}); docs/multi-host.md')
     ap.add_argument('--log-dir', help='where the nodes\' logs go (default: a new temp dir)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
     ap.add_argument('--composed', action='store_true',
@@ -207,6 +266,11 @@ def _check(args) -> str | None:
     """Argument errors that argparse cannot see (None if fine)."""
     if args.duration < 0:
         return f'--duration must be >= 0, got {args.duration:g}'
+    if args.discovery is not None:
+        try:
+            discovery_env(args.discovery)
+        except ValueError as exc:
+            return f'--{exc}'
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         return f'--domain-id must be in 0..232, got {args.domain_id}'
     if args.params:
@@ -312,13 +376,16 @@ def main(argv=None) -> int:
     log_dir = Path(args.log_dir) if args.log_dir else Path(
         tempfile.mkdtemp(prefix='adaptive_control_bringup_'))
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = graph_env(domain, log_dir, keystore=args.keystore)
+    env = graph_env(domain, log_dir, keystore=args.keystore, discovery=args.discovery)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
                                            'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
     for key in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_SECURITY_KEYSTORE',
                 'ROS_SECURITY_ENABLE', 'ROS_SECURITY_STRATEGY'):
         if key in env:
             os.environ[key] = env[key]
+    os.environ.pop('ROS_DISCOVERY_SERVER', None)   # this process's progress node: as the nodes
+    if 'ROS_DISCOVERY_SERVER' in env:
+        os.environ['ROS_DISCOVERY_SERVER'] = env['ROS_DISCOVERY_SERVER']
 
     def enclave(name: str) -> list[str]:
         return ['--enclave', ENCLAVES[name]] if args.keystore else []
@@ -349,6 +416,7 @@ def main(argv=None) -> int:
     print(f'[bringup] {args.mode}, law {args.law or "(params file)"}, duration '
           f'{args.duration:g} s, ROS_DOMAIN_ID={domain}, discovery '
           f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}'
+          + (f' (server {env["ROS_DISCOVERY_SERVER"]})' if 'ROS_DISCOVERY_SERVER' in env else '')
           + (f', SROS2 keystore {env["ROS_SECURITY_KEYSTORE"]} '
              f'({env["ROS_SECURITY_STRATEGY"]})' if args.keystore else '')
           + f'; logs in {log_dir}', flush=True)

@@ -75,6 +75,10 @@ LAUNCH_ARGUMENTS = (
     LaunchArgument('overwrite', 'false', 'replace an existing bag directory (with record)'),
     LaunchArgument('composed', 'false', 'true: plant and controller in one process (the '
                                         '`composed` executable)'),
+    LaunchArgument('discovery', 'localhost',
+                   'localhost (this machine only) | subnet (multicast on the LAN) | '
+                   'server[:ADDR:PORT] (a Fast DDS discovery server, default '
+                   '127.0.0.1:11811); docs/multi-host.md'),
 )
 
 
@@ -126,6 +130,9 @@ class ProcessLaunch:
         params files, so they beat every entry of the files.
     ends_launch : bool
         When this process exits, the launch shuts down (the plant: ``duration`` reached).
+    env : dict
+        Environment variables to add (launch_ros' ``Node(additional_env=...)``): the
+        discovery choice (:func:`adaptive_control.bringup.discovery_env`).
     """
 
     executable: str
@@ -134,6 +141,7 @@ class ProcessLaunch:
     params_files: tuple[str, ...] = ()
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     ends_launch: bool = False
+    env: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def ros_arguments(self) -> list[str]:
@@ -180,9 +188,18 @@ def _params_file(value: Any) -> str:
     return str(path.resolve())
 
 
+def _discovery(value: Any) -> dict:
+    from .bringup import discovery_env
+    try:
+        return discovery_env('localhost' if value in (None, '') else str(value))
+    except ValueError as exc:
+        raise ValueError(f"launch argument 'discovery': {exc}") from None
+
+
 def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10.0',
                       params_file: Any = '', record: Any = '', overwrite: Any = 'false',
-                      composed: Any = 'false') -> list[ProcessLaunch]:
+                      composed: Any = 'false', discovery: Any = 'localhost'
+                      ) -> list[ProcessLaunch]:
     """Return the processes of ``ros2 launch adaptive_control bringup.launch.py``, in order.
 
     The arguments are the launch arguments (:data:`LAUNCH_ARGUMENTS`), as strings or as
@@ -194,7 +211,9 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10
     (2 with a recorder); the controller's ``watchdog.mode`` (= ``mode``: in lock-step the
     watchdog sends no torque unasked) and ``law`` (if given); the recorder's ``output`` and
     ``overwrite``. Every process reads the params file (a ``recorder:`` section may set the
-    recorder's ``topics``).
+    recorder's ``topics``). Every process gets the environment of ``discovery``
+    (``localhost``, ``subnet`` or ``server[:ADDR:PORT]``, as ``adaptive-control bringup
+    --discovery``): :attr:`ProcessLaunch.env`.
 
     Returns
     -------
@@ -217,6 +236,7 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10
     recording = record != ''
     replace = _flag('overwrite', overwrite)
     one_process = _flag('composed', composed)
+    env = _discovery(discovery)
 
     plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1}
     controller = {'watchdog.mode': mode, **({'law': law} if law else {})}
@@ -224,13 +244,14 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', duration: Any = '10
     if recording:
         bag = str(Path(os.path.expanduser(record)).resolve())
         out.append(ProcessLaunch('recorder', RECORDER, (RECORDER,), params,
-                                 {RECORDER: {'output': bag, 'overwrite': replace}}))
+                                 {RECORDER: {'output': bag, 'overwrite': replace}}, env=env))
     if one_process:
         out.append(ProcessLaunch('composed', None, (CONTROLLER, PLANT), params,
-                                 {CONTROLLER: controller, PLANT: plant}, ends_launch=True))
+                                 {CONTROLLER: controller, PLANT: plant}, ends_launch=True,
+                                 env=env))
     else:
         out.append(ProcessLaunch('controller', CONTROLLER, (CONTROLLER,), params,
-                                 {CONTROLLER: controller}))
+                                 {CONTROLLER: controller}, env=env))
         out.append(ProcessLaunch('sim_plant', PLANT, (PLANT,), params, {PLANT: plant},
-                                 ends_launch=True))
+                                 ends_launch=True, env=env))
     return out

@@ -3,6 +3,7 @@
     ros2 launch adaptive_control bringup.launch.py                      # lock-step, 10 s, exits
     ros2 launch adaptive_control bringup.launch.py mode:=realtime duration:=0   # until Ctrl-C
     ros2 launch adaptive_control bringup.launch.py law:=tomei record:=/tmp/bag composed:=true
+    ros2 launch adaptive_control bringup.launch.py discovery:=subnet    # see docs/multi-host.md
 
 The same graph as ``adaptive-control bringup`` (the PyPI install has no ``ros2 launch``).
 ``ros2 launch adaptive_control bringup.launch.py --show-args`` lists the arguments. When the
@@ -32,7 +33,8 @@ def _processes(context):
     actions = []
     for process in bringup_processes(**values):
         node = Node(package=PACKAGE, executable=process.executable, name=process.name,
-                    output='screen', ros_arguments=process.ros_arguments)
+                    output='screen', ros_arguments=process.ros_arguments,
+                    additional_env=dict(process.env))
         actions.append(node)
         if process.ends_launch:
             actions.append(RegisterEventHandler(OnProcessExit(

@@ -105,11 +105,52 @@ def test_node_names_are_the_executables_and_params_files():
     ({'params_file': '/nonexistent/p.yaml'}, '/nonexistent/p.yaml'),
     ({'composed': 'maybe'}, "'composed'"),
     ({'record': '/tmp/x', 'overwrite': 'perhaps'}, "'overwrite'"),
+    ({'discovery': 'lan'}, "'discovery'"),
+    ({'discovery': 'server:10.0.0.1'}, "'discovery': discovery 'server:10.0.0.1'"),
+    ({'discovery': 'server:10.0.0.1:99999'}, 'server:ADDR:PORT'),
+    ({'discovery': 'subnet:10.0.0.1:1'}, "'discovery'"),
 ])
 def test_bad_launch_argument_is_named(kwargs, needle):
     with pytest.raises(ValueError, match='launch argument') as info:
         lc.bringup_processes(**kwargs)
     assert needle in str(info.value)
+
+
+@pytest.mark.parametrize('discovery, expected', [
+    ('localhost', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}),
+    ('', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}),
+    ('subnet', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}),
+    ('SUBNET', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}),
+    ('server', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+                'ROS_DISCOVERY_SERVER': '127.0.0.1:11811'}),
+    ('server:169.254.1.2:11888', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+                                  'ROS_DISCOVERY_SERVER': '169.254.1.2:11888'}),
+])
+@pytest.mark.parametrize('composed', [False, True])
+def test_discovery_argument_sets_every_process_environment(discovery, expected, composed,
+                                                           tmp_path):
+    """Every process (recorder included) gets the discovery variables, and only those."""
+    procs = lc.bringup_processes(discovery=discovery, record=str(tmp_path / 'bag'),
+                                 composed=composed)
+    assert len(procs) == (2 if composed else 3)
+    for p in procs:
+        assert dict(p.env) == expected, p.executable
+        assert not any('ROS_' in a for a in p.ros_arguments)   # the environment, not -p
+
+
+def test_bringup_discovery_env_replaces_the_callers_discovery(tmp_path):
+    """``bringup --discovery`` overrides the caller's range and drops a stale server."""
+    from adaptive_control.bringup import graph_env, parse_args, _check
+    base = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DISCOVERY_SERVER': '1.2.3.4:5'}
+    assert graph_env(7, tmp_path, base)['ROS_DISCOVERY_SERVER'] == '1.2.3.4:5'   # kept
+    env = graph_env(7, tmp_path, base, discovery='localhost')
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert 'ROS_DISCOVERY_SERVER' not in env
+    env = graph_env(7, tmp_path, {}, discovery='server:169.254.1.9:11811')
+    assert env['ROS_DISCOVERY_SERVER'] == '169.254.1.9:11811'
+    assert graph_env(7, tmp_path, {})['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    problem = _check(parse_args(['--discovery', 'server:nowhere']))
+    assert problem.startswith("--discovery 'server:nowhere'"), problem
 
 
 @pytest.mark.parametrize('value, text', [
