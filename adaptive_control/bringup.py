@@ -11,9 +11,10 @@
 The children run with an isolated environment: ``ROS_DOMAIN_ID`` (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else the project's default 42), discovery restricted to localhost
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set; ``--discovery subnet`` or
-``server[:ADDR:PORT]`` for nodes on several machines, :func:`discovery_env`) and the project's Fast DDS profile
-(fast initial announcements). Each child is in its own process group (a Ctrl-C reaches only
-this command, which then stops the children in order) and writes to ``<log-dir>/<name>.log``.
+``server[:ADDR:PORT]`` for nodes on several machines, :func:`discovery_env`) and the
+project's Fast DDS profile (fast initial announcements). Each child is in its own process
+group (a Ctrl-C reaches only this command, which then stops the children in order) and
+writes to ``<log-dir>/<name>.log``.
 The controller is told the mode (``watchdog.mode``: its watchdog publishes no torque unasked
 in lock-step, see :mod:`adaptive_control.nodes.controller`).
 
@@ -104,13 +105,17 @@ def discovery_env(discovery: str) -> dict:
       interface's subnet (plant, controller and recorder on several machines of one LAN);
     - ``server[:ADDR:PORT]``: a Fast DDS discovery server (``fast-discovery-server -i 0 -l
       ADDR -p PORT`` on one machine) at ``ADDR:PORT`` (default ``127.0.0.1:11811``):
-      ``ROS_DISCOVERY_SERVER=ADDR:PORT`` (server id 0) and the range ``SUBNET`` (with
-      ``LOCALHOST`` rmw_fastrtps would keep the data on the loopback interface).
+      ``ROS_DISCOVERY_SERVER=ADDR:PORT`` (server id 0), the range ``SUBNET`` (with
+      ``LOCALHOST`` rmw_fastrtps would keep the data on the loopback interface) and
+      ``ROS_SUPER_CLIENT=TRUE``: a plain client learns only of the endpoints matching its own,
+      so the recorder (which subscribes what it finds in the graph) and bringup's start-up
+      check would see no controller topic; a super client sees the whole graph.
 
     Returns
     -------
     dict
-        ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and, for a server, ``ROS_DISCOVERY_SERVER``.
+        ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and, for a server, ``ROS_DISCOVERY_SERVER`` and
+        ``ROS_SUPER_CLIENT``.
 
     Raises
     ------
@@ -130,7 +135,7 @@ def discovery_env(discovery: str) -> dict:
             all(c.isalnum() or c in '.-' for c in addr)
         if ok:
             return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
-                    'ROS_DISCOVERY_SERVER': f'{addr}:{int(port)}'}
+                    'ROS_DISCOVERY_SERVER': f'{addr}:{int(port)}', 'ROS_SUPER_CLIENT': 'TRUE'}
         raise ValueError(f'discovery {text!r}: the server must be given as server:ADDR:PORT '
                          f'(e.g. server:{DEFAULT_SERVER})')
     raise ValueError(f'discovery {text!r}: expected localhost, subnet or server[:ADDR:PORT]')
@@ -147,6 +152,7 @@ def graph_env(domain_id: int, log_dir: Path, base: dict | None = None,
     env['ROS_DOMAIN_ID'] = str(int(domain_id))
     if discovery is not None:
         env.pop('ROS_DISCOVERY_SERVER', None)
+        env.pop('ROS_SUPER_CLIENT', None)
         env.update(discovery_env(discovery))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if keystore:
@@ -383,9 +389,10 @@ def main(argv=None) -> int:
                 'ROS_SECURITY_ENABLE', 'ROS_SECURITY_STRATEGY'):
         if key in env:
             os.environ[key] = env[key]
-    os.environ.pop('ROS_DISCOVERY_SERVER', None)   # this process's progress node: as the nodes
-    if 'ROS_DISCOVERY_SERVER' in env:
-        os.environ['ROS_DISCOVERY_SERVER'] = env['ROS_DISCOVERY_SERVER']
+    for key in ('ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT'):   # this process's progress node
+        os.environ.pop(key, None)
+        if key in env:
+            os.environ[key] = env[key]
 
     def enclave(name: str) -> list[str]:
         return ['--enclave', ENCLAVES[name]] if args.keystore else []

@@ -122,9 +122,10 @@ def test_bad_launch_argument_is_named(kwargs, needle):
     ('subnet', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}),
     ('SUBNET', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}),
     ('server', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
-                'ROS_DISCOVERY_SERVER': '127.0.0.1:11811'}),
+                'ROS_DISCOVERY_SERVER': '127.0.0.1:11811', 'ROS_SUPER_CLIENT': 'TRUE'}),
     ('server:169.254.1.2:11888', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
-                                  'ROS_DISCOVERY_SERVER': '169.254.1.2:11888'}),
+                                  'ROS_DISCOVERY_SERVER': '169.254.1.2:11888',
+                                  'ROS_SUPER_CLIENT': 'TRUE'}),
 ])
 @pytest.mark.parametrize('composed', [False, True])
 def test_discovery_argument_sets_every_process_environment(discovery, expected, composed,
@@ -141,11 +142,12 @@ def test_discovery_argument_sets_every_process_environment(discovery, expected, 
 def test_bringup_discovery_env_replaces_the_callers_discovery(tmp_path):
     """``bringup --discovery`` overrides the caller's range and drops a stale server."""
     from adaptive_control.bringup import graph_env, parse_args, _check
-    base = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DISCOVERY_SERVER': '1.2.3.4:5'}
+    base = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DISCOVERY_SERVER': '1.2.3.4:5',
+            'ROS_SUPER_CLIENT': 'TRUE'}
     assert graph_env(7, tmp_path, base)['ROS_DISCOVERY_SERVER'] == '1.2.3.4:5'   # kept
     env = graph_env(7, tmp_path, base, discovery='localhost')
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
-    assert 'ROS_DISCOVERY_SERVER' not in env
+    assert 'ROS_DISCOVERY_SERVER' not in env and 'ROS_SUPER_CLIENT' not in env
     env = graph_env(7, tmp_path, {}, discovery='server:169.254.1.9:11811')
     assert env['ROS_DISCOVERY_SERVER'] == '169.254.1.9:11811'
     assert graph_env(7, tmp_path, {})['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'

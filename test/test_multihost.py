@@ -1,0 +1,489 @@
+"""The control loop across hosts: network namespaces joined by a switch (issue 14).
+
+Each "host" is a network namespace with its own interface on a bridge (``netns_support``):
+``sim_plant``, ``controller`` and ``recorder`` run as real processes on different hosts and
+talk over UDP through the veth links only (shared memory is off: real hosts have none). The
+tests skip, naming the reason, where namespaces cannot be made (not root, no iproute2).
+Select them with ``-m multihost``.
+
+What must happen:
+
+- lock-step on 2 and 3 hosts: the bag equals the offline simulator (every sample);
+- discovery: ``subnet`` and a discovery server connect the hosts, from what the launch file
+  and ``bringup`` pass; ``localhost`` connects only processes of one host; a client whose
+  server is not there finds nobody;
+- random loss of 1 % / 10 % of the UDP packets on the plant's link: lock-step stays exact
+  (reliable QoS repairs); in real time every torque the controller answered reaches the plant
+  and the bag's stamp-gap count is exactly what the bag lacks;
+- a 0.5 s outage of the controller's link (real time): the controller's watchdog publishes
+  the safe torque within its timeout (plus scheduling slack), the plant applies zero torque
+  after ``torque_timeout``; after the link returns both resume and the arm tracks again
+  (resume time measured); no process dies, no non-finite value in any stream;
+- the controller's host gone for good: the plant applies zero torque; a controller started on
+  another host takes over and the arm tracks again.
+
+Numbers (times to safe torque and to resume, losses) are printed (``-s``), not asserted
+tightly: the machine is shared.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+
+from adaptive_control.bag.reader import BagReader
+from adaptive_control.bringup import RECORDED_BEFORE_START
+from netns_support import *  # noqa: F401,F403 (the fixtures)
+
+pytestmark = [pytest.mark.ros, pytest.mark.multihost]
+
+MS = 1_000_000
+STATE_TOPICS = ('/joint_states', '/joint_torques', '/adaptive_controller/theta_hat',
+                '/adaptive_controller/reference', '/diagnostics')
+
+
+# --- helpers ------------------------------------------------------------------------------
+
+def _start_recorder(cluster, host, bag, *extra, **kw):
+    return cluster.start(host, 'recorder', '--ros-args', '-p', f'output:={bag}', *extra,
+                         name='recorder', **kw)
+
+
+def _wait_recorder_ready(recorder, timeout=60.0):
+    """Wait until the recorder subscribed the controller's outputs (as bringup does).
+
+    It logs ``subscribed to <topic>`` when it creates the subscription; the match with a
+    writer on another host follows within a few announcement periods, hence the extra 0.5 s.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        out = recorder.output()
+        if all(f'subscribed to {t} ' in out for t in RECORDED_BEFORE_START):
+            time.sleep(0.5)
+            return
+        assert recorder.running(), out
+        time.sleep(0.05)
+    raise AssertionError('recorder did not subscribe the controller topics:\n'
+                         + recorder.output())
+
+
+def _plant_args(mode, duration, *extra):
+    return ['--ros-args', '-p', f'mode:={mode}', '-p', f'duration:={duration}', '-p',
+            'min_subscribers:=2', *extra]
+
+
+def _ctrl_args(mode, *extra):
+    return ['--ros-args', '-p', f'watchdog.mode:={mode}', *extra]
+
+
+def _finish(proc, timeout):
+    code = proc.wait(timeout)
+    assert code is not None, f'{proc.name} still running after {timeout} s\n' + \
+        proc.output()[-3000:]
+    return code
+
+
+def _summary(plant_out):
+    m = re.search(r'duration reached: (\d+) states .*?torques received (\d+), rejected (\d+)',
+                  plant_out)
+    assert m, plant_out[-2000:]
+    return int(m[1]), int(m[2]), int(m[3])
+
+
+def _answered(ctrl_out):
+    m = re.search(r'run summary: (\d+) samples', ctrl_out)
+    assert m, ctrl_out[-2000:]
+    return int(m[1])
+
+
+def _lockstep_bag_equals_simulator(bag, duration):
+    """Assert the lock-step bag holds the simulator's run exactly (as on one host)."""
+    from adaptive_control.compare.from_bag import run_from_bag
+    from adaptive_control.simulate import load_setup, simulate
+
+    run = run_from_bag(bag)
+    p_ctrl, p_plant = load_setup()
+    sim = simulate('arteaga_tang', p_ctrl, duration, saturate=bool(p_plant['saturate']),
+                   plant_params=p_plant)
+    assert run.meta['dropped_samples'] == 0 and run.meta['repeated_states'] == 0, run.meta
+    n = run.t.size
+    # the recorder is stopped right after the plant's last state; it may miss the tail
+    assert n > sim.t.size // 2, (n, sim.t.size, run.meta.get('counts'))
+    sim = dataclasses.replace(sim, **{k: getattr(sim, k)[:n] for k in (
+        't', 'q', 'q_dot', 'q_d', 'q_d_dot', 'tau', 'tau_applied', 'theta_hat')})
+    for name in ('t', 'q', 'q_dot', 'q_d', 'q_d_dot', 'tau', 'theta_hat'):
+        np.testing.assert_allclose(getattr(run, name), getattr(sim, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+    np.testing.assert_allclose(run.tau_applied[:-1], sim.tau_applied[:-1], rtol=0, atol=1e-9)
+    return n
+
+
+def _lockstep_run(cluster, where, duration, drop=None):
+    """Plant, controller, recorder on the hosts ``where`` names; return the bag's sample count.
+
+    ``drop``: ``(host, percent)`` of UDP packets lost at random on that host's link.
+    """
+    bag = cluster.tmp_path / 'bag'
+    rec = _start_recorder(cluster, where['recorder'], bag)
+    ctrl = cluster.start(where['controller'], 'controller', *_ctrl_args('lockstep'),
+                         name='controller')
+    _wait_recorder_ready(rec)
+    if drop:
+        cluster.lan.drop(*drop)
+    plant = cluster.start(where['plant'], 'sim_plant', *_plant_args('lockstep', duration),
+                          name='sim_plant')
+    assert _finish(plant, 120) == 0, plant.output()[-3000:]
+    dropped = cluster.lan.dropped(drop[0]) if drop else 0
+    if drop:
+        cluster.lan.drop(drop[0], 0)
+    assert ctrl.stop() == 0, ctrl.output()[-3000:]
+    assert rec.stop() == 0, rec.output()[-3000:]
+    states, received, rejected = _summary(plant.output())
+    assert states == int(round(duration * 1000)) + 1 and rejected == 0
+    assert received >= states   # one torque per state (a re-published state: answered again)
+    n = _lockstep_bag_equals_simulator(bag, duration)
+    return n, dropped, plant.output()
+
+
+def _bag(bag):
+    """Return the streams of a bag: states, torques, diagnostics, ... (log time in ns)."""
+    out = {t: [] for t in STATE_TOPICS}
+    for m, msg in BagReader(bag).decoded_messages(STATE_TOPICS):
+        out[m.topic].append((m.log_time, msg))
+    return out
+
+
+def _stamp(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _statuses(diags, name):
+    """``(log time, level, message, values)`` of every status called ``name``."""
+    return [(t, st.level, st.message, {kv.key: kv.value for kv in st.values})
+            for t, arr in diags for st in arr.status if st.name == name]
+
+
+def _all_finite(streams):
+    for topic in ('/joint_states', '/adaptive_controller/reference'):
+        for _, m in streams[topic]:
+            assert all(math.isfinite(v) for v in (*m.position, *m.velocity, *m.effort)), topic
+    for topic in ('/joint_torques', '/adaptive_controller/theta_hat'):
+        for _, m in streams[topic]:
+            assert all(math.isfinite(v) for v in m.data), topic
+
+
+def _tracking_error_deg(states):
+    """``(log ns, stamp ns, max_i |q_i - q_d,i| in deg, effort)`` per state (q_d offline)."""
+    from adaptive_control.params import merged_params
+    from adaptive_control.trajectory import Trajectory
+    traj = Trajectory.from_params(merged_params(None, 'adaptive_controller'))
+    out = []
+    for t, m in states:
+        k = _stamp(m)
+        q_d = traj.evaluate(k * 1e-9).q_d
+        out.append((t, k, float(np.degrees(np.abs(np.array(m.position) - q_d)).max()),
+                    list(m.effort)))
+    return out
+
+
+def _resumed_at(err, after_ns, bound_deg=1.0):
+    """Log time from which the tracking error stays below ``bound_deg`` (after ``after_ns``)."""
+    t_ok = None
+    for t, _, e, _ in err:
+        if t < after_ns:
+            continue
+        if e < bound_deg:
+            t_ok = t if t_ok is None else t_ok
+        else:
+            t_ok = None
+    return t_ok
+
+
+# --- lock-step exactness ------------------------------------------------------------------
+
+@pytest.mark.parametrize('layout', ['2 hosts', '3 hosts'])
+def test_lockstep_across_hosts_equals_the_simulator(hosts, layout):
+    """Plant, controller, recorder on 2 or 3 hosts: the bag is the offline simulator's run."""
+    if layout == '2 hosts':
+        cluster = hosts('plant', 'controller')
+        where = {'plant': 'plant', 'controller': 'controller', 'recorder': 'plant'}
+    else:
+        cluster = hosts('plant', 'controller', 'recorder')
+        where = {h: h for h in ('plant', 'controller', 'recorder')}
+    n, _, out = _lockstep_run(cluster, where, 1.0)
+    speed = re.search(r'\((\d+) steps/s\)', out)[1]
+    print(f'\nlock-step across {layout}: {n} samples equal the simulator; {speed} steps/s')
+
+
+# --- discovery ----------------------------------------------------------------------------
+
+def _server(cluster, host, port=11811):
+    addr = cluster[host].address
+    srv = cluster.start(host, 'fast-discovery-server', '-i', '0', '-l', addr, '-p', str(port),
+                        name='discovery_server', discovery=None)
+    assert srv.wait_for_output('Server is running', 20), srv.output()
+    return f'server:{addr}:{port}'
+
+
+@pytest.mark.parametrize('discovery', ['subnet', 'server', 'localhost'])
+def test_launch_discovery_across_hosts(hosts, discovery):
+    """The launch file's processes, one per host, with the environment ``discovery:=`` gives.
+
+    subnet / server: the plant runs its 0.5 s and the recorder on the third host records
+    every state; localhost: the plant finds no controller on its own host and gives up.
+    """
+    from adaptive_control import launch_config as lc
+
+    cluster = hosts('plant', 'controller', 'recorder')
+    if discovery == 'server':
+        discovery = _server(cluster, 'recorder')
+    bag = cluster.tmp_path / 'bag'
+    procs = {p.executable: p for p in lc.bringup_processes(
+        duration='0.5', record=str(bag), discovery=discovery)}
+    assert set(procs) == {'recorder', 'controller', 'sim_plant'}
+    started = {}
+    for exe, host in (('recorder', 'recorder'), ('controller', 'controller'),
+                      ('sim_plant', 'plant')):
+        p = procs[exe]
+        extra = ['-p', 'sim_plant:wait_for_controller:=4.0'] if exe == 'sim_plant' else []
+        started[exe] = cluster.start(host, exe, '--ros-args', *p.ros_arguments, *extra,
+                                     '--ros-args', *(['-r', f'__node:={p.name}'] if p.name
+                                                     else []),
+                                     discovery=None, env=dict(p.env), name=exe)
+        if exe == 'controller' and discovery != 'localhost':
+            _wait_recorder_ready(started['recorder'])
+    plant = started['sim_plant']
+    code = _finish(plant, 90)
+    for exe in ('controller', 'recorder'):
+        assert started[exe].stop() == 0, started[exe].output()[-2000:]
+    if discovery == 'localhost':
+        assert code == 1 and 'no controller' in plant.output(), plant.output()[-2000:]
+        return
+    assert code == 0, plant.output()[-3000:]
+    assert _summary(plant.output())[:2] == (501, 501)
+    streams = _bag(bag)
+    stamps = [_stamp(m) for _, m in streams['/joint_states']]
+    assert stamps[-5:] == [k * MS for k in range(496, 501)]
+    assert len(streams['/joint_torques']) >= 400
+
+
+def test_discovery_server_absent_finds_nobody(hosts):
+    """Clients of a server that is not running do not find each other (no multicast)."""
+    cluster = hosts('plant', 'controller')
+    discovery = f'server:{cluster["controller"].address}:11811'
+    ctrl = cluster.start('controller', 'controller', *_ctrl_args('lockstep'),
+                         discovery=discovery, name='controller')
+    plant = cluster.start('plant', 'sim_plant', *_plant_args('lockstep', 0.5, '-p',
+                                                             'min_subscribers:=1', '-p',
+                                                             'wait_for_controller:=4.0'),
+                          discovery=discovery, name='sim_plant')
+    assert _finish(plant, 60) == 1 and 'no controller' in plant.output(), plant.output()
+    assert ctrl.stop() == 0
+    # the same two hosts with the server started: connected
+    _server(cluster, 'controller')
+    plant = cluster.start('plant', 'sim_plant', *_plant_args('lockstep', 0.5, '-p',
+                                                             'min_subscribers:=1'),
+                          discovery=discovery, name='sim_plant')
+    ctrl = cluster.start('controller', 'controller', *_ctrl_args('lockstep'),
+                         discovery=discovery, name='controller')
+    assert _finish(plant, 60) == 0, plant.output()[-3000:]
+    assert _summary(plant.output())[0] == 501
+
+
+@pytest.mark.parametrize('discovery', ['subnet', 'server', 'localhost'])
+def test_bringup_discovery_reaches_another_host(hosts, discovery):
+    """``bringup --discovery``: its nodes are seen from another host unless ``localhost``.
+
+    bringup runs plant and controller on host ``a`` (1 s lock-step, exit 0 in every mode);
+    a recorder on host ``b`` with the same discovery records its states, or none (localhost).
+    """
+    cluster = hosts('a', 'b')
+    if discovery == 'server':
+        discovery = _server(cluster, 'b')
+    bag = cluster.tmp_path / 'bag'
+    rec = _start_recorder(cluster, 'b', bag, '-p', 'topics:=["/joint_states"]',
+                          discovery=discovery if discovery != 'localhost' else 'subnet')
+    time.sleep(1.0)
+    bringup = cluster.start('a', 'adaptive-control', 'bringup', '--duration', '1.0',
+                            '--discovery', discovery, '--domain-id', str(cluster.domain_id),
+                            '--log-dir', str(cluster.tmp_path / 'bringup'), '--quiet',
+                            discovery=None, name='bringup')
+    assert _finish(bringup, 120) == 0, bringup.output()[-3000:]
+    out = bringup.output()
+    assert f'discovery {"LOCALHOST" if discovery == "localhost" else "SUBNET"}' in out, out
+    assert rec.stop() == 0, rec.output()[-2000:]
+    states = _bag(bag)['/joint_states']
+    if discovery == 'localhost':
+        assert states == [], 'a localhost graph was seen from another host'
+    else:
+        assert len(states) > 100 and _stamp(states[-1][1]) == 1000 * MS, len(states)
+
+
+# --- faults on the link -------------------------------------------------------------------
+
+@pytest.mark.parametrize('percent', [1, 10])
+def test_random_loss_lockstep_stays_exact(hosts, nft_ok, percent):
+    """Loss on the plant's link: reliable QoS repairs every sample; the run stays exact."""
+    cluster = hosts('plant', 'controller', 'recorder')
+    duration = 1.0 if percent == 1 else 0.3
+    t0 = time.monotonic()
+    n, dropped, out = _lockstep_run(cluster, {h: h for h in ('plant', 'controller',
+                                                             'recorder')},
+                                    duration, drop=('plant', percent))
+    assert dropped > 0, 'the drop rule dropped nothing'
+    speed = re.search(r'\((\d+) steps/s\)', out)[1]
+    retries = re.search(r're-published states (\d+)', out)[1]
+    print(f'\nlock-step, {percent} % UDP loss on the plant link: {dropped} packets dropped, '
+          f'{n} samples exact, {speed} steps/s, {retries} states re-published, '
+          f'{time.monotonic() - t0:.1f} s')
+
+
+def _realtime_cluster(hosts, duration, ctrl_extra=(), plant_extra=()):
+    cluster = hosts('plant', 'controller', 'recorder')
+    bag = cluster.tmp_path / 'bag'
+    rec = _start_recorder(cluster, 'recorder', bag)
+    ctrl = cluster.start('controller', 'controller', *_ctrl_args('realtime', *ctrl_extra),
+                         name='controller')
+    _wait_recorder_ready(rec)
+    plant = cluster.start('plant', 'sim_plant', *_plant_args('realtime', duration,
+                                                             *plant_extra), name='sim_plant')
+    assert plant.wait_for_output('starting at sample 0', 60), plant.output()
+    return cluster, bag, rec, ctrl, plant
+
+
+@pytest.mark.parametrize('percent', [1, 10])
+def test_random_loss_realtime_loses_no_answered_torque(hosts, nft_ok, percent):
+    """Real time, loss on the plant's link: each torque sent reaches the plant; the bag counts.
+
+    The bag (third host) lacks exactly the states its stamp-gap count says.
+    """
+    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 2.0)
+    cluster.lan.drop('plant', percent)
+    assert _finish(plant, 60) == 0, plant.output()[-3000:]
+    dropped = cluster.lan.dropped('plant')
+    cluster.lan.drop('plant', 0)
+    time.sleep(0.3)
+    assert ctrl.stop() == 0, ctrl.output()[-3000:]
+    assert rec.stop() == 0, rec.output()[-3000:]
+    published, received, rejected = _summary(plant.output())
+    answered = _answered(ctrl.output())
+    assert published == 2001 and rejected == 0 and dropped > 0
+    assert received == answered, (received, answered)     # no answered torque lost
+    # (a state repaired late is answered only if it is still the newest: skip_stale)
+    assert answered > 0
+    streams = _bag(bag)
+    states = streams['/joint_states']
+    meta = (bag / 'metadata.yaml').read_text()
+    gaps = re.search(r'stamp_gaps/joint_states: first_ns=(\d+) missing=(\d+)', meta)
+    assert gaps, meta
+    first, missing = int(gaps[1]), int(gaps[2])
+    stamps = sorted({_stamp(m) for _, m in states})
+    assert first == stamps[0]
+    # what the bag lacks between its first and last state is what it counted
+    assert (stamps[-1] - stamps[0]) // MS + 1 - len(stamps) == missing
+    _all_finite(streams)
+    lost_ctrl = re.search(r'states lost (\d+)', ctrl.output())[1]
+    print(f'\nreal time, {percent} % UDP loss on the plant link: {dropped} packets dropped; '
+          f'torques answered {answered} = received {received}; states lost at the controller '
+          f'{lost_ctrl}; bag: {len(stamps)} states, {missing} counted missing')
+
+
+def test_link_outage_safe_torque_then_resume(hosts):
+    """0.5 s outage of the controller's link in real time.
+
+    The controller's watchdog publishes the safe torque (zero) after its 5 ms timeout (bound
+    500 ms: a starved process on a loaded machine), the plant applies zero torque after
+    ``torque_timeout`` (20 ms, + 100 ms of slack); after the link returns the plant gets torques
+    again and the arm is back within 1 deg of q_d; no process dies, every value is finite.
+    """
+    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 5.0)
+    time.sleep(1.0)
+    t_cut = time.time_ns()
+    cluster.lan.cut('controller')
+    time.sleep(0.5)
+    t_back = time.time_ns()
+    cluster.lan.restore('controller')
+    assert _finish(plant, 60) == 0, plant.output()[-3000:]
+    time.sleep(0.3)
+    assert ctrl.running() and rec.running(), 'a process died'
+    assert ctrl.stop() == 0, ctrl.output()[-3000:]
+    assert rec.stop() == 0, rec.output()[-3000:]
+    streams = _bag(bag)
+    _all_finite(streams)
+    # the controller's own diagnostics: tripped (STALE) during the outage, its reaction time
+    # (the statuses published during the outage reach the recorder when the link returns)
+    safety = _statuses(streams['/diagnostics'], 'adaptive_controller: safety')
+    silent = [(i, float(re.match(r'STALE: no valid joint state for ([\d.]+) ms', msg)[1]), v)
+              for i, (_, _, msg, v) in enumerate(safety) if msg.startswith('STALE')]
+    # the trip of the outage: the first silence longer than 200 ms (the last one: the end)
+    outage = [(i, v) for i, ms, v in silent if ms > 200.0]
+    assert outage, [s[2] for s in safety]
+    i_out, values = outage[0]
+    reaction_ms = float(values['watchdog_reaction_last_ms'])
+    # the timeout is 5 ms; the bound allows for a starved process on a loaded shared machine
+    # (as test_safety_watchdog): the plant's own torque timeout is checked tightly below
+    assert 5.0 <= reaction_ms < 500.0, reaction_ms
+    assert any(v['state'] != 'STALE' for _, _, _, v in safety[i_out + 1:]), 'never re-armed'
+    safe = [m for _, m in streams['/joint_torques'] if [d.label for d in m.layout.dim[1:]] ==
+            ['watchdog_safe_torque']]
+    assert safe and all(list(m.data) == [0.0, 0.0] for m in safe)
+    # the plant (seen from the recorder host, which kept its link): zero torque applied
+    err = _tracking_error_deg(streams['/joint_states'])
+    zero = [t for t, _, _, eff in err if t > t_cut and eff == [0.0, 0.0]]
+    assert zero, 'the plant never applied zero torque'
+    t_zero_ms = (zero[0] - t_cut) * 1e-6
+    assert 20.0 <= t_zero_ms < 125.0, t_zero_ms
+    assert 'no torque for more than 20 ms: applying zero torque' in plant.output()
+    torque_back = [t for t, _, _, eff in err if t > t_back and eff != [0.0, 0.0]]
+    assert torque_back, 'no torque after the link returned'
+    t_torque_ms = (torque_back[0] - t_back) * 1e-6
+    worst = max(e for t, _, e, _ in err if t_cut < t < t_back + 200 * MS)
+    t_ok = _resumed_at(err, t_back)
+    assert t_ok is not None, f'not back within 1 deg (worst {worst:.1f} deg)'
+    t_resume_ms = (t_ok - t_back) * 1e-6
+    published, received, _ = _summary(plant.output())
+    meta = (bag / 'metadata.yaml').read_text()
+    missing = re.search(r'stamp_gaps/joint_states: first_ns=\d+ missing=(\d+)', meta)[1]
+    print(f'\n0.5 s outage of the controller link: controller safe torque after '
+          f'{reaction_ms:.1f} ms (its watchdog), plant zero torque {t_zero_ms:.0f} ms after '
+          f'the cut; after the link returned: torque again in {t_torque_ms:.0f} ms, within '
+          f'1 deg of q_d after {t_resume_ms:.0f} ms (worst {worst:.1f} deg); plant received '
+          f'{received} torques for {published} states; bag states missing {missing}')
+
+
+def test_controller_host_gone_another_takes_over(hosts):
+    """The controller's host is cut off for good (no goodbye); a controller on another host.
+
+    The plant applies zero torque after ``torque_timeout`` and keeps running; a controller
+    started on the recorder's host takes over: torques again and the arm back within 1 deg.
+    """
+    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 10.0)
+    time.sleep(1.0)
+    t_cut = time.time_ns()
+    cluster.lan.cut('controller')
+    time.sleep(0.3)
+    t_new = time.time_ns()
+    ctrl2 = cluster.start('recorder', 'controller', *_ctrl_args('realtime'), name='controller')
+    assert _finish(plant, 60) == 0, plant.output()[-3000:]
+    time.sleep(0.3)
+    assert ctrl.running() and ctrl2.running() and rec.running(), 'a process died'
+    for proc in (ctrl, ctrl2, rec):
+        assert proc.stop() == 0, proc.output()[-3000:]
+    streams = _bag(bag)
+    _all_finite(streams)
+    err = _tracking_error_deg(streams['/joint_states'])
+    zero = [t for t, _, _, eff in err if t > t_cut and eff == [0.0, 0.0]]
+    assert zero, 'the plant never applied zero torque'
+    t_zero_ms = (zero[0] - t_cut) * 1e-6
+    assert 20.0 <= t_zero_ms < 125.0, t_zero_ms
+    back = [t for t, _, _, eff in err if t > t_new and eff != [0.0, 0.0]]
+    assert back, 'the new controller never took over\n' + ctrl2.output()[-2000:]
+    t_ok = _resumed_at(err, back[0])
+    assert t_ok is not None, 'not back within 1 deg of q_d'
+    print(f'\ncontroller host cut off: plant zero torque {t_zero_ms:.0f} ms after the cut; '
+          f'controller started on another host: first torque {(back[0] - t_new) * 1e-9:.2f} s '
+          f'after its start, within 1 deg of q_d {(t_ok - back[0]) * 1e-9:.2f} s later')
