@@ -487,3 +487,75 @@ def test_controller_host_gone_another_takes_over(hosts):
     print(f'\ncontroller host cut off: plant zero torque {t_zero_ms:.0f} ms after the cut; '
           f'controller started on another host: first torque {(back[0] - t_new) * 1e-9:.2f} s '
           f'after its start, within 1 deg of q_d {(t_ok - back[0]) * 1e-9:.2f} s later')
+
+
+# --- the hosts themselves -------------------------------------------------------------------
+
+def test_hosts_are_isolated_and_cleaned_up(netns_ok, tmp_path):
+    """A LAN's namespaces reach each other only through the switch; close deletes them all.
+
+    A process killed with SIGKILL leaves its namespaces; :func:`netns.sweep_stale` (run by
+    the fixtures before the first LAN of a test process) deletes them.
+    """
+    import subprocess
+    import sys
+
+    from adaptive_control.testing import netns
+
+    def listed():
+        return subprocess.run(['ip', 'netns', 'list'], capture_output=True,
+                              text=True).stdout
+
+    probe = ('import socket, sys\n'
+             's = socket.socket()\n'
+             's.settimeout(1.0)\n'
+             'try:\n'
+             '    s.connect((sys.argv[1], 9))\n'
+             'except ConnectionRefusedError:\n'
+             "    print('up')\n"       # the host answered (a RST from the closed port)
+             'except OSError:\n'
+             "    print('down')\n")
+
+    def reachable(lan, src, dst):
+        return lan.run(src, [sys.executable, '-c', probe, lan[dst].address]).stdout.strip()
+
+    with netns.Lan(['a', 'b']) as lan:
+        assert reachable(lan, 'a', 'b') == 'up'
+        lan.cut('b')
+        assert reachable(lan, 'a', 'b') == 'down'
+        lan.restore('b')
+        assert reachable(lan, 'a', 'b') == 'up'
+        # no link of the LAN in the root namespace
+        root = subprocess.run(['ip', '-o', 'link'], capture_output=True, text=True).stdout
+        assert lan.hosts['a'].port not in root and lan.tag not in root
+        names = [h.netns for h in lan.hosts.values()] + [lan.switch]
+        assert all(n in listed() for n in names)
+    assert not any(n in listed() for n in names)
+    # a test process killed without cleaning up: its namespaces are swept later
+    code = ('import os, signal\n'
+            'from adaptive_control.testing import netns\n'
+            "lan = netns.Lan(['x'])\n"
+            'print(lan.switch, flush=True)\n'
+            'os.kill(os.getpid(), signal.SIGKILL)\n')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=60)
+    left = res.stdout.strip()
+    assert left and left in listed(), res.stderr
+    assert left in netns.sweep_stale() and left not in listed()
+
+
+def test_hosts_unavailable_says_why():
+    """Without iproute2 or without root the reason is given (the fixtures skip with it)."""
+    import subprocess
+    import sys
+
+    code = 'from adaptive_control.testing import netns; print(netns.unavailable())'
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env={'PATH': '/nonexistent'}, timeout=60)
+    assert 'iproute2' in res.stdout, res.stdout + res.stderr
+    import os
+    if os.geteuid() == 0:     # the same as an ordinary user (uid 65534, after the import)
+        drop = code.replace('; print', '; import os; os.setgid(65534); os.setuid(65534); print')
+        res = subprocess.run([sys.executable, '-c', drop], capture_output=True, text=True,
+                             timeout=60)
+        assert 'need root' in res.stdout, res.stdout + res.stderr
