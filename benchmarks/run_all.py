@@ -6,7 +6,9 @@ The modules, each run when its file exists in ``benchmarks/`` (a missing one is 
 - ``bench_laws``     -- per-step cost of each adaptive law (p50 / p99 / max us);
 - ``bench_core``     -- offline simulator and comparison speed (x real time);
 - ``bench_ros``      -- the 1 kHz real-time loop and lock-step, controller vs echo floor;
-- ``bench_recorder`` -- recorder throughput and bag size per simulated second.
+- ``bench_recorder`` -- recorder throughput and bag size per simulated second;
+- ``bench_multihost`` -- the loop across a veth link (network namespaces) against one host
+  (skipped, with the reason, where namespaces cannot be made).
 
 Each module's ``run(...)`` is called with the keyword arguments it accepts among ``steps``
 (laws), ``seconds``, ``long``, ``quick`` and ``verbose=False``; the machine's load average is
@@ -49,7 +51,8 @@ DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 
 #: (result key, module name) in the order they run
 MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('arm', 'bench_arm'),
-           ('ros', 'bench_ros'), ('recorder', 'bench_recorder'))
+           ('ros', 'bench_ros'), ('recorder', 'bench_recorder'),
+           ('multihost', 'bench_multihost'))
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:
@@ -93,6 +96,9 @@ def run_module(key: str, name: str, args) -> dict:
         entry['status'] = 'ok'
         entry['result'] = result
         entry['_module'] = mod
+        if isinstance(result, dict) and isinstance(result.get('skipped'), str):
+            entry['status'] = 'skipped'     # the module cannot run here, and says why
+            entry['reason'] = result['skipped']
     except Exception as exc:  # report, run the others
         entry['status'] = 'error'
         entry['error'] = f'{type(exc).__name__}: {exc}'

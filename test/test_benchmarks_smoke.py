@@ -17,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'benchmarks'
 MODULES = {'laws': 'bench_laws', 'core': 'bench_core', 'arm': 'bench_arm', 'ros': 'bench_ros',
-           'recorder': 'bench_recorder'}
+           'recorder': 'bench_recorder', 'multihost': 'bench_multihost'}
 
 
 def _bench_ros():
@@ -96,6 +96,9 @@ def test_run_all_quick_writes_every_module(quick_results):
     assert set(results) == set(MODULES)
     for key, name in MODULES.items():
         expected = 'ok' if (BENCH / f'{name}.py').is_file() else 'skipped'
+        if key == 'multihost':
+            from adaptive_control.testing import netns
+            expected = 'skipped' if netns.unavailable() else expected
         assert results[key]['status'] == expected, results[key].get('error')
     # one table, printed and stored
     assert doc['table'] and doc['table'][0].startswith('benchmarks ')

@@ -342,10 +342,18 @@ def test_random_loss_lockstep_stays_exact(hosts, nft_ok, percent):
           f'{time.monotonic() - t0:.1f} s')
 
 
-def _realtime_cluster(hosts, duration, ctrl_extra=(), plant_extra=()):
+def _realtime_cluster(hosts, duration, ctrl_extra=(), plant_extra=(), local_bag=None):
+    """Plant, controller, recorder on their hosts, real time; the plant has started.
+
+    ``local_bag``: a second recorder on the controller's host (torques and diagnostics), which
+    sees what the controller publishes while its link is down.
+    """
     cluster = hosts('plant', 'controller', 'recorder')
     bag = cluster.tmp_path / 'bag'
     rec = _start_recorder(cluster, 'recorder', bag)
+    if local_bag:
+        _start_recorder(cluster, 'controller', cluster.tmp_path / 'bag_controller_host', '-p',
+                        'topics:=["/joint_torques", "/diagnostics"]')
     ctrl = cluster.start('controller', 'controller', *_ctrl_args('realtime', *ctrl_extra),
                          name='controller')
     _wait_recorder_ready(rec)
@@ -400,7 +408,8 @@ def test_link_outage_safe_torque_then_resume(hosts):
     ``torque_timeout`` (20 ms, + 100 ms of slack); after the link returns the plant gets torques
     again and the arm is back within 1 deg of q_d; no process dies, every value is finite.
     """
-    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 5.0)
+    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 5.0, local_bag=True)
+    local_bag = cluster.tmp_path / 'bag_controller_host'
     time.sleep(1.0)
     t_cut = time.time_ns()
     cluster.lan.cut('controller')
@@ -409,34 +418,38 @@ def test_link_outage_safe_torque_then_resume(hosts):
     cluster.lan.restore('controller')
     assert _finish(plant, 60) == 0, plant.output()[-3000:]
     time.sleep(0.3)
-    assert ctrl.running() and rec.running(), 'a process died'
-    assert ctrl.stop() == 0, ctrl.output()[-3000:]
-    assert rec.stop() == 0, rec.output()[-3000:]
+    assert all(p.running() for p in cluster.procs if p is not plant), 'a process died'
+    cluster.stop_all()
+    assert all(p.returncode == 0 for p in cluster.procs), cluster.procs
     streams = _bag(bag)
     _all_finite(streams)
-    # the controller's own diagnostics: tripped (STALE) during the outage, its reaction time
-    # (the statuses published during the outage reach the recorder when the link returns)
-    safety = _statuses(streams['/diagnostics'], 'adaptive_controller: safety')
-    silent = [(i, float(re.match(r'STALE: no valid joint state for ([\d.]+) ms', msg)[1]), v)
-              for i, (_, _, msg, v) in enumerate(safety) if msg.startswith('STALE')]
-    # the trip of the outage: the first silence longer than 200 ms (the last one: the end)
-    outage = [(i, v) for i, ms, v in silent if ms > 200.0]
-    assert outage, [s[2] for s in safety]
-    i_out, values = outage[0]
-    reaction_ms = float(values['watchdog_reaction_last_ms'])
-    # the timeout is 5 ms; the bound allows for a starved process on a loaded shared machine
-    # (as test_safety_watchdog): the plant's own torque timeout is checked tightly below
+    # on the controller's host: the watchdog's safe torque (zero) while the link is down
+    local = _bag(local_bag)
+    _all_finite(local)
+    safe = [t for t, m in local['/joint_torques'] if t_cut < t < t_back and
+            [d.label for d in m.layout.dim[1:]] == ['watchdog_safe_torque']]
+    assert safe, 'no safe torque during the outage'
+    assert all(list(m.data) == [0.0, 0.0] for t, m in local['/joint_torques']
+               if [d.label for d in m.layout.dim[1:]] == ['watchdog_safe_torque'])
+    t_safe_ms = (safe[0] - t_cut) * 1e-6
+    # 5 ms timeout after the last state (<= 1 ms before the cut); the bound allows for a
+    # starved process on a loaded shared machine (as test_safety_watchdog), while the plant's
+    # own torque timeout is what keeps the arm safe (checked below)
+    assert t_safe_ms < 500.0, t_safe_ms
+    safety = _statuses(local['/diagnostics'], 'adaptive_controller: safety')
+    trip = [v for t, _, msg, v in safety if t_cut < t < t_back and msg.startswith('STALE')]
+    assert trip, [s[2] for s in safety]
+    reaction_ms = float(trip[0]['watchdog_reaction_last_ms'])
     assert 5.0 <= reaction_ms < 500.0, reaction_ms
-    assert any(v['state'] != 'STALE' for _, _, _, v in safety[i_out + 1:]), 'never re-armed'
-    safe = [m for _, m in streams['/joint_torques'] if [d.label for d in m.layout.dim[1:]] ==
-            ['watchdog_safe_torque']]
-    assert safe and all(list(m.data) == [0.0, 0.0] for m in safe)
+    assert any(v['state'] != 'STALE' for t, _, _, v in safety if t > t_back), 'never re-armed'
     # the plant (seen from the recorder host, which kept its link): zero torque applied
     err = _tracking_error_deg(streams['/joint_states'])
     zero = [t for t, _, _, eff in err if t > t_cut and eff == [0.0, 0.0]]
     assert zero, 'the plant never applied zero torque'
     t_zero_ms = (zero[0] - t_cut) * 1e-6
-    assert 20.0 <= t_zero_ms < 125.0, t_zero_ms
+    # torque_timeout (20 ms) after the last torque, which came shortly before the cut (on a
+    # loaded machine the plant may already be in a timeout then: no lower bound)
+    assert t_zero_ms < 125.0, t_zero_ms
     assert 'no torque for more than 20 ms: applying zero torque' in plant.output()
     torque_back = [t for t, _, _, eff in err if t > t_back and eff != [0.0, 0.0]]
     assert torque_back, 'no torque after the link returned'
@@ -448,8 +461,9 @@ def test_link_outage_safe_torque_then_resume(hosts):
     published, received, _ = _summary(plant.output())
     meta = (bag / 'metadata.yaml').read_text()
     missing = re.search(r'stamp_gaps/joint_states: first_ns=\d+ missing=(\d+)', meta)[1]
-    print(f'\n0.5 s outage of the controller link: controller safe torque after '
-          f'{reaction_ms:.1f} ms (its watchdog), plant zero torque {t_zero_ms:.0f} ms after '
+    print(f'\n0.5 s outage of the controller link: controller safe torque {t_safe_ms:.1f} ms '
+          f'after the cut (its watchdog: {reaction_ms:.1f} ms after its last state), plant '
+          f'zero torque {t_zero_ms:.0f} ms after '
           f'the cut; after the link returned: torque again in {t_torque_ms:.0f} ms, within '
           f'1 deg of q_d after {t_resume_ms:.0f} ms (worst {worst:.1f} deg); plant received '
           f'{received} torques for {published} states; bag states missing {missing}')
@@ -470,16 +484,18 @@ def test_controller_host_gone_another_takes_over(hosts):
     ctrl2 = cluster.start('recorder', 'controller', *_ctrl_args('realtime'), name='controller')
     assert _finish(plant, 60) == 0, plant.output()[-3000:]
     time.sleep(0.3)
-    assert ctrl.running() and ctrl2.running() and rec.running(), 'a process died'
-    for proc in (ctrl, ctrl2, rec):
-        assert proc.stop() == 0, proc.output()[-3000:]
+    assert all(p.running() for p in cluster.procs if p is not plant), 'a process died'
+    cluster.stop_all()
+    assert all(p.returncode == 0 for p in cluster.procs), cluster.procs
     streams = _bag(bag)
     _all_finite(streams)
     err = _tracking_error_deg(streams['/joint_states'])
     zero = [t for t, _, _, eff in err if t > t_cut and eff == [0.0, 0.0]]
     assert zero, 'the plant never applied zero torque'
     t_zero_ms = (zero[0] - t_cut) * 1e-6
-    assert 20.0 <= t_zero_ms < 125.0, t_zero_ms
+    # torque_timeout (20 ms) after the last torque, which came shortly before the cut (on a
+    # loaded machine the plant may already be in a timeout then: no lower bound)
+    assert t_zero_ms < 125.0, t_zero_ms
     back = [t for t, _, _, eff in err if t > t_new and eff != [0.0, 0.0]]
     assert back, 'the new controller never took over\n' + ctrl2.output()[-2000:]
     t_ok = _resumed_at(err, back[0])
