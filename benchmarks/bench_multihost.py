@@ -176,9 +176,9 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
     miss = ('<= 1 % ' + ('ok' if s['meets_deadline_target'] else 'MISSED'))
     return [
         ('1 kHz latency p50 us (2 hosts | 1 host)', f(two['latency_p50_us']),
-         f(one['latency_p50_us']), f"+{f(s['added_latency_p50_us'])}", ''),
+         f(one['latency_p50_us']), fmt(s['added_latency_p50_us'], '{:+.1f}'), ''),
         ('1 kHz latency p99 us', f(two['latency_p99_us']), f(one['latency_p99_us']),
-         f"+{f(s['added_latency_p99_us'])}", ''),
+         fmt(s['added_latency_p99_us'], '{:+.1f}'), ''),
         ('1 kHz deadline misses %', f(two['deadline_miss_percent'], '{:.2f}'),
          f(one['deadline_miss_percent'], '{:.2f}'), '', miss),
         ('1 kHz states skipped / lost', f"{f(two['states_skipped'], '{:.0f}')} / "
@@ -190,7 +190,7 @@ def table_rows(res: dict) -> list[tuple[str, str, str, str, str]]:
 
 
 def format_table(res: dict) -> str:
-    """The rows as text, with the load average."""
+    """Return the rows as text, with the load average."""
     rows = [('metric', '2 hosts (veth)', '1 host (lo)', 'difference', 'target')]
     rows += table_rows(res)
     widths = [max(len(str(r[i])) for r in rows) for i in range(5)]

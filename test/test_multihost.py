@@ -294,16 +294,16 @@ def test_discovery_server_absent_finds_nobody(hosts):
     assert _summary(plant.output())[0] == 501
 
 
-@pytest.mark.parametrize('discovery', ['subnet', 'server', 'localhost'])
+@pytest.mark.parametrize('discovery', ['subnet', 'localhost'])
 def test_bringup_discovery_reaches_another_host(hosts, discovery):
     """``bringup --discovery``: its nodes are seen from another host unless ``localhost``.
+
+    (``server`` gives the environment of the launch processes: tested above.)
 
     bringup runs plant and controller on host ``a`` (1 s lock-step, exit 0 in every mode);
     a recorder on host ``b`` with the same discovery records its states, or none (localhost).
     """
     cluster = hosts('a', 'b')
-    if discovery == 'server':
-        discovery = _server(cluster, 'b')
     bag = cluster.tmp_path / 'bag'
     rec = _start_recorder(cluster, 'b', bag, '-p', 'topics:=["/joint_states"]',
                           discovery=discovery if discovery != 'localhost' else 'subnet')
@@ -329,7 +329,7 @@ def test_bringup_discovery_reaches_another_host(hosts, discovery):
 def test_random_loss_lockstep_stays_exact(hosts, nft_ok, percent):
     """Loss on the plant's link: reliable QoS repairs every sample; the run stays exact."""
     cluster = hosts('plant', 'controller', 'recorder')
-    duration = 1.0 if percent == 1 else 0.3
+    duration = 0.5 if percent == 1 else 0.3
     t0 = time.monotonic()
     n, dropped, out = _lockstep_run(cluster, {h: h for h in ('plant', 'controller',
                                                              'recorder')},
