@@ -182,25 +182,12 @@ def _tracking_error_deg(states):
     from adaptive_control.trajectory import Trajectory
     traj = Trajectory.from_params(merged_params(None, 'adaptive_controller'))
     out = []
-    for t, m in states:
+    for t, m in sorted(states, key=lambda x: _stamp(x[1])):
         k = _stamp(m)
         q_d = traj.evaluate(k * 1e-9).q_d
         out.append((t, k, float(np.degrees(np.abs(np.array(m.position) - q_d)).max()),
                     list(m.effort)))
     return out
-
-
-def _resumed_at(err, after_ns, bound_deg=1.0):
-    """Log time from which the tracking error stays below ``bound_deg`` (after ``after_ns``)."""
-    t_ok = None
-    for t, _, e, _ in err:
-        if t < after_ns:
-            continue
-        if e < bound_deg:
-            t_ok = t if t_ok is None else t_ok
-        else:
-            t_ok = None
-    return t_ok
 
 
 # --- lock-step exactness ------------------------------------------------------------------
@@ -400,13 +387,69 @@ def test_random_loss_realtime_loses_no_answered_torque(hosts, nft_ok, percent):
           f'{lost_ctrl}; bag: {len(stamps)} states, {missing} counted missing')
 
 
+def _zero_runs(err):
+    """``(first stamp, stamp after the run)`` of each run of zero applied torque (stamps ns)."""
+    runs, start = [], None
+    for _, k, _, eff in err[1:]:            # sample 0 carries no applied torque
+        if eff == [0.0, 0.0]:
+            start = k if start is None else start
+        elif start is not None:
+            runs.append((start, k))
+            start = None
+    if start is not None:
+        runs.append((start, None))
+    return runs
+
+
+def _after_cut(err):
+    """Return the zero-torque run the cut caused (the first over 100 ms) and the last torque.
+
+    The last torque: the stamp from which the plant held the same torque until the zero
+    torque (it applies the newest torque until ``torque_timeout``).
+    """
+    runs = _zero_runs(err)
+    long_runs = [r for r in runs if (r[1] or err[-1][1]) - r[0] > 100 * MS]
+    assert long_runs, f'no zero-torque run over 100 ms: {runs[:10]}'
+    start, end = long_runs[0]
+    before = [(k, eff) for _, k, _, eff in err if k < start]
+    held = before[-1][1]
+    last = before[-1][0]
+    for k, eff in reversed(before):
+        if eff != held:
+            break
+        last = k
+    return start, end, last
+
+
+def _tracking_again(err, after_ns, bound_deg=1.0):
+    """Return the stamp from which ``|q - q_d|`` stays below ``bound_deg`` (after ``after_ns``)."""
+    later = [(k, e) for _, k, e, _ in err if k > after_ns]
+    bad = [k for k, e in later if e >= bound_deg]
+    rest = [k for k, _ in later if not bad or k > bad[-1]]
+    return rest[0] if rest else None
+
+
+def _trip_during(diags, t0_ns, t1_ns):
+    """Return the controller's first STALE status published (header stamp) in ``[t0, t1]``."""
+    for _, arr in diags:
+        t = _stamp(arr)
+        for st in arr.status:
+            if st.name == 'adaptive_controller: safety' and st.message.startswith('STALE') \
+                    and t0_ns <= t <= t1_ns:
+                return t, {kv.key: kv.value for kv in st.values}
+    return None, None
+
+
 def test_link_outage_safe_torque_then_resume(hosts):
     """0.5 s outage of the controller's link in real time.
 
     The controller's watchdog publishes the safe torque (zero) after its 5 ms timeout (bound
-    500 ms: a starved process on a loaded machine), the plant applies zero torque after
-    ``torque_timeout`` (20 ms, + 100 ms of slack); after the link returns the plant gets torques
-    again and the arm is back within 1 deg of q_d; no process dies, every value is finite.
+    500 ms: a starved process on a loaded machine), the plant applies zero torque
+    ``torque_timeout`` (20 ms) after its last torque; after the link returns the plant gets
+    torques again and the arm is back within 1 deg of q_d; no process dies, every value is
+    finite. The plant's times are counted in its ticks (stamps: 1 ms each on a quiet machine,
+    fewer ticks than ms when ticks come late), the controller's from the publish stamps of
+    its diagnostics: the recorders' receive times lag behind on a loaded machine.
     """
     cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 5.0, local_bag=True)
     local_bag = cluster.tmp_path / 'bag_controller_host'
@@ -421,66 +464,58 @@ def test_link_outage_safe_torque_then_resume(hosts):
     assert all(p.running() for p in cluster.procs if p is not plant), 'a process died'
     cluster.stop_all()
     assert all(p.returncode == 0 for p in cluster.procs), cluster.procs
-    streams = _bag(bag)
+    streams, local = _bag(bag), _bag(local_bag)
     _all_finite(streams)
-    # on the controller's host: the watchdog's safe torque (zero) while the link is down
-    local = _bag(local_bag)
     _all_finite(local)
-    safe = [t for t, m in local['/joint_torques'] if t_cut < t < t_back and
-            [d.label for d in m.layout.dim[1:]] == ['watchdog_safe_torque']]
-    assert safe, 'no safe torque during the outage'
-    assert all(list(m.data) == [0.0, 0.0] for t, m in local['/joint_torques']
-               if [d.label for d in m.layout.dim[1:]] == ['watchdog_safe_torque'])
-    t_safe_ms = (safe[0] - t_cut) * 1e-6
-    # 5 ms timeout after the last state (<= 1 ms before the cut); the bound allows for a
-    # starved process on a loaded shared machine (as test_safety_watchdog), while the plant's
-    # own torque timeout is what keeps the arm safe (checked below)
-    assert t_safe_ms < 500.0, t_safe_ms
+    # the controller: a watchdog trip published during the outage, and its safe torque
+    t_trip, values = _trip_during(local['/diagnostics'], t_cut, t_back)
+    assert t_trip is not None, 'no watchdog trip during the outage'
+    t_safe_ms = (t_trip - t_cut) * 1e-6
+    reaction_ms = float(values['watchdog_reaction_last_ms'])
+    assert 5.0 <= reaction_ms < 500.0 and t_safe_ms < 500.0, (reaction_ms, t_safe_ms)
+    marks = [[d.label for d in m.layout.dim[1:]] for _, m in local['/joint_torques']]
+    safe = [m for (_, m), mk in zip(local['/joint_torques'], marks)
+            if mk == ['watchdog_safe_torque']]
+    assert safe and all(list(m.data) == [0.0, 0.0] for m in safe)
     safety = _statuses(local['/diagnostics'], 'adaptive_controller: safety')
-    trip = [v for t, _, msg, v in safety if t_cut < t < t_back and msg.startswith('STALE')]
-    assert trip, [s[2] for s in safety]
-    reaction_ms = float(trip[0]['watchdog_reaction_last_ms'])
-    assert 5.0 <= reaction_ms < 500.0, reaction_ms
     assert any(v['state'] != 'STALE' for t, _, _, v in safety if t > t_back), 'never re-armed'
-    # the plant (seen from the recorder host, which kept its link): zero torque applied
+    # the plant (seen from the recorder host, which kept its link)
     err = _tracking_error_deg(streams['/joint_states'])
-    zero = [t for t, _, _, eff in err if t > t_cut and eff == [0.0, 0.0]]
-    assert zero, 'the plant never applied zero torque'
-    t_zero_ms = (zero[0] - t_cut) * 1e-6
-    # torque_timeout (20 ms) after the last torque, which came shortly before the cut (on a
-    # loaded machine the plant may already be in a timeout then: no lower bound)
-    assert t_zero_ms < 125.0, t_zero_ms
+    start, end, last_torque = _after_cut(err)
+    assert end is not None, 'the plant never got a torque again'
+    fallback_ms = (start - last_torque) / MS
+    # torque_timeout (20 ms of the plant's clock), counted in its ticks (late ticks on a
+    # loaded machine make fewer)
+    assert 5.0 <= fallback_ms <= 125.0, fallback_ms
     assert 'no torque for more than 20 ms: applying zero torque' in plant.output()
-    torque_back = [t for t, _, _, eff in err if t > t_back and eff != [0.0, 0.0]]
-    assert torque_back, 'no torque after the link returned'
-    t_torque_ms = (torque_back[0] - t_back) * 1e-6
-    worst = max(e for t, _, e, _ in err if t_cut < t < t_back + 200 * MS)
-    t_ok = _resumed_at(err, t_back)
+    zero_ms = (end - start) / MS                           # the outage + the way back
+    torque_again_ms = (end - last_torque) / MS - 500.0     # after the link returned
+    t_ok = _tracking_again(err, end)
+    worst = max(e for _, k, e, _ in err if start <= k <= end + 200 * MS)
     assert t_ok is not None, f'not back within 1 deg (worst {worst:.1f} deg)'
-    t_resume_ms = (t_ok - t_back) * 1e-6
+    resume_ms = (t_ok - end) / MS
     published, received, _ = _summary(plant.output())
     meta = (bag / 'metadata.yaml').read_text()
     missing = re.search(r'stamp_gaps/joint_states: first_ns=\d+ missing=(\d+)', meta)[1]
     print(f'\n0.5 s outage of the controller link: controller safe torque {t_safe_ms:.1f} ms '
-          f'after the cut (its watchdog: {reaction_ms:.1f} ms after its last state), plant '
-          f'zero torque {t_zero_ms:.0f} ms after '
-          f'the cut; after the link returned: torque again in {t_torque_ms:.0f} ms, within '
-          f'1 deg of q_d after {t_resume_ms:.0f} ms (worst {worst:.1f} deg); plant received '
+          f'after the cut (its watchdog: {reaction_ms:.1f} ms after its last state); plant: '
+          f'zero torque {fallback_ms:.0f} ms after its last torque, for {zero_ms:.0f} ms, i.e. '
+          f'torque again ~{torque_again_ms:.0f} ms after the link returned, within 1 deg of '
+          f'q_d {resume_ms:.0f} ms later (plant ticks; worst {worst:.1f} deg); plant received '
           f'{received} torques for {published} states; bag states missing {missing}')
 
 
 def test_controller_host_gone_another_takes_over(hosts):
     """The controller's host is cut off for good (no goodbye); a controller on another host.
 
-    The plant applies zero torque after ``torque_timeout`` and keeps running; a controller
-    started on the recorder's host takes over: torques again and the arm back within 1 deg.
+    The plant applies zero torque ``torque_timeout`` after its last torque and keeps running;
+    a controller started on the recorder's host takes over: torques again, and the arm back
+    within 1 deg of q_d.
     """
-    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 10.0)
+    cluster, bag, rec, ctrl, plant = _realtime_cluster(hosts, 12.0)
     time.sleep(1.0)
-    t_cut = time.time_ns()
     cluster.lan.cut('controller')
     time.sleep(0.3)
-    t_new = time.time_ns()
     ctrl2 = cluster.start('recorder', 'controller', *_ctrl_args('realtime'), name='controller')
     assert _finish(plant, 60) == 0, plant.output()[-3000:]
     time.sleep(0.3)
@@ -490,19 +525,16 @@ def test_controller_host_gone_another_takes_over(hosts):
     streams = _bag(bag)
     _all_finite(streams)
     err = _tracking_error_deg(streams['/joint_states'])
-    zero = [t for t, _, _, eff in err if t > t_cut and eff == [0.0, 0.0]]
-    assert zero, 'the plant never applied zero torque'
-    t_zero_ms = (zero[0] - t_cut) * 1e-6
-    # torque_timeout (20 ms) after the last torque, which came shortly before the cut (on a
-    # loaded machine the plant may already be in a timeout then: no lower bound)
-    assert t_zero_ms < 125.0, t_zero_ms
-    back = [t for t, _, _, eff in err if t > t_new and eff != [0.0, 0.0]]
-    assert back, 'the new controller never took over\n' + ctrl2.output()[-2000:]
-    t_ok = _resumed_at(err, back[0])
+    start, end, last_torque = _after_cut(err)
+    assert end is not None, 'the new controller never took over\n' + ctrl2.output()[-2000:]
+    fallback_ms = (start - last_torque) / MS
+    assert 5.0 <= fallback_ms <= 125.0, fallback_ms
+    t_ok = _tracking_again(err, end)
     assert t_ok is not None, 'not back within 1 deg of q_d'
-    print(f'\ncontroller host cut off: plant zero torque {t_zero_ms:.0f} ms after the cut; '
-          f'controller started on another host: first torque {(back[0] - t_new) * 1e-9:.2f} s '
-          f'after its start, within 1 deg of q_d {(t_ok - back[0]) * 1e-9:.2f} s later')
+    print(f'\ncontroller host cut off: plant zero torque {fallback_ms:.0f} ms after its last '
+          f'torque; a controller started on another host 0.3 s after the cut: torque again '
+          f'{(end - start) / 1e9:.2f} s after the fallback, within 1 deg of q_d '
+          f'{(t_ok - end) / 1e9:.2f} s later')
 
 
 # --- the hosts themselves -------------------------------------------------------------------
