@@ -17,7 +17,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'benchmarks'
 MODULES = {'laws': 'bench_laws', 'core': 'bench_core', 'arm': 'bench_arm', 'ros': 'bench_ros',
-           'recorder': 'bench_recorder', 'multihost': 'bench_multihost'}
+           'ros_arm': 'bench_ros_arm', 'recorder': 'bench_recorder',
+           'multihost': 'bench_multihost'}
 
 
 def _bench_ros():
