@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
     ],
     python_requires='>=3.10',
     install_requires=['numpy', 'scipy', 'pyyaml', 'matplotlib', 'mcap', 'mcap-ros2-support'],
@@ -33,6 +34,7 @@ setup(
             'composed = adaptive_control.nodes.composed:main',
             'recorder = adaptive_control.nodes.recorder:main',
             'replay = adaptive_control.nodes.replay:main',
+            'foxglove_bridge = adaptive_control.nodes.foxglove_bridge:main',
         ],
     },
 )

@@ -1,0 +1,10 @@
+"""Live view through Foxglove: the ROS-free parts of the bridge (issue 15).
+
+- :mod:`.schemas` -- ``ros2msg`` schemas of topic and service types (from the installed
+  message definitions, as the bags store them);
+- :mod:`.kinematics` -- the arm's URDF (with visuals) and per-link transforms by forward
+  kinematics (Pinocchio);
+- :mod:`.parameters` -- ROS 2 parameter values to and from the values of Foxglove's protocol.
+
+The node is :mod:`adaptive_control.nodes.foxglove_bridge`.
+"""
