@@ -42,11 +42,15 @@
   <exec_depend>python3-numba</exec_depend>
   <!-- llvmlite (imported with numba in adaptive_control/jit.py): no rosdep key; a
        dependency of numba, installed with python3-numba -->
+  <!-- pip: foxglove-sdk (the WebSocket server of the foxglove_bridge node, Python module
+       foxglove; no rosdep key) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-psutil</test_depend>
   <test_depend>geometry_msgs</test_depend>
+  <!-- the WebSocket client of test/test_foxglove_bridge.py -->
+  <test_depend>python3-websockets</test_depend>
   <!-- the style checks ROS packages run (ament_flake8 / ament_pep257), as plain pytest tests -->
   <test_depend>python3-flake8</test_depend>
   <test_depend>pydocstyle</test_depend>

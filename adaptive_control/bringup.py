@@ -6,6 +6,7 @@
     adaptive-control bringup [--mode lockstep|realtime] [--law NAME] [--params FILE]
                              [--duration S] [--record DIR [--overwrite]] [--domain-id N]
                              [--log-dir DIR] [--quiet] [--keystore DIR] [--composed]
+                             [--foxglove [PORT]]
 
 The children run with an isolated environment: ``ROS_DOMAIN_ID`` (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else the project's default 42), discovery restricted to localhost
@@ -63,7 +64,8 @@ RECORDED_BEFORE_START = ('/joint_torques', '/adaptive_controller/theta_hat',
                          '/adaptive_controller/reference', '/adaptive_controller/internals')
 MODULES = {'sim_plant': 'sim_plant.node', 'controller': 'adaptive_control.nodes.controller',
            'recorder': 'adaptive_control.nodes.recorder',
-           'composed': 'adaptive_control.nodes.composed'}
+           'composed': 'adaptive_control.nodes.composed',
+           'foxglove_bridge': 'adaptive_control.nodes.foxglove_bridge'}
 
 
 def executable(name: str) -> list[str]:
@@ -177,6 +179,9 @@ def parse_args(argv):
     ap.add_argument('--keystore', metavar='DIR',
                     help='SROS2 keystore: run each node in its enclave /adaptive_control/<node> '
                          '(needs a ROS install with DDS Security; docs/security.md)')
+    ap.add_argument('--foxglove', nargs='?', type=int, const=8765, default=None, metavar='PORT',
+                    help='also run foxglove_bridge: the live graph on ws://127.0.0.1:PORT '
+                         '(default 8765) for Foxglove (config/foxglove/adaptive_control.json)')
     return ap.parse_args(argv)
 
 
@@ -364,6 +369,12 @@ def main(argv=None) -> int:
             children.append(Child('recorder', rec_cmd, env, log_dir))
         if not args.composed:
             children.append(Child('controller', ctrl_cmd, env, log_dir))
+        if args.foxglove is not None:
+            # the live view: a reader of the graph, not in the loop (see foxglove_bridge)
+            children.append(Child('foxglove_bridge', executable('foxglove_bridge') + [
+                '--ros-args', '-p', f'port:={int(args.foxglove)}'], env, log_dir))
+            print(f'[bringup] Foxglove: open ws://127.0.0.1:{int(args.foxglove)} '
+                  '(layout config/foxglove/adaptive_control.json)', flush=True)
         progress = Progress(domain, ENCLAVES['bringup'] if args.keystore else None)
         if args.record:
             # the recorder picks topics up from the graph: let it subscribe the controller's
@@ -403,6 +414,7 @@ def main(argv=None) -> int:
         # plant first (if still running), then controller, recorder last (closes the bag)
         codes = {}
         for child in sorted(children, key=lambda c: ('composed', 'sim_plant', 'controller',
+                                                     'foxglove_bridge',
                                                      'recorder').index(c.name)):
             codes[child.name] = child.stop()
         for s, h in old.items():

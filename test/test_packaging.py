@@ -163,6 +163,7 @@ PROVIDERS = {
     'pinocchio': 'pinocchio', 'mujoco': 'python3-mujoco-pip',
     'psutil': 'python3-psutil', 'pytest': 'python3-pytest',
     'flake8': 'python3-flake8', 'pydocstyle': 'pydocstyle',
+    'foxglove': 'pip:foxglove-sdk', 'websockets': 'python3-websockets',
 }
 #: rosdep keys that rosdep installs with pip (rosdistro's rosdep/python.yaml) -> pip name
 PIP_KEYS = {'mcap-ros2-support': 'mcap-ros2-support', 'python3-mujoco-pip': 'mujoco'}
@@ -239,7 +240,7 @@ def test_readme_lists_the_pip_installs_of_a_ros_user():
     section = section[:section.index('\n## ', 1)]
     named = {w for line in re.findall(r'pip install ([^`\n]+)', section) for w in line.split()}
     needed = (pip - TEST_PIP) | {PIP_KEYS[k] for k in run if k in PIP_KEYS}
-    assert needed == {'mcap', 'mcap-ros2-support', 'mujoco'}
+    assert needed == {'mcap', 'mcap-ros2-support', 'mujoco', 'foxglove-sdk'}
     assert needed <= named, needed - named
     assert 'colcon-common-extensions' in section and 'source install/setup.bash' in section
     assert 'mode:=realtime duration:=0' in section and 'composed:=true' in section
