@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import os
-import xml.etree.ElementTree as ET
+import xml.etree.ElementTree as ET  # noqa: N817 (the stdlib docs' alias)
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -109,10 +109,10 @@ def with_visuals(urdf: str) -> str:
             visual = ET.SubElement(link, 'visual')
             roll, pitch, yaw = _rpy_of_z_to(d)
             mid = d / 2.0
-            ET.SubElement(visual, 'origin', xyz=' '.join(f'{v:.9g}' for v in mid),
-                          rpy=f'{roll:.9g} {pitch:.9g} {yaw:.9g}')
+            ET.SubElement(visual, 'origin', xyz=' '.join(f'{v:.17g}' for v in mid),
+                          rpy=f'{roll:.17g} {pitch:.17g} {yaw:.17g}')
             ET.SubElement(ET.SubElement(visual, 'geometry'), 'cylinder',
-                          radius=f'{LINK_RADIUS:g}', length=f'{np.linalg.norm(d):.9g}')
+                          radius=f'{LINK_RADIUS:g}', length=f'{np.linalg.norm(d):.17g}')
     return ET.tostring(root, encoding='unicode')
 
 

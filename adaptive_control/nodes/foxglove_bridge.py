@@ -318,11 +318,8 @@ class FoxgloveBridge(Node):
         self._served[topic] = entry
 
     def _discover_services(self) -> None:
-        names = {}
-        for name, types in self.get_service_names_and_types():
-            if not types or name.startswith(self.get_fully_qualified_name() + '/'):
-                continue
-            names[name] = types[0]
+        names = {name: types[0] for name, types in self.get_service_names_and_types() if types}
+        own = self.get_fully_qualified_name() + '/'
         # parameter services of every node: /node/get_parameters & co
         for name, type_name in names.items():
             if type_name == 'rcl_interfaces/srv/GetParameters' and \
@@ -336,7 +333,8 @@ class FoxgloveBridge(Node):
                 self.destroy_client(c)
         new = []
         for name, type_name in names.items():
-            if name in self._served_services or any(p.fullmatch(name) for p in self._srv_exclude):
+            if name in self._served_services or name.startswith(own) or \
+                    any(p.fullmatch(name) for p in self._srv_exclude):
                 continue
             service = self._make_service(name, type_name)
             if service is not None:
