@@ -587,3 +587,56 @@ def test_bad_parameter_stops_start_up_naming_it(launch):
                     '-p', 'port:=0', name='foxglove_bridge')
     assert bridge.wait(60) == 2, bridge.output()
     assert "parameter 'topics.exclude'" in bridge.output(), bridge.output()
+
+
+# --- the shipped layout -------------------------------------------------------------------------
+
+def test_shipped_layout_is_the_generated_one_and_reads_served_topics():
+    from pathlib import Path
+
+    from adaptive_control.foxglove import layout
+    from adaptive_control.params import load_params
+    shipped = Path(__file__).resolve().parents[1] / 'config' / 'foxglove' / \
+        'adaptive_control.json'
+    doc = json.loads(shipped.read_text())
+    values = load_params(None, 'adaptive_controller')
+    assert doc == json.loads(json.dumps(layout.build(values['model.theta'],
+                                                     len(values['joint_names'])))), \
+        'regenerate: python -m adaptive_control.foxglove.layout > ' + str(shipped)
+    config = doc['configById']
+    ids = layout.panel_ids(doc['layout'])
+    assert sorted(ids) == sorted(config)
+    kinds = {i.split('!')[0] for i in ids}
+    assert {'Plot', '3D', 'StateTransitions', 'DiagnosticSummary', 'Parameters',
+            'CallService', 'RawMessages'} <= kinds
+    served = {*CONTROL_TOPICS, '/rosout', '/parameter_events', '/robot_description', '/tf',
+              layout.Q_TILDE_TOPIC}
+    theta = [float(v) for v in values['model.theta']]
+    constants = []
+    for key, panel in config.items():
+        for path in panel.get('paths', []):
+            value = path['value']
+            try:
+                constants.append(float(value))
+                continue
+            except ValueError:
+                pass
+            topic = re.match(r'(/[A-Za-z0-9_/]+)', value).group(1)
+            assert topic in served, (key, value)
+    assert sorted(constants) == sorted(theta)
+    q = [p['value'] for p in config['Plot!q_tilde']['paths']]
+    assert q == [f'{layout.Q_TILDE_TOPIC}.q_tilde_deg[{i}]' for i in range(2)]
+    # rho is the Arteaga-Tang signal right after s_1 .. s_n
+    from adaptive_control.laws.arteaga_tang import ArteagaTang
+    names = ArteagaTang._signal_names(2, 9)
+    assert config['Plot!rho']['paths'][0]['value'].endswith(f'data[{names.index("rho")}]')
+    layers = config['3D!arm']['layers']
+    assert {la['framePrefix'] for la in layers.values() if la['layerId'] == 'foxglove.Urdf'} \
+        == {'', 'desired/'}
+    assert all(la['topic'] == '/robot_description' for la in layers.values()
+               if la['layerId'] == 'foxglove.Urdf')
+    script = doc['userNodes']['q_tilde']['sourceCode']
+    assert '"/joint_states", "/adaptive_controller/reference"' in script
+    assert f'export const output = "{layout.Q_TILDE_TOPIC}"' in script
+    status = config['StateTransitions!safety']['paths'][0]['value']
+    assert layout.SAFETY_STATUS in status and '{key=="state"}' in status
