@@ -24,9 +24,9 @@ The layout reads the project's topics by their names, so it works on the live gr
 The 3D panel needs the bridge's transforms, so on a bag it shows the arm when the bag is
 replayed through the bridge (``adaptive-control replay BAG`` + ``foxglove_bridge``).
 
-``python -m adaptive_control.foxglove.layout [--params FILE] > config/foxglove/adaptive_control.json``
-regenerates it (the number of joints and ``theta`` come from the params file, default the
-shipped ``config/paper.yaml``).
+Regenerate it with ``python -m adaptive_control.foxglove.layout [--params FILE]`` (printed
+to stdout; the number of joints and ``theta`` come from the params file, default the shipped
+``config/paper.yaml``).
 """
 from __future__ import annotations
 

@@ -57,7 +57,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..foxglove import parameters as fparams
 from ..foxglove.kinematics import ForwardKinematics, urdf_text, with_visuals
 from ..foxglove.schemas import MESSAGE_ENCODING, channel_schema, service_definition
-from .common import make_executor, ok, sweep
+from .common import ParameterError, make_executor, ok, startup_error, startup_values, sweep
 from .schema import Param, Schema, gt, one_of
 
 NODE_NAME = 'foxglove_bridge'
@@ -117,6 +117,17 @@ def _compile(patterns, what: str) -> list[re.Pattern]:
     return out
 
 
+def _validate(values: dict) -> dict:
+    """Check the start-up values (schema checks, regular expressions); ValueError names one."""
+    SCHEMA.check(values)
+    for name in ('topics.include', 'topics.exclude', 'services.exclude'):
+        try:
+            _compile(values[name], name)
+        except ValueError as exc:
+            raise ParameterError(name, str(exc)) from None
+    return values
+
+
 def _import_type(type_name: str):
     """``pkg/msg/Type`` -> the Python class (None if not importable)."""
     parts = type_name.split('/')
@@ -154,11 +165,14 @@ class FoxgloveBridge(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        defaults = SCHEMA.defaults(shipped={})
+        # the overrides checked against the schema before anything is declared: an error
+        # names the parameter and where it was given (params file or -p)
+        values, _ = startup_values(self, SCHEMA, SCHEMA.defaults(shipped={}), _validate)
         for p in SCHEMA:
-            self.declare_parameter(p.name, defaults[p.name], SCHEMA.descriptor(p.name))
-        values = {p.name: self.get_parameter(p.name).value for p in SCHEMA}
-        SCHEMA.check(values)
+            value = values[p.name]
+            if isinstance(value, list) and not value:   # [] alone does not tell rclpy the type
+                value = SCHEMA.ros_type(p.name)
+            self.declare_parameter(p.name, value, SCHEMA.descriptor(p.name))
         self.cfg = values
         self._include = _compile(values['topics.include'], 'topics.include')
         self._exclude = _compile(values['topics.exclude'], 'topics.exclude')
@@ -179,7 +193,8 @@ class FoxgloveBridge(Node):
                 self._urdf = with_visuals(urdf_text(robot))
                 self._fk = ForwardKinematics(self._urdf)
             except ValueError as exc:
-                raise ValueError(f'parameter \'robot\': {exc}') from None
+                raise startup_error(ParameterError('robot', f"parameter 'robot': {exc}"),
+                                    NODE_NAME) from None
         self._start_server()
         if self._urdf is not None and values['publish_robot_description']:
             from std_msgs.msg import String
