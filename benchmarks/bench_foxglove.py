@@ -87,6 +87,18 @@ def client_main(port: int, seconds: float, out: str) -> int:
             break
         if isinstance(m, str):
             op = json.loads(m)
+            unknown = re.match(r'Unknown channel ID: (\d+)', op.get('message', '')) \
+                if op.get('op') == 'status' else None
+            if unknown and int(unknown.group(1)) in topics:
+                # foxglove-sdk 0.30.3 queues an advertise before it registers the channel
+                # for the client: a subscribe that comes back at once can miss it; again
+                cid = int(unknown.group(1))
+                time.sleep(0.05)
+                ws.send(json.dumps({'op': 'subscribe',
+                                    'subscriptions': [{'id': cid, 'channelId': cid}]}))
+            elif op.get('op') == 'unadvertise':
+                for cid in op.get('channelIds', []):
+                    topics.pop(cid, None)
             if op.get('op') == 'advertise':
                 subs = []
                 for c in op['channels']:

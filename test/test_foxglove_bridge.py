@@ -400,8 +400,7 @@ def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node)
     assert urdf and urdf[0] == kinematics.with_visuals(kinematics.urdf_text('reyes_kelly'))
     tf = got['/tf']
     assert tf, 'no transforms'
-    from foxglove.messages import FrameTransforms   # noqa: F401 (the schema's type)
-    text = b''.join(d for _, d in tf)
+    text = b''.join(d for _, d in tf)     # protobuf: the frame ids are plain bytes in it
     assert b'desired/link1' in text and b'link2' in text
     ctrl.stop()
     assert bridge.running(), bridge.output()[-2000:]

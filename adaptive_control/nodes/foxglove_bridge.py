@@ -277,6 +277,7 @@ class FoxgloveBridge(Node):
                 self._add_topic(topic, types[0], pubs)
         for topic in [t for t in self._served if t not in seen]:
             t = self._served.pop(topic)
+            self.get_logger().info(f'{topic}: no publisher left: channel closed')
             if t is not None:
                 self.destroy_subscription(t.subscription)
                 t.channel.close()
@@ -331,6 +332,8 @@ class FoxgloveBridge(Node):
 
         entry.subscription = self.create_subscription(msg_type, topic, forward, qos, raw=True)
         self._served[topic] = entry
+        self.get_logger().info(f'{topic}: serving {type_name} as channel {channel.id()} '
+                               f'({"transient local" if latched else qos.reliability.name})')
 
     def _discover_services(self) -> None:
         names = {name: types[0] for name, types in self.get_service_names_and_types() if types}
