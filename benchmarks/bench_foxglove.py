@@ -144,7 +144,10 @@ def _loop_summary(r: dict) -> dict:
     lost = r.get('lost_messages', {})
     control = {k: v for k, v in lost.items() if k in ('states_at_controller',
                                                       'torques_at_plant')}
+    published = {'/joint_states': (r.get('plant') or {}).get('published'),
+                 '/joint_torques': (r.get('controller') or {}).get('samples')}
     return {'latency_us': r.get('latency_us'), 'deadline': r.get('deadline'),
+            'published': published,
             'lost_control_messages': sum(control.values()) if control else None,
             'lost_messages': lost, 'cpu_percent': r.get('cpu_percent'),
             'load_start': r.get('load_start'), 'load_end': r.get('load_end'),
@@ -181,6 +184,10 @@ def one_run(kind: str, seconds: float, warmup: float, domain: int, log_dir: Path
                 res['client_rates_per_s'] = {k: round(v, 1) for k, v in sorted(
                     got['rates'].items())}
                 res['client_counts'] = got['counts']
+                # what reached the client of what the nodes published over the whole run
+                res['client_fraction'] = {
+                    t: round(got['counts'].get(t, 0) / n, 4)
+                    for t, n in res['published'].items() if n}
             except (OSError, ValueError) as exc:
                 res['client_error'] = f'{exc}: {client.output()[-1000:]}'
     finally:
@@ -270,6 +277,9 @@ def table_rows(res: dict) -> list[tuple]:
         if 'bridge_cpu_percent' in r:
             rows.append((f'{kind}: bridge CPU (% of a core)', fmt(r['bridge_cpu_percent']),
                          '', '', ''))
+        for topic, frac in (r.get('client_fraction') or {}).items():
+            rows.append((f'{kind}: {topic} at the client / published (%)',
+                         fmt(100.0 * frac), '', '', ''))
         for topic, rate in (r.get('client_rates_per_s') or {}).items():
             rows.append((f'{kind}: client rate {topic} (msg/s)', fmt(rate), '', '', ''))
     c = res.get('comparison', {})
