@@ -341,6 +341,8 @@ def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node)
     bridge, port = _start_bridge(launch)
     states = harness.collect(ros_node, JointState, '/joint_states')
     torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques')
+    from adaptive_control.nodes.common import QOS_LATCHED
+    descriptions = harness.collect(ros_node, String, '/robot_description', QOS_LATCHED)
     ctrl = launch('controller', '--ros-args', '-p', 'watchdog.mode:=lockstep',
                   name='controller')
     client = Client(port)
@@ -351,8 +353,8 @@ def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node)
     # the plant: 3 readers of /joint_states (controller, test node, bridge) before sample 0
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'duration:=3.0',
                    '-p', 'min_subscribers:=3', name='sim_plant')
-    assert client.wait(lambda c: all(t in c.channels() for t in CONTROL_TOPICS), 30.0), \
-        sorted(client.channels())
+    assert client.wait(lambda c: all(t in c.channels() for t in (
+        *CONTROL_TOPICS, '/robot_description')), 30.0), sorted(client.channels())
     info = client.find_op('serverInfo')
     assert info and 'parameters' in info['capabilities'] and 'services' in info['capabilities']
     chans = client.channels()
@@ -361,6 +363,7 @@ def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node)
         assert c['encoding'] == 'cdr' and c['schemaEncoding'] == 'ros2msg', c
         assert c['schemaName'] == harness_type(ros_node, topic), c
         assert c['schema'] == schemas.channel_schema(c['schemaName']).data.decode()
+    assert chans['/foxglove/robot_description']['schemaName'] == 'std_msgs/msg/String'
     assert chans['/tf']['schemaName'] == 'foxglove.FrameTransforms'
     assert chans['/tf']['encoding'] == 'protobuf'
     client.send('subscribe', subscriptions=[{'id': 100 + i, 'channelId': c['id']}
@@ -393,11 +396,16 @@ def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node)
     idx = [pos[v] for v in fg_t]
     assert idx == sorted(idx)
     layout = _deserialize(got['/joint_torques'][0][1], Float64MultiArray).layout
-    assert layout.dim[0].label == 'tau_1,tau_2'
+    assert layout.dim[0].label == torques[0].layout.dim[0].label   # the labels come along
     diag = [_deserialize(d, DiagnosticArray) for _, d in got['/diagnostics']]
     assert diag and all(s.name for m in diag for s in m.status)
+    # the plant's URDF as published, and the bridge's copy with visuals
+    assert descriptions and descriptions[0].data.lstrip().startswith('<')
     urdf = [_deserialize(d, String).data for _, d in got['/robot_description']]
-    assert urdf and urdf[0] == kinematics.with_visuals(kinematics.urdf_text('reyes_kelly'))
+    assert urdf and urdf[0] == descriptions[0].data
+    visual = [_deserialize(d, String).data for _, d in got['/foxglove/robot_description']]
+    assert visual and visual[-1] == kinematics.with_visuals(descriptions[0].data)
+    assert '<cylinder' in visual[-1]
     tf = got['/tf']
     assert tf, 'no transforms'
     text = b''.join(d for _, d in tf)     # protobuf: the frame ids are plain bytes in it
@@ -609,7 +617,7 @@ def test_shipped_layout_is_the_generated_one_and_reads_served_topics():
     assert {'Plot', '3D', 'StateTransitions', 'DiagnosticSummary', 'Parameters',
             'CallService', 'RawMessages'} <= kinds
     served = {*CONTROL_TOPICS, '/rosout', '/parameter_events', '/robot_description', '/tf',
-              layout.Q_TILDE_TOPIC}
+              layout.Q_TILDE_TOPIC, layout.VISUAL_DESCRIPTION}
     theta = [float(v) for v in values['model.theta']]
     constants = []
     for key, panel in config.items():
@@ -632,7 +640,7 @@ def test_shipped_layout_is_the_generated_one_and_reads_served_topics():
     layers = config['3D!arm']['layers']
     assert {la['framePrefix'] for la in layers.values() if la['layerId'] == 'foxglove.Urdf'} \
         == {'', 'desired/'}
-    assert all(la['topic'] == '/robot_description' for la in layers.values()
+    assert all(la['topic'] == layout.VISUAL_DESCRIPTION for la in layers.values()
                if la['layerId'] == 'foxglove.Urdf')
     script = doc['userNodes']['q_tilde']['sourceCode']
     assert '"/joint_states", "/adaptive_controller/reference"' in script

@@ -18,11 +18,12 @@ The layout reads the project's topics by their names, so it works on the live gr
   ``adaptive_controller: safety``, value ``state``) and of the law (``/parameter_events``);
 - **Diagnostics** (summary of ``/diagnostics``), **Raw Messages** of the internals, **Log**
   (``/rosout``), **Parameters**, **Service Call** (``/adaptive_controller/reset``);
-- **3D**: the URDF from ``/robot_description`` at the frames of the bridge's transforms, and
+- **3D**: the URDF with visuals from the bridge (``/foxglove/robot_description``) at the
+  frames of the bridge's transforms, and
   the same URDF with frame prefix ``desired/`` (translucent) for the desired pose.
 
-The 3D panel needs the bridge's transforms, so on a bag it shows the arm when the bag is
-replayed through the bridge (``adaptive-control replay BAG`` + ``foxglove_bridge``).
+The 3D panel needs the bridge (its transforms and visual URDF), so on a bag it shows the arm
+when the bag is replayed through the bridge (``adaptive-control replay BAG`` + ``foxglove_bridge``).
 
 Regenerate it with ``python -m adaptive_control.foxglove.layout [--params FILE]`` (printed
 to stdout; the number of joints and ``theta`` come from the params file, default the shipped
@@ -38,6 +39,8 @@ from typing import Sequence
 
 Q_TILDE_TOPIC = '/studio_script/q_tilde'
 SAFETY_STATUS = 'adaptive_controller: safety'
+#: the bridge's channel of the URDF with visuals (foxglove_bridge ``visual_description_topic``)
+VISUAL_DESCRIPTION = '/foxglove/robot_description'
 
 #: the user script computing q_tilde = q - q_d (TypeScript, Foxglove's user script API)
 Q_TILDE_SCRIPT = """\
@@ -111,7 +114,7 @@ def _split(first, second, direction: str, percent: float = 50.0) -> dict:
 def _urdf_layer(instance: str, label: str, prefix: str, opacity: float, color: str,
                 order: int) -> dict:
     return {'visible': True, 'frameLocked': True, 'label': label, 'instanceId': instance,
-            'layerId': 'foxglove.Urdf', 'sourceType': 'topic', 'topic': '/robot_description',
+            'layerId': 'foxglove.Urdf', 'sourceType': 'topic', 'topic': VISUAL_DESCRIPTION,
             'url': '', 'filePath': '', 'parameter': '', 'framePrefix': prefix,
             'displayMode': 'auto' if not prefix else 'custom', 'fallbackColor': color,
             'showAxis': False, 'axisScale': 1, 'showOutlines': True, 'opacity': opacity,

@@ -15,14 +15,16 @@ The node serves, with the ``foxglove-sdk`` WebSocket server (subprotocol ``foxgl
 - **services** of the graph (the parameter and type-description services left out by
   ``services.exclude``), e.g. ``/adaptive_controller/reset`` (std_srvs/Trigger): a call is
   decoded, made with an rclpy client and the response returned as CDR;
-- **the arm in 3D**: ``/robot_description`` (std_msgs/String, transient local; the URDF of
-  ``robot`` with visuals, :func:`adaptive_control.foxglove.kinematics.with_visuals`) on ROS,
-  and the per-joint transforms of ``joint_states_topic`` and, prefixed ``desired/``, of
-  ``reference_topic`` (the controller's ``~/reference``), at most ``tf_rate`` Hz, by forward
-  kinematics with Pinocchio. tf2_msgs is not a dependency of the package (not in the PyPI
-  install), so the transforms go on a bridge channel ``tf_topic`` (default ``/tf``) as
-  Foxglove's own ``foxglove.FrameTransforms`` (protobuf), which the 3D panel reads like
-  ``tf2_msgs/TFMessage``.
+- **the arm in 3D**: the robot's URDF -- the one the graph publishes on ``/robot_description``
+  (sim_plant does, transient local), or ``robot`` -- with stick-figure visuals added
+  (:func:`adaptive_control.foxglove.kinematics.with_visuals`) on the bridge channel
+  ``/foxglove/robot_description`` (std_msgs/String; the raw ``/robot_description`` is
+  forwarded as it is), and the per-joint transforms of ``joint_states_topic`` and, prefixed
+  ``desired/``, of ``reference_topic`` (the controller's ``~/reference``), at most
+  ``tf_rate`` Hz, by forward kinematics with Pinocchio. tf2_msgs is not a dependency of the
+  package (not in the PyPI install), so the transforms go on a bridge channel ``tf_topic``
+  (default ``/tf``) as Foxglove's own ``foxglove.FrameTransforms`` (protobuf), which the 3D
+  panel reads like ``tf2_msgs/TFMessage``.
 
 Not in the control loop, and never slowing it down: the bridge only reads. Its readers are
 best effort (``reliability``, default ``best_effort``; transient-local topics get a reliable
@@ -87,10 +89,16 @@ SCHEMA = Schema(NODE_NAME, [
           range=(1, 100000)),
     Param('backlog', 'int', 'messages queued per client in the server; beyond, the oldest '
           'data message is dropped', default=1024, range=(1, 1000000)),
-    Param('robot', 'string', 'the arm: a shipped name (reyes_kelly, panda) or a URDF path; '
-          '"" = no robot_description, no transforms', default='reyes_kelly'),
-    Param('publish_robot_description', 'bool', 'publish the robot\'s URDF (with visuals) on '
-          '/robot_description, transient local', default=True),
+    Param('robot', 'string', 'the arm of the transforms: "" = the URDF the graph publishes on '
+          'description_topic (sim_plant does); else a shipped name (reyes_kelly, panda) or a '
+          'URDF path', default=''),
+    Param('description_topic', 'string', 'std_msgs/String topic of the robot\'s URDF '
+          '(transient local)', default='/robot_description'),
+    Param('publish_robot_description', 'bool', 'with robot set: also publish its URDF on '
+          'description_topic (a graph without sim_plant, e.g. a replayed bag)', default=False),
+    Param('visual_description_topic', 'string', 'bridge channel of the URDF with stick-figure '
+          'visuals added (what the 3D panel draws; std_msgs/String)',
+          default='/foxglove/robot_description'),
     Param('joint_states_topic', 'string', 'JointState topic of the arm\'s pose',
           default='/joint_states'),
     Param('reference_topic', 'string', 'JointState topic of the desired pose ("" = none)',
@@ -167,7 +175,7 @@ class FoxgloveBridge(Node):
         super().__init__(NODE_NAME, **kwargs)
         # the overrides checked against the schema before anything is declared: an error
         # names the parameter and where it was given (params file or -p)
-        values, _ = startup_values(self, SCHEMA, SCHEMA.defaults(shipped={}), _validate)
+        values = startup_values(self, SCHEMA, SCHEMA.defaults(shipped={}), _validate)[0]
         for p in SCHEMA:
             value = values[p.name]
             if isinstance(value, list) and not value:   # [] alone does not tell rclpy the type
@@ -186,29 +194,38 @@ class FoxgloveBridge(Node):
         self._fk = None
         self._latest_pose: dict[str, bytes] = {}
         self._last_tf: dict[str, float] = {}
-        self._urdf = None
+        self._urdf = None             # the URDF the transforms are computed from
+        self._visual_last: bytes | None = None
         robot = values['robot']
+        urdf = None
         if robot:
             try:
-                self._urdf = with_visuals(urdf_text(robot))
-                self._fk = ForwardKinematics(self._urdf)
+                urdf = urdf_text(robot)
+                self._fk = ForwardKinematics(urdf)
             except ValueError as exc:
                 raise startup_error(ParameterError('robot', f"parameter 'robot': {exc}"),
                                     NODE_NAME) from None
         self._start_server()
-        if self._urdf is not None and values['publish_robot_description']:
-            from std_msgs.msg import String
-            latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                                 reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.description_pub = self.create_publisher(String, '/robot_description', latched)
-            self.description_pub.publish(String(data=self._urdf))
+        latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        from std_msgs.msg import String
+        if urdf is not None:
+            self._set_robot(urdf)
+            if values['publish_robot_description']:
+                self.description_pub = self.create_publisher(
+                    String, values['description_topic'], latched)
+                self.description_pub.publish(String(data=urdf))
+        else:   # the robot of the graph: the URDF its nodes publish (sim_plant does)
+            self.create_subscription(String, values['description_topic'],
+                                     self._on_description, latched)
         from rcl_interfaces.msg import ParameterEvent
         self.create_subscription(ParameterEvent, '/parameter_events', self._on_param_event, 100)
         self._next_discovery = 0.0
         self.get_logger().info(
             f'Foxglove WebSocket server on ws://{values["host"]}:{self.server.port} '
-            f'(subprotocol foxglove.sdk.v1); robot {robot or "(none)"}; transforms on '
+            f'(subprotocol foxglove.sdk.v1); robot {robot or values["description_topic"]}; '
+            'transforms on '
             f'{values["tf_topic"]} (foxglove.FrameTransforms)')
 
     # --- the server ----------------------------------------------------------------------
@@ -237,8 +254,13 @@ class FoxgloveBridge(Node):
             capabilities=[Capability.Parameters, Capability.Services],
             server_listener=Listener(), supported_encodings=[MESSAGE_ENCODING],
             context=self.fg_context, message_backlog_size=self.cfg['backlog'])
-        self.tf_channel = FrameTransformsChannel(self.cfg['tf_topic'], context=self.fg_context) \
-            if self._fk is not None else None
+        self.tf_channel = FrameTransformsChannel(self.cfg['tf_topic'], context=self.fg_context)
+        schema = channel_schema('std_msgs/msg/String')
+        self.visual_channel = foxglove.Channel(
+            self.cfg['visual_description_topic'], message_encoding=MESSAGE_ENCODING,
+            context=self.fg_context, schema=foxglove.Schema(
+                name=schema.name, encoding=schema.encoding, data=schema.data),
+            metadata={'ros_type': 'std_msgs/msg/String'})
 
     @property
     def port(self) -> int:
@@ -258,8 +280,8 @@ class FoxgloveBridge(Node):
     # --- discovery -----------------------------------------------------------------------
 
     def _wanted(self, topic: str) -> bool:
-        if topic == self.cfg['tf_topic'] and self.tf_channel is not None:
-            return False
+        if topic in (self.cfg['tf_topic'], self.cfg['visual_description_topic']):
+            return False     # the bridge's own channels
         return any(p.fullmatch(topic) for p in self._include) and \
             not any(p.fullmatch(topic) for p in self._exclude)
 
@@ -308,8 +330,7 @@ class FoxgloveBridge(Node):
                              metadata={'ros_type': type_name})
         entry = _Topic(topic, type_name, None, channel, latched)
         log = channel.log
-        pose = topic in (self.cfg['joint_states_topic'], self.cfg['reference_topic']) and \
-            self._fk is not None
+        pose = topic in (self.cfg['joint_states_topic'], self.cfg['reference_topic'])
         counts = self.forwarded
         counts.setdefault(topic, 0)
 
@@ -617,6 +638,35 @@ class FoxgloveBridge(Node):
                 if t is not None and t.latched and t.last is not None and \
                         t.channel.id() == channel_id:
                     t.channel.log(t.last, log_time=time.time_ns())
+            if self._visual_last is not None and channel_id == self.visual_channel.id():
+                self.visual_channel.log(self._visual_last, log_time=time.time_ns())
+
+    def _on_description(self, msg) -> None:
+        """A URDF on ``description_topic``: the transforms follow that robot from now on."""
+        if not msg.data or msg.data == self._urdf:
+            return
+        try:
+            fk = ForwardKinematics(msg.data)
+        except ValueError as exc:
+            self.get_logger().error(f'{self.cfg["description_topic"]}: {exc}: no transforms '
+                                    'for this robot')
+            return
+        self._fk = fk
+        self._set_robot(msg.data)
+        self.get_logger().info(f'robot from {self.cfg["description_topic"]}: joints '
+                               f'{", ".join(fk.joint_names)} (root {fk.root})')
+
+    def _set_robot(self, urdf: str) -> None:
+        """Serve ``urdf`` with visuals on the bridge's visual channel (latched)."""
+        from rclpy.serialization import serialize_message
+        from std_msgs.msg import String
+        self._urdf = urdf
+        try:
+            visual = with_visuals(urdf)
+        except ValueError:
+            visual = urdf
+        self._visual_last = serialize_message(String(data=visual))
+        self.visual_channel.log(self._visual_last, log_time=time.time_ns())
 
     # --- the loop ------------------------------------------------------------------------------
 
