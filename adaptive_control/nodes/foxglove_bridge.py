@@ -642,7 +642,7 @@ class FoxgloveBridge(Node):
                 self.visual_channel.log(self._visual_last, log_time=time.time_ns())
 
     def _on_description(self, msg) -> None:
-        """A URDF on ``description_topic``: the transforms follow that robot from now on."""
+        """Follow the robot of a URDF on ``description_topic`` (its transforms from now on)."""
         if not msg.data or msg.data == self._urdf:
             return
         try:
