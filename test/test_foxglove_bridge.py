@@ -647,3 +647,24 @@ def test_shipped_layout_is_the_generated_one_and_reads_served_topics():
     assert f'export const output = "{layout.Q_TILDE_TOPIC}"' in script
     status = config['StateTransitions!safety']['paths'][0]['value']
     assert layout.SAFETY_STATUS in status and '{key=="state"}' in status
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_bringup_runs_the_bridge_beside_the_nodes(launch, tmp_path):
+    """``adaptive-control bringup --foxglove PORT``: the bridge serves the run, all exit 0."""
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    logs = tmp_path / 'bringup_logs'
+    proc = launch('adaptive-control', 'bringup', '--mode', 'lockstep', '--duration', '2.0',
+                  '--foxglove', str(port), '--log-dir', str(logs), '--quiet', name='bringup')
+    code = proc.wait(120)
+    out = proc.output()
+    assert code == 0, out[-3000:]
+    assert f'ws://127.0.0.1:{port}' in out and 'foxglove_bridge 0' in out, out[-2000:]
+    bridge = (logs / 'foxglove_bridge.log').read_text()
+    assert f'ws://127.0.0.1:{port}' in bridge
+    assert '/joint_states: serving sensor_msgs/msg/JointState' in bridge, bridge[-2000:]
+    assert 'robot from /robot_description: joints joint1, joint2' in bridge, bridge[-2000:]
+    assert re.search(r'forwarded [1-9]\d* messages', bridge), bridge[-2000:]
