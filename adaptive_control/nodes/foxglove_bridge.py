@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import queue
 import re
 import sys
@@ -59,7 +60,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..foxglove import parameters as fparams
 from ..foxglove.kinematics import ForwardKinematics, urdf_text, with_visuals
 from ..foxglove.schemas import MESSAGE_ENCODING, channel_schema, service_definition
-from .common import ParameterError, make_executor, ok, startup_error, startup_values, sweep
+from .common import ParameterError, make_executor, ok, startup_error, startup_values
 from .schema import Param, Schema, gt, one_of
 
 NODE_NAME = 'foxglove_bridge'
@@ -109,6 +110,8 @@ SCHEMA = Schema(NODE_NAME, [
           default='/tf'),
     Param('tf_rate', 'double', 'transforms per second at most, per pose', 'Hz', default=30.0,
           range=(0.1, 1000.0), validators=(gt(0.0),)),
+    Param('nice', 'int', 'niceness of every thread of the bridge (0 = unchanged): on a busy '
+          'machine the loop\'s nodes get the CPU first', default=10, range=(0, 19)),
     Param('call_timeout', 'double', 'how long a parameter or service call through the bridge '
           'waits for the node', 's', default=5.0, range=(0.1, 600.0), validators=(gt(0.0),)),
 ]).read_only()
@@ -136,6 +139,10 @@ def _validate(values: dict) -> dict:
     return values
 
 
+def _ignore(_msg) -> None:
+    """Callback of the readers' subscriptions (never called: no executor spins them)."""
+
+
 def _import_type(type_name: str):
     """``pkg/msg/Type`` -> the Python class (None if not importable)."""
     parts = type_name.split('/')
@@ -154,6 +161,8 @@ class _Topic:
     subscription: object
     channel: object
     latched: bool
+    msg_type: object = None
+    forward: object = None
     last: bytes | None = None
 
 
@@ -205,7 +214,11 @@ class FoxgloveBridge(Node):
             except ValueError as exc:
                 raise startup_error(ParameterError('robot', f"parameter 'robot': {exc}"),
                                     NODE_NAME) from None
+        # the readers of the forwarded topics: a node of their own that no executor spins
+        self._readers = rclpy.create_node(f'{NODE_NAME}_readers', context=self.context,
+                                          start_parameter_services=False)
         self._start_server()
+        self.renice()
         latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -276,6 +289,10 @@ class FoxgloveBridge(Node):
         if server is not None:
             server.stop()
             self.server = None
+        readers = getattr(self, '_readers', None)
+        if readers is not None:
+            readers.destroy_node()
+            self._readers = None
 
     # --- discovery -----------------------------------------------------------------------
 
@@ -301,7 +318,7 @@ class FoxgloveBridge(Node):
             t = self._served.pop(topic)
             self.get_logger().info(f'{topic}: no publisher left: channel closed')
             if t is not None:
-                self.destroy_subscription(t.subscription)
+                self._readers.destroy_subscription(t.subscription)
                 t.channel.close()
         self._discover_services()
 
@@ -351,7 +368,10 @@ class FoxgloveBridge(Node):
                 log(data, log_time=time.time_ns())
                 counts[topic] += 1
 
-        entry.subscription = self.create_subscription(msg_type, topic, forward, qos, raw=True)
+        # on the readers' node, which no executor spins: take_messages() takes them in batches
+        entry.msg_type, entry.forward = msg_type, forward
+        entry.subscription = self._readers.create_subscription(msg_type, topic, _ignore, qos,
+                                                               raw=True)
         self._served[topic] = entry
         self.get_logger().info(f'{topic}: serving {type_name} as channel {channel.id()} '
                                f'({"transient local" if latched else qos.reliability.name})')
@@ -670,18 +690,54 @@ class FoxgloveBridge(Node):
 
     # --- the loop ------------------------------------------------------------------------------
 
+    def take_messages(self) -> int:
+        """Forward every message waiting in the readers' queues; return how many.
+
+        A batch per topic and round (``take_message`` of the raw bytes, no executor, no
+        callback per message): what the 1 kHz topics cost the bridge's CPU.
+        """
+        n = 0
+        for t in list(self._served.values()):
+            if t is None:
+                continue
+            sub = t.subscription
+            with sub.handle:
+                take = sub.handle.take_message
+                while True:
+                    got = take(t.msg_type, True)
+                    if got is None:
+                        break
+                    t.forward(got[0])
+                    n += 1
+        return n
+
+    def renice(self) -> None:
+        """Give every thread of the process (rclpy, DDS, the server) the niceness ``nice``."""
+        target = self.cfg['nice']
+        if target <= 0:
+            return
+        try:
+            tids = [int(t) for t in os.listdir('/proc/self/task')]
+        except OSError:   # not Linux
+            return
+        for tid in tids:
+            try:
+                if os.getpriority(os.PRIO_PROCESS, tid) < target:
+                    os.setpriority(os.PRIO_PROCESS, tid, target)
+            except OSError:   # the thread is gone, or not permitted
+                pass
+
     def step(self, executor, timeout: float = 0.005) -> None:
         """One round of the main loop: spin, take missed messages, calls, discovery, transforms."""
         executor.spin_once(timeout_sec=timeout)
-        for t in list(self._served.values()):
-            if t is not None:
-                sweep(t.subscription, t.subscription.callback)
+        self.take_messages()
         self._run_calls()
         self._resend_latched()
         now = time.monotonic()
         if now >= self._next_discovery:
             self._next_discovery = now + self.cfg['discovery_period']
             self.discover()
+            self.renice()     # threads the server or DDS started since
         self._publish_transforms()
 
 
