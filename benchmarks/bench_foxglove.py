@@ -114,8 +114,9 @@ def client_main(port: int, seconds: float, out: str) -> int:
         first.setdefault(topic, now)
         last[topic] = now
     ws.close()
-    rates = {t: ((counts[t] - 1) / (last[t] - first[t]) if last[t] > first[t] else math.nan)
-             for t in counts}
+    # a rate only where it means one (a latched or rare topic has a handful of messages)
+    rates = {t: ((counts[t] - 1) / (last[t] - first[t])
+                 if counts[t] >= 50 and last[t] > first[t] else math.nan) for t in counts}
     Path(out).write_text(json.dumps({'counts': counts, 'rates': rates}))
     return 0
 
@@ -281,6 +282,8 @@ def table_rows(res: dict) -> list[tuple]:
             rows.append((f'{kind}: {topic} at the client / published (%)',
                          fmt(100.0 * frac), '', '', ''))
         for topic, rate in (r.get('client_rates_per_s') or {}).items():
+            if not math.isfinite(rate):
+                continue
             rows.append((f'{kind}: client rate {topic} (msg/s)', fmt(rate), '', '', ''))
     c = res.get('comparison', {})
     rows.append(('latency p50 with client - without (ms)',
