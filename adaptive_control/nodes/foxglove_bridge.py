@@ -28,8 +28,12 @@ The node serves, with the ``foxglove-sdk`` WebSocket server (subprotocol ``foxgl
 
 Not in the control loop, and never slowing it down: the bridge only reads. Its readers are
 best effort (``reliability``, default ``best_effort``; transient-local topics get a reliable
-transient-local reader), so a publisher never waits for the bridge or resends to it. A
-message is handed to the WebSocket server with one non-blocking ``log`` call; each client
+transient-local reader), so a publisher never waits for the bridge or resends to it. The
+readers belong to a node of their own that no executor spins: each round of the main loop
+takes what waits in their queues in one batch (``take_message``, raw bytes), and every
+thread of the bridge runs at niceness ``nice`` (default 10), so that on a busy machine the
+loop's nodes get the CPU first. A message is handed to the WebSocket server with one
+non-blocking ``log`` call; each client
 has its own queue of ``backlog`` messages in the server, and a slow client loses its oldest
 data messages there (the server drops, rclpy never blocks). A client that disconnects is
 simply gone. A malformed client frame is answered with an error status by the server.
@@ -37,6 +41,11 @@ simply gone. A malformed client frame is answered with an error status by the se
 Threads: rclpy runs on the main thread (EventsExecutor, ``spin_once`` loop). The server calls
 the parameter and service handlers on its own threads; they hand each ROS call to the main
 thread (a queue) and wait for the answer (``call_timeout`` s).
+
+Known limit of foxglove-sdk 0.30.3: the server queues a channel's ``advertise`` to a client
+before it registers the channel for that client, so a ``subscribe`` sent back at once can be
+answered ``Unknown channel ID`` (seen under heavy load); such a client subscribes again
+(``benchmarks/bench_foxglove.py``'s client does).
 
 Parameters: :data:`SCHEMA` (all read-only). Run it with ``ros2 run adaptive_control
 foxglove_bridge`` or ``adaptive-control bringup --foxglove [PORT]``.
