@@ -64,6 +64,17 @@ def test_shipped_files_build_every_baseline_for_both_arms(law, params, panda):
     assert seven.signal_names[:7] == tuple(f's_{i}' for i in range(1, 8))
 
 
+@pytest.mark.parametrize('robot', ['reyes_kelly', 'panda'])
+def test_controller_config_starts_with_each_baseline(robot):
+    """The node's configuration (every law built at start-up) for the paper's arm and a URDF."""
+    from adaptive_control.nodes.controller_params import ControllerConfig, controller_defaults
+
+    defaults = controller_defaults({'robot': robot})
+    for law in BASELINE_LAWS:
+        cfg = ControllerConfig(dict(defaults, law=law))
+        assert cfg.law.name == law and cfg.law.n == cfg.model.n
+
+
 # --- computed torque: the oracle ---------------------------------------------------------------
 
 def test_computed_torque_is_the_inverse_dynamics_at_q_r_ddot(params):
@@ -201,6 +212,30 @@ def test_composite_lyapunov_function_decreases_in_continuous_time(params):
     assert integral(run.t, eps2)[-1] > 0.0
 
 
+@pytest.mark.parametrize('arm_name', ['reyes_kelly', 'panda'])
+def test_composite_implicit_step_solves_the_p_by_p_system(arm_name, params, panda):
+    """The n x n (Woodbury) solve is ``(Gamma + T R Y_f^T Y_f)^-1 rhs``."""
+    arm, p = (panda[0], panda[1]) if arm_name == 'panda' else (None, params)
+    rng = np.random.default_rng(11)
+    for R in (0.0, 1.0, 1e6):
+        law = make_law('composite', dict(p, **{'composite.R': R}), arm)
+        Y_f = rng.normal(size=(law.n, law.p))
+        rhs = rng.normal(size=law.p)
+        A = np.diag(law.common.gamma0) + 1e-3 * R * Y_f.T @ Y_f
+        np.testing.assert_allclose(A @ law.implicit_step(Y_f, rhs, 1e-3), rhs, rtol=1e-9,
+                                   atol=1e-9 * np.abs(rhs).max())
+
+
+def test_composite_reports_a_diverged_loop_as_nan_not_an_exception(params):
+    law = make_law('composite', params)
+    ref = ref_of([0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    law.reset(np.zeros(2), np.zeros(2))
+    law.update(0.001, np.zeros(2), np.zeros(2), ref, 0.001, np.zeros(2))
+    with np.errstate(all='ignore'):
+        tau = law.update(0.002, np.zeros(2), np.array([1e160, 0.0]), ref, 0.001, np.zeros(2))
+    assert not np.all(np.isfinite(law.theta_hat)) and not np.all(np.isfinite(tau))
+
+
 # --- PD + gravity -------------------------------------------------------------------------------
 
 def set_point(model, offset):
@@ -285,6 +320,21 @@ def test_a_swap_into_a_fixed_law_keeps_its_parameters(law, params):
     np.testing.assert_array_equal(fixed.theta_hat, before)
 
 
+@pytest.mark.parametrize('law', BASELINE_LAWS)
+def test_default_guard_passes_the_baseline_runs(law, params):
+    """10 s of the comparison's setup: no sample would latch the node's divergence FAULT."""
+    from adaptive_control.nodes.safety import DivergenceGuard, SafetyConfig
+
+    run = simulate(law, params, 10.0, 1000.0, saturate=True)
+    guard = DivergenceGuard.from_config(SafetyConfig.from_params(params))
+    names = list(make_law(law, params).signal_names)
+    sig = np.column_stack([run.signals[n] for n in names])
+    for k in range(0, len(run.t), 5):
+        fault = guard.find(run.tau[k].tolist(), run.theta_hat[k].tolist(), names,
+                           sig[k].tolist(), float(run.t[k]))
+        assert fault is None, fault.describe()
+
+
 # --- bad input ------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize('law, name, value, message', [
@@ -316,7 +366,7 @@ def test_missing_composite_gain_is_named_and_configure_is_atomic(params):
         make_law('composite', params)
 
 
-# --- through the controller node -------------------------------------------------------------------
+# --- through the controller node ---------------------------------------------------------------
 
 @pytest.mark.ros
 @pytest.mark.slow
