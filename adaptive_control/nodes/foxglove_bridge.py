@@ -149,7 +149,7 @@ def _validate(values: dict) -> dict:
 
 
 def _ignore(_msg) -> None:
-    """Callback of the readers' subscriptions (never called: no executor spins them)."""
+    """Do nothing: the readers' callback (never called, no executor spins them)."""
 
 
 def _import_type(type_name: str):
