@@ -9,6 +9,8 @@ The modules, each run when its file exists in ``benchmarks/`` (a missing one is 
 - ``bench_recorder`` -- recorder throughput and bag size per simulated second;
 - ``bench_multihost`` -- the loop across a veth link (network namespaces) against one host
   (skipped, with the reason, where namespaces cannot be made).
+- ``bench_foxglove`` -- the Foxglove bridge beside the loop: latency with and without a
+  client, lost control messages, bridge CPU, forwarded rates.
 
 Each module's ``run(...)`` is called with the keyword arguments it accepts among ``steps``
 (laws), ``seconds``, ``long``, ``quick`` and ``verbose=False``; the machine's load average is
@@ -52,7 +54,7 @@ DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 #: (result key, module name) in the order they run
 MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('arm', 'bench_arm'),
            ('ros', 'bench_ros'), ('ros_arm', 'bench_ros_arm'), ('recorder', 'bench_recorder'),
-           ('multihost', 'bench_multihost'))
+           ('multihost', 'bench_multihost'), ('foxglove', 'bench_foxglove'))
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'benchmarks'
 MODULES = {'laws': 'bench_laws', 'core': 'bench_core', 'arm': 'bench_arm', 'ros': 'bench_ros',
            'ros_arm': 'bench_ros_arm', 'recorder': 'bench_recorder',
-           'multihost': 'bench_multihost'}
+           'multihost': 'bench_multihost', 'foxglove': 'bench_foxglove'}
 
 
 def _bench_ros():
