@@ -15,6 +15,8 @@ SUBCOMMANDS = {
     'compare': ('adaptive_control.compare.report', 'metrics and plots from bags'),
     'bag': ('adaptive_control.bag.cli', 'bag info / reindex'),
     'replay': ('adaptive_control.nodes.replay', 'republish a bag, or re-run a law on it'),
+    'study': ('adaptive_control.studies.command',
+              'studies: rate | gains | noise | payload | mismatch'),
 }
 
 

@@ -85,9 +85,11 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
         Flat controller / plant parameters (default: :func:`load_setup` for ``robot``).
     robot : str or RobotModel
         ``reyes_kelly`` (default), a shipped robot name, a URDF path, or a model.
-    plant : str
+    plant : str or Plant
         ``builtin``, ``pinocchio`` or ``mujoco`` (sampled mode;
-        :func:`~adaptive_control.plants.make_plant`).
+        :func:`~adaptive_control.plants.make_plant`), or a plant object already built for the
+        model (e.g. one wrapped by :mod:`adaptive_control.studies.perturb`); it is reset to the
+        initial state, and ``substeps`` and ``saturate`` are its own.
     trajectory : Trajectory, optional
         Desired trajectory (default: the params' ``trajectory.*``, or for a robot other than
         the paper's arm without them, :meth:`Trajectory.default_for` the model).
@@ -140,12 +142,17 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
         run = _continuous(law, model, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
                           max_step)
     else:
-        sub = int(substeps if substeps is not None else plant_params.get('substeps', 10))
-        sim = make_plant(plant, model, q0, q_dot0, substeps=sub, saturate=saturate)
+        if isinstance(plant, str):
+            sub = int(substeps if substeps is not None else plant_params.get('substeps', 10))
+            sim = make_plant(plant, model, q0, q_dot0, substeps=sub, saturate=saturate)
+        else:
+            sim = plant
+            sim.reset(q0, q_dot0)
         run = _sampled(law, sim, traj, n, rate, observe)
     run.meta.update(law=law.name, rate=rate, duration=duration, saturate=saturate,
                     mode='continuous' if continuous else 'sampled', robot=model.name,
-                    plant='model' if continuous else plant,
+                    plant='model' if continuous else plant if isinstance(plant, str)
+                    else plant.kind,
                     wall_time_s=time.perf_counter() - wall)
     return run
 

@@ -1,0 +1,128 @@
+"""What every study kind writes: the CSV of its runs, tables, figures, and ``report.md`` last.
+
+A kind's ``study`` function returns a :class:`StudyReport`: Markdown sections and figure
+functions. :func:`write` saves the figures, ``runs.csv`` (one row per run: key, label, the
+configuration, the error if any, every metric) and finally ``report.md``, atomically, so a
+``report.md`` in a directory always belongs to a finished study.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cache import write_atomic
+
+
+@dataclass
+class StudyReport:
+    """A study's output before it is written."""
+
+    title: str
+    intro: str
+    results: list
+    sections: list = field(default_factory=list)      # (heading, markdown text)
+    figures: list = field(default_factory=list)       # (file name, caption, fn(path))
+
+
+def score(m: dict | None) -> float | None:
+    """Tracking score of a run: max over joints of the RMS of ``q_tilde_j`` after 2 s (deg)."""
+    if not m:
+        return None
+    vals = [v for k, v in m.items() if k.startswith('q_tilde_') and
+            k.endswith('_rms_deg_after')]
+    if not vals or any(v is None for v in vals) or m.get('diverged_at_s') is not None:
+        return None
+    return float(max(vals))
+
+
+def stable(r: dict) -> bool | None:
+    """Return whether the run of result ``r`` stayed stable (None if it failed to run)."""
+    if 'error' in r:
+        return None
+    return r['metrics'].get('diverged_at_s') is None
+
+
+def fmt(v, digits: int = 3) -> str:
+    """Format a cell: ``-`` for None, 3 significant digits for floats."""
+    if v is None:
+        return '-'
+    if isinstance(v, bool):
+        return 'yes' if v else 'no'
+    if isinstance(v, float):
+        return '-' if not math.isfinite(v) else f'{v:.{digits}g}'
+    return str(v)
+
+
+def md_table(header, rows) -> str:
+    """Return a Markdown table."""
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    lines += ['| ' + ' | '.join(fmt(c) if not isinstance(c, str) else c for c in row) + ' |'
+              for row in rows]
+    return '\n'.join(lines) + '\n'
+
+
+def runs_csv(results) -> str:
+    """Return the CSV text of every run: key, label, configuration, error, metrics."""
+    from .engine import config_from_dict
+
+    cfg_keys: list[str] = []
+    metric_keys: list[str] = []
+    for r in results:
+        cfg_keys += [k for k in r['config'] if k not in cfg_keys]
+        metric_keys += [k for k in r.get('metrics', {}) if k not in metric_keys]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(['key', 'label'] + cfg_keys + ['error'] + metric_keys)
+    seen = set()
+    for r in results:
+        if r['key'] in seen:
+            continue
+        seen.add(r['key'])
+        cfg = r['config']
+        row = [r['key'], config_from_dict(cfg).label()]
+        row += [_cell(cfg.get(k)) for k in cfg_keys]
+        row.append(r.get('error', ''))
+        row += [_cell(r.get('metrics', {}).get(k)) for k in metric_keys]
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def _cell(v):
+    if v is None:
+        return ''
+    if isinstance(v, dict):
+        return ';'.join(f'{k}={x}' for k, x in v.items())
+    if isinstance(v, float):
+        return repr(v)
+    return v
+
+
+def write(report: StudyReport, out, command: str) -> Path:
+    """Write figures, ``runs.csv`` and last ``report.md`` to ``out``; return report.md's path."""
+    import matplotlib
+    matplotlib.use('Agg')
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [f'# {report.title}', '', f'Command: `{command}`', '', report.intro.strip(), '']
+    for name, caption, fn in report.figures:
+        fn(out / name)
+    for heading, text in report.sections:
+        lines += [f'## {heading}', '', text.strip(), '']
+    if report.figures:
+        lines += ['## Figures', '']
+        for name, caption, _ in report.figures:
+            lines += [f'![{caption}]({name})', '', f'*{caption}*', '']
+    errors = [r for r in report.results if 'error' in r]
+    if errors:
+        from .engine import config_from_dict
+        lines += ['## Runs that failed to run', '']
+        lines += [f"- {config_from_dict(r['config']).label()}: {r['error']}" for r in errors]
+        lines.append('')
+    lines += [f'Every run: `runs.csv` ({len({r["key"] for r in report.results})} runs, one row '
+              'each: configuration and all metrics; `diverged_at_s` empty = stable).', '']
+    write_atomic(out / 'runs.csv', runs_csv(report.results))
+    return write_atomic(out / 'report.md', '\n'.join(lines))
