@@ -15,6 +15,7 @@ import argparse
 import importlib
 import math
 import shlex
+import signal
 import sys
 from pathlib import Path
 
@@ -138,6 +139,11 @@ def main(argv=None) -> int:
     module = importlib.import_module(f'{__package__}.{opts.kind}')
     budget = [opts.max_runs]
 
+    def terminated(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminated)
+
     def runner(cfgs):
         if budget[0] is not None and budget[0] <= 0:
             raise Incomplete(0, len({c.key() for c in cfgs}))
@@ -162,9 +168,11 @@ def main(argv=None) -> int:
         print(f'adaptive-control study: interrupted: {exc}', file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        print('adaptive-control study: interrupted (Ctrl-C); finished runs are cached, rerun '
-              'to resume', file=sys.stderr)
+        print('adaptive-control study: interrupted; finished runs are cached, rerun to resume',
+              file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f'wrote {path}')
     return 0
 

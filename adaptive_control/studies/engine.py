@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: Bumped whenever a change of code changes results: it is part of every key.
-ENGINE_VERSION = 1
+ENGINE_VERSION = 2
 #: Maximum number of samples of each downsampled series.
 SERIES_POINTS = 400
 #: Relative parameter error (||theta_hat - theta_new|| / ||theta_new||) counted as re-identified.
@@ -129,9 +129,15 @@ class RunConfig:
         return d
 
     def key(self) -> str:
-        """Return the hash key: SHA-256 of the canonical JSON of the fields and the version."""
-        doc = json.dumps({'engine': ENGINE_VERSION, **self.as_dict()}, sort_keys=True,
-                         separators=(',', ':'))
+        """Return the hash key: SHA-256 of the fields, the default parameters and the version.
+
+        The default parameters are those :func:`adaptive_control.simulate.load_setup` gives for
+        the robot (``config/paper.yaml`` or ``config/arm.yaml``), so an edited config file
+        changes every key; a change of code that changes results must bump
+        :data:`ENGINE_VERSION`.
+        """
+        doc = json.dumps({'engine': ENGINE_VERSION, 'defaults': defaults_digest(self.robot),
+                          **self.as_dict()}, sort_keys=True, separators=(',', ':'))
         return hashlib.sha256(doc.encode()).hexdigest()[:24]
 
     def label(self) -> str:
@@ -150,6 +156,19 @@ class RunConfig:
             parts.append(f'stribeck {self.stribeck:g}')
         parts += [f'{k}={v}' for k, v in self.gains]
         return ', '.join(parts)
+
+
+_DIGESTS: dict = {}
+
+
+def defaults_digest(robot: str) -> str:
+    """Return a hash of the default controller and plant parameters of ``robot``."""
+    if robot not in _DIGESTS:
+        from ..simulate import load_setup
+
+        doc = json.dumps(load_setup(None, robot), sort_keys=True, default=str)
+        _DIGESTS[robot] = hashlib.sha256(doc.encode()).hexdigest()[:16]
+    return _DIGESTS[robot]
 
 
 def config_from_dict(d: dict) -> RunConfig:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import signal
 import sys
 import time
 
@@ -191,9 +192,16 @@ def run_configs(configs, cache_dir, *, jobs: int | None = None, dask: str | None
     return [results[cfg.key()] for cfg in configs]
 
 
+def _worker_init() -> None:
+    """Leave Ctrl-C and SIGTERM to the parent, which stops the workers itself."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _run_local(todo, jobs, done) -> None:
     ctx = multiprocessing.get_context('fork' if sys.platform.startswith('linux') else 'spawn')
-    pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx)
+    pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx,
+                                  initializer=_worker_init)
     try:
         futures = [pool.submit(safe_execute, cfg) for cfg in todo]
         for fut in cf.as_completed(futures):
@@ -201,8 +209,12 @@ def _run_local(todo, jobs, done) -> None:
     except cf.process.BrokenProcessPool:
         raise StudyError('a worker process died; the finished runs are cached: rerun the same '
                          'command to resume') from None
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:           # Ctrl-C, SIGTERM: do not wait for the running runs
+        for proc in list(getattr(pool, '_processes', {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_dask(address, todo, done) -> None:
@@ -211,7 +223,8 @@ def _run_dask(address, todo, done) -> None:
     client = dask_client(address)
     try:
         futures = [client.submit(safe_execute, cfg, pure=False) for cfg in todo]
-        for fut in as_completed(futures):
-            done(fut.result())
+        with client.as_current():
+            for _, result in as_completed(futures, with_results=True):
+                done(result)
     finally:
         client.close()

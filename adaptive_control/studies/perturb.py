@@ -18,7 +18,8 @@ controller period ``k`` (held torque, as the plant itself):
   sigma_q^2)``, ``n_v ~ N(0, sigma_v^2)`` i.i.d. per sample and joint, from
   ``numpy.random.default_rng(seed)``; :attr:`true_q`, :attr:`true_q_dot` keep the true states
   so the metrics judge the arm, not the sensor;
-- **runaway guard**: after each period, a non-finite state or ``|q - q_d| >= q_tilde_bound``
+- **runaway guard**: every millisecond of simulated time (every period below 1 kHz), a
+  non-finite state or ``|q - q_d| >= q_tilde_bound``
   (default pi rad, the ``stable`` criterion of :mod:`adaptive_control.compare.metrics`) raises
   ``ValueError``, which the simulator records as divergence at that sample and stops the run.
 """
@@ -104,6 +105,7 @@ class StudyPlant:
         self.sigma_q_dot = float(sigma_q_dot)
         self.seed = int(seed)
         self.bound = float(q_tilde_bound)
+        self._guard_every = max(1, int(round(1e-3 / self.period)))
         self.reset(inner.q, inner.q_dot)
 
     @property
@@ -123,53 +125,63 @@ class StudyPlant:
         self.payload_done = self.payload is None
         self._queue = deque([np.zeros(self.n)] * self.delay)
         self._rng = np.random.default_rng(self.seed)
+        self._noisy = self.sigma_q > 0 or self.sigma_q_dot > 0
+        self._plain = not (self.delay or self.f_s.any())
+        self.tau_applied = np.zeros(self.n)
         self.true_q = [self.inner.q.copy()]
         self.true_q_dot = [self.inner.q_dot.copy()]
         self._measure()
 
     def _measure(self) -> None:
-        q, v = self.inner.q, self.inner.q_dot
-        if self.sigma_q > 0 or self.sigma_q_dot > 0:
-            q = q + self.sigma_q * self._rng.standard_normal(self.n)
-            v = v + self.sigma_q_dot * self._rng.standard_normal(self.n)
-        self.q, self.q_dot = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        if self._noisy:
+            self.true_q.append(self.inner.q.copy())
+            self.true_q_dot.append(self.inner.q_dot.copy())
+            self._q = self.inner.q + self.sigma_q * self._rng.standard_normal(self.n)
+            self._q_dot = self.inner.q_dot + self.sigma_q_dot * self._rng.standard_normal(self.n)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions as measured (true plus noise)."""
+        return self._q if self._noisy else self.inner.q
+
+    @property
+    def q_dot(self) -> np.ndarray:
+        """Joint velocities as measured (true plus noise)."""
+        return self._q_dot if self._noisy else self.inner.q_dot
 
     def step(self, tau, dt: float) -> np.ndarray:
         """Hold the (delayed, saturated) torque plus the friction for ``dt``; return it."""
         inner = self.inner
-        t_k = self.k * self.period
-        if not self.payload_done and t_k >= self.payload[0] - 1e-12:
+        if not self.payload_done and self.k * self.period >= self.payload[0] - 1e-12:
             inner.set_theta(self.payload[1])
             self.payload_done = True
-        tau = np.array(tau, dtype=float)
-        if self.delay:
-            self._queue.append(tau)
-            tau = self._queue.popleft()
-        tau_a = inner.apply(tau)
-        total = tau_a
-        if self.f_s.any():
-            v = inner.q_dot
-            total = tau_a - self.f_s * np.exp(-(v / STRIBECK_V_S) ** 2) * np.tanh(
-                v / STRIBECK_V_C)
-        if total is tau_a:
-            inner.step(tau_a, dt)
+        if self._plain:
+            tau_a = inner.step(tau, dt)
         else:
+            tau = np.array(tau, dtype=float)
+            if self.delay:
+                self._queue.append(tau)
+                tau = self._queue.popleft()
+            tau_a = inner.apply(tau)
+            total = tau_a
+            if self.f_s.any():
+                v = inner.q_dot
+                total = tau_a - self.f_s * np.exp(-(v / STRIBECK_V_S) ** 2) * np.tanh(
+                    v / STRIBECK_V_C)
             sat, inner.saturate = inner.saturate, False
             try:
                 inner.step(total, dt)
             finally:
                 inner.saturate = sat
-        inner.tau_applied = tau_a
+            inner.tau_applied = tau_a
         self.tau_applied = tau_a
         self.k += 1
-        q, v = inner.q, inner.q_dot
-        self.true_q.append(q.copy())
-        self.true_q_dot.append(v.copy())
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise ValueError('runaway: non-finite state')
-        q_d = self.traj.evaluate(self.k * self.period).q_d
-        if np.any(np.abs(q - q_d) >= self.bound):
-            raise ValueError('runaway: |q_tilde| >= bound')
+        if self.k % self._guard_every == 0:
+            q, v = inner.q, inner.q_dot
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                raise ValueError('runaway: non-finite state')
+            if np.any(np.abs(q - self.traj.evaluate(self.k * self.period).q_d) >= self.bound):
+                raise ValueError('runaway: |q_tilde| >= bound')
         self._measure()
         return tau_a
 
