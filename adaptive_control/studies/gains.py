@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .engine import RunConfig
-from .report import StudyReport, fmt, md_table, score, stable
+from .report import StudyReport, fmt, log_axes, md_table, score, stable
 
 B, C, A = 'yao_tomizuka', 'tomei', 'arteaga_tang'
 DEFAULT_DELTA = (0.001, 0.003, 0.01, 0.03, 0.1)
@@ -201,8 +201,7 @@ def _fig_curves(path, curves, target):
             ax.plot([p[0] for p in pts], [p[1] for p in pts], 'o-', label=law)
     if target:
         ax.axvline(target, ls='--', color='k', label='reference torque (Arteaga-Tang, paper)')
-    ax.set_xscale('log')
-    ax.set_yscale('log')
+    log_axes(ax, x=True)
     ax.set_xlabel('applied RMS torque, normalised by the limits (-)')
     ax.set_ylabel('RMS q_tilde after 2 s, worst joint (deg)')
     ax.set_title('Tracking vs torque over a K_p sweep (best robust gains for B and C)')

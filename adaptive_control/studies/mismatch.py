@@ -12,7 +12,7 @@ Cases (each law at ``rate`` with saturation, default gains; :mod:`.perturb`):
 from __future__ import annotations
 
 from .engine import RunConfig
-from .report import StudyReport, fmt, md_table, score, stable
+from .report import StudyReport, fmt, log_axes, md_table, score, stable
 
 CASES = ('nominal', 'delay', 'friction', 'mujoco')
 
@@ -64,16 +64,17 @@ def _fig(path, opts, res):
     laws = list(opts.laws)
     width = 0.8 / len(CASES)
     fig, ax = plt.subplots(figsize=(max(8, 1.6 * len(laws)), 5))
+    diverged = []
     for i, case in enumerate(CASES):
         x = np.arange(len(laws)) + (i - (len(CASES) - 1) / 2) * width
         vals = [score(res[(law, case)].get('metrics')) if stable(res[(law, case)]) else None
                 for law in laws]
         ax.bar(x, [v if v else np.nan for v in vals], width, label=case)
-        for xi, v in zip(x, vals):
-            if v is None:
-                ax.plot(xi, 1.0, 'kX', ms=9, transform=ax.get_xaxis_transform())
+        diverged += [xi for xi, v in zip(x, vals) if v is None]
     ax.set_xticks(range(len(laws)), laws)
-    ax.set_yscale('log')
+    log_axes(ax)
+    for xi in diverged:            # (after the scale: these are in axes coordinates)
+        ax.plot(xi, 0.97, 'kX', ms=9, transform=ax.get_xaxis_transform())
     ax.set_ylabel('RMS q_tilde after 2 s, worst joint (deg)')
     ax.set_title(f'Model mismatch at {opts.rate:g} Hz with saturation (X at top: diverged)')
     ax.legend(fontsize=8)

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .engine import RunConfig
-from .report import StudyReport, md_table, score, stable
+from .report import StudyReport, log_axes, md_table, score, stable
 
 DEFAULT_LEVELS = (0.0, 1e-5, 1e-4, 1e-3)
 
@@ -99,8 +99,7 @@ def _fig(path, opts, table):
                     lo.append(np.mean(vals) - min(vals))
                     hi.append(max(vals) - np.mean(vals))
             ax.errorbar(xx, m, yerr=[lo, hi], fmt='o-', capsize=3, label=law)
-        ax.set_xscale('log')
-        ax.set_yscale('log')
+        log_axes(ax, x=True)
         ax.set_xlabel(f'position noise sigma_q (rad); leftmost point: none ({x0:g})')
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, which='both')

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from .engine import REID_THETA_TOL, RunConfig
 from .perturb import payload_theta
-from .report import StudyReport, fmt, md_table, stable
+from .report import StudyReport, fmt, log_axes, md_table, stable
 
 
 def configs(opts) -> list[RunConfig]:
@@ -78,7 +78,7 @@ def _fig(path, opts, cfgs, results):
         axes[1].plot(t, np.nanmax(qt, axis=1), label=c.law)
     for ax in axes:
         ax.axvline(opts.payload_time, color='k', ls='--', lw=1)
-        ax.set_yscale('log')
+        log_axes(ax)
         ax.grid(alpha=0.3, which='both')
     axes[0].axhline(REID_THETA_TOL, color='0.5', ls=':', label=f'tolerance {fmt(REID_THETA_TOL)}')
     axes[0].set_ylabel('||theta_hat - theta|| / ||theta|| (-)')

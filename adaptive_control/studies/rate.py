@@ -13,7 +13,7 @@ is listed as such (non-monotonic).
 from __future__ import annotations
 
 from .engine import RunConfig
-from .report import StudyReport, fmt, md_table, score, stable
+from .report import StudyReport, fmt, log_axes, md_table, score, stable
 
 DEFAULT_RATES = (250.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0, 7500.0, 10000.0, 15000.0,
                  20000.0)
@@ -174,8 +174,7 @@ def _fig_metrics(path, laws, rates, get):
         axes[1, col].set_ylabel('||theta_tilde|| / ||theta|| at the end (-)')
         axes[1, col].set_xlabel('controller rate (Hz)')
         for ax in axes[:, col]:
-            ax.set_xscale('log')
-            ax.set_yscale('log')
+            log_axes(ax, x=True)
             ax.grid(alpha=0.3, which='both')
         axes[0, col].legend(fontsize=8)
     fig.suptitle('Tracking and parameter error vs sampling rate (stable runs)')

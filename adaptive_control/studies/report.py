@@ -126,3 +126,31 @@ def write(report: StudyReport, out, command: str) -> Path:
               'each: configuration and all metrics; `diverged_at_s` empty = stable).', '']
     write_atomic(out / 'runs.csv', runs_csv(report.results))
     return write_atomic(out / 'report.md', '\n'.join(lines))
+
+
+def log_axes(ax, x: bool = False, y: bool = True) -> None:
+    """Set log scales on ``ax`` where its data has positive values; else say there is none.
+
+    (A log axis over no positive value makes matplotlib fail at drawing time: a study of runs
+    too short for a metric, or whose runs all diverged, still gets its figure.)
+    """
+    import numpy as np
+
+    xs, ys = [], []
+    for line in ax.get_lines():
+        xs.append(np.asarray(line.get_xdata(), dtype=float).ravel())
+        ys.append(np.asarray(line.get_ydata(), dtype=float).ravel())
+    for patch in ax.patches:
+        ys.append(np.array([patch.get_height()], dtype=float))
+    empty = False
+    for flag, data, setter in ((x, xs, ax.set_xscale), (y, ys, ax.set_yscale)):
+        if not flag:
+            continue
+        v = np.concatenate(data) if data else np.zeros(0)
+        if np.any(np.isfinite(v) & (v > 0)):
+            setter('log')
+        else:
+            empty = True
+    if empty:
+        ax.text(0.5, 0.5, 'no data to show\n(no stable run long enough for this metric)',
+                ha='center', va='center', transform=ax.transAxes, color='0.4')
