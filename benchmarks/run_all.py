@@ -6,7 +6,8 @@ The modules, each run when its file exists in ``benchmarks/`` (a missing one is 
 - ``bench_laws``     -- per-step cost of each adaptive law (p50 / p99 / max us);
 - ``bench_core``     -- offline simulator and comparison speed (x real time);
 - ``bench_ros``      -- the 1 kHz real-time loop and lock-step, controller vs echo floor;
-- ``bench_recorder`` -- recorder throughput and bag size per simulated second.
+- ``bench_recorder`` -- recorder throughput and bag size per simulated second;
+- ``bench_study``    -- the rate study's wall time and the speed-up of 2 local workers.
 
 Each module's ``run(...)`` is called with the keyword arguments it accepts among ``steps``
 (laws), ``seconds``, ``long``, ``quick`` and ``verbose=False``; the machine's load average is
@@ -49,7 +50,7 @@ DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 
 #: (result key, module name) in the order they run
 MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('arm', 'bench_arm'),
-           ('ros', 'bench_ros'), ('recorder', 'bench_recorder'))
+           ('ros', 'bench_ros'), ('recorder', 'bench_recorder'), ('study', 'bench_study'))
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:

@@ -17,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'benchmarks'
 MODULES = {'laws': 'bench_laws', 'core': 'bench_core', 'arm': 'bench_arm', 'ros': 'bench_ros',
-           'recorder': 'bench_recorder'}
+           'recorder': 'bench_recorder', 'study': 'bench_study'}
 
 
 def _bench_ros():

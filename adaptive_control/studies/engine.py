@@ -40,8 +40,10 @@ import numpy as np
 ENGINE_VERSION = 2
 #: Maximum number of samples of each downsampled series.
 SERIES_POINTS = 400
-#: Relative parameter error (||theta_hat - theta_new|| / ||theta_new||) counted as re-identified.
+#: Relative parameter error (||theta_hat - theta_new|| / ||theta_new||) counted as re-identified
+#: (and a looser one, also reported).
 REID_THETA_TOL = 0.05
+REID_THETA_TOL_LOOSE = 0.2
 #: Tracking recovery: max |q_tilde_j| back within this factor of its level over [t_c - 1, t_c).
 REID_TRACK_FACTOR = 2.0
 
@@ -281,7 +283,8 @@ def reidentification(run, theta_t: np.ndarray, t_change: float) -> dict:
     """Re-identification after a payload step at ``t_change`` (module constants as tolerances).
 
     ``reid_theta_s``: time after the change until ``||theta_hat - theta_new|| / ||theta_new||``
-    is at most :data:`REID_THETA_TOL` and stays so to the end (``None``: never);
+    is at most :data:`REID_THETA_TOL` and stays so to the end (``None``: never),
+    ``reid_theta_loose_s`` the same for :data:`REID_THETA_TOL_LOOSE`;
     ``reid_track_s``: time after the change until every ``|q_tilde_j|`` is within
     :data:`REID_TRACK_FACTOR` times its maximum over ``[t_change - 1, t_change)`` (at least
     0.01 deg) and stays so; ``theta_rel_before`` (at the change, against the old theta) and
@@ -298,6 +301,7 @@ def reidentification(run, theta_t: np.ndarray, t_change: float) -> dict:
            'theta_rel_before': _at(rel, before, -1), 'theta_rel_end': _at(rel, after, -1)}
     with np.errstate(invalid='ignore'):
         out['reid_theta_s'] = _settle(t, rel <= REID_THETA_TOL, after, t_change)
+        out['reid_theta_loose_s'] = _settle(t, rel <= REID_THETA_TOL_LOOSE, after, t_change)
         ok = np.all(qt <= REID_TRACK_FACTOR * level, axis=1)
     out['reid_track_s'] = _settle(t, ok, after, t_change)
     return out

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .engine import RunConfig
-from .report import StudyReport, fmt, log_axes, md_table, score, stable
+from .report import StudyReport, doc_text, fmt, log_axes, md_table, score, stable
 
 B, C, A = 'yao_tomizuka', 'tomei', 'arteaga_tang'
 DEFAULT_DELTA = (0.001, 0.003, 0.01, 0.03, 0.1)
@@ -129,7 +129,7 @@ def study(opts, runner) -> StudyReport:
     ]
     intro = (f'Robot `{opts.robot}`, plant `{opts.plant}`, {opts.rate:g} Hz, saturation on, '
              f'{opts.duration:g} s per run. Tracking score = max over joints of the RMS of '
-             'q_tilde after 2 s (deg). ' + __doc__.split('\n\n', 1)[1].replace('\n', ' '))
+             'q_tilde after 2 s (deg). ' + '\n\n' + doc_text(__doc__))
     figures = [
         ('gains_sweep.png', 'Tracking score over the robust-gain grids of laws B and C '
                             '(grey X: diverged)',

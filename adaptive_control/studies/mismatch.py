@@ -12,7 +12,7 @@ Cases (each law at ``rate`` with saturation, default gains; :mod:`.perturb`):
 from __future__ import annotations
 
 from .engine import RunConfig
-from .report import StudyReport, fmt, log_axes, md_table, score, stable
+from .report import StudyReport, doc_text, fmt, log_axes, md_table, score, stable
 
 CASES = ('nominal', 'delay', 'friction', 'mujoco')
 
@@ -51,7 +51,7 @@ def study(opts, runner) -> StudyReport:
                                       'applied RMS torque / limit', 'time saturated (s)'],
                                      rows))]
     intro = (f'Robot `{opts.robot}`, {opts.rate:g} Hz, saturation on, {opts.duration:g} s per '
-             'run, default gains. ' + __doc__.split('\n\n', 1)[1].replace('\n', ' '))
+             'run, default gains. ' + '\n\n' + doc_text(__doc__))
     figures = [('mismatch.png', 'Tracking error per law and plant mismatch (X: diverged)',
                 lambda p: _fig(p, opts, res))]
     return StudyReport('Model-mismatch study', intro, results, sections, figures)

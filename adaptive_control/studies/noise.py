@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .engine import RunConfig
-from .report import StudyReport, log_axes, md_table, score, stable
+from .report import StudyReport, doc_text, log_axes, md_table, score, stable
 
 DEFAULT_LEVELS = (0.0, 1e-5, 1e-4, 1e-3)
 
@@ -66,7 +66,7 @@ def study(opts, runner) -> StudyReport:
                           + [h for _, h in _KEYS], rows))]
     intro = (f'Robot `{opts.robot}`, plant `{opts.plant}`, {opts.rate:g} Hz, saturation on, '
              f'{opts.duration:g} s per run, {opts.seeds} seeds per non-zero level. '
-             + __doc__.split('\n\n', 1)[1].replace('\n', ' '))
+             + '\n\n' + doc_text(__doc__))
     figures = [('noise.png', 'Tracking error, parameter error and torque against the noise '
                              'level (mean over seeds, bars: min to max)',
                 lambda p: _fig(p, opts, table))]

@@ -6,15 +6,19 @@ On the paper's two-link arm (closed form) the payload is a change of the true pa
 saturation, ``duration`` (default 15) s. Re-identification (:func:`~.engine.reidentification`):
 
 - parameters: time after the change until ``||theta_hat - theta_new|| / ||theta_new||`` is
-  at most 0.05 and stays so to the end of the run;
+  at most 0.2, and 0.05, and stays so to the end of the run;
 - tracking: time after the change until every ``|q_tilde_j|`` is back within twice its
-  maximum over the second before the change (at least 0.01 deg) and stays so.
+  maximum over the second before the change (at least 0.01 deg) and stays so (0: it never
+  left that band).
+
+Non-adaptive laws keep their parameters: ``pd_gravity`` the nominal ones, ``computed_torque``
+the true parameters *before* the change (the oracle does not see the payload).
 """
 from __future__ import annotations
 
-from .engine import REID_THETA_TOL, RunConfig
+from .engine import REID_THETA_TOL, REID_THETA_TOL_LOOSE, RunConfig
 from .perturb import payload_theta
-from .report import StudyReport, fmt, log_axes, md_table, stable
+from .report import StudyReport, doc_text, fmt, log_axes, md_table, stable
 
 
 def configs(opts) -> list[RunConfig]:
@@ -40,7 +44,8 @@ def study(opts, runner) -> StudyReport:
     for c, r in zip(cfgs, results):
         m = r.get('metrics', {})
         rows.append([c.law, 'stable' if stable(r) else 'diverged' if stable(r) is False
-                     else 'error', m.get('theta_rel_before'), m.get('reid_theta_s'),
+                     else 'error', m.get('theta_rel_before'), m.get('reid_theta_loose_s'),
+                     m.get('reid_theta_s'),
                      m.get('theta_rel_end'), m.get('reid_track_s')])
     from ..simulate import load_setup
     theta0 = load_setup(None, 'reyes_kelly')[1]['model.theta']
@@ -49,12 +54,13 @@ def study(opts, runner) -> StudyReport:
                        enumerate(zip(theta0, theta1)) if a != b)
     sections = [('Re-identification', md_table(
         ['law', 'result', 'rel. parameter error just before (old theta)',
-         f'time to within {REID_THETA_TOL:g} of theta_new (s)',
+         f'time to within {REID_THETA_TOL_LOOSE:g} of theta_new (s)',
+         f'time to within {REID_THETA_TOL:g} (s)',
          'rel. parameter error at the end (new theta)', 'tracking recovery time (s)'], rows)
         + '\n"-" in a time column: not reached (and kept) by the end of the run.')]
     intro = (f'Payload {opts.mass:g} kg at {opts.r:g} m on link 2 from t = '
              f'{opts.payload_time:g} s ({change}); {opts.rate:g} Hz, saturation on, '
-             f'{opts.duration:g} s per run. ' + __doc__.split('\n\n', 1)[1].replace('\n', ' '))
+             f'{opts.duration:g} s per run. ' + '\n\n' + doc_text(__doc__))
     figures = [('payload.png', 'Relative parameter error (against the true parameters of the '
                                'moment) and tracking error around the payload change',
                 lambda p: _fig(p, opts, cfgs, results))]

@@ -13,7 +13,7 @@ is listed as such (non-monotonic).
 from __future__ import annotations
 
 from .engine import RunConfig
-from .report import StudyReport, fmt, log_axes, md_table, score, stable
+from .report import StudyReport, doc_text, fmt, log_axes, md_table, score, stable
 
 DEFAULT_RATES = (250.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0, 7500.0, 10000.0, 15000.0,
                  20000.0)
@@ -50,7 +50,7 @@ def boundary(rows: dict) -> tuple[float | None, list[float]]:
 
 
 def study(opts, runner) -> StudyReport:
-    """Run the study (``runner(configs) -> results``) and build its report."""
+    """Run the study through ``runner`` (configs to results) and build its report."""
     cfgs = configs(opts)
     results = runner(cfgs)
     res = {c.key(): r for c, r in zip(cfgs, results)}
@@ -105,7 +105,8 @@ def study(opts, runner) -> StudyReport:
     intro = (f'Each law at {len(rates)} sampling rates ({rates[0]:g} Hz to {rates[-1]:g} Hz)'
              + (' and in continuous time' if opts.continuous else '')
              + f', without and with saturation at the effort limits; robot `{opts.robot}`, '
-             f'plant `{opts.plant}`, {opts.duration:g} s per run, default gains.')
+             f'plant `{opts.plant}`, {opts.duration:g} s per run, default gains.\n\n'
+             + doc_text(__doc__))
     figures = [
         ('stability.png', 'Stability per law and sampling rate (green: stable; red: diverged, '
                           'labelled with the time of divergence)',

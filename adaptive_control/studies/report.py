@@ -27,6 +27,15 @@ class StudyReport:
     figures: list = field(default_factory=list)       # (file name, caption, fn(path))
 
 
+def doc_text(doc: str) -> str:
+    """Return a module docstring after its first paragraph as Markdown (roles, double quotes)."""
+    import re
+
+    text = doc.split('\n\n', 1)[1] if '\n\n' in doc else doc
+    text = re.sub(r':\w+:`~?\.*([^`]+)`', r'`\1`', text)
+    return text.replace('``', '`').strip()
+
+
 def score(m: dict | None) -> float | None:
     """Tracking score of a run: max over joints of the RMS of ``q_tilde_j`` after 2 s (deg)."""
     if not m:
@@ -39,7 +48,7 @@ def score(m: dict | None) -> float | None:
 
 
 def stable(r: dict) -> bool | None:
-    """Return whether the run of result ``r`` stayed stable (None if it failed to run)."""
+    """Tell whether the run of result ``r`` stayed stable; None if it failed to run."""
     if 'error' in r:
         return None
     return r['metrics'].get('diverged_at_s') is None
