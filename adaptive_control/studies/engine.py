@@ -242,7 +242,11 @@ def execute(cfg: RunConfig) -> dict:
         lost = ~np.isfinite(run.q)
         q[lost], v[lost] = np.nan, np.nan
         run.q, run.q_dot = q, v
-    m = metrics_mod.compute(run, **metrics_mod.compute_kwargs_from_params(params))
+    # (config/arm.yaml gives gamma0 as one number for every parameter; the metrics' helper
+    # wants lists)
+    gains = {k: np.atleast_1d(params[k]).tolist() for k in ('gamma0', 'arteaga_tang.gamma_d')
+             if k in params}
+    m = metrics_mod.compute(run, **metrics_mod.compute_kwargs_from_params({**params, **gains}))
     m.update(torque_metrics(run))
     m['diverged_at_s'] = m['unstable_at_s']
     theta_t = np.broadcast_to(theta0, run.theta_hat.shape).copy()

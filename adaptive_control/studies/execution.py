@@ -22,6 +22,9 @@ import os
 import signal
 import sys
 import time
+import warnings
+
+import numpy as np
 
 from .cache import Cache
 from .engine import RunConfig, execute
@@ -43,9 +46,15 @@ class Incomplete(Exception):
 
 
 def safe_execute(cfg: RunConfig) -> dict:
-    """Return :func:`~.engine.execute` of ``cfg``, or a result holding the error it raised."""
+    """Return :func:`~.engine.execute` of ``cfg``, or a result holding the error it raised.
+
+    Floating-point warnings are silenced: a diverging run overflows by design, and its
+    divergence is in its metrics.
+    """
     try:
-        return execute(cfg)
+        with warnings.catch_warnings(), np.errstate(all='ignore'):
+            warnings.simplefilter('ignore', RuntimeWarning)   # overflow in a diverging run
+            return execute(cfg)
     except Exception as exc:       # a run's failure is a result of the study, not a crash
         return {'key': cfg.key(), 'config': cfg.as_dict(),
                 'error': f'{type(exc).__name__}: {exc}'}
