@@ -91,16 +91,19 @@ def study(opts, runner) -> StudyReport:
                 detail.append([law, 'yes' if sat else 'no',
                                'continuous' if rate is None else f'{rate:g}', _status(r),
                                score(m), m.get('theta_tilde_rel_final'),
-                               m.get('tau_applied_rms_norm'), m.get('tau_peak_norm')])
+                               m.get('tau_applied_rms_norm'), m.get('tau_peak_norm'),
+                               m.get('tau_sat_time_s')])
     sections = [
         ('Stability boundary per law', md_table(header, bound_rows)
          + '\nA law is "stable" at a rate when q, q_dot, tau and theta_hat stay finite and '
            '|q_tilde_j| < pi rad for the whole run (runs stop at the first failure; '
-           '"diverged at t" gives that time).'),
+           '"diverged at t" gives that time). With saturation "stable" only means bounded: '
+           'the table below gives the time each law spends with a commanded torque at or '
+           'beyond a limit (chattering between the limits counts as stable).'),
         ('Every run', md_table(['law', 'saturation', 'rate (Hz)', 'result',
                                 'tracking RMS after 2 s, max joint (deg)',
                                 'rel. parameter error at the end', 'applied RMS torque / limit',
-                                'commanded peak / limit'], detail)),
+                                'commanded peak / limit', 'time saturated (s)'], detail)),
     ]
     intro = (f'Each law at {len(rates)} sampling rates ({rates[0]:g} Hz to {rates[-1]:g} Hz)'
              + (' and in continuous time' if opts.continuous else '')
