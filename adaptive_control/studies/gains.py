@@ -10,9 +10,13 @@ defaults) runs with its ``K_p`` scaled by each factor of ``--kp-scales``. The to
 its normalised applied RMS torque ``sqrt(mean_j (rms(tau_applied_j) / tau_max_j)^2)``; the
 peak is the same for every law by construction (the actuators saturate at the limits; the
 table gives each run's time in saturation). The reference torque is Arteaga-Tang's at scale 1
-(the paper's gains). Each law's tracking score at the reference torque is interpolated (in
-log-log) between the two stable runs of its K_p sweep whose torques bracket it; a law whose
-sweep does not reach the reference torque gets its nearest run instead, marked as such.
+(the paper's gains). A law is compared at the same torque through its best stable run whose
+torque is within 5 % of the reference; a law none of whose runs comes within 5 % is reported
+as not comparable at that torque, with its nearest run. (On the paper's arm the RMS torque is
+set by the task, gravity and inertia along the trajectory: every law that tracks without
+chattering uses the reference torque within a few per cent at any K_p scale, so the K_p
+sweep shows what feedback gain buys at that torque; a law that chatters between the limits
+uses several times more and cannot be brought to it by K_p.)
 """
 from __future__ import annotations
 
@@ -29,6 +33,8 @@ DEFAULT_EPS = (10.0, 30.0, 100.0, 250.0, 1000.0, 3000.0, 10000.0)
 DEFAULT_K_S = (1.0, 3.0, 5.0, 10.0, 15.0, 30.0)
 DEFAULT_K_Y = (0.001, 0.01, 0.03, 0.1, 0.3, 1.0, 15.0)
 DEFAULT_KP_SCALES = (0.5, 1.0, 2.0, 4.0)
+#: Relative tolerance on the normalised applied RMS torque for "the same torque".
+TORQUE_TOL = 0.05
 
 
 def _cfg(opts, law, **gains):
@@ -55,17 +61,22 @@ def best(cfgs, results, law):
     return c, r
 
 
-def at_torque(points, target):
-    """Score at torque ``target`` from ``[(torque, score), ...]``: ``(value, how)``."""
-    pts = sorted(p for p in points if p[0] and p[1])
+def at_torque(points, target, tol: float = TORQUE_TOL):
+    """Best score among ``[(torque, score, k_p_scale), ...]`` within ``tol`` of ``target``.
+
+    Returns ``(score, k_p_scale, how)``; ``score`` is None when no stable run's torque is within
+    the tolerance (then ``how`` names the nearest torque).
+    """
+    pts = [p for p in points if p[0] and p[1]]
     if not pts:
-        return None, 'no stable run'
-    for (x0, y0), (x1, y1) in zip(pts, pts[1:]):
-        if x0 <= target <= x1 and x1 > x0:
-            f = (math.log(target) - math.log(x0)) / (math.log(x1) - math.log(x0))
-            return math.exp(math.log(y0) + f * (math.log(y1) - math.log(y0))), 'interpolated'
-    near = min(pts, key=lambda p: abs(math.log(p[0] / target)))
-    return near[1], f'nearest run (torque {near[0]:.3g})'
+        return None, None, 'no stable run'
+    near = [p for p in pts if abs(p[0] / target - 1.0) <= tol]
+    if near:
+        best_pt = min(near, key=lambda p: p[1])
+        return best_pt[1], best_pt[2], f'{len(near)} of {len(pts)} runs within the tolerance'
+    closest = min(pts, key=lambda p: abs(math.log(p[0] / target)))
+    return None, None, (f'no run within the tolerance: torque {closest[0]:.3g} at best '
+                        f'(K_p scale {closest[2]:g}, score {closest[1]:.3g} deg)')
 
 
 def study(opts, runner) -> StudyReport:
@@ -107,12 +118,12 @@ def study(opts, runner) -> StudyReport:
                             m.get('tau_peak_norm'), m.get('tau_sat_time_s'),
                             m.get('theta_tilde_rel_final')])
             if stable(r):
-                pts.append((m.get('tau_applied_rms_norm'), score(m)))
+                pts.append((m.get('tau_applied_rms_norm'), score(m), dict(c.gains)['K_p_scale']))
         curves[law] = pts
     summary = []
     for law in opts.laws:
-        v, how = at_torque(curves[law], target) if target else (None, 'no reference')
-        summary.append([law, v, how])
+        v, k, how = at_torque(curves[law], target) if target else (None, None, 'no reference')
+        summary.append([law, v, k, how])
     sections = [
         ('Stage 1: best robust gains at '
          f'{opts.rate:g} Hz with saturation',
@@ -121,7 +132,8 @@ def study(opts, runner) -> StudyReport:
         ('Stage 2: all laws at the same torque',
          f'Reference torque: Arteaga-Tang at the paper\'s gains, normalised applied RMS torque '
          f'{fmt(target)}. Peak torque: the effort limits for every law (saturation).\n\n'
-         + md_table(['law', 'tracking score at the reference torque (deg)', 'how'], summary)
+         + md_table(['law', f'best tracking score within {TORQUE_TOL:.0%} of the reference '
+                           'torque (deg)', 'K_p scale', 'runs'], summary)
          + '\n' + md_table(['law', 'K_p scale', 'result', 'tracking score (deg)',
                             'applied RMS / limit', 'applied peak / limit',
                             'commanded peak / limit', 'time saturated (s)',
