@@ -132,8 +132,8 @@ def study(opts, runner) -> StudyReport:
         ('Stage 2: all laws at the same torque',
          f'Reference torque: Arteaga-Tang at the paper\'s gains, normalised applied RMS torque '
          f'{fmt(target)}. Peak torque: the effort limits for every law (saturation).\n\n'
-         + md_table(['law', f'best tracking score within {TORQUE_TOL:.0%} of the reference '
-                           'torque (deg)', 'K_p scale', 'runs'], summary)
+         + md_table(['law', f'best tracking score within {TORQUE_TOL:.0%} of the '
+                    'reference torque (deg)', 'K_p scale', 'runs'], summary)
          + '\n' + md_table(['law', 'K_p scale', 'result', 'tracking score (deg)',
                             'applied RMS / limit', 'applied peak / limit',
                             'commanded peak / limit', 'time saturated (s)',
