@@ -129,3 +129,30 @@ def test_stale_report_is_removed(tmp_path):
     assert main(['rate', '--out', str(out), '--rates', '1000', '--no-continuous',
                  '--laws', 'pd_gravity', '--max-runs', '0'] + FAST) == 3
     assert not (out / 'report.md').exists()
+
+
+def test_sigterm_mid_study_then_resume(tmp_path):
+    """A study killed mid-way (SIGTERM) exits 130 promptly with no report; a rerun resumes."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / 'k'
+    cmd = [sys.executable, '-m', 'adaptive_control.studies.command', 'rate', '--out', str(out),
+           '--rates', '500,1000,1500,2000,2500,3000', '--no-continuous', '--laws', 'pd_gravity',
+           '--duration', '1', '--jobs', '2']
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list((out / 'cache').rglob('*.json')) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert 'rerun to resume' in err
+    assert not (out / 'report.md').exists()
+    done = len(list((out / 'cache').rglob('*.json')))
+    assert 1 <= done < 12
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f'({done} cached)' in rerun.stderr
+    assert (out / 'report.md').exists()
