@@ -11,6 +11,7 @@ The modules, each run when its file exists in ``benchmarks/`` (a missing one is 
   (skipped, with the reason, where namespaces cannot be made).
 - ``bench_foxglove`` -- the Foxglove bridge beside the loop: latency with and without a
   client, lost control messages, bridge CPU, forwarded rates.
+- ``bench_study``    -- the rate study's wall time and the speed-up of 2 local workers.
 
 Each module's ``run(...)`` is called with the keyword arguments it accepts among ``steps``
 (laws), ``seconds``, ``long``, ``quick`` and ``verbose=False``; the machine's load average is
@@ -54,7 +55,8 @@ DEFAULT_JSON = HERE.parent / 'out' / 'bench' / 'results.json'
 #: (result key, module name) in the order they run
 MODULES = (('laws', 'bench_laws'), ('core', 'bench_core'), ('arm', 'bench_arm'),
            ('ros', 'bench_ros'), ('ros_arm', 'bench_ros_arm'), ('recorder', 'bench_recorder'),
-           ('multihost', 'bench_multihost'), ('foxglove', 'bench_foxglove'))
+           ('multihost', 'bench_multihost'), ('foxglove', 'bench_foxglove'),
+           ('study', 'bench_study'))
 
 
 def _kwargs(fn, key: str, args, logs: Path | None = None) -> dict:
