@@ -92,3 +92,22 @@ class FilteredRegressor:
         lf = self.lambda_f
         return (lf * (Y_1 - w_1), lf * (Y_2 - w_2),
                 lf * (np.asarray(tau_applied, dtype=float) - tau_f), lf * (Y_1 - w_1) + w_2)
+
+
+class FilteredOutputs:
+    """Mixin of a law that filters with a :class:`FilteredRegressor` held as ``self.filt``.
+
+    Gives the filtered regressor and torque of the last sample, as copies.
+    """
+
+    filt: FilteredRegressor
+
+    @property
+    def Y_f(self) -> np.ndarray:
+        """Filtered regressor at the last sample (a copy)."""
+        return self.filt.Y_f.copy()
+
+    @property
+    def tau_f(self) -> np.ndarray:
+        """Filtered applied torque at the last sample (a copy)."""
+        return self.filt.tau_f.copy()

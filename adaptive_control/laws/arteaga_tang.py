@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgError, lapack
 
-from ..filters import FilteredRegressor
+from ..filters import FilteredOutputs, FilteredRegressor
 from ..model import hold_weights
 from ..params import as_scalar, require
 from ..trajectory import Reference
@@ -337,7 +337,7 @@ def _evr_work(p: int) -> tuple[int, int]:
     return _EVR_WORK[p]
 
 
-class ArteagaTang(AdaptiveLaw):
+class ArteagaTang(FilteredOutputs, AdaptiveLaw):
     """Arteaga-Tang adaptive law, eq. (3), (6)-(12); discretisation in the module docstring.
 
     Signals: ``s_1 .. s_n``; ``rho`` (9); ``lambda_min_P``; ``eps_norm = ||eps||``;
@@ -400,16 +400,6 @@ class ArteagaTang(AdaptiveLaw):
     def h(self) -> np.ndarray:
         """``h = Z theta_hat - r`` (= ``Z theta_tilde``)."""
         return self.Z @ self._theta_hat - self._r
-
-    @property
-    def Y_f(self) -> np.ndarray:
-        """Filtered regressor at the last sample (a copy)."""
-        return self.filt.Y_f.copy()
-
-    @property
-    def tau_f(self) -> np.ndarray:
-        """Filtered applied torque at the last sample (a copy)."""
-        return self.filt.tau_f.copy()
 
     # --- discrete time -------------------------------------------------------------------
     def _reset_states(self, q, q_dot) -> None:

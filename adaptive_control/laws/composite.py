@@ -57,14 +57,14 @@ from typing import Callable
 import numpy as np
 from numpy.linalg import LinAlgError
 
-from ..filters import FilteredRegressor
+from ..filters import FilteredOutputs, FilteredRegressor
 from ..params import as_scalar, require
 from ..trajectory import Reference
 from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
 from .slotine_li import box_rate, clip_box, n_at_bound
 
 
-class Composite(AdaptiveLaw):
+class Composite(FilteredOutputs, AdaptiveLaw):
     """Constant-gain composite adaptive law with box projection (module docstring).
 
     Signals: ``s_1 .. s_n``; ``eps_1 .. eps_n`` (prediction error); ``eps_norm``;
@@ -123,16 +123,6 @@ class Composite(AdaptiveLaw):
         self._gamma_inv = 1.0 / common.gamma0
 
     # --- state -----------------------------------------------------------------------------
-    @property
-    def Y_f(self) -> np.ndarray:
-        """Filtered regressor at the last sample (a copy)."""
-        return self.filt.Y_f.copy()
-
-    @property
-    def tau_f(self) -> np.ndarray:
-        """Filtered applied torque at the last sample (a copy)."""
-        return self.filt.tau_f.copy()
-
     def _reset_states(self, q: np.ndarray, q_dot: np.ndarray) -> None:
         self.filt.reset(q, q_dot)
         clip_box(self._theta_hat, self.common.m, self.common.M)
