@@ -82,7 +82,7 @@ def test_docs_are_generated_from_the_schemas():
 
     Regenerate it with ``python -m adaptive_control.nodes.schema > docs/parameters.md``.
     """
-    text = markdown(all_schemas())
+    text = markdown(all_schemas(viewer=True))
     assert DOCS.read_text() == text
     assert '| `arteaga_tang.rho1` | double | 2.5 (paper.yaml) |  | in [2, 1e+09]; > 2 |' in text
     assert '| `safe_torque` | double array | zero, one per joint | N m | one per joint |' in text

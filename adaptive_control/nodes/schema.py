@@ -439,11 +439,17 @@ def markdown(schemas: Sequence[Schema]) -> str:
     return '\n'.join(lines)
 
 
-def all_schemas() -> list[Schema]:
-    """Return the schemas of the shipped nodes (plant, controller)."""
+def all_schemas(viewer: bool = False) -> list[Schema]:
+    """Return the schemas of the simulated loop's nodes (plant, controller).
+
+    ``viewer``: the Foxglove bridge's too (it needs the ``foxglove`` package to import).
+    """
     from .controller_params import SCHEMA as CONTROLLER
     from .plant_params import SCHEMA as PLANT
-    return [PLANT, CONTROLLER]
+    if not viewer:
+        return [PLANT, CONTROLLER]
+    from .foxglove_bridge import SCHEMA as BRIDGE
+    return [PLANT, CONTROLLER, BRIDGE]
 
 
 # --- the shared section (/**) -----------------------------------------------------------------
@@ -476,7 +482,7 @@ def main() -> None:
     """Print the parameter reference (``docs/parameters.md``)."""
     # the package's module, not ``__main__`` (whose FROM_FILE would be another object)
     from adaptive_control.nodes import schema
-    print(schema.markdown(schema.all_schemas()), end='')
+    print(schema.markdown(schema.all_schemas(viewer=True)), end='')
 
 
 if __name__ == '__main__':
