@@ -40,7 +40,7 @@
   <exec_depend>python3-mujoco-pip</exec_depend>
   <!-- optional: compiles the 1 kHz kernels (same results without it, slower) -->
   <exec_depend>python3-numba</exec_depend>
-  <!-- adaptive-control study --dask: studies on a dask.distributed cluster -->
+  <!-- the studies on a dask.distributed cluster (adaptive-control study, option dask) -->
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <!-- llvmlite (imported with numba in adaptive_control/jit.py): no rosdep key; a

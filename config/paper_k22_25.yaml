@@ -72,3 +72,9 @@ adaptive_controller:
       k_s: 15.0
       k_y: 15.0
       eps: 0.01
+    # Baselines (issue 13): as in paper.yaml.
+    composite:
+      lambda_f: 1.0
+      R: 1.0
+    pd_gravity:
+      theta_scale: 1.0

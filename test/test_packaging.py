@@ -164,6 +164,7 @@ PROVIDERS = {
     'psutil': 'python3-psutil', 'pytest': 'python3-pytest',
     'flake8': 'python3-flake8', 'pydocstyle': 'pydocstyle',
     'foxglove': 'pip:foxglove-sdk', 'websockets': 'python3-websockets',
+    'dask': 'python3-dask', 'distributed': 'python3-distributed',
 }
 #: rosdep keys that rosdep installs with pip (rosdistro's rosdep/python.yaml) -> pip name
 PIP_KEYS = {'mcap-ros2-support': 'mcap-ros2-support', 'python3-mujoco-pip': 'mujoco'}
