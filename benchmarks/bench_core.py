@@ -127,9 +127,11 @@ class NullLaw:
     name = 'null'
     signal_names = ('zero',)
 
-    def __init__(self, n: int = 2, p: int = 9):
-        self.n, self.p = n, p
-        self._theta_hat = np.zeros(p)
+    def __init__(self, model=None):
+        from adaptive_control.robots.reyes_kelly import ReyesKelly
+        self.model = ReyesKelly() if model is None else model   # the run's names and theta
+        self.n, self.p = self.model.n, self.model.p
+        self._theta_hat = np.zeros(self.p)
         self._signals = np.zeros(1)
 
     def reset(self, q, q_dot, theta_hat=None):

@@ -845,7 +845,9 @@ def realtime_phase(target: str, seconds: float, warmup: float, domain: int, log_
             tau_max = (150.0, 15.0)
             try:
                 from adaptive_control.params import load_params
-                tau_max = tuple(float(v) for v in load_params(pfile, 'sim_plant')['tau_max'])
+                # the probe reads the first two entries of each torque and effort
+                tau_max = tuple(float(v) for v in
+                                load_params(pfile, 'sim_plant')['tau_max'])[:2]
             except Exception:
                 pass
             stats = analyze_realtime(data, period_ns, int(warmup * 1e9), int(duration * 1e9),

@@ -38,9 +38,11 @@ def main(argv=None) -> int:
     ap.add_argument('--robot', default='panda')
     ap.add_argument('--engine', default='mujoco')
     ap.add_argument('--quick', action='store_true')
+    ap.add_argument('--phases', default=','.join(bench_ros.PHASES))
     args = ap.parse_args(argv)
     run(args.seconds, robot=args.robot, engine=args.engine, quick=args.quick,
-        lockstep_steps=args.lockstep_steps)
+        lockstep_steps=args.lockstep_steps,
+        phases=[p.strip() for p in args.phases.split(',') if p.strip()])
     return 0
 
 
