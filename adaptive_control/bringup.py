@@ -56,7 +56,7 @@ import yaml
 from .laws import LAW_NAMES
 from .params import config_dir, load_params
 from .plants import PLANT_KINDS
-from .robots import ROBOT_NAMES
+from .robot_params import robot_arguments
 
 DEFAULT_DOMAIN_ID = 42
 #: SROS2 enclave of each node (and of this command's own progress node) with ``--keystore``
@@ -274,15 +274,6 @@ def _override_args(node: str, values: dict, prefix: str = '') -> list[str]:
     return out
 
 
-def robot_overrides(robot: str | None) -> dict:
-    """Return the parameters naming ``robot`` (a shipped name or a URDF path) for both nodes."""
-    if robot is None:
-        return {}
-    if robot in ROBOT_NAMES:
-        return {'robot': robot}
-    return {'urdf': str(Path(robot).resolve())}
-
-
 def missing_enclaves(keystore: str, names) -> list[str]:
     """Enclaves of ``names`` (keys of :data:`ENCLAVES`) that ``keystore`` lacks."""
     root = Path(keystore) / 'enclaves'
@@ -310,10 +301,10 @@ def _check(args) -> str | None:
             except ValueError as exc:
                 if 'no parameters for node' not in str(exc):
                     return str(exc)
-    if args.robot is not None and args.robot not in ROBOT_NAMES and \
-            not Path(args.robot).is_file():
-        return (f'--robot {args.robot}: neither a shipped robot ({", ".join(ROBOT_NAMES)}) '
-                'nor a URDF file')
+    try:
+        robot_arguments(args.robot)
+    except ValueError as exc:
+        return f'--robot: {exc}'
     if args.record and Path(args.record).exists() and not args.overwrite:
         return f'{args.record} exists (use --overwrite to replace it)'
     if args.keystore and args.composed:
@@ -427,10 +418,10 @@ def main(argv=None) -> int:
     # per node: the plant's mode and duration; the controller's watchdog must know the mode
     # (in lock-step it sends no torque unasked)
     plant_over = {'mode': args.mode, 'duration': float(args.duration),
-                  'min_subscribers': 2 if args.record else 1, **robot_overrides(args.robot),
+                  'min_subscribers': 2 if args.record else 1, **robot_arguments(args.robot),
                   **({'engine': args.plant} if args.plant else {})}
     ctrl_over = {'watchdog': {'mode': args.mode}, **({'law': args.law} if args.law else {}),
-                 **robot_overrides(args.robot)}
+                 **robot_arguments(args.robot)}
     plant_cmd = executable('sim_plant') + ['--ros-args', *enclave('sim_plant'), *params,
                                            *_override_args('sim_plant', plant_over)]
     ctrl_cmd = executable('controller') + ['--ros-args', *enclave('controller'), *params,

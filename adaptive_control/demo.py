@@ -93,12 +93,10 @@ def main(argv=None) -> int:
 
 def _continuous_reference(args, out: Path) -> int:
     """Continuous-time runs of every law, saved as ``run.npz``, and their comparison."""
-    from . import bringup
     from .compare import report
-    from .robot_params import load_model
+    from .robot_params import load_model, node_params, robot_arguments
     from .simulate import simulate
-    from .robot_params import node_params
-    robot = bringup.robot_overrides(args.robot)
+    robot = robot_arguments(args.robot)
     p_ctrl = node_params(robot, 'adaptive_controller', args.params)
     p_plant = node_params(robot, 'sim_plant', args.params)
     saturate = bool(p_plant.get('saturate', True))

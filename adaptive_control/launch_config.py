@@ -202,17 +202,11 @@ def _discovery(value: Any) -> dict:
 
 def _robot(value: Any) -> dict:
     """Return the parameters naming the robot ``value`` (a shipped name or a URDF path)."""
-    from .robots import ROBOT_NAMES
-    text = '' if value is None else str(value).strip()
-    if not text:
-        return {}
-    if text in ROBOT_NAMES:
-        return {'robot': text}
-    path = Path(os.path.expanduser(text))
-    if not path.is_file():
-        raise ValueError(f"launch argument 'robot': neither a shipped robot "
-                         f"({', '.join(ROBOT_NAMES)}) nor a URDF file: {value}")
-    return {'urdf': str(path.resolve())}
+    from .robot_params import robot_arguments
+    try:
+        return robot_arguments(value)
+    except ValueError as exc:
+        raise ValueError(f"launch argument 'robot': {exc}") from None
 
 
 def _plant(value: Any) -> dict:

@@ -60,6 +60,32 @@ class RobotSource:
         return f'{self.kind} {self.value!r}'
 
 
+def robot_arguments(robot: str | None) -> dict:
+    """Return the source parameter naming ``robot`` on a command line or launch argument.
+
+    ``{'robot': name}`` for a shipped robot (:data:`adaptive_control.robots.ROBOT_NAMES`),
+    ``{'urdf': absolute path}`` for a URDF file (``~`` expanded), ``{}`` for None or empty.
+
+    Raises
+    ------
+    ValueError
+        Neither a shipped robot nor a file (the message lists the shipped robots).
+    """
+    from pathlib import Path
+
+    from .robots import ROBOT_NAMES
+    text = '' if robot is None else str(robot).strip()
+    if not text:
+        return {}
+    if text in ROBOT_NAMES:
+        return {'robot': text}
+    path = Path(text).expanduser()
+    if not path.is_file():
+        raise ValueError(f"neither a shipped robot ({', '.join(ROBOT_NAMES)}) nor a URDF "
+                         f'file: {robot}')
+    return {'urdf': str(path.resolve())}
+
+
 def torque_labels(joint_names) -> list[str]:
     """``dim[0]`` labels of a torque message: ``tau_<joint>`` for each joint, in order."""
     return [f'tau_{j}' for j in joint_names]
@@ -285,9 +311,8 @@ def main(argv=None) -> int:
                     help='a shipped robot name or a URDF path (default: reyes_kelly)')
     ap.add_argument('--out', help='write to this file instead of stdout')
     args = ap.parse_args(argv)
-    key = 'urdf' if args.robot.endswith(('.urdf', '.xml')) else 'robot'
     try:
-        text = params_file_text({key: args.robot})
+        text = params_file_text(robot_arguments(args.robot))
     except ValueError as exc:
         print(f'adaptive-control params: {exc}', file=sys.stderr)
         return 2

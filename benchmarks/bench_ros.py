@@ -138,16 +138,15 @@ def share_dir() -> Path:
 PARAMS_FILE: str | None = None
 
 
-def robot_params_file(robot: str, engine: str | None, directory: Path) -> str:
+def robot_params_file(robot: str | None, engine: str | None, directory: Path) -> str:
     """Write the complete params file of ``robot`` (and ``engine``) into ``directory``."""
     import yaml
 
-    from adaptive_control.robot_params import params_file_text
-    key = 'urdf' if robot.endswith(('.urdf', '.xml')) else 'robot'
-    doc = yaml.safe_load(params_file_text({key: robot}))
+    from adaptive_control.robot_params import params_file_text, robot_arguments
+    doc = yaml.safe_load(params_file_text(robot_arguments(robot)))
     if engine:
         doc['sim_plant']['ros__parameters']['engine'] = engine
-    path = Path(directory) / f'{Path(robot).stem}_params.yaml'
+    path = Path(directory) / f"{Path(robot).stem if robot else 'reyes_kelly'}_params.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return str(path)
 

@@ -109,11 +109,30 @@ def test_node_names_are_the_executables_and_params_files():
     ({'discovery': 'server:10.0.0.1'}, "'discovery': discovery 'server:10.0.0.1'"),
     ({'discovery': 'server:10.0.0.1:99999'}, 'server:ADDR:PORT'),
     ({'discovery': 'subnet:10.0.0.1:1'}, "'discovery'"),
+    ({'robot': 'nothing'}, "'robot': neither a shipped robot (reyes_kelly, panda)"),
+    ({'plant': 'bullet'}, "'plant': unknown engine 'bullet'"),
 ])
 def test_bad_launch_argument_is_named(kwargs, needle):
     with pytest.raises(ValueError, match='launch argument') as info:
         lc.bringup_processes(**kwargs)
     assert needle in str(info.value)
+
+
+@pytest.mark.parametrize('composed', [False, True])
+def test_robot_and_plant_reach_the_nodes_that_take_them(composed, tmp_path):
+    """A shipped name goes as ``robot``, a file as ``urdf`` (absolute) to both nodes; ``plant``
+    is the plant's ``engine`` only."""
+    urdf = tmp_path / 'arm.urdf'
+    urdf.write_text('<robot name="arm"/>')
+    for robot, expected in (('panda', {'robot': 'panda'}), (str(urdf), {'urdf': str(urdf)})):
+        procs = lc.bringup_processes(robot=robot, plant='mujoco', composed=composed)
+        over = {node: values for p in procs for node, values in p.overrides.items()}
+        for node in (lc.CONTROLLER, lc.PLANT):
+            assert {k: over[node][k] for k in expected} == expected, node
+        assert over[lc.PLANT]['engine'] == 'mujoco' and 'engine' not in over[lc.CONTROLLER]
+    procs = lc.bringup_processes(composed=composed)
+    assert not any({'robot', 'urdf', 'engine'} & set(v) for p in procs
+                   for v in p.overrides.values())
 
 
 @pytest.mark.parametrize('discovery, expected', [

@@ -151,3 +151,14 @@ def test_urdf_payload_adds_the_mass_on_every_engine(engine):
     assert not np.allclose(heavier.q, plant.q, atol=1e-9)
     with pytest.raises(ValueError, match="no link 'nope'"):
         payload_change(engine, model, 1.0, 'nope')
+
+
+def test_robot_arguments_of_a_command_line(tmp_path):
+    """``--robot`` / ``robot:=``: a shipped name, or a file as an absolute ``urdf`` path."""
+    urdf = tmp_path / 'arm.urdf'
+    urdf.write_text('<robot name="arm"/>')
+    assert rp.robot_arguments(None) == {} and rp.robot_arguments(' ') == {}
+    assert rp.robot_arguments('panda') == {'robot': 'panda'}
+    assert rp.robot_arguments(str(urdf)) == {'urdf': str(urdf.resolve())}
+    with pytest.raises(ValueError, match=r'neither a shipped robot \(reyes_kelly, panda\)'):
+        rp.robot_arguments(str(tmp_path / 'missing.urdf'))
