@@ -120,8 +120,10 @@ def test_bad_launch_argument_is_named(kwargs, needle):
 
 @pytest.mark.parametrize('composed', [False, True])
 def test_robot_and_plant_reach_the_nodes_that_take_them(composed, tmp_path):
-    """A shipped name goes as ``robot``, a file as ``urdf`` (absolute) to both nodes; ``plant``
-    is the plant's ``engine`` only."""
+    """The robot goes to both nodes, the engine to the plant only.
+
+    A shipped name as ``robot``, a file as ``urdf`` (absolute); ``plant`` as ``engine``.
+    """
     urdf = tmp_path / 'arm.urdf'
     urdf.write_text('<robot name="arm"/>')
     for robot, expected in (('panda', {'robot': 'panda'}), (str(urdf), {'urdf': str(urdf)})):
