@@ -224,12 +224,16 @@ def lambda_min(P: np.ndarray) -> float:
     ``scipy.linalg.eigh(P, eigvals_only=True, subset_by_index=[0, 0])`` calls, without its
     wrapper).
     """
-    p = P.shape[0]
-    lwork, liwork = _evr_work(p)
-    w, _, _, _, info = lapack.dsyevr(P, 0, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
+    return float(_dsyevr_smallest(P, 0)[0][0])
+
+
+def _dsyevr_smallest(P: np.ndarray, jobz: int):
+    """``(w, z)`` of LAPACK ``dsyevr`` for the smallest eigenvalue (``jobz = 1``: and vector)."""
+    lwork, liwork = _evr_work(P.shape[0])
+    w, z, _, _, info = lapack.dsyevr(P, jobz, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
     if info != 0:
         raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
-    return float(w[0])
+    return w, z
 
 
 #: above this many parameters the sampled law tracks lambda_min(P) (:class:`LambdaMinTracker`)
@@ -307,11 +311,7 @@ class LambdaMinTracker:
 
 def _lambda_min_vector(P: np.ndarray) -> tuple[float, np.ndarray]:
     """Return the smallest eigenvalue of ``P`` and a unit eigenvector (``dsyevr``)."""
-    p = P.shape[0]
-    lwork, liwork = _evr_work(p)
-    w, z, _, _, info = lapack.dsyevr(P, 1, 'I', 1, 0.0, 1.0, 1, 1, 0.0, lwork, liwork, 0)
-    if info != 0:
-        raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
+    w, z = _dsyevr_smallest(P, 1)
     return float(w[0]), np.array(z[:, 0])
 
 
