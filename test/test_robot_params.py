@@ -162,3 +162,19 @@ def test_robot_arguments_of_a_command_line(tmp_path):
     assert rp.robot_arguments(str(urdf)) == {'urdf': str(urdf.resolve())}
     with pytest.raises(ValueError, match=r'neither a shipped robot \(reyes_kelly, panda\)'):
         rp.robot_arguments(str(tmp_path / 'missing.urdf'))
+
+
+def test_payload_theta_is_for_the_closed_form_plant_only(panda_plant):
+    """``payload.theta`` needs a plant that takes theta: the closed form on ``builtin``."""
+    p = plant_defaults()
+    theta = list(p['model.theta'])
+    theta[0] *= 1.1
+    for engine in ('builtin', 'pinocchio'):
+        values = dict(p, engine=engine, **{'payload.time': 1.0, 'payload.theta': theta})
+        if engine == 'builtin':
+            assert PlantConfig(values).make_payload_change() is not None
+        else:
+            with pytest.raises(ValueError, match="'payload.theta': only for the paper's arm"):
+                PlantConfig(values)
+    with pytest.raises(ValueError, match='give the payload one way'):
+        PlantConfig(dict(p, **{'payload.theta': theta, 'payload.mass': 1.0}))

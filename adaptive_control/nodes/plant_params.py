@@ -8,11 +8,10 @@ flat values against the schema and builds the robot model
 """
 from __future__ import annotations
 
-import math
-
 from ..plant import period_ns
 from ..plants import PLANT_KINDS, make_plant, payload_change
 from ..robot_params import check_model_params, load_model, schema_defaults
+from ..robots.reyes_kelly import ReyesKelly
 from .schema import SHARED, Derived, Param, Schema, ge, gt, length, one_of, size_of
 
 NODE_NAME = 'sim_plant'
@@ -110,13 +109,12 @@ class PlantConfig:
         self.payload_mass = float(p['payload.mass'])
         self.payload_link = p['payload.link'] or None
         self.payload_offset = [float(v) for v in p['payload.offset']]
-        theta_changed = any(not math.isclose(a, b, rel_tol=0.0, abs_tol=0.0)
-                            for a, b in zip(self.payload_theta, self.model.theta))
+        theta_changed = self.payload_theta != [float(v) for v in self.model.theta]
         if theta_changed and self.payload_mass > 0.0:
             raise ValueError("parameters 'payload.theta' and 'payload.mass': give the payload "
                              'one way')
-        if theta_changed and not (self.engine == 'builtin' and self.model.name == 'reyes_kelly'
-                                  and not p.get('urdf') and not p.get('robot_description')):
+        # only the closed form's plant takes a theta (Plant.set_theta)
+        if theta_changed and not (self.engine == 'builtin' and isinstance(self.model, ReyesKelly)):
             raise ValueError("parameter 'payload.theta': only for the paper's arm on the builtin "
                              'engine (its closed form takes theta); use payload.mass')
         self.torque_timeout = float(p['torque_timeout'])

@@ -97,7 +97,7 @@ def payload_change(kind: str, model, mass: float, link: str | None = None,
 
     def change(plant):
         heavier.reset(plant.q, plant.q_dot)
-        heavier.set_effort_limits(plant._tau_max)
+        heavier.set_effort_limits(plant.tau_max)
         return heavier
     return change
 

@@ -66,6 +66,11 @@ class Plant(ABC):
         self.q_dot = self.model.check_state('q_dot0', q_dot0).copy()
         self.tau_applied = np.zeros(self.n)
 
+    @property
+    def tau_max(self) -> np.ndarray:
+        """The effort limits it saturates at (a copy)."""
+        return np.array(self._tau_max, dtype=float)
+
     def set_effort_limits(self, tau_max) -> None:
         """Saturate at ``tau_max`` (n values > 0) instead of the model's effort limits."""
         tau_max = np.asarray(tau_max, dtype=float)
