@@ -69,7 +69,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..foxglove import parameters as fparams
 from ..foxglove.kinematics import ForwardKinematics, urdf_text, with_visuals
 from ..foxglove.schemas import MESSAGE_ENCODING, channel_schema, service_definition
-from .common import ParameterError, make_executor, ok, startup_error, startup_values
+from .common import ParameterError, ok, run_node_with_loop, startup_error, startup_values
 from .schema import Param, Schema, gt, one_of
 
 NODE_NAME = 'foxglove_bridge'
@@ -736,6 +736,18 @@ class FoxgloveBridge(Node):
             except OSError:   # the thread is gone, or not permitted
                 pass
 
+    def run(self, executor) -> int:
+        """The main loop (:func:`~adaptive_control.nodes.common.run_node_with_loop` drives it)."""
+        executor.add_node(self)
+        try:
+            while ok():
+                self.step(executor)
+            total = sum(self.forwarded.values())
+            self.get_logger().info(f'forwarded {total} messages on {len(self.forwarded)} topics')
+        finally:
+            executor.remove_node(self)
+        return 0
+
     def step(self, executor, timeout: float = 0.005) -> None:
         """One round of the main loop: spin, take missed messages, calls, discovery, transforms."""
         executor.spin_once(timeout_sec=timeout)
@@ -752,32 +764,7 @@ class FoxgloveBridge(Node):
 
 def main(args=None) -> int:
     """Run the bridge until SIGINT/SIGTERM; exit 2 on a bad parameter."""
-    from .common import _install_stop_handlers
-    rclpy.init(args=args)
-    _install_stop_handlers()
-    node = None
-    code = 0
-    try:
-        node = FoxgloveBridge()
-        executor = make_executor()
-        executor.add_node(node)
-        while ok():
-            node.step(executor)
-        total = sum(node.forwarded.values())
-        node.get_logger().info(f'forwarded {total} messages on {len(node.forwarded)} topics')
-        executor.remove_node(node)
-    except KeyboardInterrupt:
-        pass
-    except ValueError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
+    return run_node_with_loop(FoxgloveBridge, args, node_name=NODE_NAME, graceful=True)
 
 
 if __name__ == '__main__':
