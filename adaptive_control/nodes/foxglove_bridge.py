@@ -737,7 +737,7 @@ class FoxgloveBridge(Node):
                 pass
 
     def run(self, executor) -> int:
-        """The main loop (:func:`~adaptive_control.nodes.common.run_node_with_loop` drives it)."""
+        """Run the main loop until stopped (driven by :func:`~.common.run_node_with_loop`)."""
         executor.add_node(self)
         try:
             while ok():
