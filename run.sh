@@ -47,7 +47,7 @@ fi
   --force-reinstall . >/dev/null
 # Compile the numba kernels into their on-disk cache now (a few seconds after each install),
 # so that no node process compiles while a test or the demo waits for it.
-"$venv/bin/python" -c 'import adaptive_control.jit as j; j.warm_up()'
+"$venv/bin/python" -c 'import adaptive_control.warmup as w; w.warm_up()'
 flock -u 9
 
 # ROS environment of a sourced install, for this venv.

@@ -2,7 +2,8 @@
 
 The maths is ROS-free and importable from a notebook:
 
-- :mod:`adaptive_control.model` -- the Reyes-Kelly two-link arm, regressors ``Y_a``, ``Y_f``;
+- :mod:`adaptive_control.robots` -- arm models: the paper's two-link arm in closed form, any
+  arm from a URDF; regressors ``Y_a``, ``Y_1``, ``Y_2``;
 - :mod:`adaptive_control.trajectory` -- the paper's desired trajectory;
 - :mod:`adaptive_control.laws` -- Arteaga-Tang, Yao-Tomizuka and Tomei laws;
 - :mod:`adaptive_control.simulate` -- the reference closed-loop simulator.

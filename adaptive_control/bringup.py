@@ -54,9 +54,9 @@ from pathlib import Path
 import yaml
 
 from .laws import LAW_NAMES
-from .params import config_dir, load_params
+from .config.files import config_dir, load_params
 from .plants import PLANT_KINDS
-from .robot_params import robot_arguments
+from .config.robot import robot_arguments
 
 DEFAULT_DOMAIN_ID = 42
 #: SROS2 enclave of each node (and of this command's own progress node) with ``--keystore``

@@ -15,7 +15,7 @@ SUBCOMMANDS = {
     'compare': ('adaptive_control.compare.report', 'metrics and plots from bags'),
     'bag': ('adaptive_control.bag.cli', 'bag info / reindex'),
     'replay': ('adaptive_control.nodes.replay', 'republish a bag, or re-run a law on it'),
-    'params': ('adaptive_control.robot_params', 'print the complete node parameters of a robot'),
+    'params': ('adaptive_control.config.nodes', 'print the complete node parameters of a robot'),
     'study': ('adaptive_control.studies.command',
               'studies: rate | gains | noise | payload | mismatch'),
 }

@@ -94,7 +94,8 @@ def main(argv=None) -> int:
 def _continuous_reference(args, out: Path) -> int:
     """Continuous-time runs of every law, saved as ``run.npz``, and their comparison."""
     from .compare import report
-    from .robot_params import load_model, node_params, robot_arguments
+    from .config.nodes import node_params
+    from .config.robot import load_model, robot_arguments
     from .simulate import simulate
     robot = robot_arguments(args.robot)
     p_ctrl = node_params(robot, 'adaptive_controller', args.params)

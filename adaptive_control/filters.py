@@ -15,18 +15,18 @@ saturates.
 Discretisation (exact first-order steps): the plant holds the torque over a period, so
 ``tau_f`` takes the exact zero-order-hold step ``x+ = e x + (1 - e) tau`` with
 ``e = exp(-lambda_f T)``; ``Y_1`` and ``Y_2`` vary continuously between samples, so ``w_1``
-and ``w_2`` take the exact first-order-hold step (:func:`~adaptive_control.model.hold_weights`),
+and ``w_2`` take the exact first-order-hold step (:func:`~.robots.closed_form.hold_weights`),
 which keeps ``Y_f theta = tau_f`` to O(T^2) instead of O(T).
 
 This is the matrix form, for any n and p; the two-link arm has a scalar form with the same
-arithmetic in :class:`adaptive_control.model.FilteredRegressor`.
+arithmetic in :class:`adaptive_control.robots.closed_form.FilteredRegressor`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .model import hold_weights
-from .params import as_scalar
+from .robots.closed_form import hold_weights
+from .config.files import as_scalar
 
 
 class FilteredRegressor:

@@ -130,18 +130,3 @@ def __getattr__(name):
         _state.setdefault('pointer', _make_pointer())
         return _state['pointer']
     raise AttributeError(name)
-
-
-def warm_up() -> str:
-    """Compile every kernel (or load it from the disk cache) and return :func:`backend`.
-
-    ``run.sh`` calls this after installing the package, so that the first node process does
-    not spend seconds compiling.
-    """
-    if enabled():
-        from .laws import arteaga_tang_two_link
-        from .plant import integrator
-
-        integrator()
-        arteaga_tang_two_link.compiled_class()
-    return backend()

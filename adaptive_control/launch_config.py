@@ -184,7 +184,7 @@ def _duration(value: Any) -> float:
 
 def _params_file(value: Any) -> str:
     if value is None or str(value) == '':
-        from .params import default_params_file
+        from .config.files import default_params_file
         return str(default_params_file())
     path = Path(os.path.expanduser(str(value)))
     if not path.is_file():
@@ -202,7 +202,7 @@ def _discovery(value: Any) -> dict:
 
 def _robot(value: Any) -> dict:
     """Return the parameters naming the robot ``value`` (a shipped name or a URDF path)."""
-    from .robot_params import robot_arguments
+    from .config.robot import robot_arguments
     try:
         return robot_arguments(value)
     except ValueError as exc:

@@ -38,10 +38,28 @@ from typing import TYPE_CHECKING, Any, Mapping, NamedTuple
 
 import numpy as np
 
-from .params import as_vector
+from .config.files import as_vector
+from .config.schema import PER_JOINT, Derived, Param, gt
 
 if TYPE_CHECKING:  # pragma: no cover
     from .robots.base import RobotModel
+
+
+#: the trajectory's parameters (SPEC 3), in the controller's schema
+PARAMETERS = (
+    Param('trajectory.k1_deg', 'double_array', 'desired trajectory offsets k_i1, SPEC 3', 'deg',
+          validators=(PER_JOINT,), group='trajectory'),
+    Param('trajectory.k2_deg', 'double_array', 'desired trajectory amplitudes k_i2, SPEC 3',
+          'deg', validators=(PER_JOINT,), group='trajectory'),
+    Param('trajectory.w', 'double_array', 'desired trajectory frequencies w_i, SPEC 3', 'rad/s',
+          validators=(PER_JOINT,), group='trajectory'),
+    Param('trajectory.k_e', 'double_array', 'desired trajectory start-up rates k_ei, SPEC 3',
+          '1/s^3', validators=(PER_JOINT, gt(0.0)), group='trajectory'),
+    Param('trajectory.q0_deg', 'double_array', 'desired trajectory posture q0_i about which it '
+          'moves (the paper: 0)', 'deg',
+          default=Derived(lambda d: [0.0] * len(d['joint_names']), 'zero, one per joint'),
+          validators=(PER_JOINT,), group='trajectory'),
+)
 
 
 class Reference(NamedTuple):
@@ -105,10 +123,8 @@ class Trajectory:
     w: tuple[float, ...]
     k_e: tuple[float, ...]
     q0: tuple[float, ...] | None = None
-    _c: tuple = field(init=False, repr=False, compare=False)
     _v: tuple = field(init=False, repr=False, compare=False)
     _rows: tuple = field(init=False, repr=False, compare=False)
-    _paper: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         k1 = as_vector('trajectory.k1', self.k1)
@@ -123,24 +139,13 @@ class Trajectory:
                                                         positive=True)))
         q0 = (0.0,) * n if self.q0 is None else tuple(as_vector('trajectory.q0', self.q0, n))
         object.__setattr__(self, 'q0', q0)
-        # the paper's case (two joints, no offset) has the written-out evaluate()
-        paper = n == 2 and not any(q0)
-        object.__setattr__(self, '_paper', paper)
         K1, K2, W, KE, Q0 = (np.array(v, dtype=float)  # noqa: N806 (arrays of k1, k2, w, k_e, q0)
                              for v in (k1, self.k2, self.w, self.k_e, q0))
         # constant prefixes of the products in the formulas, per joint (see evaluate())
         object.__setattr__(self, '_v', (Q0, K1, K2, W, K2 * W, -K2 * W * W, -KE, 3.0 * KE,
                                         6.0 * KE, 9.0 * KE * KE))
-        # the same constants per joint as Python floats, for the loop of _evaluate_joints()
+        # the same constants per joint as Python floats, for the loop of evaluate()
         object.__setattr__(self, '_rows', tuple(zip(*(v.tolist() for v in self._v))))
-        if paper:
-            (k11, k12), (k21, k22), (w1, w2), (ke1, ke2) = self.k1, self.k2, self.w, self.k_e
-            object.__setattr__(self, '_c', (
-                k11, k12, k21, k22, w1, w2, k21 * w1, k22 * w2, -k21 * w1 * w1,
-                -k22 * w2 * w2, ke1, ke2, -ke1, -ke2, 3.0 * ke1, 3.0 * ke2, 6.0 * ke1,
-                6.0 * ke2, 9.0 * ke1 * ke1, 9.0 * ke2 * ke2))
-        else:
-            object.__setattr__(self, '_c', ())
 
     @property
     def n(self) -> int:
@@ -325,49 +330,11 @@ class Trajectory:
     def evaluate(self, t: float) -> Reference:
         """``q_d, q_d_dot, q_d_ddot`` at time ``t`` (s); constant ``q_d = q0`` for t <= 0.
 
-        The three arrays are views of one buffer of ``3 n`` numbers, new at every call.
+        The formulas joint by joint, as Python floats (cheaper than numpy for a few joints);
+        the constant factors are the left-to-right prefixes of the products in the module
+        docstring's formulas. The three arrays are views of one buffer of ``3 n`` numbers, new
+        at every call.
         """
-        if not self._paper:
-            return self._evaluate_joints(t)
-        out = _empty(6)
-        if t <= 0.0:
-            out.fill(0.0)
-            return Reference(out[0:2], out[2:4], out[4:6])
-        # both joints written out; the constant factors are the left-to-right prefixes of
-        # the products in the module docstring's formulas, so the rounding is unchanged
-        (k11, k12, k21, k22, w1, w2, kw1, kw2, kww1, kww2, ke1, ke2, nke1, nke2, ke3_1, ke3_2,
-         ke6_1, ke6_2, ke9_1, ke9_2) = self._c
-        t2 = t * t
-        # joint 1
-        sw = _sin(w1 * t)
-        a = k11 + k21 * sw
-        a1 = kw1 * _cos(w1 * t)         # k2 w cos(w t)
-        a2 = kww1 * sw                  # -k2 w^2 sin(w t)
-        x = nke1 * t2 * t               # -k_e t^3
-        e = _exp(x)
-        b = -_expm1(x)
-        b1 = ke3_1 * t2 * e
-        b2 = (ke6_1 * t - ke9_1 * t2 * t2) * e
-        out[0] = a * b
-        out[2] = a1 * b + a * b1
-        out[4] = a2 * b + 2.0 * a1 * b1 + a * b2
-        # joint 2
-        sw = _sin(w2 * t)
-        a = k12 + k22 * sw
-        a1 = kw2 * _cos(w2 * t)
-        a2 = kww2 * sw
-        x = nke2 * t2 * t
-        e = _exp(x)
-        b = -_expm1(x)
-        b1 = ke3_2 * t2 * e
-        b2 = (ke6_2 * t - ke9_2 * t2 * t2) * e
-        out[1] = a * b
-        out[3] = a1 * b + a * b1
-        out[5] = a2 * b + 2.0 * a1 * b1 + a * b2
-        return Reference(out[0:2], out[2:4], out[4:6])
-
-    def _evaluate_joints(self, t: float) -> Reference:
-        """:meth:`evaluate` for any ``n`` and ``q0``: the formulas joint by joint."""
         rows = self._rows
         n = len(rows)
         out = _empty(3 * n)

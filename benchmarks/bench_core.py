@@ -5,9 +5,10 @@ The plant, trajectory, offline simulator and comparison metrics.
 Every figure has a baseline measured in the same run, on the same inputs, because the machine
 is shared and its speed moves with the load (recorded before and after):
 
-- ``plant``: one :meth:`Plant.step <adaptive_control.plant.Plant.step>` (10 RK4 sub-steps at
+- ``plant``: one :meth:`TwoLinkPlant.step <adaptive_control.plants.two_link.TwoLinkPlant.step>`
+  (10 RK4 sub-steps at
   1 kHz), p50/p99/max us over the torques and states of an Arteaga-Tang closed loop. Floor:
-  the reference formulation of the same RK4 -- one :func:`~adaptive_control.model.
+  the reference formulation of the same RK4 -- one :func:`~adaptive_control.robots.closed_form.
   forward_dynamics` call per stage, tuples in between, ``np.clip`` saturation -- on the same
   inputs; the two must agree bit for bit (``identical``). ``Plant.step`` runs the
   numba-compiled integrator when :func:`adaptive_control.jit.enabled` (the default with numba
@@ -57,8 +58,9 @@ except ImportError:  # run from a source checkout without an install
 from adaptive_control import jit
 from adaptive_control import simulate as simulate_mod
 from adaptive_control.laws import LAW_NAMES
-from adaptive_control.model import ArmParams, forward_dynamics, rk4_hold
-from adaptive_control.plant import Plant
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.robots.closed_form import forward_dynamics, rk4_hold
+from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 from adaptive_control.trajectory import Reference, Trajectory
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -159,7 +161,7 @@ def stats_us(ns) -> dict:
 
 def _setup():
     p_ctrl, p_plant = simulate_mod.load_setup()
-    return p_ctrl, p_plant, ArmParams.from_params(p_plant), Trajectory.from_params(p_ctrl)
+    return p_ctrl, p_plant, ReyesKelly.from_params(p_plant), Trajectory.from_params(p_ctrl)
 
 
 # --- the measurements ----------------------------------------------------------------------
@@ -222,7 +224,7 @@ def bench_simulator(duration: float, laws, p_ctrl, p_plant, rate: float = 1000.0
     return out
 
 
-def bench_plant(steps: int, arm: ArmParams, torques: np.ndarray, states: np.ndarray,
+def bench_plant(steps: int, arm: ReyesKelly, torques: np.ndarray, states: np.ndarray,
                 dt: float = 1e-3, substeps: int = 10) -> dict:
     """Plant step cost over recorded ``(state, torque)`` pairs, against the reference form."""
     theta = tuple(float(v) for v in arm.theta)

@@ -1,7 +1,8 @@
 """Per-step cost of each adaptive law (issue 2, item 7): p50 / p99 / max of one ``update``.
 
 The states are realistic: one closed-loop run of a source law (Arteaga-Tang by default, with
-the shipped parameters, 1 kHz, arm integrated by :class:`~adaptive_control.plant.Plant`) is
+the shipped parameters, 1 kHz, arm integrated by
+:class:`~adaptive_control.plants.two_link.TwoLinkPlant`) is
 recorded first, then every law in :data:`~adaptive_control.laws.LAW_NAMES` is replayed over
 the same samples ``(t, q, q_dot, q_d, q_d_dot, q_d_ddot, tau_applied)`` at the same period, its
 internal states adapting along them. Only ``law.update`` is timed (``time.perf_counter_ns``
@@ -37,9 +38,9 @@ except ImportError:  # run from a source checkout without an install
 
 from adaptive_control import jit
 from adaptive_control.laws import LAW_NAMES, law_class, make_law
-from adaptive_control.model import ArmParams
-from adaptive_control.params import merged_params
-from adaptive_control.plant import Plant
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.config.files import merged_params
+from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 from adaptive_control.trajectory import Reference, Trajectory
 
 #: per-step targets of issue 2 (microseconds)
@@ -56,7 +57,7 @@ def record(source: str, n: int, rate: float = 1000.0, params: dict | None = None
         If the source run diverges (its states would not be realistic).
     """
     p = merged_params() if params is None else params
-    arm = ArmParams.from_params(p)
+    arm = ReyesKelly.from_params(p)
     traj = Trajectory.from_params(p)
     law = make_law(source, p)
     plant = Plant(arm, saturate=saturate)

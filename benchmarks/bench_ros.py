@@ -142,7 +142,8 @@ def robot_params_file(robot: str | None, engine: str | None, directory: Path) ->
     """Write the complete params file of ``robot`` (and ``engine``) into ``directory``."""
     import yaml
 
-    from adaptive_control.robot_params import params_file_text, robot_arguments
+    from adaptive_control.config.nodes import params_file_text
+    from adaptive_control.config.robot import robot_arguments
     doc = yaml.safe_load(params_file_text(robot_arguments(robot)))
     if engine:
         doc['sim_plant']['ros__parameters']['engine'] = engine
@@ -843,7 +844,7 @@ def realtime_phase(target: str, seconds: float, warmup: float, domain: int, log_
         if probe_loop:
             tau_max = (150.0, 15.0)
             try:
-                from adaptive_control.params import load_params
+                from adaptive_control.config.files import load_params
                 # the probe reads the first two entries of each torque and effort
                 tau_max = tuple(float(v) for v in
                                 load_params(pfile, 'sim_plant')['tau_max'])[:2]

@@ -44,7 +44,7 @@ torque (re-publishing the state every ``lockstep_retry``), so the simulated arm 
 A torque that is not one finite value per joint labelled ``tau_<joint>`` is rejected (zero
 torque, counted; the error names the joints without a torque: a controller of another robot).
 
-Parameters: :data:`adaptive_control.nodes.plant_params.SCHEMA` (reference:
+Parameters: :data:`adaptive_control.config.plant.SCHEMA` (reference:
 ``docs/parameters.md``), every one read-only; the deployment data (arm, rate, initial state)
 default to the shipped ``config/paper.yaml``. Unknown or mistyped overrides, and bad values,
 fail at start-up naming the parameter and where it was given, the params file or the command
@@ -69,9 +69,9 @@ from adaptive_control.nodes.common import (QOS_LATCHED, QOS_STREAM, declare_para
                                            samples_ns,
                                            startup_error, startup_values, sweep,
                                            wait_for_all_acked)
-from adaptive_control.nodes.plant_params import NODE_NAME, SCHEMA, PlantConfig, plant_defaults
-from adaptive_control.plant import NS_PER_S, seconds
-from adaptive_control.robot_params import torque_labels
+from adaptive_control.config.plant import NODE_NAME, SCHEMA, PlantConfig, plant_defaults
+from adaptive_control.timebase import NS_PER_S, seconds
+from adaptive_control.config.robot import torque_labels
 
 
 class SimPlantNode(Node):

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from adaptive_control import model
-from adaptive_control.model import ArmParams
-from adaptive_control.plant import Plant
+from adaptive_control.robots import closed_form as model
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 from adaptive_control.trajectory import Reference, Trajectory
 
 THETA = np.array([2.351, 0.084, 0.102, 38.465, 1.825, 2.288, 0.175, 7.6095, 1.734])
@@ -21,7 +21,7 @@ def ref_of(q_d, q_d_dot, q_d_ddot) -> Reference:
 
 def closed_loop(law, p, duration, rate=1000.0, saturate=True):
     """Run a sampled closed loop with the plant; yield ``(k, t, q, q_dot, ref, tau)`` per sample."""
-    arm = ArmParams.from_params(p)
+    arm = ReyesKelly.from_params(p)
     traj = Trajectory.from_params(p)
     plant = Plant(arm, saturate=saturate)
     dt = 1.0 / rate

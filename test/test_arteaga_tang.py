@@ -5,8 +5,8 @@ import pytest
 from adaptive_control.laws import make_law
 from adaptive_control.laws.arteaga_tang import ArteagaTang, ArteagaTangGains, sigma
 from adaptive_control.laws.base import CommonGains
-from adaptive_control.model import ArmParams
-from adaptive_control.plant import Plant
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 from adaptive_control.simulate import load_setup, simulate
 from adaptive_control.trajectory import Trajectory
 
@@ -18,7 +18,7 @@ def setup():
 
 def closed_loop(p, pp, seconds, rate=1000.0, each=None, substeps=10):
     """Drive the law with the plant; call ``each(k, law)`` after every update."""
-    arm = ArmParams.from_params(pp)
+    arm = ReyesKelly.from_params(pp)
     law, traj = make_law('arteaga_tang', p), Trajectory.from_params(p)
     plant = Plant(arm, substeps=substeps, saturate=False)
     T = 1.0 / rate
@@ -37,7 +37,7 @@ def closed_loop(p, pp, seconds, rate=1000.0, each=None, substeps=10):
 def _h_error(p, pp, v_c, rate, seconds=2.0):
     p = {**p, 'model.v_c': v_c}
     pp = {**pp, 'model.v_c': v_c}
-    theta = ArmParams.from_params(pp).theta
+    theta = ReyesKelly.from_params(pp).theta
     worst = [0.0]
 
     def each(k, law):

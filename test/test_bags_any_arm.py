@@ -252,7 +252,7 @@ def test_model_from_description_rule():
 
 def test_metric_constants_from_an_any_arm_params_file():
     # config/arm.yaml gives each adaptation gain as one number for every parameter
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
     p = merged_params(None, 'adaptive_controller', 'arm.yaml')
     assert isinstance(p['gamma0'], float)
     kw = metrics.compute_kwargs_from_params(p)

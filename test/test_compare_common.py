@@ -99,7 +99,7 @@ def synthetic_run_n(n: int = 7, p: int = 40, duration: float = 10.0, rate: float
 
 def paper_params() -> dict:
     """Flat sim_plant parameters of the shipped config (true theta, tau_max)."""
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
     return merged_params(None, 'sim_plant')
 
 

@@ -144,7 +144,7 @@ def test_bad_input_is_a_clear_error(run):
 
 
 def test_params_give_the_paper_radius():
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
     kw = metrics.compute_kwargs_from_params(merged_params(None, 'adaptive_controller'))
     assert metrics.residual_radius(**kw) == pytest.approx(0.008)
 

@@ -602,7 +602,7 @@ def test_shipped_layout_is_the_generated_one_and_reads_served_topics():
     from pathlib import Path
 
     from adaptive_control.foxglove import layout
-    from adaptive_control.params import load_params
+    from adaptive_control.config.files import load_params
     shipped = Path(__file__).resolve().parents[1] / 'config' / 'foxglove' / \
         'adaptive_control.json'
     doc = json.loads(shipped.read_text())

@@ -19,9 +19,9 @@ import pytest
 from adaptive_control import jit, model
 from adaptive_control.laws import law_class, make_law
 from adaptive_control.laws.arteaga_tang_two_link import ArteagaTangTwoLink as ArteagaTang
-from adaptive_control.model import ArmParams
-from adaptive_control.params import merged_params
-from adaptive_control.plant import Plant
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.config.files import merged_params
+from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 from adaptive_control.trajectory import Trajectory
 
 pytestmark = pytest.mark.skipif(not jit.enabled(), reason='numba not installed or disabled')
@@ -54,7 +54,7 @@ def _side_by_side(p, duration, rate=1000.0, hook=None, jitter=False):
     py = ArteagaTang.from_params(p)
     fast = _compiled_class().from_params(p)
     assert type(fast) is not type(py)
-    arm = ArmParams.from_params(p)
+    arm = ReyesKelly.from_params(p)
     traj = Trajectory.from_params(p)
     plant = Plant(arm, saturate=True)
     rng = np.random.default_rng(3)
@@ -161,11 +161,11 @@ def test_non_finite_state_gives_the_same_outcome():
 
 
 def test_compiled_plant_integrator_is_bit_identical():
-    from adaptive_control.plant import integrator
+    from adaptive_control.plants.two_link import integrator
 
     compiled = integrator()
     assert compiled is not model.rk4_hold
-    arm = ArmParams.from_params(merged_params())
+    arm = ReyesKelly.from_params(merged_params())
     theta = tuple(np.asarray(arm.theta, float).tolist())
     rng = np.random.default_rng(7)
     for v_c in (float(arm.v_c), 0.0):

@@ -25,7 +25,7 @@ import yaml
 
 from adaptive_control.testing import harness
 from adaptive_control import launch_config as lc
-from adaptive_control.params import default_params_file
+from adaptive_control.config.files import default_params_file
 
 PAPER = str(default_params_file())
 
@@ -90,7 +90,7 @@ def test_overrides_are_node_specific_and_follow_the_params_file(composed, tmp_pa
 
 def test_node_names_are_the_executables_and_params_files():
     from adaptive_control.nodes.composed import NODE_NAMES
-    from adaptive_control.params import NODES
+    from adaptive_control.config.files import NODES
     assert set(NODE_NAMES) == set(NODES) == {lc.CONTROLLER, lc.PLANT}
     doc = yaml.safe_load(Path(PAPER).read_text())
     assert {lc.CONTROLLER, lc.PLANT} <= set(doc)

@@ -13,7 +13,7 @@ import pytest
 from adaptive_control import robots
 from adaptive_control.laws import BASELINE_LAWS, LAW_NAMES, PAPER_LAWS, make_law
 from adaptive_control.laws.base import sliding_variable
-from adaptive_control.params import merged_params
+from adaptive_control.config.files import merged_params
 from adaptive_control.robots.reyes_kelly import ReyesKelly
 from adaptive_control.simulate import load_setup, simulate
 from adaptive_control.trajectory import Trajectory
@@ -67,7 +67,7 @@ def test_shipped_files_build_every_baseline_for_both_arms(law, params, panda):
 @pytest.mark.parametrize('robot', ['reyes_kelly', 'panda'])
 def test_controller_config_starts_with_each_baseline(robot):
     """The node's configuration (every law built at start-up) for the paper's arm and a URDF."""
-    from adaptive_control.nodes.controller_params import ControllerConfig, controller_defaults
+    from adaptive_control.config.controller import ControllerConfig, controller_defaults
 
     defaults = controller_defaults({'robot': robot})
     for law in BASELINE_LAWS:

@@ -13,7 +13,7 @@ import pytest
 
 from adaptive_control.laws import law_class, make_law
 from adaptive_control.laws.arteaga_tang import ArteagaTang
-from adaptive_control.params import merged_params
+from adaptive_control.config.files import merged_params
 from adaptive_control.plants import make_plant
 from adaptive_control.robots.reyes_kelly import ReyesKelly
 from adaptive_control.trajectory import Trajectory
@@ -130,7 +130,8 @@ def test_lambda_min_tracker_equals_dsyevr_along_a_panda_run():
     """
     from adaptive_control.laws.arteaga_tang import (TRACK_MIN_P, LambdaMinTracker,
                                                     lambda_min)
-    from adaptive_control.robot_params import load_model, node_params
+    from adaptive_control.config.nodes import node_params
+    from adaptive_control.config.robot import load_model
     from adaptive_control.simulate import simulate
 
     p = node_params({'robot': 'panda'}, 'adaptive_controller')

@@ -8,7 +8,7 @@ import pytest
 
 from adaptive_control.laws import make_law
 from adaptive_control.laws.yao_tomizuka import YaoTomizuka, matrix_norm
-from adaptive_control.params import merged_params
+from adaptive_control.config.files import merged_params
 from lawtest_support import THETA, closed_loop, inverse_model, ref_of  # noqa: F401
 
 

@@ -4,18 +4,19 @@ import math
 import numpy as np
 import pytest
 
-from adaptive_control import model
-from adaptive_control.model import (ArmParams, FilteredRegressor, Y, Y_1, Y_2, C, D, H, H_dot,
-                                    f_c, forward_dynamics, g, inverse_dynamics, sgn_c)
-from adaptive_control.params import merged_params
-from adaptive_control.plant import Plant
+from adaptive_control.robots import closed_form as model
+from adaptive_control.robots.reyes_kelly import ReyesKelly
+from adaptive_control.robots.closed_form import (FilteredRegressor, Y, Y_1, Y_2, C, D, H, H_dot,
+                                                 f_c, forward_dynamics, g, inverse_dynamics, sgn_c)
+from adaptive_control.config.files import merged_params
+from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 
 RNG = np.random.default_rng(20021198)
 
 
 @pytest.fixture(scope='module')
 def arm():
-    return ArmParams.from_params(merged_params(None, 'sim_plant'))
+    return ReyesKelly.from_params(merged_params(None, 'sim_plant'))
 
 
 def random_states(n=200):
@@ -86,7 +87,7 @@ def test_cicese_physical_data_gives_nominal_theta(arm):
 
 def _filter_error(arm, rate, v_c, seconds=2.0):
     """Return max ||Y_f theta - tau_f|| along an open-loop run with a torque history with steps."""
-    arm = ArmParams(theta=arm.theta, v_c=v_c, tau_max=arm.tau_max)
+    arm = ReyesKelly(arm.theta, v_c, arm.tau_max)
     plant = Plant(arm, substeps=max(1, 40000 // rate), saturate=False)
     T = 1.0 / rate
     filt = FilteredRegressor(1.0, v_c)
@@ -118,13 +119,13 @@ def test_filtered_regressor_identity_for_any_torque_history(arm):
 def test_arm_params_validation():
     p = merged_params(None, 'sim_plant')
     with pytest.raises(ValueError, match='model.theta'):
-        ArmParams.from_params({**p, 'model.theta': [1.0] * 8})
+        ReyesKelly.from_params({**p, 'model.theta': [1.0] * 8})
     with pytest.raises(ValueError, match='tau_max'):
-        ArmParams.from_params({**p, 'tau_max': [150.0, -1.0]})
+        ReyesKelly.from_params({**p, 'tau_max': [150.0, -1.0]})
     with pytest.raises(ValueError, match='model.v_c'):
-        ArmParams.from_params({**p, 'model.v_c': float('nan')})
+        ReyesKelly.from_params({**p, 'model.v_c': float('nan')})
     with pytest.raises(ValueError, match='joint_names'):
-        ArmParams.from_params({**p, 'joint_names': ['a', 'a']})
+        ReyesKelly.from_params({**p, 'joint_names': ['a', 'a']})
 
 
 def test_plant_saturation_and_hold(arm):

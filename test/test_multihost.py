@@ -178,7 +178,7 @@ def _all_finite(streams):
 
 def _tracking_error_deg(states):
     """``(log ns, stamp ns, max_i |q_i - q_d,i| in deg, effort)`` per state (q_d offline)."""
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
     from adaptive_control.trajectory import Trajectory
     traj = Trajectory.from_params(merged_params(None, 'adaptive_controller'))
     out = []

@@ -101,9 +101,9 @@ def test_composed_lockstep_equals_reference_simulator(launch, ros_node, tmp_path
 
 
 def _assert_equals_simulator(data):
-    from adaptive_control.model import PARAM_NAMES
+    from adaptive_control.robots.closed_form import PARAM_NAMES
     from adaptive_control.nodes.common import labels_of
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
     from adaptive_control.simulate import simulate
 
     p_ctrl = merged_params(None, 'adaptive_controller')
@@ -136,7 +136,7 @@ def _assert_equals_simulator(data):
 
 
 def test_joint_state_contents_stamps_and_clock(launch, ros_node):
-    from adaptive_control.plant import period_ns
+    from adaptive_control.timebase import period_ns
 
     data, ctrl, plant, code = run_lockstep(launch, ros_node, 'arteaga_tang', 0.1)
     assert code == 0, plant.output()

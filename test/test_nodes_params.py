@@ -57,8 +57,8 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
 
     from adaptive_control.laws import make_law
     from adaptive_control.nodes.common import labels_of
-    from adaptive_control.params import merged_params
-    from adaptive_control.plant import seconds
+    from adaptive_control.config.files import merged_params
+    from adaptive_control.timebase import seconds
     from adaptive_control.trajectory import Trajectory
 
     theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat')
@@ -143,8 +143,8 @@ def test_parameter_descriptors(launch, ros_node):
     from rcl_interfaces.srv import DescribeParameters, ListParameters
 
     from adaptive_control.laws import LAW_NAMES
-    from adaptive_control.nodes.controller_params import SCHEMA
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.controller import SCHEMA
+    from adaptive_control.config.files import merged_params
 
     ctrl = launch('controller', name='controller')
     assert harness.wait_for_node(ros_node, 'adaptive_controller', 20), ctrl.output()
@@ -205,7 +205,7 @@ def test_bad_override_names_its_source(launch, tmp_path):
 
     Even when both are given (issue 11 item 6: ``-p`` was blamed on the file).
     """
-    from adaptive_control.params import default_params_file
+    from adaptive_control.config.files import default_params_file
 
     shipped = str(default_params_file())
     cases = [

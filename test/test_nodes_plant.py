@@ -70,9 +70,10 @@ def test_payload_change_equals_offline_loop(launch, ros_node):
     from std_msgs.msg import Float64MultiArray
 
     from adaptive_control.laws import make_law
-    from adaptive_control.model import ArmParams
-    from adaptive_control.params import merged_params
-    from adaptive_control.plant import Plant, period_ns, seconds
+    from adaptive_control.robots.reyes_kelly import ReyesKelly
+    from adaptive_control.config.files import merged_params
+    from adaptive_control.plants.two_link import TwoLinkPlant as Plant
+    from adaptive_control.timebase import period_ns, seconds
     from adaptive_control.trajectory import Trajectory
 
     p_ctrl = merged_params(None, 'adaptive_controller')
@@ -94,7 +95,7 @@ def test_payload_change_equals_offline_loop(launch, ros_node):
     assert ctrl.stop(signal.SIGINT) == 0
 
     law, traj = make_law(p_ctrl['law'], p_ctrl), Trajectory.from_params(p_ctrl)
-    arm = ArmParams.from_params(p_plant)
+    arm = ReyesKelly.from_params(p_plant)
     plant_sim = Plant(arm, p_plant['q0'], p_plant['q_dot0'], substeps=p_plant['substeps'],
                       saturate=p_plant['saturate'])
     T = period_ns(1000.0)

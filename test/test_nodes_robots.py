@@ -4,7 +4,7 @@ The shipped 7-joint Panda, as a controller and a ``sim_plant`` on an isolated do
 
 - lock-step with the Pinocchio plant and with the MuJoCo plant equals the offline simulator
   (:func:`adaptive_control.simulate.simulate` with the same complete parameters,
-  :func:`adaptive_control.robot_params.node_params`) sample for sample;
+  :func:`adaptive_control.config.nodes.node_params`) sample for sample;
 - every message carries the model's names: JointState ``name[]`` = the URDF's joints, the
   torque labels ``tau_<joint>``, the estimate labels the base-parameter names; the plant
   publishes the URDF on ``/robot_description`` (latched);
@@ -64,7 +64,8 @@ def _lockstep(launch, ros_node, engine: str, robot_args=('-p', 'robot:=panda')):
 
 
 def _offline(engine: str):
-    from adaptive_control.robot_params import load_model, node_params
+    from adaptive_control.config.nodes import node_params
+    from adaptive_control.config.robot import load_model
     from adaptive_control.simulate import simulate
 
     p_ctrl = node_params({'robot': 'panda'}, 'adaptive_controller')

@@ -83,7 +83,7 @@ def test_colcon_installed_controller_runs(colcon_install, launch, ros_node, ros_
     env['PYTHONPATH'] = os.pathsep.join([str(site), env.get('PYTHONPATH', '')]).rstrip(
         os.pathsep)
     probe = subprocess.run(
-        [sys.executable, '-c', 'import adaptive_control, adaptive_control.params as p; '
+        [sys.executable, '-c', 'import adaptive_control, adaptive_control.config.files as p; '
                                'print(adaptive_control.__file__); print(p.config_dir())'],
         env=env, capture_output=True, text=True, timeout=60, cwd=colcon_install)
     assert probe.returncode == 0, probe.stderr

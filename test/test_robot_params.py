@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 import yaml
 
-from adaptive_control import robot_params as rp
-from adaptive_control.nodes.controller_params import ControllerConfig, controller_defaults
-from adaptive_control.nodes.plant_params import PlantConfig, plant_defaults
+from adaptive_control.config import nodes
+from adaptive_control.config import robot as rp
+from adaptive_control.config.controller import ControllerConfig, controller_defaults
+from adaptive_control.config.plant import PlantConfig, plant_defaults
 
 
 @pytest.fixture(scope='module')
@@ -45,9 +46,9 @@ def test_one_robot_source():
 
 
 def test_paper_arm_defaults_are_paper_yaml():
-    from adaptive_control.params import merged_params
-    assert rp.node_params({}, 'adaptive_controller') == merged_params(None,
-                                                                      'adaptive_controller')
+    from adaptive_control.config.files import merged_params
+    assert nodes.node_params({}, 'adaptive_controller') == merged_params(
+        None, 'adaptive_controller')
 
 
 def test_the_shipped_two_link_urdf_is_the_closed_form_however_given():
@@ -58,7 +59,7 @@ def test_the_shipped_two_link_urdf_is_the_closed_form_however_given():
     for values in ({'urdf': str(path)}, {'robot_description': path.read_text()}):
         assert rp.robot_source(values).closed_form
         assert isinstance(rp.load_model(values), ReyesKelly)
-        p = rp.node_params(values, 'adaptive_controller')
+        p = nodes.node_params(values, 'adaptive_controller')
         assert len(p['K_p']) == 2 and len(p['gamma0']) == 9
 
 
@@ -102,15 +103,15 @@ def test_joint_names_and_theta_must_be_the_urdfs(panda_ctrl, panda_plant):
 
 def test_params_file_is_what_the_nodes_default_to(tmp_path, panda_ctrl, panda_plant):
     out = tmp_path / 'panda.yaml'
-    assert rp.main(['--robot', 'panda', '--out', str(out)]) == 0
+    assert nodes.main(['--robot', 'panda', '--out', str(out)]) == 0
     doc = yaml.safe_load(out.read_text())
     assert set(doc) == {'/**', 'sim_plant', 'adaptive_controller'}
-    from adaptive_control.params import load_params
+    from adaptive_control.config.files import load_params
     for node, full in (('adaptive_controller', panda_ctrl), ('sim_plant', panda_plant)):
         got = load_params(out, node)
         for k, v in got.items():
             assert v == full[k], k
-    assert rp.main(['--robot', '/no/such.urdf']) == 2
+    assert nodes.main(['--robot', '/no/such.urdf']) == 2
 
 
 def test_builtin_payload_matches_the_closed_form_physics():

@@ -155,7 +155,7 @@ def test_ten_second_arteaga_tang_run_through_the_urdf_path_equals_the_closed_for
     compiled closed-form plant).
     """
     from adaptive_control.laws.arteaga_tang import ArteagaTang
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
     from adaptive_control.simulate import simulate
 
     p_ctrl = merged_params(None, 'adaptive_controller')

@@ -55,8 +55,8 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
 
     from adaptive_control.laws import make_law
     from adaptive_control.nodes.common import labels_of
-    from adaptive_control.params import merged_params
-    from adaptive_control.plant import seconds
+    from adaptive_control.config.files import merged_params
+    from adaptive_control.timebase import seconds
     from adaptive_control.trajectory import Trajectory
 
     safe = [1.0, 0.2]

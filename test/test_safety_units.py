@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from adaptive_control.nodes.controller_params import SCHEMA
+from adaptive_control.config.controller import SCHEMA
 from adaptive_control.nodes.safety import (OK, STALE, WAITING, DivergenceGuard, RateLimiter,
                                            SafetyConfig, Watchdog, clip_torque)
 from adaptive_control.nodes.validation import InputLimits, InvalidSample, JointStateValidator

@@ -74,8 +74,8 @@ def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ro
 
     from adaptive_control.laws import make_law
     from adaptive_control.nodes.common import labels_of
-    from adaptive_control.params import merged_params
-    from adaptive_control.plant import seconds
+    from adaptive_control.config.files import merged_params
+    from adaptive_control.timebase import seconds
     from adaptive_control.trajectory import Trajectory
 
     safe = [2.0, 0.5]

@@ -10,13 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from adaptive_control.nodes.controller_params import SCHEMA as CONTROLLER
-from adaptive_control.nodes.controller_params import ControllerConfig
-from adaptive_control.nodes.plant_params import SCHEMA as PLANT
-from adaptive_control.nodes.plant_params import PlantConfig
-from adaptive_control.nodes.schema import (FROM_FILE, SHARED, Derived, Param, Schema, all_schemas,
-                                           gt, markdown, one_of, size_of, unique)
-from adaptive_control.params import load_params
+from adaptive_control.config.controller import SCHEMA as CONTROLLER
+from adaptive_control.config.controller import ControllerConfig
+from adaptive_control.config.plant import SCHEMA as PLANT
+from adaptive_control.config.plant import PlantConfig
+from adaptive_control.config.nodes import all_schemas
+from adaptive_control.config.schema import (FROM_FILE, SHARED, Derived, Param, Schema, gt,
+                                            markdown, one_of, size_of, unique)
+from adaptive_control.config.files import load_params
 
 DOCS = Path(__file__).resolve().parent.parent / 'docs' / 'parameters.md'
 
@@ -80,7 +81,7 @@ def test_defaults_build_the_node_configurations():
 def test_docs_are_generated_from_the_schemas():
     """``docs/parameters.md`` is :func:`markdown` of the schemas.
 
-    Regenerate it with ``python -m adaptive_control.nodes.schema > docs/parameters.md``.
+    Regenerate it with ``python -m adaptive_control.config > docs/parameters.md``.
     """
     text = markdown(all_schemas(viewer=True))
     assert DOCS.read_text() == text

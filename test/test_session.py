@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from adaptive_control.laws import make_law
-from adaptive_control.nodes.controller_params import ControllerConfig, controller_defaults
-from adaptive_control.nodes.plant_params import PlantConfig, plant_defaults
+from adaptive_control.config.controller import ControllerConfig, controller_defaults
+from adaptive_control.config.plant import PlantConfig, plant_defaults
 from adaptive_control.nodes.safety import OK, STALE, WAITING, SafetyConfig
 from adaptive_control.nodes.session import MESSAGE_PERIOD_NS, ControlSession
 from adaptive_control.nodes.validation import InvalidSample
-from adaptive_control.plant import seconds
+from adaptive_control.timebase import seconds
 
 MS = 1_000_000
 J = ['joint1', 'joint2']

@@ -9,8 +9,8 @@ import re
 import numpy as np
 import pytest
 
-from adaptive_control.model import FilteredRegressor, hold_weights
-from adaptive_control.params import load_params, merged_params
+from adaptive_control.robots.closed_form import FilteredRegressor, hold_weights
+from adaptive_control.config.files import load_params, merged_params
 from adaptive_control.robots import JointLimits, RobotModel
 from adaptive_control.trajectory import Trajectory
 
@@ -44,7 +44,7 @@ def test_values_in_degrees_and_limit(traj):
 
 
 def test_k22_variant_config_differs_only_in_amplitude():
-    from adaptive_control.params import config_dir
+    from adaptive_control.config.files import config_dir
     a = load_params(config_dir() / 'paper.yaml')
     b = load_params(config_dir() / 'paper_k22_25.yaml')
     assert b['trajectory.k2_deg'] == [10.0, 25.0]
@@ -63,7 +63,7 @@ def test_bad_trajectory_parameters():
 @pytest.mark.parametrize('config', ['paper.yaml', 'paper_k22_25.yaml'])
 def test_default_trajectory_excites_all_nine_parameters(config):
     """lambda_min(Z) along q = q_d becomes positive and grows (condition (13))."""
-    from adaptive_control.params import config_dir
+    from adaptive_control.config.files import config_dir
     p = merged_params(config_dir() / config)
     traj = Trajectory.from_params(p)
     lam, lam2 = p['arteaga_tang.lambda'], p['arteaga_tang.lambda2']
@@ -106,16 +106,15 @@ def _loop_reference(traj, t):
     return q, v, a
 
 
-def test_paper_path_equals_the_generic_paths(traj):
-    """The written-out two-joint evaluate, the joint loop and sample() give the same numbers.
+def test_evaluate_is_independent_of_the_number_of_joints_and_equals_sample(traj):
+    """The joint loop of evaluate() gives a joint the same numbers whatever the others are.
 
-    The joint loop runs a three-joint trajectory whose first two joints are the paper's; the
-    numpy sample() the same operations in the same order (bit for bit with the same libm;
-    1e-14 allows numpy's own sin/cos where it has them).
+    A three-joint trajectory whose first two joints are the paper's; the numpy sample() does
+    the same operations in the same order (bit for bit with the same libm; 1e-14 allows
+    numpy's own sin/cos where it has them).
     """
     three = Trajectory(k1=traj.k1 + (0.1,), k2=traj.k2 + (0.4,), w=traj.w + (2.2,),
                        k_e=traj.k_e + (1.0,))
-    assert traj._paper and not three._paper
     ts = np.concatenate([[-1.0, 0.0, 1e-9], np.linspace(1e-3, 12.0, 2001)])
     s2, s3 = traj.sample(ts), three.sample(ts)
     for k, t in enumerate(ts):
@@ -169,9 +168,8 @@ def test_offset_q0_is_the_rest_posture():
     np.testing.assert_allclose(traj.evaluate(t).q_d,
                                np.array([0.0, -1.5, 2.0]) + np.array([0.1, 0.2, 0.3])
                                + 0.5 * np.sin(np.array([1.0, 2.0, 3.0]) * t), rtol=1e-12)
-    # a two-joint trajectory with an offset takes the generic path and keeps the offset
+    # a two-joint trajectory with an offset keeps the offset
     two = Trajectory(k1=(0.1, 0.2), k2=(0.5, 0.5), w=(1.0, 2.0), k_e=(2.0, 2.0), q0=(0.3, 0.0))
-    assert not two._paper
     np.testing.assert_array_equal(two.evaluate(0.0).q_d, [0.3, 0.0])
 
 
@@ -188,9 +186,9 @@ def test_from_params_any_n_and_q0():
     no_q0 = {k: v for k, v in p.items() if k != 'trajectory.q0_deg'}
     assert Trajectory.from_params(no_q0).q0 == (0.0, 0.0, 0.0)
     assert Trajectory.from_params({**no_q0, 'trajectory.q0_deg': []}).q0 == (0.0, 0.0, 0.0)
-    # the paper's file still gives the paper's (written-out) two-joint trajectory
+    # the paper's file still gives the paper's two-joint trajectory
     paper = Trajectory.from_params(merged_params(), n=2)
-    assert paper._paper and paper.q0 == (0.0, 0.0)
+    assert paper.n == 2 and paper.q0 == (0.0, 0.0)
 
 
 @pytest.mark.parametrize('key, value, n, message', [
@@ -330,7 +328,7 @@ def test_default_for_the_two_link_arm_excites_all_nine_parameters():
     from adaptive_control.robots import load
     rk = load('reyes_kelly')                   # continuous joints, no velocity limit
     traj = Trajectory.default_for(rk)
-    assert traj.q0 == (0.0, 0.0) and traj._paper
+    assert traj.q0 == (0.0, 0.0)
     np.testing.assert_allclose(traj.k2, [math.pi / 2, math.pi / 2])
     assert _excitation(rk, traj) > 1e-3
     rk.limits = JointLimits(np.array([-1.0, 0.5]), np.array([2.0, 2.5]), np.array([3.0, 3.0]),

@@ -17,7 +17,7 @@ The law is built for the bag's robot, n joints, as the controller node builds it
 recorded ``/robot_description`` is the controller's ``robot_description`` parameter
 (:func:`setup_for_bag`; the shipped two-link URDF is the closed form), so its parameters are
 the shipped ``config/paper.yaml`` for the two-link arm and ``config/arm.yaml`` expanded for
-the model (:mod:`adaptive_control.robot_params`) for a URDF arm, overlaid with
+the model (:mod:`adaptive_control.config.robot`) for a URDF arm, overlaid with
 ``params_file``. A bag without a description is the robot of the parameters (by default the
 paper's two-link arm, as before).
 
@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..laws import make_law
-from ..plant import seconds, stamp_ns
+from ..timebase import seconds, stamp_ns
 from ..trajectory import Trajectory
 from . import robot as robot_mod
 from .reader import BagProblem, BagReader
@@ -109,13 +109,13 @@ def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=Non
 
     ``texts``: the bag's ``/robot_description`` texts, ``custom``: its ``custom_data``
     (:func:`adaptive_control.bag.robot.description_text`). The controller's parameters for
-    that robot (:func:`adaptive_control.robot_params.node_params` with the text as
+    that robot (:func:`adaptive_control.config.nodes.node_params` with the text as
     ``robot_description``, overlaid with ``params_file``), its model
-    (:func:`~adaptive_control.robot_params.load_model`), the law and the trajectory built
+    (:func:`~adaptive_control.config.robot.load_model`), the law and the trajectory built
     from them as the controller node builds them. A robot that cannot be rebuilt is a
     ValueError starting with ``where``.
     """
-    from .. import robot_params
+    from ..config import nodes as robot_params
     try:
         text, source, notes = robot_mod.description_text(texts, custom)
     except ValueError as exc:

@@ -77,7 +77,7 @@ with _warnings.catch_warnings():  # the module warns about mcap_ros1's reader on
 
 from ..bag import robot as robot_mod
 from ..laws import LAW_NAMES
-from ..plant import seconds, stamp_ns
+from ..timebase import seconds, stamp_ns
 from ..run import Run
 
 #: Default topic names by role.
@@ -417,7 +417,7 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
         the robot (entry count, labels); the message names both.
     """
     if params is None:
-        from ..params import merged_params
+        from ..config.files import merged_params
         params = merged_params(None, 'sim_plant')
     params = dict(params)
     names = {**TOPICS, **(dict(topics) if topics else {})}

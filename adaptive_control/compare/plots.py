@@ -35,7 +35,7 @@ from matplotlib.figure import Figure
 
 from matplotlib import colors as mcolors
 
-from ..model import PARAM_UNITS
+from ..robots.closed_form import PARAM_UNITS
 from ..run import Run
 from .metrics import _stability, residual_radius
 

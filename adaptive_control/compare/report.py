@@ -32,7 +32,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 
-from ..params import merged_params
+from ..config.files import merged_params
 from ..run import Run
 from . import metrics as metrics_mod
 from . import plots

@@ -223,7 +223,7 @@ def main(argv=None) -> int:
                                  description='Print the Foxglove layout (JSON).')
     ap.add_argument('--params', help='params file (default: the shipped config/paper.yaml)')
     args = ap.parse_args(argv)
-    from ..params import load_params
+    from ..config.files import load_params
     values = load_params(args.params, 'adaptive_controller')
     theta = [float(v) for v in values['model.theta']]
     if not all(math.isfinite(v) for v in theta):

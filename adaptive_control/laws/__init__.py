@@ -18,7 +18,7 @@ a constant ``theta_hat`` (the parameters it uses), so every downstream tool work
 
 Each module holds the canonical form of its law, in matrix form for any arm (n joints, p
 parameters). ``make_law(name, params, model)`` builds a law from flat ROS-style parameters (as
-returned by :func:`adaptive_control.params.merged_params`) for a
+returned by :func:`adaptive_control.config.files.merged_params`) for a
 :class:`~adaptive_control.robots.RobotModel`; it raises ``ValueError`` naming the parameter when
 a value is invalid, which is also how the controller node validates parameter changes.
 
@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import importlib
 
-from .base import AdaptiveLaw, CommonGains, default_model, sliding_variable
+from .base import COMMON_PARAMETERS, AdaptiveLaw, CommonGains, default_model, sliding_variable
 
 #: the three laws of the paper (Arteaga & Tang 2002, Section IV)
 PAPER_LAWS = ('arteaga_tang', 'yao_tomizuka', 'tomei')
@@ -41,6 +41,18 @@ LAW_NAMES = PAPER_LAWS + BASELINE_LAWS
 _CLASSES = {'arteaga_tang': 'ArteagaTang', 'yao_tomizuka': 'YaoTomizuka', 'tomei': 'Tomei',
             'slotine_li': 'SlotineLi', 'composite': 'Composite', 'pd_gravity': 'PDGravity',
             'computed_torque': 'ComputedTorque'}
+
+
+def parameters() -> tuple:
+    """Return the gains of every law (each module's ``PARAMETERS`` table), in law order.
+
+    The common gains first (:data:`~adaptive_control.laws.base.COMMON_PARAMETERS`), then each
+    law's own; the controller's schema composes them.
+    """
+    tables = [COMMON_PARAMETERS]
+    for name in LAW_NAMES:
+        tables.append(getattr(importlib.import_module(f'{__name__}.{name}'), 'PARAMETERS', ()))
+    return tuple(p for t in tables for p in t)
 
 
 def law_class(name: str, model=None) -> type[AdaptiveLaw]:

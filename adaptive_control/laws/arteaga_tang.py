@@ -67,10 +67,46 @@ import numpy as np
 from scipy.linalg import LinAlgError, lapack
 
 from ..filters import FilteredOutputs, FilteredRegressor
-from ..model import hold_weights
-from ..params import as_scalar, require
+from ..robots.closed_form import hold_weights
 from ..trajectory import Reference
-from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable, vector
+from ..config.schema import PER_PARAMETER, Param, ge, gt
+from .base import (AdaptiveLaw, CommonGains, default_model, law_values, per_joint,
+                   sliding_variable)
+
+
+_AT = 'Arteaga-Tang'
+
+#: the law's gains (its section of the controller's schema), eq. (6)-(12)
+PARAMETERS = (
+    Param('arteaga_tang.lambda_f', 'double', f'{_AT}: pole of the filter W(s) = lambda_f / (s + '
+          'lambda_f), SPEC 4', '1/s', range=(0.0, 1.0e6), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.eps1', 'double', f'{_AT}: eps1 of the robust gain rho, eq. (9)',
+          range=(0.0, 1.0e6), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.eps2', 'double', f'{_AT}: eps2 of the robust gain rho, eq. (9)',
+          range=(0.0, 1.0e6), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.rho1', 'double', f'{_AT}: rho1 of the robust gain rho, eq. (9)',
+          range=(2.0, 1.0e9), validators=(gt(2.0),), group='gains'),
+    Param('arteaga_tang.rho2', 'double', f'{_AT}: rho2 of the robust gain rho, eq. (9)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.lambda2', 'double', f'{_AT}: lambda2 of Z_dot and h_dot, eq. (7)-(8)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.lambda', 'double', f'{_AT}: forgetting rate lambda of Z_dot and h_dot, '
+          'eq. (7)-(8)', '1/s', range=(0.0, 1.0e6), group='gains'),
+    Param('arteaga_tang.gamma_d', 'double_array', f'{_AT}: gamma_di (gamma_di <= gamma_i(0)), '
+          'eq. (10)', validators=(PER_PARAMETER, gt(0.0)), group='gains'),
+    Param('arteaga_tang.a', 'double_array', f'{_AT}: a_i, the decay of gamma_i, eq. (10)',
+          validators=(PER_PARAMETER, ge(0.0)), group='gains'),
+    Param('arteaga_tang.kappa', 'double_array', f'{_AT}: kappa_i of the bounding term f_b, '
+          'eq. (11)', validators=(PER_PARAMETER, gt(1.0)), group='gains'),
+    Param('arteaga_tang.l_margin', 'double', f'{_AT}: l_i = m_i - l_margin, eq. (11)-(12)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.L_margin', 'double', f'{_AT}: L_i = m_i - L_margin (L_margin > '
+          'l_margin), eq. (11)-(12)', range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.u_margin', 'double', f'{_AT}: u_i = M_i + u_margin, eq. (11)-(12)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('arteaga_tang.U_margin', 'double', f'{_AT}: U_i = M_i + U_margin (U_margin > '
+          'u_margin), eq. (11)-(12)', range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+)
 
 
 @dataclass(frozen=True)
@@ -99,24 +135,21 @@ class ArteagaTangGains:
 
     @classmethod
     def from_params(cls, p: dict, common: CommonGains) -> 'ArteagaTangGains':
-        """Validate ``arteaga_tang.*`` parameters against the common bounds ``m``, ``M``."""
+        """Resolve the ``arteaga_tang.*`` parameters (:data:`PARAMETERS`) for ``common``.
+
+        The table's checks, then the cross-field ones: ``gamma_d <= gamma0`` and the margins
+        ``L_margin > l_margin``, ``U_margin > u_margin`` of the bounds ``m``, ``M``.
+        """
         k = 'arteaga_tang.'
-        n_p = len(common.gamma0)
-        rho1 = as_scalar(k + 'rho1', require(p, k + 'rho1'), greater_than=2.0)
-        gamma_d = vector(p, k + 'gamma_d', n_p, positive=True)
+        v = law_values(PARAMETERS, p, common)
+        gamma_d = np.array(v[k + 'gamma_d'], dtype=float)
         bad = np.nonzero(gamma_d > common.gamma0)[0]
         if bad.size:
             i = int(bad[0])
             raise ValueError(f"parameter '{k}gamma_d': gamma_d[{i}] = {gamma_d[i]} exceeds "
                              f"gamma0[{i}] = {common.gamma0[i]} (need gamma(0) >= gamma_d > 0)")
-        kappa = vector(p, k + 'kappa', n_p)
-        if np.any(kappa <= 1.0):
-            raise ValueError(f"parameter '{k}kappa': every kappa_i must be > 1, got "
-                             f'{kappa.tolist()}')
-        l_margin = as_scalar(k + 'l_margin', require(p, k + 'l_margin'), positive=True)
-        L_margin = as_scalar(k + 'L_margin', require(p, k + 'L_margin'), positive=True)
-        u_margin = as_scalar(k + 'u_margin', require(p, k + 'u_margin'), positive=True)
-        U_margin = as_scalar(k + 'U_margin', require(p, k + 'U_margin'), positive=True)
+        l_margin, L_margin = v[k + 'l_margin'], v[k + 'L_margin']
+        u_margin, U_margin = v[k + 'u_margin'], v[k + 'U_margin']
         if L_margin <= l_margin:
             raise ValueError(f"parameter '{k}L_margin': need L < l, i.e. L_margin "
                              f'({L_margin}) > l_margin ({l_margin})')
@@ -124,16 +157,12 @@ class ArteagaTangGains:
             raise ValueError(f"parameter '{k}U_margin': need u < U, i.e. U_margin "
                              f'({U_margin}) > u_margin ({u_margin})')
         return cls(
-            lambda_f=as_scalar(k + 'lambda_f', require(p, k + 'lambda_f'), positive=True),
-            eps1=as_scalar(k + 'eps1', require(p, k + 'eps1'), positive=True),
-            eps2=as_scalar(k + 'eps2', require(p, k + 'eps2'), positive=True),
-            rho1=rho1,
-            rho2=as_scalar(k + 'rho2', require(p, k + 'rho2'), positive=True),
-            lambda2=as_scalar(k + 'lambda2', require(p, k + 'lambda2'), positive=True),
-            lam=as_scalar(k + 'lambda', require(p, k + 'lambda'), nonnegative=True),
+            lambda_f=float(v[k + 'lambda_f']), eps1=float(v[k + 'eps1']),
+            eps2=float(v[k + 'eps2']), rho1=float(v[k + 'rho1']), rho2=float(v[k + 'rho2']),
+            lambda2=float(v[k + 'lambda2']), lam=float(v[k + 'lambda']),
             gamma_d=gamma_d,
-            a=vector(p, k + 'a', n_p, nonnegative=True),
-            kappa=kappa,
+            a=np.array(v[k + 'a'], dtype=float),
+            kappa=np.array(v[k + 'kappa'], dtype=float),
             L=common.m - L_margin, l=common.m - l_margin,
             u=common.M + u_margin, U=common.M + U_margin,
         )

@@ -33,7 +33,8 @@ import warnings
 import numpy as np
 from scipy.linalg import LinAlgError
 
-from ..model import N_JOINTS, N_PARAMS, FilteredRegressor, hold_weights
+from ..robots.closed_form import N_JOINTS, N_PARAMS, FilteredRegressor, hold_weights
+from ..robots.reyes_kelly import ReyesKelly
 from ..trajectory import Reference
 from .arteaga_tang import (ArteagaTang, ArteagaTangGains, _evr_work, _outward_root, lambda_min,
                            sigma, solve_spd)
@@ -50,7 +51,7 @@ class ArteagaTangTwoLink(ArteagaTang):
     _filter_class = FilteredRegressor
 
     def __init__(self, common: CommonGains, gains: ArteagaTangGains, model):
-        if model.n != N_JOINTS or model.p != N_PARAMS or not hasattr(model, 'arm'):
+        if not isinstance(model, ReyesKelly):
             raise ValueError(f'{type(self).__name__} is the two-link arm\'s fast path, not for '
                              f'{model!r}')
         self.gains = gains
@@ -392,7 +393,7 @@ def _array_property(array: str, start: int, stop: int | None = None, kind=None):
 
 
 class _ArrayFilteredRegressor(FilteredRegressor):
-    """:class:`~adaptive_control.model.FilteredRegressor` with its state in one float array.
+    """:class:`~adaptive_control.robots.closed_form.FilteredRegressor`, its state in one array.
 
     The same object for the Python code (its attributes read and write ``fs``) and for the
     compiled kernel (which works on ``fs`` directly); layout in

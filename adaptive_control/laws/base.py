@@ -28,7 +28,8 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from ..params import as_scalar, as_vector, require
+from ..config.files import as_scalar, as_vector, require
+from ..config.schema import PER_JOINT, PER_PARAMETER, Param, gt, resolve
 from ..trajectory import Reference
 
 
@@ -59,6 +60,36 @@ def vector(p: dict, name: str, length: int, default=None, **checks) -> np.ndarra
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [value] * length
     return np.array(as_vector(name, value, length, **checks))
+
+
+def law_values(table, p: dict, common: 'CommonGains') -> dict:
+    """Return the values of a law's parameter ``table`` in ``p``, checked once by the table.
+
+    Sizes (one per joint, one per parameter) are those of ``common`` (the law's model); a
+    number given for such an array is repeated; a missing value is an error.
+    """
+    sized = {**p, 'joint_names': [f'joint{i}' for i in range(len(common.K_p))],
+             'model.theta': [0.0] * len(common.gamma0)}
+    return resolve(table, sized, defaults=False)
+
+
+#: the gains and bounds common to the laws (SPEC 8), in the controller's schema
+COMMON_PARAMETERS = (
+    Param('K_p', 'double_array', 'diagonal of K_p, control law (3)',
+          validators=(PER_JOINT, gt(0.0)),
+          group='gains'),
+    Param('Lambda', 'double_array', 'diagonal of Lambda: s = q_tilde_dot + Lambda q_tilde',
+          '1/s', validators=(PER_JOINT, gt(0.0)), group='gains'),
+    Param('gamma0', 'double_array', 'gamma_i(0): Gamma(0) = diag(gamma0), eq. (10)',
+          validators=(PER_PARAMETER, gt(0.0)), group='gains'),
+    Param('theta_hat0', 'double_array', 'initial estimate theta_hat(0), applied at start and at '
+          'a reset only', validators=(PER_PARAMETER,), group='initial'),
+    Param('bounds.m', 'double_array', 'known lower bounds m_i <= theta_i (<= M_i)',
+          validators=(PER_PARAMETER,), group='gains'),
+    Param('bounds.M', 'double_array', 'known upper bounds theta_i <= M_i',
+          validators=(PER_PARAMETER,),
+          group='gains'),
+)
 
 
 @dataclass(frozen=True)

@@ -58,10 +58,22 @@ import numpy as np
 from numpy.linalg import LinAlgError
 
 from ..filters import FilteredOutputs, FilteredRegressor
-from ..params import as_scalar, require
+from ..config.files import as_scalar
 from ..trajectory import Reference
-from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
+from ..config.schema import Param, ge, gt
+from .base import AdaptiveLaw, CommonGains, default_model, law_values, per_joint, sliding_variable
 from .slotine_li import box_rate, clip_box, n_at_bound
+
+
+#: the law's gains (its section of the controller's schema)
+PARAMETERS = (
+    Param('composite.lambda_f', 'double', 'composite (Slotine-Li 1989): pole of the torque '
+          'filter W(s) = lambda_f / (s + lambda_f)', '1/s', range=(0.0, 1.0e6),
+          validators=(gt(0.0),), group='gains'),
+    Param('composite.R', 'double', 'composite: weight R of the prediction error, theta_hat_dot '
+          '= -Gamma^-1 (Y_a^T s + R Y_f^T eps)', range=(0.0, 1.0e12), validators=(ge(0.0),),
+          group='gains'),
+)
 
 
 class Composite(FilteredOutputs, AdaptiveLaw):
@@ -99,9 +111,8 @@ class Composite(FilteredOutputs, AdaptiveLaw):
     @staticmethod
     def _validate(p: dict, model) -> tuple[CommonGains, float, float]:
         common = CommonGains.from_params(p, model)
-        lambda_f = as_scalar('composite.lambda_f', require(p, 'composite.lambda_f'),
-                             positive=True)
-        R = as_scalar('composite.R', require(p, 'composite.R'), nonnegative=True)
+        v = law_values(PARAMETERS, p, common)
+        lambda_f, R = float(v['composite.lambda_f']), float(v['composite.R'])
         return common, lambda_f, R
 
     @classmethod

@@ -38,16 +38,25 @@ from typing import Callable
 
 import numpy as np
 
-from ..params import as_scalar
+from ..config.files import as_scalar
 from ..trajectory import Reference
+from ..config.schema import Param, ge, resolve
 from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
 
 
 def nominal_theta(p: dict, model) -> tuple[float, np.ndarray]:
     """``(theta_scale, theta_nom)`` from ``pd_gravity.theta_scale`` (default 1, >= 0)."""
-    scale = as_scalar('pd_gravity.theta_scale', p.get('pd_gravity.theta_scale', 1.0),
-                      nonnegative=True)
+    scale = float(resolve(PARAMETERS, {'pd_gravity.theta_scale': 1.0, **p},
+                          defaults=False)['pd_gravity.theta_scale'])
     return scale, scale * np.asarray(model.theta, dtype=float)
+
+
+#: the law's gain (its section of the controller's schema)
+PARAMETERS = (
+    Param('pd_gravity.theta_scale', 'double', 'PD + gravity: nominal parameters theta_nom = '
+          'theta_scale model.theta of tau = g(q; theta_nom) - K_p s', range=(0.0, 1.0e6),
+          validators=(ge(0.0),), group='gains'),
+)
 
 
 class PDGravity(AdaptiveLaw):

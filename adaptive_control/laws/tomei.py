@@ -70,9 +70,20 @@ from typing import Callable
 
 import numpy as np
 
-from ..params import as_scalar, require
 from ..trajectory import Reference
-from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable
+from ..config.schema import Param, gt
+from .base import AdaptiveLaw, CommonGains, default_model, law_values, per_joint, sliding_variable
+
+
+#: the law's gains (its section of the controller's schema), eq. (30)-(31)
+PARAMETERS = (
+    Param('tomei.k_s', 'double', 'Tomei: damping gain k of - k s, eq. (30)', range=(0.0, 1.0e9),
+          validators=(gt(0.0),), group='gains'),
+    Param('tomei.k_y', 'double', 'Tomei: nonlinear damping gain k of - k Y_a Y_a^T s, eq. (30)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('tomei.eps', 'double', 'Tomei: eps of the smooth projection p(theta_hat), eq. (31)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+)
 
 
 class Tomei(AdaptiveLaw):
@@ -110,9 +121,8 @@ class Tomei(AdaptiveLaw):
     @staticmethod
     def _validate(p: dict, model) -> tuple[CommonGains, float, float, float]:
         common = CommonGains.from_params(p, model)
-        k_s = as_scalar('tomei.k_s', require(p, 'tomei.k_s'), positive=True)
-        k_y = as_scalar('tomei.k_y', require(p, 'tomei.k_y'), positive=True)
-        eps = as_scalar('tomei.eps', require(p, 'tomei.eps'), positive=True)
+        v = law_values(PARAMETERS, p, common)
+        k_s, k_y, eps = (float(v[f'tomei.{k}']) for k in ('k_s', 'k_y', 'eps'))
         return common, k_s, k_y, eps
 
     @classmethod

@@ -54,9 +54,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..params import as_scalar, require
 from ..trajectory import Reference
-from .base import AdaptiveLaw, CommonGains, default_model, per_joint
+from ..config.schema import Param, ge, gt
+from .base import AdaptiveLaw, CommonGains, default_model, law_values, per_joint
 
 #: accepted values of ``yao_tomizuka.norm``
 NORMS = ('fro', '2')
@@ -84,6 +84,17 @@ def _norm_kind(value) -> str:
     if kind not in NORMS:
         raise ValueError(f"parameter 'yao_tomizuka.norm': expected 'fro' or '2', got {value!r}")
     return kind
+
+
+#: the law's gains (its section of the controller's schema), eq. (28)
+PARAMETERS = (
+    Param('yao_tomizuka.delta', 'double', 'Yao-Tomizuka: delta of the robust term tau_a, '
+          'eq. (28)', range=(0.0, 1.0e9), validators=(ge(0.0),), group='gains'),
+    Param('yao_tomizuka.eps', 'double', 'Yao-Tomizuka: eps of the robust term tau_a, eq. (28)',
+          range=(0.0, 1.0e9), validators=(gt(0.0),), group='gains'),
+    Param('yao_tomizuka.norm', 'string', "Yao-Tomizuka: norm used for ||Y_a||: 'fro' (an upper "
+          "bound of the 2-norm) or '2' (checked by the law)", group='gains'),
+)
 
 
 class YaoTomizuka(AdaptiveLaw):
@@ -121,9 +132,9 @@ class YaoTomizuka(AdaptiveLaw):
     @staticmethod
     def _validate(p: dict, model) -> tuple[CommonGains, float, float, str]:
         common = CommonGains.from_params(p, model)
-        delta = as_scalar('yao_tomizuka.delta', require(p, 'yao_tomizuka.delta'), nonnegative=True)
-        eps = as_scalar('yao_tomizuka.eps', require(p, 'yao_tomizuka.eps'), positive=True)
-        norm = _norm_kind(p.get('yao_tomizuka.norm', 'fro'))
+        v = law_values(PARAMETERS, {'yao_tomizuka.norm': 'fro', **p}, common)
+        delta, eps = float(v['yao_tomizuka.delta']), float(v['yao_tomizuka.eps'])
+        norm = _norm_kind(v['yao_tomizuka.norm'])
         return common, delta, eps, norm
 
     @classmethod

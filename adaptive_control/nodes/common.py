@@ -190,7 +190,7 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
 
 
 # --- parameters: params files, where an override comes from, start-up errors ---------------
-# (the parameters themselves, their descriptors and checks: adaptive_control.nodes.schema)
+# (the parameters themselves, their descriptors and checks: adaptive_control.config.schema)
 
 #: parameters rclpy itself declares on every node, and prefixes it interprets: never unknown
 ROS_BUILTIN_PARAMETERS = frozenset(['use_sim_time', 'start_type_description_service'])
@@ -227,12 +227,12 @@ def params_files(args=None) -> list[str]:
 
 
 def check_params_files(node_name: str, args=None) -> None:
-    """Read every ``--params-file`` with :func:`adaptive_control.params.load_params` first.
+    """Read every ``--params-file`` with :func:`adaptive_control.config.files.load_params` first.
 
     rcl's own parser reports a bad file with a message that names neither file nor
     parameter; this raises ``ValueError`` naming the file instead.
     """
-    from ..params import load_params
+    from ..config.files import load_params
     for path in params_files(args):
         try:
             load_params(path, node_name)
@@ -272,7 +272,7 @@ class ParamSources:
     def __init__(self, node_name: str, args=None, fq_name: str | None = None):
         import yaml
 
-        from ..params import _flatten
+        from ..config.files import _flatten
         self.node = node_name
         self._names = {node_name, (fq_name or '/' + node_name).lstrip('/')}
         #: section key -> list of (label, flat values) in argument order; keys in order of
@@ -510,7 +510,7 @@ def check_overrides(node: Node, schema, args=None) -> None:
     """Reject overrides (params files, ``-p``) that ``node`` does not declare, or of a wrong type.
 
     A wrong type: one that differs from the schema's
-    (:class:`~adaptive_control.nodes.schema.Schema`).
+    (:class:`~adaptive_control.config.schema.Schema`).
 
     rclpy ignores an override for an undeclared parameter silently (a typo such as
     ``arteaga_tang.rho_1`` would leave the default in force) and reports a wrong type with a
@@ -553,7 +553,7 @@ def startup_values(node: Node, schema, defaults, validate: Callable[[dict], obje
     naming the parameter), so that the error names the offending parameter and where it was
     given (:func:`startup_error`), not the first one rclpy happens to declare.
     ``defaults`` may be a callable ``defaults(overrides) -> dict``: defaults that depend on
-    the overrides (the robot's, :mod:`adaptive_control.robot_params`).
+    the overrides (the robot's, :mod:`adaptive_control.config.robot`).
 
     Returns
     -------

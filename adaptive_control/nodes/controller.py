@@ -23,9 +23,9 @@ Topics (all remappable):
 
 The robot (read-only): ``robot`` (a shipped name, default the paper's arm), ``urdf`` (a
 path) or ``robot_description`` (the URDF text); its model gives the joints, the parameters
-and every label (:mod:`adaptive_control.robot_params`).
+and every label (:mod:`adaptive_control.config.robot`).
 
-Parameters: :data:`adaptive_control.nodes.controller_params.SCHEMA` (reference:
+Parameters: :data:`adaptive_control.config.controller.SCHEMA` (reference:
 ``docs/parameters.md``); the deployment data (arm, gains, trajectory) default to the shipped
 ``config/paper.yaml`` for the paper's arm, and to ``config/arm.yaml`` expanded for the model
 for any other robot (per-joint and per-parameter arrays of the model's lengths). Unknown or
@@ -33,7 +33,7 @@ mistyped overrides, and bad values, fail at start-up naming
 the parameter and where it was given: the params file or the command line
 (:func:`~adaptive_control.nodes.common.startup_values`). Each change is validated in the
 on-set callback (registered before the parameters are declared) by building the whole
-candidate :class:`~adaptive_control.nodes.controller_params.ControllerConfig`; a rejection
+candidate :class:`~adaptive_control.config.controller.ControllerConfig`; a rejection
 carries the ``ValueError`` text as the reason. Accepted changes are applied in the post-set
 callback by the parameter's ``group``: ``law`` -> a new law, reset at the next sample with the
 old ``theta_hat``; ``gains`` -> ``law.configure(p)``; ``trajectory`` -> a new reference; the
@@ -81,13 +81,13 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from ..laws import make_law
-from ..plant import period_ns, stamp_ns
-from ..robot_params import load_model, torque_labels
+from ..timebase import period_ns, stamp_ns
+from ..config.robot import load_model, torque_labels
 from ..trajectory import Trajectory
 from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, declare_parameters, labelled_layout,
                      ok, percentiles_us, plain, run_node_with_loop, startup_values, sweep,
                      wait_for_all_acked)
-from .controller_params import NODE_NAME, SCHEMA, ControllerConfig, controller_defaults
+from ..config.controller import NODE_NAME, SCHEMA, ControllerConfig, controller_defaults
 from .safety import FAULT, OK, STALE, SafetyConfig
 from .session import ControlSession
 from .timing import TimingStats

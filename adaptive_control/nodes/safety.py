@@ -44,65 +44,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from ..config.safety import WATCHDOG_MODES, SafetyConfig  # noqa: F401 (the node's API)
+
 WAITING, OK, STALE, FAULT = 'WAITING', 'OK', 'STALE', 'FAULT'
-WATCHDOG_MODES = ('auto', 'realtime', 'lockstep')
-
-
-@dataclass(frozen=True)
-class SafetyConfig:
-    """Validated safety parameters (``ValueError`` names the parameter).
-
-    Parameters
-    ----------
-    timeout, lockstep_timeout : float
-        Watchdog timeouts (s, wall clock) in real time and in lock-step.
-    mode : str
-        ``auto`` (lock-step when the state source also publishes ``/clock``), ``realtime``
-        or ``lockstep``.
-    safe_torque : tuple of float
-        Torque published by the watchdog and in FAULT (N m), ``|safe_torque_j| <= tau_max_j``.
-    clip_torque : bool
-        Limit the published torque to ``[-tau_max, tau_max]`` (the project records
-        ``/joint_torques`` as the law's commanded torque, the plant saturates).
-    theta_hat_max, s_max, rho_max : float
-        Divergence guard limits.
-    tau_max : tuple of float
-        Actuator limits (``tau_max`` of the ``/**`` section).
-
-    The defaults, types and simple checks of the parameters are in the controller's schema
-    (:data:`adaptive_control.nodes.controller_params.SCHEMA`, group ``safety``).
-    """
-
-    timeout: float
-    lockstep_timeout: float
-    mode: str
-    safe_torque: tuple
-    clip_torque: bool
-    theta_hat_max: float
-    s_max: float
-    rho_max: float
-    tau_max: tuple
-
-    #: the parameters, in the order of the fields
-    PARAMETERS = ('watchdog.timeout', 'watchdog.lockstep_timeout', 'watchdog.mode',
-                  'safe_torque', 'clip_torque', 'guard.theta_hat_max', 'guard.s_max',
-                  'guard.rho_max', 'tau_max')
-
-    @classmethod
-    def from_params(cls, p: dict) -> 'SafetyConfig':
-        """Build the configuration from flat parameters (missing ones: the schema's defaults).
-
-        The schema's checks, then the cross-field one ``|safe_torque_j| <= tau_max_j``.
-        """
-        from .controller_params import SCHEMA
-        v = SCHEMA.resolve(p, cls.PARAMETERS)
-        safe, tau_max = v['safe_torque'], v['tau_max']   # as many: one per joint each
-        for j, (s, lim) in enumerate(zip(safe, tau_max)):
-            if abs(s) > lim:
-                raise ValueError(f"parameter 'safe_torque': |safe_torque[{j}]| = {abs(s)} "
-                                 f'exceeds tau_max[{j}] = {lim}')
-        return cls(*(tuple(float(x) for x in v[n]) if n in ('safe_torque', 'tau_max')
-                     else v[n] for n in cls.PARAMETERS))
 
 
 # --- watchdog ---------------------------------------------------------------------------------

@@ -45,7 +45,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from ..plant import seconds
+from ..timebase import seconds
 from .safety import (FAULT, OK, STALE, DivergenceGuard, Fault, RateLimiter, SafetyConfig,
                      Watchdog, clip_torque)
 from .validation import InputLimits, InvalidSample, JointStateValidator, Sample

@@ -34,6 +34,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..config.safety import InputLimits
+
 REJECT_KINDS = ('names', 'length', 'non_finite', 'limits', 'duplicate', 'stamp_order')
 
 
@@ -43,52 +45,6 @@ class InvalidSample(ValueError):
     def __init__(self, kind: str, message: str):
         super().__init__(message)
         self.kind = kind
-
-
-@dataclass(frozen=True)
-class InputLimits:
-    """Largest plausible absolute position (rad), velocity (rad/s), effort (N m), stamp step.
-
-    The stamp step: the largest forward step between two stamps of a stream (s).
-    """
-
-    position: float = math.inf
-    velocity: float = math.inf
-    effort: float = math.inf
-    max_stamp_gap: float = math.inf
-
-    def __post_init__(self):
-        for name in ('position', 'velocity', 'effort', 'max_stamp_gap'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"parameter 'input_limits.{name}': expected a number, "
-                                 f'got {value!r}')
-            v = float(value)
-            if not v > 0.0:  # also rejects NaN
-                raise ValueError(f"parameter 'input_limits.{name}': must be > 0, got {v}")
-            object.__setattr__(self, name, v)
-        gap = self.max_stamp_gap
-        object.__setattr__(self, '_max_gap_ns', None if math.isinf(gap) else round(gap * 1e9))
-
-    @property
-    def max_gap_ns(self) -> int | None:
-        """``max_stamp_gap`` in ns (None: unlimited)."""
-        return self._max_gap_ns
-
-    #: the parameters, in the order of the fields
-    PARAMETERS = ('input_limits.position', 'input_limits.velocity', 'input_limits.effort',
-                  'input_limits.max_stamp_gap')
-
-    @classmethod
-    def from_params(cls, p: dict) -> 'InputLimits':
-        """Build the limits from the ``input_limits.*`` parameters.
-
-        From ``input_limits.position``, ``.velocity``, ``.effort``, ``.max_stamp_gap``;
-        missing ones take the controller schema's defaults, which also checks them.
-        """
-        from .controller_params import SCHEMA
-        v = SCHEMA.resolve(p, cls.PARAMETERS)
-        return cls(*(v[n] for n in cls.PARAMETERS))
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """Simulated arms (plants) behind one interface (:class:`Plant`), and :func:`make_plant`.
 
 - ``builtin`` -- the model's own dynamics: for the closed-form two-link arm the compiled
-  RK4 of :class:`adaptive_control.plant.Plant`; for a URDF model the Pinocchio plant;
+  RK4 of :class:`~adaptive_control.plants.two_link.TwoLinkPlant`; for a URDF model the
+  Pinocchio plant;
 - ``pinocchio`` -- RK4 of ``pinocchio.aba`` plus the model's friction
   (:class:`~adaptive_control.plants.rigid.RigidPlant`), from the model's URDF;
 - ``mujoco`` -- MuJoCo loading the same URDF: an independent physics engine, with URDF
@@ -14,7 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..robots.reyes_kelly import ReyesKelly
 from .base import Plant, saturate
+from .two_link import TwoLinkPlant
 
 PLANT_KINDS = ('builtin', 'pinocchio', 'mujoco')
 
@@ -40,11 +43,8 @@ def make_plant(kind: str, model, q0=None, q_dot0=None, substeps: int = 10,
 
     ``q0``, ``q_dot0`` default to zeros; ``substeps`` integration steps per period.
     """
-    from ..robots.reyes_kelly import ReyesKelly
-
     if kind == 'builtin':
         if isinstance(model, ReyesKelly):
-            from ..plant import Plant as TwoLinkPlant
             return TwoLinkPlant(model, q0, q_dot0, substeps=substeps, saturate=saturate)
         kind = 'pinocchio'
     if kind == 'pinocchio':
@@ -102,4 +102,4 @@ def payload_change(kind: str, model, mass: float, link: str | None = None,
     return change
 
 
-__all__ = ['PLANT_KINDS', 'Plant', 'make_plant', 'payload_change', 'saturate']
+__all__ = ['PLANT_KINDS', 'Plant', 'TwoLinkPlant', 'make_plant', 'payload_change', 'saturate']

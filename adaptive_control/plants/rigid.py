@@ -2,8 +2,8 @@
 
 For a URDF model this is the **Pinocchio plant**: ``pinocchio.aba`` plus the model's viscous
 and Coulomb friction (:meth:`~adaptive_control.robots.urdf.UrdfModel.forward_dynamics`). For the
-closed-form two-link arm, :class:`adaptive_control.plant.Plant` does the same arithmetic as
-compiled scalar code and is what :func:`~adaptive_control.plants.make_plant` picks.
+closed-form two-link arm, :class:`~adaptive_control.plants.two_link.TwoLinkPlant` does the same
+arithmetic as compiled scalar code and is what :func:`~adaptive_control.plants.make_plant` picks.
 """
 from __future__ import annotations
 

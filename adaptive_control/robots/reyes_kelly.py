@@ -1,7 +1,8 @@
 """The Reyes-Kelly two-link direct-drive arm (SPEC 2) as a :class:`RobotModel`, closed form.
 
 The equations, the 2 x 9 regressors and the compiled integrator live in
-:mod:`adaptive_control.model` (scalar code, written out for speed); this class puts them
+:mod:`adaptive_control.robots.closed_form` (scalar code, written out for speed); this class puts
+them
 behind the common interface. The paper's run uses it with the unrolled two-link laws
 (:func:`adaptive_control.laws.make_law` picks them for this model), which are tested against
 the generic matrix-form laws.
@@ -14,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import model as closed_form
-from ..params import as_scalar, as_vector
+from . import closed_form
+from ..config.files import as_scalar, as_vector
 from .base import JointLimits, RobotModel
 
 NAME = 'reyes_kelly'
@@ -65,13 +66,6 @@ class ReyesKelly(RobotModel):
         """
         return cls(p.get('model.theta', THETA), p.get('model.v_c', 1e-3),
                    p.get('tau_max', TAU_MAX), p.get('joint_names', ('joint1', 'joint2')))
-
-    @property
-    def arm(self) -> closed_form.ArmParams:
-        """The same arm as :class:`adaptive_control.model.ArmParams` (the compiled plant's)."""
-        return closed_form.ArmParams(theta=self.theta.copy(), v_c=self.v_c,
-                                     tau_max=self.limits.effort.copy(),
-                                     joint_names=self.joint_names)
 
     @property
     def urdf(self) -> str:

@@ -203,7 +203,7 @@ def _substeps(rate: float, base: int) -> int:
 def execute(cfg: RunConfig) -> dict:
     """Run ``cfg`` and return its result (module docstring); deterministic but for ``meta``."""
     from ..compare import metrics as metrics_mod
-    from ..plant import period_ns, seconds
+    from ..timebase import period_ns, seconds
     from ..plants import make_plant
     from ..simulate import load_setup, setup_model, simulate
     from ..trajectory import Trajectory

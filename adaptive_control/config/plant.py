@@ -1,16 +1,16 @@
 """The parameters of the ``sim_plant`` node: its schema and validated configuration (ROS-free).
 
-:data:`SCHEMA` declares every parameter once (see :mod:`adaptive_control.nodes.schema`);
+:data:`SCHEMA` declares every parameter once (see :mod:`adaptive_control.config.schema`);
 every parameter of the plant is read-only (set at start-up). :class:`PlantConfig` checks the
 flat values against the schema and builds the robot model
-(:func:`adaptive_control.robot_params.load_model`) and the plant
+(:func:`adaptive_control.config.robot.load_model`) and the plant
 (:func:`adaptive_control.plants.make_plant`).
 """
 from __future__ import annotations
 
-from ..plant import period_ns
+from ..timebase import period_ns
 from ..plants import PLANT_KINDS, make_plant, payload_change
-from ..robot_params import check_model_params, load_model, schema_defaults
+from .robot import check_model_params, load_model, schema_defaults
 from ..robots.reyes_kelly import ReyesKelly
 from .schema import SHARED, Derived, Param, Schema, ge, gt, length, one_of, size_of
 
@@ -75,7 +75,7 @@ def plant_defaults(values: dict | None = None) -> dict:
     """Return every parameter of the node with its default, for the robot ``values`` name.
 
     The schema's defaults; deployment data from the shipped params file for that robot
-    (:func:`adaptive_control.robot_params.node_params`: ``config/paper.yaml`` for the paper's
+    (:func:`adaptive_control.config.robot.complete_params`: ``config/paper.yaml`` for the paper's
     arm).
     """
     return schema_defaults(SCHEMA, values or {})

@@ -38,7 +38,7 @@ def config_dir() -> Path:
     except Exception:  # not on an ament prefix path: fall through to the next candidate
         pass
     candidates.append(Path(sys.prefix) / 'share' / PACKAGE / 'config')
-    candidates.append(Path(__file__).resolve().parent.parent / 'config')
+    candidates.append(Path(__file__).resolve().parents[2] / 'config')
     for c in candidates:
         if (c / DEFAULT_FILE).is_file():
             return c

@@ -15,22 +15,28 @@ change rebuilds (the node decides what that means). From a :class:`Schema` come
   (:meth:`Schema.check`); cross-field checks (``L_margin > l_margin``, ``|safe_torque| <=
   tau_max``, ...) stay in the code that builds the configuration;
 - the parameter reference ``docs/parameters.md`` (:func:`markdown`; ``python -m
-  adaptive_control.nodes.schema`` prints it).
+  adaptive_control.config`` prints it).
 
 Defaults: a parameter whose value is deployment data (the arm, the gains, the trajectory:
 the paper's Section IV setup) has the default :data:`FROM_FILE`: its value is the one in the
 shipped ``config/paper.yaml`` (read by the offline tools too, through
-:func:`adaptive_control.params.merged_params`); every other default is written here. A
+:func:`adaptive_control.config.files.merged_params`); every other default is written here. A
 :class:`Derived` default is computed from the other defaults (e.g. one zero per joint).
 
-The schemas themselves: :mod:`adaptive_control.nodes.controller_params` and
-:mod:`adaptive_control.nodes.plant_params`; :data:`SHARED` is the ``/**`` section both use.
+Each piece of the configuration declares its own table of parameters next to the code that
+uses them (a law's gains in its module, the trajectory's in :mod:`adaptive_control.trajectory`,
+the safety limits in :mod:`adaptive_control.config.safety`) and resolves its values through it
+(:func:`resolve`), so each value is checked once. The node schemas compose the tables:
+:mod:`adaptive_control.config.controller`, :mod:`adaptive_control.config.plant`,
+:mod:`adaptive_control.config.bridge`; :data:`SHARED` is the ``/**`` section they share.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+
+from .files import load_params
 
 #: ROS parameter types a schema may use
 TYPES = ('bool', 'int', 'double', 'string', 'bool_array', 'int_array', 'double_array',
@@ -211,13 +217,13 @@ class Param:
     def check(self, value, values: Mapping[str, Any]) -> None:
         """Type, range and validators; ``ValueError`` naming the parameter."""
         self._check_type(value)
+        for v in self.validators:        # first: their message is the more specific one
+            v(self.name, value, values)
         if self.range is not None:
             lo, hi = self.range
             if not lo <= value <= hi:
                 raise ValueError(f'parameter {self.name!r}: must be in [{_num(lo)}, '
                                  f'{_num(hi)}], got {value}')
-        for v in self.validators:
-            v(self.name, value, values)
 
     def _check_type(self, value) -> None:
         name = self.name
@@ -313,11 +319,10 @@ class Schema:
         """Every parameter with its default, in declaration order.
 
         ``shipped``: the flat values of the shipped params file for this node (default: read
-        ``config/paper.yaml`` with :func:`adaptive_control.params.load_params`); a
+        ``config/paper.yaml`` with :func:`adaptive_control.config.files.load_params`); a
         :class:`Derived` default gives way to a value there.
         """
         if shipped is None:
-            from ..params import load_params
             shipped = load_params(None, self.node)
         out: dict[str, Any] = {}
         derived = []
@@ -416,8 +421,8 @@ def _shown_default(p: Param, defaults: Mapping[str, Any]) -> str:
 def markdown(schemas: Sequence[Schema]) -> str:
     """Return the parameter reference of ``schemas`` (``docs/parameters.md``)."""
     lines = ['# Node parameters', '',
-             'Generated from the schemas in `adaptive_control/nodes/*_params.py` by',
-             '`python -m adaptive_control.nodes.schema`; do not edit by hand '
+             'Generated from the schemas in `adaptive_control/config/` by',
+             '`python -m adaptive_control.config`; do not edit by hand '
              '(`test/test_schema.py` checks it).',
              'A default marked *(paper.yaml)* is deployment data: the value in '
              '`config/paper.yaml`.',
@@ -439,17 +444,9 @@ def markdown(schemas: Sequence[Schema]) -> str:
     return '\n'.join(lines)
 
 
-def all_schemas(viewer: bool = False) -> list[Schema]:
-    """Return the schemas of the simulated loop's nodes (plant, controller).
-
-    ``viewer``: the Foxglove bridge's too (it needs the ``foxglove`` package to import).
-    """
-    from .controller_params import SCHEMA as CONTROLLER
-    from .plant_params import SCHEMA as PLANT
-    if not viewer:
-        return [PLANT, CONTROLLER]
-    from .foxglove_bridge import SCHEMA as BRIDGE
-    return [PLANT, CONTROLLER, BRIDGE]
+#: size validators of per-joint and per-parameter arrays
+PER_JOINT = size_of('joint_names', 'one per joint')
+PER_PARAMETER = size_of('model.theta', 'one per model parameter')
 
 
 # --- the shared section (/**) -----------------------------------------------------------------
@@ -478,12 +475,44 @@ SHARED = (
 )
 
 
-def main() -> None:
-    """Print the parameter reference (``docs/parameters.md``)."""
-    # the package's module, not ``__main__`` (whose FROM_FILE would be another object)
-    from adaptive_control.nodes import schema
-    print(schema.markdown(schema.all_schemas(viewer=True)), end='')
+def resolve(table: Iterable[Param], values: Mapping[str, Any],
+            node: str = 'adaptive_controller', *, defaults: bool = True) -> dict[str, Any]:
+    """Return the values of the parameters of ``table``, checked; missing ones take defaults.
+
+    The one way a piece of the configuration (a law's gains, the trajectory, the safety
+    limits) reads its parameters: the type, range and validators of each :class:`Param` of
+    its table, once. The defaults of a missing value are the table's (deployment data from the
+    ``node`` section of the shipped ``config/paper.yaml``); a size validator may refer to a
+    parameter of :data:`SHARED` (``joint_names``, ``model.theta``), which ``values`` or the
+    defaults give.
+    ``defaults=False``: a missing value is an error instead. A number given for an array
+    with a size (one per joint, one per parameter) is repeated to that size.
+
+    Raises
+    ------
+    ValueError
+        The first problem, naming the parameter.
+    """
+    table = tuple(table)
+    names = [p.name for p in table]
+    full = dict(values)
+    if not defaults:
+        for name in names:
+            if name not in full:
+                raise ValueError(f'parameter {name!r}: missing')
+    if any(n not in full for n in names + [p.name for p in SHARED]):
+        schema = Schema(node, [*SHARED, *(p for p in table if p.name not in SHARED_NAMES)])
+        for name, value in schema.defaults().items():
+            full.setdefault(name, value)
+    for p in table:
+        value = full[p.name]
+        per = next((v.per for v in p.validators if v.per is not None), None)
+        if (p.is_array and per is not None and isinstance(value, (int, float))
+                and not isinstance(value, bool) and isinstance(full.get(per), (list, tuple))):
+            value = full[p.name] = [value] * len(full[per])
+        p.check(value, full)
+    return {n: full[n] for n in names}
 
 
-if __name__ == '__main__':
-    main()
+#: the names of :data:`SHARED`
+SHARED_NAMES = frozenset(p.name for p in SHARED)

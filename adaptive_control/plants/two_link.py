@@ -1,14 +1,13 @@
-"""The simulated two-link arm (closed form, compiled) and the time base of nodes and simulator.
+"""The simulated two-link arm (closed form, compiled): the ``builtin`` plant of the paper's arm.
 
-The plant interface every arm shares is :class:`adaptive_control.plants.Plant`; this module's
-:class:`Plant` is its closed-form Reyes-Kelly implementation, the ``builtin`` plant of that arm.
-
+:class:`TwoLinkPlant` implements the plant interface every arm shares
+(:class:`adaptive_control.plants.Plant`) with the closed-form Reyes-Kelly dynamics.
 Shared by the reference simulator and the ``sim_plant`` node, so a lock-step run through ROS
-and an offline run integrate the very same numbers. Also home of the time base both use:
-times are integer nanoseconds (as in ``header.stamp``), converted to seconds by one function.
+and an offline run integrate the very same numbers.
 
 Speed: one 1 kHz period is 10 RK4 sub-steps, i.e. 40 evaluations of the dynamics, done by
-:func:`~adaptive_control.model.rk4_hold`, plain scalar code: about 75 us per period as Python,
+:func:`~adaptive_control.robots.closed_form.rk4_hold`, plain scalar code: about 75 us per period
+as Python,
 about 15 us compiled by numba (:mod:`adaptive_control.jit`: the default when numba is
 installed; ``ADAPTIVE_CONTROL_JIT=0`` turns it off), with bit-identical results (IEEE
 arithmetic, no fast-math, the same libm). One difference: on a diverged state (``inf``) the
@@ -19,11 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import jit
-from .model import rk4_hold
-from .plants.base import Plant as _PlantInterface
-
-NS_PER_S = 1_000_000_000
+from .. import jit
+from ..robots.closed_form import rk4_hold
+from ..robots.reyes_kelly import ReyesKelly
+from .base import Plant
 
 _kernel = None
 
@@ -31,7 +29,7 @@ _kernel = None
 def integrator():
     """Return the function that integrates one period.
 
-    That is :func:`~adaptive_control.model.rk4_hold`, numba-compiled when
+    That is :func:`~adaptive_control.robots.closed_form.rk4_hold`, numba-compiled when
     :func:`adaptive_control.jit.enabled` (decided once per process).
     """
     global _kernel
@@ -45,30 +43,13 @@ def integrator():
     return _kernel
 
 
-def period_ns(rate_hz: float) -> int:
-    """Return the sampling period in integer nanoseconds."""
-    if not rate_hz > 0.0:
-        raise ValueError(f'rate must be > 0, got {rate_hz}')
-    return int(round(NS_PER_S / rate_hz))
-
-
-def seconds(ns: int) -> float:
-    """Nanoseconds to seconds: the one conversion every node and the simulator use."""
-    return ns * 1e-9
-
-
-def stamp_ns(sec: int, nanosec: int) -> int:
-    """``builtin_interfaces/Time`` fields to integer nanoseconds."""
-    return int(sec) * NS_PER_S + int(nanosec)
-
-
-class Plant(_PlantInterface):
+class TwoLinkPlant(Plant):
     """Two-link arm with actuator saturation, integrated by fixed-step RK4.
 
     Parameters
     ----------
-    arm : ArmParams or ReyesKelly
-        Model parameters (``theta``, ``v_c``, ``tau_max``).
+    model : ReyesKelly
+        The arm (``theta``, ``v_c``, ``tau_max``).
     q0, q_dot0 : (2,) arrays
         Initial state.
     substeps : int
@@ -81,13 +62,11 @@ class Plant(_PlantInterface):
 
     kind = 'builtin'
 
-    def __init__(self, arm, q0=(0.0, 0.0), q_dot0=(0.0, 0.0), substeps: int = 10,
+    def __init__(self, model: ReyesKelly, q0=(0.0, 0.0), q_dot0=(0.0, 0.0), substeps: int = 10,
                  saturate: bool = True):
-        from .robots.reyes_kelly import ReyesKelly
-
-        model = arm if isinstance(arm, ReyesKelly) else ReyesKelly(
-            arm.theta, arm.v_c, np.broadcast_to(arm.tau_max, (2,)), arm.joint_names)
-        self.arm = model.arm
+        if not isinstance(model, ReyesKelly):
+            raise TypeError(f'TwoLinkPlant needs the closed-form ReyesKelly model, got {model!r}')
+        self.v_c = float(model.v_c)
         self.theta = tuple(float(v) for v in model.theta)
         self._kernel = integrator()
         super().__init__(model, q0, q_dot0, substeps, saturate)
@@ -137,16 +116,17 @@ class Plant(_PlantInterface):
         return tau_a
 
     def _integrate(self, tau, dt: float) -> None:
-        """Integrate the period by the RK4 of :func:`~adaptive_control.model.rk4_hold`.
+        """Integrate the period by the RK4 of :func:`~adaptive_control.robots.closed_form.rk4_hold`.
 
         Scalar code with exactly the arithmetic of
-        :func:`~adaptive_control.model.forward_dynamics`; ``tau`` is the saturated torque as
+        :func:`~adaptive_control.robots.closed_form.forward_dynamics`; ``tau`` is the saturated
+        torque as
         two floats.
         """
         q1, q2 = self.q.tolist()
         v1, v2 = self.q_dot.tolist()
         q1, q2, v1, v2 = float(q1), float(q2), float(v1), float(v2)   # (q may be set as ints)
-        q1, q2, v1, v2 = self._kernel(self.theta, float(self.arm.v_c), tau,
+        q1, q2, v1, v2 = self._kernel(self.theta, self.v_c, tau,
                                       dt / self.substeps, self.substeps, q1, q2, v1, v2)
         self.q = np.array([q1, q2])
         self.q_dot = np.array([v1, v2])

@@ -12,7 +12,7 @@ keep its default (:func:`robot_source`).
 
 Deployment data (joints, true parameters, limits, gains, trajectory, initial state) default to
 a shipped params file: ``config/paper.yaml`` for the paper's arm (as before), and for any other
-robot ``config/arm.yaml`` *expanded* for the model by :func:`node_params`: joint names,
+robot ``config/arm.yaml`` *expanded* for the model by :func:`complete_params`: joint names,
 nominal ``theta``, effort limits and bounds from the model, ``K_p`` from the bandwidths, every
 scalar of a per-joint or per-parameter array repeated to its length, the trajectory from
 :meth:`~adaptive_control.trajectory.Trajectory.default_for`, ``q0 = q_d(0)``. A node's
@@ -21,13 +21,18 @@ parameters are then full vectors (ROS declares each with one type), and
 """
 from __future__ import annotations
 
-import argparse
 import functools
-import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+from .. import robots
+from ..laws.base import CommonGains
+from ..robots.reyes_kelly import ReyesKelly
+from ..trajectory import Trajectory
+from .files import load_params, merged_params
 
 #: the parameters naming a node's robot, in order of precedence
 SOURCE_PARAMS = ('robot_description', 'urdf', 'robot')
@@ -71,17 +76,14 @@ def robot_arguments(robot: str | None) -> dict:
     ValueError
         Neither a shipped robot nor a file (the message lists the shipped robots).
     """
-    from pathlib import Path
-
-    from .robots import ROBOT_NAMES
     text = '' if robot is None else str(robot).strip()
     if not text:
         return {}
-    if text in ROBOT_NAMES:
+    if text in robots.ROBOT_NAMES:
         return {'robot': text}
     path = Path(text).expanduser()
     if not path.is_file():
-        raise ValueError(f"neither a shipped robot ({', '.join(ROBOT_NAMES)}) nor a URDF "
+        raise ValueError(f"neither a shipped robot ({', '.join(robots.ROBOT_NAMES)}) nor a URDF "
                          f'file: {robot}')
     return {'urdf': str(path.resolve())}
 
@@ -122,8 +124,6 @@ def robot_source(values: Mapping[str, Any]) -> RobotSource:
 
 @functools.lru_cache(maxsize=8)
 def _is_paper_arm(kind: str, value: str) -> bool:
-    from . import robots
-    from pathlib import Path
     if kind == 'urdf':
         path = Path(value).expanduser()
         try:
@@ -135,7 +135,6 @@ def _is_paper_arm(kind: str, value: str) -> bool:
 
 @functools.lru_cache(maxsize=8)
 def _urdf_model(kind: str, value: str, v_c: float):
-    from . import robots
     try:
         return robots.load(value, v_c=v_c)
     except ValueError as exc:
@@ -151,7 +150,6 @@ def load_model(values: Mapping[str, Any]):
     """
     source = robot_source(values)
     if source.closed_form:
-        from .robots.reyes_kelly import ReyesKelly
         return ReyesKelly.from_params(values)
     return _urdf_model(source.kind, source.value, float(values.get('model.v_c', 1e-3)))
 
@@ -195,51 +193,44 @@ def shipped_params(source: RobotSource, node: str) -> dict:
 
     ``config/paper.yaml`` for the paper's arm; ``config/arm.yaml`` otherwise (not expanded).
     """
-    from .params import merged_params
     return merged_params(None, node, None if source.closed_form else 'arm.yaml')
 
 
-def node_params(values: Mapping[str, Any], node: str, params_file=None) -> dict:
-    """Return the complete flat parameters of ``node`` for the robot ``values`` name.
+def complete_params(values: Mapping[str, Any], schema, params_file=None) -> dict:
+    """Return the complete flat parameters of the node of ``schema`` for the robot ``values`` name.
 
     The shipped params file for the robot, overlaid with ``params_file`` (which may set only
     some parameters, and may name the robot), expanded for the model (module docstring), with
     the robot's source parameters of ``values`` set. For the paper's arm without a file,
     exactly ``config/paper.yaml``.
     """
-    from .params import load_params
-    user = load_params(params_file, node, required=False) if params_file else {}
+    user = load_params(params_file, schema.node, required=False) if params_file else {}
     source = robot_source({**user, **values})
-    p = shipped_params(source, node)
+    p = shipped_params(source, schema.node)
     p.update(user)
     p.update({k: values[k] for k in SOURCE_PARAMS if k in values})
     if source.closed_form:
         return p
-    return expand(p, load_model(p), node)
+    return expand(p, load_model(p), schema)
 
 
 def schema_defaults(schema, values: Mapping[str, Any]) -> dict:
     """Return the defaults of every parameter of a node's ``schema`` for the robot ``values`` names.
 
-    The schema's own defaults, deployment data from :func:`node_params`, and the robot's
+    The schema's own defaults, deployment data from :func:`complete_params`, and the robot's
     source parameters as given.
     """
-    out = schema.defaults(node_params(values, schema.node))
+    out = schema.defaults(complete_params(values, schema))
     out.update({k: values[k] for k in SOURCE_PARAMS if k in values and k in schema})
     return out
 
 
-def expand(p: Mapping[str, Any], model, node: str) -> dict:
-    """Return the sparse flat parameters ``p`` of ``node`` completed for ``model``.
+def expand(p: Mapping[str, Any], model, schema) -> dict:
+    """Return the sparse flat parameters ``p`` of the node of ``schema`` completed for ``model``.
 
     See the module docstring; what ``p`` gives (a full vector) is kept, a number given for an
     array is repeated.
     """
-    from .laws.base import CommonGains
-    from .nodes.schema import all_schemas
-    from .trajectory import Trajectory
-
-    schema = {s.node: s for s in all_schemas()}[node]
     out = dict(p)
     out.setdefault('joint_names', list(model.joint_names))
     out.setdefault('model.theta', [float(v) for v in model.theta])
@@ -265,66 +256,3 @@ def expand(p: Mapping[str, Any], model, node: str) -> dict:
         if per in sizes and isinstance(value, (int, float)) and not isinstance(value, bool):
             out[param.name] = [float(value)] * sizes[per]
     return out
-
-
-def params_file_text(values: Mapping[str, Any]) -> str:
-    """Return a complete ROS params file (YAML) of both nodes for the robot ``values`` name."""
-    import yaml
-
-    from .nodes.schema import SHARED, all_schemas
-
-    shared_names = [p.name for p in SHARED]
-    sections: dict[str, dict] = {'/**': {}}
-    for schema in all_schemas():
-        full = node_params(values, schema.node)
-        mine = {}
-        for name in schema.names:
-            if name not in full:
-                continue
-            v = full[name]
-            v = [float(x) if isinstance(x, (np.floating, float)) else x for x in v] \
-                if isinstance(v, (list, tuple, np.ndarray)) else v
-            (sections['/**'] if name in shared_names else mine)[name] = v
-        sections[schema.node] = mine
-
-    def nest(flat):
-        tree: dict = {}
-        for key, v in flat.items():
-            *head, last = key.split('.')
-            node = tree
-            for h in head:
-                node = node.setdefault(h, {})
-            node[last] = v
-        return tree
-
-    doc = {name: {'ros__parameters': nest(flat)} for name, flat in sections.items()}
-    return yaml.safe_dump(doc, sort_keys=False, width=100, default_flow_style=None)
-
-
-def main(argv=None) -> int:
-    """``adaptive-control params``: print the complete params file of a robot."""
-    ap = argparse.ArgumentParser(
-        prog='adaptive-control params',
-        description='Print the complete parameters of sim_plant and adaptive_controller for a '
-                    'robot (a ROS params file to edit and pass with --params-file).')
-    ap.add_argument('--robot', default=DEFAULT_ROBOT,
-                    help='a shipped robot name or a URDF path (default: reyes_kelly)')
-    ap.add_argument('--out', help='write to this file instead of stdout')
-    args = ap.parse_args(argv)
-    try:
-        text = params_file_text(robot_arguments(args.robot))
-    except ValueError as exc:
-        print(f'adaptive-control params: {exc}', file=sys.stderr)
-        return 2
-    header = (f'# Complete parameters for robot {args.robot!r}, written by '
-              '`adaptive-control params`.\n')
-    if args.out:
-        with open(args.out, 'w') as f:
-            f.write(header + text)
-    else:
-        sys.stdout.write(header + text)
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

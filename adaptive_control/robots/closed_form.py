@@ -20,11 +20,11 @@ Coulomb friction: one sign function :func:`sgn_c` is used by the plant and by ev
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from .params import as_scalar, as_vector
+from ..config.files import as_scalar
+
 
 N_JOINTS = 2
 N_PARAMS = 9
@@ -38,28 +38,6 @@ def sgn_c(v: float, v_c: float) -> float:
     if v_c > 0.0:
         return math.tanh(v / v_c)
     return float(v > 0.0) - float(v < 0.0)
-
-
-@dataclass(frozen=True)
-class ArmParams:
-    """Physical parameters of the arm (SPEC 2); ``theta`` in SI units."""
-
-    theta: np.ndarray
-    v_c: float = 1e-3
-    tau_max: np.ndarray = field(default_factory=lambda: np.array([150.0, 15.0]))
-    joint_names: tuple[str, ...] = ('joint1', 'joint2')
-
-    @classmethod
-    def from_params(cls, p: dict) -> 'ArmParams':
-        """Build from flat ROS-style parameters (``model.theta``, ``model.v_c``, ``tau_max``)."""
-        theta = np.array(as_vector('model.theta', p['model.theta'], N_PARAMS))
-        v_c = as_scalar('model.v_c', p.get('model.v_c', 1e-3), nonnegative=True)
-        tau_max = np.array(as_vector('tau_max', p.get('tau_max', [150.0, 15.0]), N_JOINTS,
-                                     positive=True))
-        names = tuple(str(n) for n in p.get('joint_names', ('joint1', 'joint2')))
-        if len(names) != N_JOINTS or len(set(names)) != N_JOINTS or not all(names):
-            raise ValueError(f"parameter 'joint_names': expected 2 distinct names, got {names}")
-        return cls(theta=theta, v_c=v_c, tau_max=tau_max, joint_names=names)
 
 
 # --- dynamics --------------------------------------------------------------------------------
@@ -144,7 +122,7 @@ def rk4_hold(theta, v_c: float, tau, h: float, n: int, q1: float, q2: float, v1:
     :func:`forward_dynamics` written out inline (same operations in the same order, so the
     result is bit-identical to calling it), which removes the call and tuple overhead of the
     40 evaluations per 1 kHz period with 10 sub-steps. Plain scalar code that numba can
-    compile unchanged (see :func:`adaptive_control.plant.integrator`).
+    compile unchanged (see :func:`adaptive_control.plants.two_link.integrator`).
 
     Parameters
     ----------

@@ -1,0 +1,101 @@
+"""The parameters of the ``adaptive_controller`` node (ROS-free).
+
+Its schema and validated configuration.
+
+:data:`SCHEMA` declares every parameter once (see :mod:`adaptive_control.config.schema`); the
+node declares, describes and checks them from it. :class:`ControllerConfig` builds the whole
+configuration from flat values. The schema composes the tables of the pieces (the
+trajectory's, the common gains and every law's from :func:`adaptive_control.laws.parameters`,
+the input limits and the safety parameters from :mod:`adaptive_control.config.safety`) with
+the node's own; each piece resolves its table in its ``from_params`` (type, range,
+validators) and adds its cross-field checks, so a value is checked once: every law's
+``from_params``, not only the selected one's; the input limits; ``SafetyConfig``.
+:class:`ControllerConfig` itself checks the ``/**`` section, the node's own parameters, and the
+robot model and its consistency with ``joint_names`` and ``model.theta``
+(:mod:`adaptive_control.config.robot`).
+
+Groups (what a run-time change rebuilds, see ``AdaptiveControllerNode._apply``): ``law`` a
+new law object, reset at the next sample with the old ``theta_hat``; ``gains``
+``law.configure(p)``; ``initial`` nothing until the law is reset; ``trajectory`` a new
+reference; ``input_limits``, ``joints``, ``safety``, ``rate``, ``diagnostics``,
+``skip_stale`` the matching piece of the node.
+"""
+from __future__ import annotations
+
+from .. import laws, trajectory
+from ..laws import LAW_NAMES, make_law
+from ..timebase import period_ns
+from ..trajectory import Trajectory
+from .robot import check_model_params, load_model, schema_defaults
+from .safety import INPUT_LIMITS, SAFETY, InputLimits, SafetyConfig
+from .schema import SHARED, Param, Schema, gt, one_of
+
+NODE_NAME = 'adaptive_controller'
+
+SCHEMA = Schema(NODE_NAME, [
+    *SHARED,
+    Param('law', 'string', 'adaptive law; a change takes effect at the next sample, theta_hat '
+          'carries over', validators=(one_of(*LAW_NAMES, what='law'),), group='law'),
+    Param('rate', 'double', 'control rate: the period 1 / rate is the deadline of one sample',
+          'Hz', range=(1.0, 100000.0), validators=(gt(0.0),), group='rate'),
+    *trajectory.PARAMETERS,
+    *laws.parameters(),
+    *INPUT_LIMITS,
+    # the node
+    Param('diagnostics_period', 'double', 'period of the /diagnostics report', 's', default=1.0,
+          range=(0.01, 3600.0), validators=(gt(0.0),), group='diagnostics'),
+    Param('skip_stale', 'bool', 'when several states are queued, answer only the newest (real '
+          'time under load); lock-step never queues', default=True, group='skip_stale'),
+    *SAFETY,
+])
+
+
+def controller_defaults(values: dict | None = None) -> dict:
+    """Return every parameter of the node with its default, for the robot ``values`` name.
+
+    The schema's defaults; deployment data from the shipped params file for that robot
+    (:func:`adaptive_control.config.robot.complete_params`: ``config/paper.yaml`` for the paper's
+    arm).
+    """
+    return schema_defaults(SCHEMA, values or {})
+
+
+class ControllerConfig:
+    """The validated configuration built from flat parameters (ROS-free).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter: the schema's checks first, then the cross-field checks.
+    """
+
+    #: the parameters that no piece resolves itself, checked here
+    OWN = tuple(p.name for p in SCHEMA
+                if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale')
+                or p in SHARED or p in trajectory.PARAMETERS or p in laws.COMMON_PARAMETERS)
+
+    def __init__(self, p: dict):
+        missing = [n for n in SCHEMA.names if n not in p]
+        if missing:
+            raise ValueError(f'parameter {missing[0]!r}: missing')
+        SCHEMA.check(p, self.OWN)
+        self.model = load_model(p)
+        check_model_params(p, self.model)
+        self.joint_names = list(self.model.joint_names)
+        self.law_name = p['law']
+        self.law = make_law(self.law_name, p, self.model)
+        # the other laws' gains too: a swap to them must not be the first check of their values
+        for other in LAW_NAMES:
+            if other != self.law_name:
+                make_law(other, p, self.model)
+        self.trajectory = Trajectory.from_params(p, self.model.n)
+        self.rate = float(p['rate'])
+        self.period_ns = period_ns(self.rate)
+        self.limits = InputLimits.from_params(p)
+        if self.limits.max_stamp_gap < 2.0 / self.rate:
+            raise ValueError(f"parameter 'input_limits.max_stamp_gap': must be at least two "
+                             f'periods (2 / rate = {2.0 / self.rate:g} s), got '
+                             f'{self.limits.max_stamp_gap:g}')
+        self.diagnostics_period = float(p['diagnostics_period'])
+        self.skip_stale = p['skip_stale']
+        self.safety = SafetyConfig.from_params(p)

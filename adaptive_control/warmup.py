@@ -1,0 +1,23 @@
+"""Compile every numba kernel into its on-disk cache (``run.sh`` calls :func:`warm_up`).
+
+This sits above the kernels' modules (the two-link plant's integrator, the two-link
+Arteaga-Tang kernel) so that :mod:`adaptive_control.jit`, which they all use, imports none of
+them.
+"""
+from __future__ import annotations
+
+from . import jit
+from .laws import arteaga_tang_two_link
+from .plants.two_link import integrator
+
+
+def warm_up() -> str:
+    """Compile every kernel (or load it from the disk cache) and return :func:`jit.backend`.
+
+    ``run.sh`` calls this after installing the package, so that the first node process does
+    not spend seconds compiling.
+    """
+    if jit.enabled():
+        integrator()
+        arteaga_tang_two_link.compiled_class()
+    return jit.backend()
