@@ -57,8 +57,6 @@
   <!-- the style checks ROS packages run (ament_flake8 / ament_pep257), as plain pytest tests -->
   <test_depend>python3-flake8</test_depend>
   <test_depend>pydocstyle</test_depend>
-  <!-- pip: pytest-rerunfailures (test/conftest.py reruns a failed process-level test once;
-       no rosdep key) -->
   <!-- pip: pep8-naming (the naming checks of test/test_flake8.py, a flake8 plugin run through
        python -m flake8; no rosdep key) -->
 

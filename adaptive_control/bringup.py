@@ -51,12 +51,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
 from .laws import LAW_NAMES
 from .config.files import config_dir, load_params
 from .plants import PLANT_KINDS
 from .config.robot import robot_arguments
+from .launch_config import DEFAULT_SERVER, bringup_processes, discovery_env
 
 DEFAULT_DOMAIN_ID = 42
 #: SROS2 enclave of each node (and of this command's own progress node) with ``--keystore``
@@ -94,56 +93,6 @@ def executable(name: str) -> list[str]:
     if found:
         return [found]
     return [sys.executable, '-m', MODULES[name]]
-
-
-#: ``--discovery`` choices (``server`` takes ``:ADDR:PORT``, default :data:`DEFAULT_SERVER`)
-DISCOVERY_MODES = ('localhost', 'subnet', 'server')
-DEFAULT_SERVER = '127.0.0.1:11811'
-
-
-def discovery_env(discovery: str) -> dict:
-    """Environment variables of a discovery choice (``--discovery``, ``discovery:=``).
-
-    - ``localhost`` (the default): ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, only the
-      processes of this machine;
-    - ``subnet``: ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``, multicast discovery on every
-      interface's subnet (plant, controller and recorder on several machines of one LAN);
-    - ``server[:ADDR:PORT]``: a Fast DDS discovery server (``fast-discovery-server -i 0 -l
-      ADDR -p PORT`` on one machine) at ``ADDR:PORT`` (default ``127.0.0.1:11811``):
-      ``ROS_DISCOVERY_SERVER=ADDR:PORT`` (server id 0), the range ``SUBNET`` (with
-      ``LOCALHOST`` rmw_fastrtps would keep the data on the loopback interface) and
-      ``ROS_SUPER_CLIENT=TRUE``: a plain client learns only of the endpoints matching its own,
-      so the recorder (which subscribes what it finds in the graph) and bringup's start-up
-      check would see no controller topic; a super client sees the whole graph.
-
-    Returns
-    -------
-    dict
-        ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and, for a server, ``ROS_DISCOVERY_SERVER`` and
-        ``ROS_SUPER_CLIENT``.
-
-    Raises
-    ------
-    ValueError
-        For anything else, naming the choices.
-    """
-    text = str(discovery).strip()
-    mode, _, rest = text.partition(':')
-    mode = mode.lower()
-    if mode == 'localhost' and not rest:
-        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    if mode == 'subnet' and not rest:
-        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
-    if mode == 'server':
-        addr, _, port = (rest or DEFAULT_SERVER).rpartition(':')
-        ok = bool(addr) and port.isdigit() and 0 < int(port) < 65536 and \
-            all(c.isalnum() or c in '.-' for c in addr)
-        if ok:
-            return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
-                    'ROS_DISCOVERY_SERVER': f'{addr}:{int(port)}', 'ROS_SUPER_CLIENT': 'TRUE'}
-        raise ValueError(f'discovery {text!r}: the server must be given as server:ADDR:PORT '
-                         f'(e.g. server:{DEFAULT_SERVER})')
-    raise ValueError(f'discovery {text!r}: expected localhost, subnet or server[:ADDR:PORT]')
 
 
 def graph_env(domain_id: int, log_dir: Path, base: dict | None = None,
@@ -256,22 +205,6 @@ def parse_args(argv):
                     help='also run foxglove_bridge: the live graph on ws://127.0.0.1:PORT '
                          '(default 8765) for Foxglove (config/foxglove/adaptive_control.json)')
     return ap.parse_args(argv)
-
-
-def _override_args(node: str, values: dict, prefix: str = '') -> list[str]:
-    """``-p node:name:=value`` arguments for (nested) parameter values of ``node``.
-
-    Node-specific: a plain ``-p name:=value`` goes to the ``/**`` section, which the node's
-    own section of a params file beats (``--params config/paper.yaml --law tomei`` ran
-    arteaga_tang); see :mod:`adaptive_control.launch_config`.
-    """
-    out: list[str] = []
-    for key, value in values.items():
-        if isinstance(value, dict):
-            out += _override_args(node, value, f'{prefix}{key}.')
-        else:
-            out += ['-p', f'{node}:{prefix}{key}:={value}']
-    return out
 
 
 def missing_enclaves(keystore: str, names) -> list[str]:
@@ -411,27 +344,20 @@ def main(argv=None) -> int:
         if key in env:
             os.environ[key] = env[key]
 
-    def enclave(name: str) -> list[str]:
-        return ['--enclave', ENCLAVES[name]] if args.keystore else []
+    # the process graph: the one of the launch file (launch_config.bringup_processes)
+    try:
+        graph = bringup_processes(
+            mode=args.mode, law=args.law or '', robot=args.robot or '', plant=args.plant or '',
+            duration=args.duration, params_file=args.params or '', record=args.record or '',
+            overwrite=args.overwrite, composed=args.composed, discovery=args.discovery,
+            foxglove='' if args.foxglove is None else args.foxglove)
+    except ValueError as exc:
+        print(f'adaptive-control bringup: error: {exc}', file=sys.stderr)
+        return 2
 
-    params = ['--params-file', str(Path(args.params).resolve())] if args.params else []
-    # per node: the plant's mode and duration; the controller's watchdog must know the mode
-    # (in lock-step it sends no torque unasked)
-    plant_over = {'mode': args.mode, 'duration': float(args.duration),
-                  'min_subscribers': 2 if args.record else 1, **robot_arguments(args.robot),
-                  **({'engine': args.plant} if args.plant else {})}
-    ctrl_over = {'watchdog': {'mode': args.mode}, **({'law': args.law} if args.law else {}),
-                 **robot_arguments(args.robot)}
-    plant_cmd = executable('sim_plant') + ['--ros-args', *enclave('sim_plant'), *params,
-                                           *_override_args('sim_plant', plant_over)]
-    ctrl_cmd = executable('controller') + ['--ros-args', *enclave('controller'), *params,
-                                           *_override_args('adaptive_controller', ctrl_over)]
-    if args.composed:
-        # one process: ``-p`` would reach both nodes, so the overrides go in a params file
-        over = log_dir / 'composed_overrides.yaml'
-        over.write_text(yaml.safe_dump({'sim_plant': {'ros__parameters': plant_over},
-                                        'adaptive_controller': {'ros__parameters': ctrl_over}}))
-        plant_cmd = executable('composed') + ['--ros-args', *params, '--params-file', str(over)]
+    def command(process) -> list[str]:
+        return process.command(executable(process.executable),
+                               ENCLAVES.get(process.executable) if args.keystore else None)
     children: list[Child] = []
     stop_requested = []
 
@@ -450,21 +376,13 @@ def main(argv=None) -> int:
     progress = None
     failed: list[str] = []
     try:
-        if args.record:
-            rec_cmd = executable('recorder') + [
-                '--ros-args', *enclave('recorder'), '-p',
-                f'output:={Path(args.record).resolve()}']
-            if args.overwrite:
-                rec_cmd += ['-p', 'overwrite:=true']
-            children.append(Child('recorder', rec_cmd, env, log_dir))
-        if not args.composed:
-            children.append(Child('controller', ctrl_cmd, env, log_dir))
-        if args.foxglove is not None:
-            # the live view: a reader of the graph, not in the loop (see foxglove_bridge)
-            children.append(Child('foxglove_bridge', executable('foxglove_bridge') + [
-                '--ros-args', '-p', f'port:={int(args.foxglove)}'], env, log_dir))
-            print(f'[bringup] Foxglove: open ws://127.0.0.1:{int(args.foxglove)} '
-                  '(layout config/foxglove/adaptive_control.json)', flush=True)
+        plant_process = graph[-1]
+        for process in graph[:-1]:
+            children.append(Child(process.executable, command(process), env, log_dir))
+            if process.executable == 'foxglove_bridge':
+                port = process.overrides[process.nodes[0]]['port']
+                print(f'[bringup] Foxglove: open ws://127.0.0.1:{port} '
+                      '(layout config/foxglove/adaptive_control.json)', flush=True)
         progress = Progress(domain, ENCLAVES['bringup'] if args.keystore else None)
         if args.record:
             # the recorder picks topics up from the graph: let it subscribe the controller's
@@ -476,8 +394,7 @@ def main(argv=None) -> int:
             if not ok and all(c.returncode is None for c in children) and not stop_requested:
                 print('[bringup] warning: the recorder has not subscribed '
                       f'{", ".join(RECORDED_BEFORE_START)} after 30 s', file=sys.stderr)
-        children.append(Child('composed' if args.composed else 'sim_plant', plant_cmd, env,
-                              log_dir))
+        children.append(Child(plant_process.executable, command(plant_process), env, log_dir))
         plant = children[-1]
         last_print = 0.0
         last_shown = None

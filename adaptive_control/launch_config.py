@@ -41,6 +41,7 @@ PACKAGE = 'adaptive_control'
 CONTROLLER = 'adaptive_controller'
 PLANT = 'sim_plant'
 RECORDER = 'recorder'
+BRIDGE = 'foxglove_bridge'
 MODES = ('lockstep', 'realtime')
 _TRUE = ('true', '1', 'yes', 'on')
 _FALSE = ('false', '0', 'no', 'off', '')
@@ -73,8 +74,9 @@ LAUNCH_ARGUMENTS = (
                                 "the params file's; builtin)"),
     LaunchArgument('duration', '10.0', 'simulated seconds, then the launch stops '
                                        '(0 = run until Ctrl-C)'),
-    LaunchArgument('params_file', '', 'ROS 2 params file for both nodes (empty = the '
-                                      'shipped config/paper.yaml)'),
+    LaunchArgument('params_file', '', "ROS 2 params file for the nodes (empty = the robot's "
+                                      'defaults: config/paper.yaml for the paper\'s arm, '
+                                      'config/arm.yaml expanded for any other)'),
     LaunchArgument('record', '', 'bag directory to record into (empty = no recorder)'),
     LaunchArgument('overwrite', 'false', 'replace an existing bag directory (with record)'),
     LaunchArgument('composed', 'false', 'true: plant and controller in one process (the '
@@ -83,6 +85,9 @@ LAUNCH_ARGUMENTS = (
                    'localhost (this machine only) | subnet (multicast on the LAN) | '
                    'server[:ADDR:PORT] (a Fast DDS discovery server, default '
                    '127.0.0.1:11811); docs/multi-host.md'),
+    LaunchArgument('foxglove', '', 'a TCP port: also run foxglove_bridge, the live view on '
+                                   'ws://127.0.0.1:PORT (empty = none; 8765 is Foxglove\'s '
+                                   'default)'),
 )
 
 
@@ -136,7 +141,7 @@ class ProcessLaunch:
         When this process exits, the launch shuts down (the plant: ``duration`` reached).
     env : dict
         Environment variables to add (launch_ros' ``Node(additional_env=...)``): the
-        discovery choice (:func:`adaptive_control.bringup.discovery_env`).
+        discovery choice (:func:`discovery_env`).
     """
 
     executable: str
@@ -146,6 +151,15 @@ class ProcessLaunch:
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     ends_launch: bool = False
     env: Mapping[str, str] = field(default_factory=dict)
+
+    def command(self, executable: list[str], enclave: str | None = None) -> list[str]:
+        """Return the command line: ``executable``, then the ROS arguments.
+
+        ``executable`` is the program's argv prefix; an SROS2 ``--enclave`` comes first among
+        the ROS arguments, if given.
+        """
+        return [*executable, '--ros-args', *(['--enclave', enclave] if enclave else []),
+                *self.ros_arguments]
 
     @property
     def ros_arguments(self) -> list[str]:
@@ -157,6 +171,56 @@ class ProcessLaunch:
             for name, value in values.items():
                 args += ['-p', f'{node}:{name}:={ros_value(value)}']
         return args
+
+
+#: ``--discovery`` choices (``server`` takes ``:ADDR:PORT``, default :data:`DEFAULT_SERVER`)
+DISCOVERY_MODES = ('localhost', 'subnet', 'server')
+DEFAULT_SERVER = '127.0.0.1:11811'
+
+
+def discovery_env(discovery: str) -> dict:
+    """Environment variables of a discovery choice (``--discovery``, ``discovery:=``).
+
+    - ``localhost`` (the default): ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, only the
+      processes of this machine;
+    - ``subnet``: ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``, multicast discovery on every
+      interface's subnet (plant, controller and recorder on several machines of one LAN);
+    - ``server[:ADDR:PORT]``: a Fast DDS discovery server (``fast-discovery-server -i 0 -l
+      ADDR -p PORT`` on one machine) at ``ADDR:PORT`` (default ``127.0.0.1:11811``):
+      ``ROS_DISCOVERY_SERVER=ADDR:PORT`` (server id 0), the range ``SUBNET`` (with
+      ``LOCALHOST`` rmw_fastrtps would keep the data on the loopback interface) and
+      ``ROS_SUPER_CLIENT=TRUE``: a plain client learns only of the endpoints matching its own,
+      so the recorder (which subscribes what it finds in the graph) and bringup's start-up
+      check would see no controller topic; a super client sees the whole graph.
+
+    Returns
+    -------
+    dict
+        ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and, for a server, ``ROS_DISCOVERY_SERVER`` and
+        ``ROS_SUPER_CLIENT``.
+
+    Raises
+    ------
+    ValueError
+        For anything else, naming the choices.
+    """
+    text = str(discovery).strip()
+    mode, _, rest = text.partition(':')
+    mode = mode.lower()
+    if mode == 'localhost' and not rest:
+        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    if mode == 'subnet' and not rest:
+        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
+    if mode == 'server':
+        addr, _, port = (rest or DEFAULT_SERVER).rpartition(':')
+        ok = bool(addr) and port.isdigit() and 0 < int(port) < 65536 and \
+            all(c.isalnum() or c in '.-' for c in addr)
+        if ok:
+            return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+                    'ROS_DISCOVERY_SERVER': f'{addr}:{int(port)}', 'ROS_SUPER_CLIENT': 'TRUE'}
+        raise ValueError(f'discovery {text!r}: the server must be given as server:ADDR:PORT '
+                         f'(e.g. server:{DEFAULT_SERVER})')
+    raise ValueError(f'discovery {text!r}: expected localhost, subnet or server[:ADDR:PORT]')
 
 
 def _flag(name: str, value: Any) -> bool:
@@ -182,18 +246,38 @@ def _duration(value: Any) -> float:
     return duration
 
 
-def _params_file(value: Any) -> str:
+def _params_files(value: Any) -> tuple[str, ...]:
+    """The params file of every process: none for an empty value (the robot's defaults).
+
+    Without a file each node takes the defaults of its robot (``config/paper.yaml`` for the
+    paper's arm, ``config/arm.yaml`` expanded for any other), so that ``robot:=panda`` needs
+    no file: passing paper.yaml for another robot would give it the paper's two-joint values.
+    """
     if value is None or str(value) == '':
-        from .config.files import default_params_file
-        return str(default_params_file())
+        return ()
     path = Path(os.path.expanduser(str(value)))
+    if path.is_dir():
+        raise ValueError(f"launch argument 'params_file': is a directory: {value}")
     if not path.is_file():
         raise ValueError(f"launch argument 'params_file': no such file: {value}")
-    return str(path.resolve())
+    return (str(path.resolve()),)
+
+
+def _port(value: Any) -> int | None:
+    text = '' if value is None else str(value).strip()
+    if not text:
+        return None
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise ValueError(f"launch argument 'foxglove': expected a TCP port (0-65535), got "
+                         f'{value!r}')
+    return port
 
 
 def _discovery(value: Any) -> dict:
-    from .bringup import discovery_env
     try:
         return discovery_env('localhost' if value in (None, '') else str(value))
     except ValueError as exc:
@@ -221,7 +305,9 @@ def _plant(value: Any) -> dict:
 def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', plant: Any = '',
                       duration: Any = '10.0', params_file: Any = '', record: Any = '',
                       overwrite: Any = 'false', composed: Any = 'false',
-                      discovery: Any = 'localhost') -> list[ProcessLaunch]:
+                      discovery: Any = 'localhost', foxglove: Any = '', *,
+                      overrides: Mapping[str, Mapping[str, Any]] | None = None
+                      ) -> list[ProcessLaunch]:
     """Return the processes of ``ros2 launch adaptive_control bringup.launch.py``, in order.
 
     The arguments are the launch arguments (:data:`LAUNCH_ARGUMENTS`), as strings or as
@@ -234,8 +320,11 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
     ``watchdog.mode`` (= ``mode``: in lock-step the watchdog sends no torque unasked) and
     ``law`` (if given); for both, the robot (``robot`` for a shipped name, ``urdf`` for a
     path, if given); the recorder's ``output`` and
-    ``overwrite``. Every process reads the params file (a ``recorder:`` section may set the
-    recorder's ``topics``). Every process gets the environment of ``discovery``
+    ``overwrite``; ``overrides`` (``{node: {name: value}}``) adds to or replaces any of them
+    (the benchmarks' ``min_subscribers``). Every process reads the params file, if one is
+    given (a ``recorder:`` section may set the recorder's ``topics``); without one each node
+    takes its robot's defaults. With ``foxglove`` (a port) the bridge runs too, a reader of
+    the graph. Every process gets the environment of ``discovery``
     (``localhost``, ``subnet`` or ``server[:ADDR:PORT]``, as ``adaptive-control bringup
     --discovery``): :attr:`ProcessLaunch.env`.
 
@@ -255,7 +344,8 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
         raise ValueError(f"launch argument 'law': unknown law {law!r}; choose one of "
                          + ', '.join(LAW_NAMES))
     seconds = _duration(duration)
-    params = (_params_file(params_file),)
+    params = _params_files(params_file)
+    port = _port(foxglove)
     record = '' if record is None else str(record)
     recording = record != ''
     replace = _flag('overwrite', overwrite)
@@ -266,11 +356,18 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
     plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1,
              **arm, **engine}
     controller = {'watchdog.mode': mode, **({'law': law} if law else {}), **arm}
+    extra = {node: dict(values) for node, values in (overrides or {}).items()}
+    unknown = set(extra) - {PLANT, CONTROLLER, RECORDER}
+    if unknown:
+        raise ValueError(f'overrides for unknown nodes: {sorted(unknown)}')
+    plant.update(extra.get(PLANT, {}))
+    controller.update(extra.get(CONTROLLER, {}))
     out: list[ProcessLaunch] = []
     if recording:
         bag = str(Path(os.path.expanduser(record)).resolve())
         out.append(ProcessLaunch('recorder', RECORDER, (RECORDER,), params,
-                                 {RECORDER: {'output': bag, 'overwrite': replace}}, env=env))
+                                 {RECORDER: {'output': bag, 'overwrite': replace,
+                                             **extra.get(RECORDER, {})}}, env=env))
     if one_process:
         out.append(ProcessLaunch('composed', None, (CONTROLLER, PLANT), params,
                                  {CONTROLLER: controller, PLANT: plant}, ends_launch=True,
@@ -280,4 +377,9 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
                                  {CONTROLLER: controller}, env=env))
         out.append(ProcessLaunch('sim_plant', PLANT, (PLANT,), params, {PLANT: plant},
                                  ends_launch=True, env=env))
+    if port is not None:
+        # the live view: a reader of the graph, not in the loop (see foxglove_bridge); it
+        # reads its own parameters only (no params file: it follows the plant's robot)
+        out.insert(len(out) - 1, ProcessLaunch('foxglove_bridge', BRIDGE, (BRIDGE,), (),
+                                               {BRIDGE: {'port': port}}, env=env))
     return out

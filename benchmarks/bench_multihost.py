@@ -77,8 +77,8 @@ def _phase(lan: netns.Lan, layout: str, mode: str, duration: float, domain: int,
         if code != 0:
             raise RuntimeError(f'{layout} {mode}: plant exit {code}: '
                                + '\n'.join(plant.output().splitlines()[-5:]))
-        out = {'plant': parse_plant_summary(plant.output()),
-               'controller': parse_controller_summary(ctrl.output())}
+        out = {'plant': parse_plant_summary(plant),
+               'controller': parse_controller_summary(ctrl)}
         pl = out['plant']
         if mode == 'realtime' and pl.get('published'):
             # a tick whose period brought no new torque: the torque missed its deadline

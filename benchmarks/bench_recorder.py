@@ -36,8 +36,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_ros import (Proc, _attempt, _clean, choose_domain, cpu_percent,  # noqa: E402
-                       executable, load_average, params_file, release_domain, ros_env)
+from bench_ros import (Proc, _attempt, _clean, _plant_cmd, _target_cmd,  # noqa: E402
+                       choose_domain, cpu_percent, executable, load_average, params_file,
+                       release_domain, ros_env)
 
 from common import fmt, work_dir  # noqa: E402
 
@@ -248,13 +249,11 @@ def bag_size(sim_seconds: float, domain: int, work: Path, law: str = 'arteaga_ta
         rec = Proc('recorder', [executable('recorder'), '--ros-args', '-p', f'output:={bag}',
                                 '-p', 'overwrite:=true'], env, work)
         procs.append(rec)
-        ctrl = Proc('controller', [executable('controller'), '--ros-args', '--params-file',
-                                   pfile, '-p', f'law:={law}'], env, work)
+        # the graph's commands (node-specific rules after the params file: the law wins)
+        ctrl = Proc('controller', _target_cmd('controller', law, pfile), env, work)
         procs.append(ctrl)
-        plant = Proc('sim_plant', [executable('sim_plant'), '--ros-args', '--params-file', pfile,
-                                   '-p', 'mode:=realtime',
-                                   '-p', f'duration:={float(sim_seconds)!r}',
-                                   '-p', 'min_subscribers:=2'], env, work)
+        plant = Proc('sim_plant', _plant_cmd(pfile, 'realtime', float(sim_seconds), 2), env,
+                     work)
         procs.append(plant)
         limit = time.monotonic() + sim_seconds + 90.0
         while plant.running() and time.monotonic() < limit:

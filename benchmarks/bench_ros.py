@@ -100,6 +100,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pingpong  # noqa: E402
 from common import fmt, load_average, work_dir  # noqa: E402
 
+from adaptive_control.launch_config import bringup_processes  # noqa: E402
 from adaptive_control.testing.harness import RosProcess, ros_env  # noqa: E402,F401
 
 HERE = Path(__file__).resolve().parent
@@ -286,58 +287,39 @@ def pct_us(values_ns) -> dict:
 
 # --- what the nodes say about themselves -----------------------------------------------------
 
-_NUM = r'([-+0-9.eE]+|nan)'
-_PLANT_PATTERNS = {
-    'steps': (rf'(\d+) states \(sim time {_NUM} s\) in {_NUM} s wall \({_NUM} steps/s\)',
-              ('published', 'sim_time_s', 'wall_s', 'steps_per_s')),
-    'torques': (r'torques received (\d+), rejected (\d+)', ('torques_received',
-                                                            'torques_rejected')),
-    'latency': (rf'state->torque latency p50 {_NUM} us, p99 {_NUM} us, max {_NUM} us',
-                ('latency_p50_us', 'latency_p99_us', 'latency_max_us')),
-    'tick': (rf'tick period p50 {_NUM} us, p99 {_NUM} us, max {_NUM} us',
-             ('tick_period_p50_us', 'tick_period_p99_us', 'tick_period_max_us')),
-    'ticks': (r'ticks without a new torque (\d+), extra torques (\d+), torque timeouts (\d+)',
-              ('ticks_without_torque', 'extra_torques', 'torque_timeouts')),
-    'retries': (r're-published states (\d+)', ('lockstep_retries',)),
-}
-_CONTROLLER_PATTERNS = {
-    'samples': (r'run summary: (\d+) samples', ('samples',)),
-    'compute': (rf'compute time p50 {_NUM} us p99 {_NUM} us max {_NUM} us',
-                ('compute_p50_us', 'compute_p99_us', 'compute_max_us')),
-    'period': (rf'input period p50 {_NUM} us p99 {_NUM} us max {_NUM} us',
-               ('input_period_p50_us', 'input_period_p99_us', 'input_period_max_us')),
-    'misses': (rf'deadline misses (\d+) \({_NUM} %\)',
-               ('compute_over_period', 'compute_over_period_percent')),
-    'skipped': (r'states skipped \(stale\) (\d+)', ('states_skipped',)),
-    'lost': (r'states lost (\d+)', ('states_lost',)),
-}
+#: the run summary keys (adaptive_control.nodes.common.write_summary) under this
+#: benchmark's names; the other keys keep theirs
+_PLANT_KEYS = {'states_published': 'published', 'sim_time': 'sim_time_s', 'wall_time': 'wall_s'}
+_CONTROLLER_KEYS = {'samples_published': 'samples', 'compute_time_p50_us': 'compute_p50_us',
+                    'compute_time_p99_us': 'compute_p99_us',
+                    'compute_time_max_us': 'compute_max_us',
+                    'deadline_misses': 'compute_over_period',
+                    'deadline_miss_percent': 'compute_over_period_percent'}
 
 
-def _parse(text: str, patterns: dict, anchor: str | None = None) -> dict:
-    """Numbers of the last line of ``text`` (containing ``anchor``) that match ``patterns``."""
-    lines = [ln for ln in text.splitlines() if anchor is None or anchor in ln]
-    out: dict = {}
-    for line in reversed(lines):
-        for key, (pattern, names) in patterns.items():
-            if names[0] in out:
-                continue
-            m = re.search(pattern, line)
-            if m:
-                for name, value in zip(names, m.groups()):
-                    out[name] = float(value) if any(c in value for c in '.en') else int(value)
-        if out:
-            break
-    return out
+def _run_summary(proc: RosProcess, node: str, keys: dict) -> dict:
+    """The run summary file that ``node`` of the process ``proc`` wrote (empty if none).
+
+    ``<ROS_LOG_DIR>/summaries/<node>.<pid>.json``: the nodes' machine-readable end-of-run
+    summary, read instead of their log text.
+    """
+    path = Path(proc.ros_log_dir or '.') / 'summaries' / f'{node}.{proc.pid}.json'
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return {keys.get(k, k): v for k, v in doc.items()
+            if k not in ('schema', 'node', 'pid', 'end') and v is not None}
 
 
-def parse_plant_summary(text: str) -> dict:
-    """Return the numbers of ``sim_plant``'s final summary line (``duration reached: ...``)."""
-    return _parse(text, _PLANT_PATTERNS, anchor='states (sim time')
+def parse_plant_summary(proc: RosProcess) -> dict:
+    """Return the figures of ``sim_plant``'s run summary (empty if it wrote none)."""
+    return _run_summary(proc, 'sim_plant', _PLANT_KEYS)
 
 
-def parse_controller_summary(text: str) -> dict:
-    """Return the numbers of the controller's ``run summary`` line (empty if it logged none)."""
-    return _parse(text, _CONTROLLER_PATTERNS, anchor='run summary')
+def parse_controller_summary(proc: RosProcess) -> dict:
+    """Return the figures of the controller's run summary (empty if it wrote none)."""
+    return _run_summary(proc, 'adaptive_controller', _CONTROLLER_KEYS)
 
 
 # --- the probe ---------------------------------------------------------------------------------
@@ -726,29 +708,35 @@ def analyze_realtime(data: dict, period_ns: int, warmup_ns: int, end_ns: int,
 
 # --- one phase of the benchmark -------------------------------------------------------------
 
-def _target_cmd(target: str, law: str, pfile: str) -> list[str]:
+def _graph(mode: str, law: str, pfile: str, duration: float = 0.0, min_subscribers: int = 1,
+           composed: bool = False) -> dict:
+    """Return the processes of the graph by executable, as ``bringup`` and the launch file.
+
+    Built by :func:`adaptive_control.launch_config.bringup_processes`: the law and the other
+    overrides are node-specific rules after the params file, so they beat its node sections
+    (a plain ``-p law:=X`` loses to ``paper.yaml``'s ``adaptive_controller: law:``).
+    """
+    graph = bringup_processes(mode=mode, law=law, duration=duration, params_file=pfile,
+                              composed=composed,
+                              overrides={'sim_plant': {'min_subscribers': int(min_subscribers)}})
+    return {p.executable: p for p in graph}
+
+
+def _target_cmd(target: str, law: str, pfile: str, mode: str = 'realtime') -> list[str]:
     if target == 'echo':
         return [sys.executable, str(ECHO_SCRIPT)]
-    return [executable('controller'), '--ros-args', '--params-file', pfile, '-p', f'law:={law}']
+    return _graph(mode, law, pfile)['controller'].command([executable('controller')])
 
 
 def _plant_cmd(pfile: str, mode: str, duration: float, min_subscribers: int) -> list[str]:
-    return [executable('sim_plant'), '--ros-args', '--params-file', pfile,
-            '-p', f'mode:={mode}', '-p', f'duration:={float(duration)!r}',
-            '-p', f'min_subscribers:={int(min_subscribers)}']
+    return _graph(mode, '', pfile, duration, min_subscribers)['sim_plant'].command(
+        [executable('sim_plant')])
 
 
-def _composed_cmd(pfile: str, law: str, duration: float, log_dir: Path) -> list[str]:
-    """Return the command of the ``composed`` executable in lock-step.
-
-    Per-node values go in a params file: a ``-p`` override would reach both nodes.
-    """
-    over = log_dir / 'composed_lockstep.yaml'
-    over.write_text(f'sim_plant:\n  ros__parameters:\n    mode: lockstep\n'
-                    f'    duration: {float(duration)!r}\n    min_subscribers: 1\n'
-                    f'adaptive_controller:\n  ros__parameters:\n    law: {law}\n')
-    return [executable('composed'), '--ros-args', '--params-file', pfile,
-            '--params-file', str(over)]
+def _composed_cmd(pfile: str, law: str, duration: float) -> list[str]:
+    """Return the command of the ``composed`` executable in lock-step (node-specific rules)."""
+    return _graph('lockstep', law, pfile, duration, 1, composed=True)['composed'].command(
+        [executable('composed')])
 
 
 def _stop_all(procs) -> dict:
@@ -824,10 +812,9 @@ def realtime_phase(target: str, seconds: float, warmup: float, domain: int, log_
         res['exit_codes'] = codes
         if timed_out:
             res['error'] = f'the plant did not finish within {duration + 60:.0f} s'
-        plant_text = plant.output()
-        res['plant'] = parse_plant_summary(plant_text)
+        res['plant'] = parse_plant_summary(plant)
         if target == 'controller':
-            res['controller'] = parse_controller_summary(tgt.output())
+            res['controller'] = parse_controller_summary(tgt)
             timing = probe.diag_values('timing')
             if timing:
                 last = timing[-1]
@@ -937,7 +924,7 @@ def lockstep_phase(target: str, steps: int, domain: int, log_dir: Path,
         if target == 'composed':
             # plant and controller in one process; it starts at once (its controller is
             # there), so the probe may miss the first steps: steps/s is over those it got
-            plant = tgt = Proc('composed', _composed_cmd(pfile, law, duration, log_dir), env,
+            plant = tgt = Proc('composed', _composed_cmd(pfile, law, duration), env,
                                log_dir)
             procs.append(plant)
         else:
@@ -949,7 +936,7 @@ def lockstep_phase(target: str, steps: int, domain: int, log_dir: Path,
             probe.spin_once(0.02)
         res['probe_matched'] = clock_sub.get_publisher_count() > 0
         if target != 'composed':
-            tgt = Proc(target, _target_cmd(target, law, pfile), env, log_dir)
+            tgt = Proc(target, _target_cmd(target, law, pfile, 'lockstep'), env, log_dir)
             procs.append(tgt)
         limit = time.monotonic() + 120.0 + duration
         next_sample = 0.0
@@ -967,7 +954,7 @@ def lockstep_phase(target: str, steps: int, domain: int, log_dir: Path,
         timed_out = plant.running()
         codes = _stop_all(procs)
         res['exit_codes'] = codes
-        summary = parse_plant_summary(plant.output())
+        summary = parse_plant_summary(plant)
         res['plant'] = summary
         res['steps_per_s_plant'] = summary.get('steps_per_s', math.nan)
         n = probe.nc

@@ -68,7 +68,7 @@ from adaptive_control.nodes.common import (QOS_LATCHED, QOS_STREAM, declare_para
                                            labels_of, ok, percentiles_us, run_node_with_loop,
                                            samples_ns,
                                            startup_error, startup_values, sweep,
-                                           wait_for_all_acked)
+                                           wait_for_all_acked, write_summary)
 from adaptive_control.config.plant import NODE_NAME, SCHEMA, PlantConfig, plant_defaults
 from adaptive_control.timebase import NS_PER_S, seconds
 from adaptive_control.config.robot import torque_labels
@@ -271,8 +271,7 @@ class SimPlantNode(Node):
                 self._drain_torques(executor)
                 # every reader (controller, recorder) gets the last states before we exit
                 wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 2.0)
-                self.get_logger().info('duration reached: ' + self.summary())
-                self._summarised = True
+                self.get_logger().info('duration reached: ' + self._summarise('duration'))
             return 0
         finally:
             executor.remove_node(self)
@@ -348,22 +347,46 @@ class SimPlantNode(Node):
         self._publish_state()
 
     # --- statistics -----------------------------------------------------------------------------
-    def summary(self) -> str:
+    def summary_values(self) -> dict:
+        """The run's figures: what :meth:`summary` says, for the run summary file."""
         wall = time.monotonic() - self._t_start if self._t_start else 0.0
-        text = (f'{self.published} states (sim time {seconds(self.k * self.cfg.period_ns):.3f}'
-                f' s) in {wall:.3f} s wall ({self.published / wall if wall else 0:.0f} '
-                f'steps/s); torques received {self.torque_seq}, rejected {self.torque_rejects}')
         l50, l99, lmax = percentiles_us(self.latencies_ns)
-        text += (f'; state->torque latency p50 {l50:.1f} us, p99 {l99:.1f} us, '
-                 f'max {lmax:.1f} us')
+        out = {'mode': self.cfg.mode, 'states_published': self.published,
+               'sim_time': seconds(self.k * self.cfg.period_ns), 'wall_time': wall,
+               'steps_per_s': self.published / wall if wall else 0.0,
+               'torques_received': self.torque_seq, 'torques_rejected': self.torque_rejects,
+               'latency_p50_us': l50, 'latency_p99_us': l99, 'latency_max_us': lmax}
         if self.cfg.mode == 'realtime':
             p50, p99, pmax = percentiles_us(self.tick_periods_ns)
-            text += (f'; tick period p50 {p50:.1f} us, p99 {p99:.1f} us, max {pmax:.1f} us; '
-                     f'ticks without a new torque {self.missed}, extra torques {self.late}, '
-                     f'torque timeouts {self.timeouts}')
+            out.update({'tick_period_p50_us': p50, 'tick_period_p99_us': p99,
+                        'tick_period_max_us': pmax, 'ticks_without_torque': self.missed,
+                        'extra_torques': self.late, 'torque_timeouts': self.timeouts})
         else:
-            text += f'; re-published states {self.retries}'
+            out['lockstep_retries'] = self.retries
+        return out
+
+    def summary(self, v: dict | None = None) -> str:
+        v = self.summary_values() if v is None else v
+        text = (f"{v['states_published']} states (sim time {v['sim_time']:.3f} s) in "
+                f"{v['wall_time']:.3f} s wall ({v['steps_per_s']:.0f} steps/s); torques "
+                f"received {v['torques_received']}, rejected {v['torques_rejected']}"
+                f"; state->torque latency p50 {v['latency_p50_us']:.1f} us, p99 "
+                f"{v['latency_p99_us']:.1f} us, max {v['latency_max_us']:.1f} us")
+        if self.cfg.mode == 'realtime':
+            text += (f"; tick period p50 {v['tick_period_p50_us']:.1f} us, p99 "
+                     f"{v['tick_period_p99_us']:.1f} us, max {v['tick_period_max_us']:.1f} us;"
+                     f" ticks without a new torque {v['ticks_without_torque']}, extra torques "
+                     f"{v['extra_torques']}, torque timeouts {v['torque_timeouts']}")
+        else:
+            text += f"; re-published states {v['lockstep_retries']}"
         return text
+
+    def _summarise(self, end: str) -> str:
+        """Write the run summary file (``end``: duration, stopped); return the summary line."""
+        v = self.summary_values()
+        write_summary(self.get_name(), {'end': end, **v})
+        self._summarised = True
+        return self.summary(v)
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
@@ -407,8 +430,8 @@ class SimPlantNode(Node):
             wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 1.0)
         if self._t_start is not None and not getattr(self, '_summarised', False):
             # plain stderr: rosout may be gone
-            print(f'[INFO] [{self.get_name()}]: stopped: {self.summary()}', file=sys.stderr,
-                  flush=True)
+            print(f"[INFO] [{self.get_name()}]: stopped: {self._summarise('stopped')}",
+                  file=sys.stderr, flush=True)
 
 
 def main(args=None) -> int:

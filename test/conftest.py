@@ -17,20 +17,6 @@ import pytest
 from adaptive_control.testing import harness
 
 
-#: Process-level tests (marker ``ros``) run real nodes on a shared 2-core VM, where a stall
-#: of a few hundred ms happens; such a test is run once more when it fails, as ROS 2's own CI
-#: does (``colcon test --retest-until-pass``). pytest-rerunfailures lists every rerun in the
-#: summary ("rerun"), so a flaky test stays visible; a test that fails twice fails the run.
-ROS_TEST_RERUNS = 1
-
-
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        if item.get_closest_marker('ros') is not None and \
-                item.get_closest_marker('flaky') is None:
-            item.add_marker(pytest.mark.flaky(reruns=ROS_TEST_RERUNS, reruns_delay=1))
-
-
 @pytest.fixture
 def ros_domain(monkeypatch):
     """Yield a ROS_DOMAIN_ID no other test (in this or another pytest process) is using."""

@@ -319,12 +319,6 @@ def _stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def _summary_numbers(text: str, pattern: str) -> int:
-    m = re.search(pattern, text)
-    assert m, text[-3000:]
-    return int(m.group(1))
-
-
 @pytest.mark.ros
 @pytest.mark.slow
 def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node):
@@ -566,12 +560,13 @@ def test_slow_and_vanishing_clients_cost_the_loop_nothing(launch, ros_node):
     gone.abort()                       # mid-run, without a close frame
     code = plant.wait(120)
     assert code == 0, plant.output()[-2000:]
-    steps = _summary_numbers(plant.output(), r'duration reached: (\d+) states')
-    torques = _summary_numbers(plant.output(), r'torques received (\d+)')
+    done = harness.summary(plant.ros_log_dir, 'sim_plant')
+    steps, torques = done['states_published'], done['torques_received']
     assert steps == 4001 and torques == steps, plant.output()[-1500:]
     ctrl.stop()
     out = ctrl.output()
-    assert _summary_numbers(out, r'states lost (\d+)') == 0, out[-1500:]
+    assert harness.summary(ctrl.ros_log_dir, 'adaptive_controller')['states_lost'] == 0, \
+        out[-1500:]
     # the bridge survived both and serves a new client
     assert bridge.running(), bridge.output()[-2000:]
     fresh = Client(port)

@@ -37,7 +37,8 @@ def _overrides(ros_arguments) -> list[str]:
 
 
 def test_launch_arguments_are_the_function_arguments():
-    params = inspect.signature(lc.bringup_processes).parameters
+    params = {name: p for name, p in inspect.signature(lc.bringup_processes).parameters.items()
+              if p.kind is not p.KEYWORD_ONLY}   # the keyword-only overrides: for the benchmarks
     assert [a.name for a in lc.LAUNCH_ARGUMENTS] == list(params)
     # the declared defaults are the function's defaults (one default per argument)
     for a in lc.LAUNCH_ARGUMENTS:
@@ -50,12 +51,13 @@ def test_default_launch_is_lockstep_10_s_controller_then_plant():
         ('controller', 'adaptive_controller'), ('sim_plant', 'sim_plant')]
     assert [p.ends_launch for p in procs] == [False, True]
     ctrl, plant = procs
-    assert ctrl.params_files == plant.params_files == (PAPER,)
+    # no params file: each node takes its robot's defaults (paper.yaml for the paper's arm)
+    assert ctrl.params_files == plant.params_files == ()
     assert ctrl.overrides == {'adaptive_controller': {'watchdog.mode': 'lockstep'}}  # no law
     assert plant.overrides == {'sim_plant': {'mode': 'lockstep', 'duration': 10.0,
                                              'min_subscribers': 1}}
     assert plant.ros_arguments == [
-        '--params-file', PAPER, '-p', 'sim_plant:mode:=lockstep',
+        '-p', 'sim_plant:mode:=lockstep',
         '-p', 'sim_plant:duration:=10.0', '-p', 'sim_plant:min_subscribers:=1']
 
 
@@ -251,7 +253,8 @@ def _by_executable(procs):
 @pytest.mark.ros
 def test_law_argument_reaches_the_controller_and_the_old_form_did_not(launch, ros_node,
                                                                       tmp_path):
-    ctrl_launch = _by_executable(lc.bringup_processes(law='tomei'))['controller']
+    ctrl_launch = _by_executable(lc.bringup_processes(law='tomei', params_file=PAPER))[
+        'controller']
     assert ctrl_launch.params_files == (PAPER,)
     # the shipped file sets the law in the node's own section: what defeated the old form
     assert yaml.safe_load(Path(PAPER).read_text())['adaptive_controller'][
@@ -358,3 +361,48 @@ def test_pypi_bringup_law_beats_the_params_file(launch, ros_domain, tmp_path):
                   '--quiet', name='bringup')
     assert proc.wait(120) == 0, proc.output()
     assert 'law tomei' in (logs / 'controller.log').read_text()
+
+
+def test_foxglove_argument_adds_the_bridge_before_the_plant():
+    procs = lc.bringup_processes(foxglove='8770')
+    assert [p.executable for p in procs] == ['controller', 'foxglove_bridge', 'sim_plant']
+    assert procs[1].overrides == {'foxglove_bridge': {'port': 8770}}
+    with pytest.raises(ValueError, match="launch argument 'foxglove'"):
+        lc.bringup_processes(foxglove='http')
+
+
+@pytest.mark.ros
+def test_the_benchmarks_law_beats_the_params_file(launch, ros_node):
+    """``bench_ros --law X`` measures X: its commands come from the graph builder.
+
+    It once passed a plain ``-p law:=X``, which goes to ``/**`` and loses to
+    ``config/paper.yaml``'s ``adaptive_controller: law: arteaga_tang``, so every law
+    measured was arteaga_tang.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'benchmarks'))
+    try:
+        import bench_ros
+    finally:
+        sys.path.pop(0)
+    cmd = bench_ros._target_cmd('controller', 'tomei', PAPER)
+    ctrl = launch(*cmd, name='controller')
+    got = get_params(ros_node, 'adaptive_controller', ['law'])
+    assert got == {'law': 'tomei'}, ctrl.output()
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_readme_panda_mujoco_line_runs_on_the_default_params_file(launch, ros_node):
+    """``ros2 launch adaptive_control bringup.launch.py robot:=panda plant:=mujoco`` works.
+
+    With the shipped paper.yaml as the default params file the Panda's nodes got the paper's
+    two-joint values and exited 2 ("trajectory.q0_deg: expected 2 values, got 7").
+    """
+    procs = _by_executable(lc.bringup_processes(robot='panda', plant='mujoco', duration='0.05'))
+    ctrl = launch(*node_command(procs['controller']), name='controller')
+    plant = launch(*node_command(procs['sim_plant']), name='sim_plant')
+    assert plant.wait(240) == 0, (plant.output(), ctrl.output())
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+    done = harness.summary(plant.ros_log_dir, 'sim_plant')
+    assert done['end'] == 'duration' and done['states_published'] == 51, done

@@ -37,6 +37,7 @@ import pytest
 
 from adaptive_control.bag.reader import BagReader
 from adaptive_control.bringup import RECORDED_BEFORE_START
+from adaptive_control.testing import harness
 from netns_support import *  # noqa: F401,F403 (the fixtures)
 
 pytestmark = [pytest.mark.ros, pytest.mark.multihost]
@@ -87,17 +88,19 @@ def _finish(proc, timeout):
     return code
 
 
-def _summary(plant_out):
-    m = re.search(r'duration reached: (\d+) states .*?torques received (\d+), rejected (\d+)',
-                  plant_out)
-    assert m, plant_out[-2000:]
-    return int(m[1]), int(m[2]), int(m[3])
+def _run_summary(proc, node):
+    """The run summary file ``node`` of the process ``proc`` wrote in its ROS_LOG_DIR."""
+    return harness.summary(proc.ros_log_dir, node)
 
 
-def _answered(ctrl_out):
-    m = re.search(r'run summary: (\d+) samples', ctrl_out)
-    assert m, ctrl_out[-2000:]
-    return int(m[1])
+def _summary(plant):
+    s = _run_summary(plant, 'sim_plant')
+    assert s['end'] == 'duration', (s, plant.output()[-2000:])
+    return s['states_published'], s['torques_received'], s['torques_rejected']
+
+
+def _answered(ctrl):
+    return _run_summary(ctrl, 'adaptive_controller')['samples_published']
 
 
 def _lockstep_bag_equals_simulator(bag, duration):
@@ -142,11 +145,11 @@ def _lockstep_run(cluster, where, duration, drop=None):
         cluster.lan.drop(drop[0], 0)
     assert ctrl.stop() == 0, ctrl.output()[-3000:]
     assert rec.stop() == 0, rec.output()[-3000:]
-    states, received, rejected = _summary(plant.output())
+    states, received, rejected = _summary(plant)
     assert states == int(round(duration * 1000)) + 1 and rejected == 0
     assert received >= states   # one torque per state (a re-published state: answered again)
     n = _lockstep_bag_equals_simulator(bag, duration)
-    return n, dropped, plant.output()
+    return n, dropped, _run_summary(plant, 'sim_plant')
 
 
 def _bag(bag):
@@ -202,7 +205,7 @@ def test_lockstep_across_hosts_equals_the_simulator(hosts, layout):
         cluster = hosts('plant', 'controller', 'recorder')
         where = {h: h for h in ('plant', 'controller', 'recorder')}
     n, _, out = _lockstep_run(cluster, where, 1.0)
-    speed = re.search(r'\((\d+) steps/s\)', out)[1]
+    speed = f"{out['steps_per_s']:.0f}"
     print(f'\nlock-step across {layout}: {n} samples equal the simulator; {speed} steps/s')
 
 
@@ -251,7 +254,7 @@ def test_launch_discovery_across_hosts(hosts, discovery):
         assert code == 1 and 'no controller' in plant.output(), plant.output()[-2000:]
         return
     assert code == 0, plant.output()[-3000:]
-    assert _summary(plant.output())[:2] == (501, 501)
+    assert _summary(plant)[:2] == (501, 501)
     streams = _bag(bag)
     stamps = [_stamp(m) for _, m in streams['/joint_states']]
     assert stamps[-5:] == [k * MS for k in range(496, 501)]
@@ -278,7 +281,7 @@ def test_discovery_server_absent_finds_nobody(hosts):
     ctrl = cluster.start('controller', 'controller', *_ctrl_args('lockstep'),
                          discovery=discovery, name='controller')
     assert _finish(plant, 60) == 0, plant.output()[-3000:]
-    assert _summary(plant.output())[0] == 501
+    assert _summary(plant)[0] == 501
 
 
 @pytest.mark.parametrize('discovery', ['subnet', 'localhost'])
@@ -322,8 +325,7 @@ def test_random_loss_lockstep_stays_exact(hosts, nft_ok, percent):
                                                              'recorder')},
                                     duration, drop=('plant', percent))
     assert dropped > 0, 'the drop rule dropped nothing'
-    speed = re.search(r'\((\d+) steps/s\)', out)[1]
-    retries = re.search(r're-published states (\d+)', out)[1]
+    speed, retries = f"{out['steps_per_s']:.0f}", out['lockstep_retries']
     print(f'\nlock-step, {percent} % UDP loss on the plant link: {dropped} packets dropped, '
           f'{n} samples exact, {speed} steps/s, {retries} states re-published, '
           f'{time.monotonic() - t0:.1f} s')
@@ -364,8 +366,8 @@ def test_random_loss_realtime_loses_no_answered_torque(hosts, nft_ok, percent):
     time.sleep(0.3)
     assert ctrl.stop() == 0, ctrl.output()[-3000:]
     assert rec.stop() == 0, rec.output()[-3000:]
-    published, received, rejected = _summary(plant.output())
-    answered = _answered(ctrl.output())
+    published, received, rejected = _summary(plant)
+    answered = _answered(ctrl)
     assert published == 2001 and rejected == 0 and dropped > 0
     assert received == answered, (received, answered)     # no answered torque lost
     # (a state repaired late is answered only if it is still the newest: skip_stale)
@@ -381,7 +383,7 @@ def test_random_loss_realtime_loses_no_answered_torque(hosts, nft_ok, percent):
     # what the bag lacks between its first and last state is what it counted
     assert (stamps[-1] - stamps[0]) // MS + 1 - len(stamps) == missing
     _all_finite(streams)
-    lost_ctrl = re.search(r'states lost (\d+)', ctrl.output())[1]
+    lost_ctrl = _run_summary(ctrl, 'adaptive_controller')['states_lost']
     print(f'\nreal time, {percent} % UDP loss on the plant link: {dropped} packets dropped; '
           f'torques answered {answered} = received {received}; states lost at the controller '
           f'{lost_ctrl}; bag: {len(stamps)} states, {missing} counted missing')
@@ -494,7 +496,7 @@ def test_link_outage_safe_torque_then_resume(hosts):
     worst = max(e for _, k, e, _ in err if start <= k <= end + 200 * MS)
     assert t_ok is not None, f'not back within 1 deg (worst {worst:.1f} deg)'
     resume_ms = (t_ok - end) / MS
-    published, received, _ = _summary(plant.output())
+    published, received, _ = _summary(plant)
     meta = (bag / 'metadata.yaml').read_text()
     missing = re.search(r'stamp_gaps/joint_states: first_ns=\d+ missing=(\d+)', meta)[1]
     print(f'\n0.5 s outage of the controller link: controller safe torque {t_safe_ms:.1f} ms '

@@ -83,7 +83,7 @@ def run_lockstep(launch, ros_node, law: str, duration: float, composed_params=No
 def test_lockstep_equals_reference_simulator(launch, ros_node):
     data, ctrl, plant, code = run_lockstep(launch, ros_node, 'arteaga_tang', DURATION)
     assert code == 0, plant.output()
-    assert 'duration reached' in plant.output()
+    assert harness.summary(plant.ros_log_dir, 'sim_plant')['end'] == 'duration'
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
     _assert_equals_simulator(data)
 
@@ -96,7 +96,9 @@ def test_composed_lockstep_equals_reference_simulator(launch, ros_node, tmp_path
     data, _, proc, code = run_lockstep(launch, ros_node, 'arteaga_tang', DURATION,
                                        composed_params=tmp_path / 'composed.yaml')
     assert code == 0, proc.output()
-    assert 'duration reached' in proc.output() and 'run summary' in proc.output()
+    # one process, two run summaries
+    assert harness.summary(proc.ros_log_dir, 'sim_plant')['end'] == 'duration'
+    assert harness.summary(proc.ros_log_dir, 'adaptive_controller')['samples_published'] > 0
     _assert_equals_simulator(data)
 
 

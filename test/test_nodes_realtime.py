@@ -1,13 +1,13 @@
-"""Real-time mode and process life cycle (issue 3 items 4, 5, 7).
+"""Real-time mode and process life cycle.
 
 - real time: the plant's 1 kHz wall timer for a few seconds; every torque the controller
-  publishes reaches the plant (none lost), every state reaches an observer, the tick period
-  is 1 ms at the median, and both nodes publish their timing diagnostics;
+  publishes reaches the plant (none lost), every state reaches an observer, and both nodes
+  publish their timing diagnostics and write their run summaries (the timing itself is
+  measured by ``benchmarks/bench_ros.py``, not asserted here);
 - SIGINT / SIGTERM stop each node cleanly with exit code 0 (mid-run, in both modes).
 """
 from __future__ import annotations
 
-import re
 import signal
 
 import pytest
@@ -22,7 +22,7 @@ def _values(status) -> dict:
 
 
 @pytest.mark.slow
-def test_realtime_1khz_without_lost_torques(launch, ros_node):
+def test_realtime_1khz_without_lost_torques(launch, ros_node, ros_log_dir):
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
 
@@ -37,24 +37,24 @@ def test_realtime_1khz_without_lost_torques(launch, ros_node):
     assert plant.returncode == 0, plant.output()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
     out_p, out_c = plant.output(), ctrl.output()
-
-    m = re.search(r'duration reached: (\d+) states .*? in ([\d.]+) s wall .*?torques received '
-                  r'(\d+), rejected (\d+).*?tick period p50 ([\d.]+) us', out_p)
-    assert m, out_p
-    published, wall, received, rejected, tick_p50 = (int(m[1]), float(m[2]), int(m[3]),
-                                                     int(m[4]), float(m[5]))
-    c = re.search(r'run summary: (\d+) samples', out_c)
-    assert c, out_c
-    answered = int(c[1])
+    sp = harness.summary(ros_log_dir, 'sim_plant')
+    sc = harness.summary(ros_log_dir, 'adaptive_controller')
+    assert sp['end'] == 'duration' and sc['end'] == 'stopped'
+    published, received, rejected = (sp['states_published'], sp['torques_received'],
+                                     sp['torques_rejected'])
+    answered = sc['samples_published']
     assert published == 3001
     # no torque lost between controller and plant (the controller may skip stale states
     # when the machine is overloaded; every torque it does publish must arrive)
     assert received == answered, (out_p, out_c)
     assert rejected == 0
     assert answered > 0.5 * published, (out_p, out_c)
-    # ~1 kHz: the median tick period is the 1 ms period
-    assert 950.0 < tick_p50 < 1050.0, out_p
-    assert wall < 10.0, out_p
+    # the real-time figures are reported (their values are the benchmarks' business:
+    # benchmarks/bench_ros.py measures the tick period and the latency against floors)
+    for key in ('tick_period_p50_us', 'tick_period_p99_us', 'latency_p50_us',
+                'ticks_without_torque', 'torque_timeouts'):
+        assert key in sp, sp
+    assert sp['tick_period_p50_us'] > 0.0
     # every state reached the observer, in order, with consecutive stamps
     stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
     assert stamps == [k * 1_000_000 for k in range(3001)]
@@ -82,7 +82,7 @@ def test_realtime_1khz_without_lost_torques(launch, ros_node):
 
 
 @pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
-def test_clean_shutdown_mid_run(launch, ros_node, mode):
+def test_clean_shutdown_mid_run(launch, ros_node, ros_log_dir, mode):
     from std_msgs.msg import Float64MultiArray
 
     torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques')
@@ -95,8 +95,8 @@ def test_clean_shutdown_mid_run(launch, ros_node, mode):
         plant.output()
     assert ctrl.stop(signal.SIGINT if mode == 'realtime' else signal.SIGTERM) == 0, \
         ctrl.output()
-    assert 'stopped:' in plant.output()
-    assert 'run summary:' in ctrl.output()
+    assert harness.summary(ros_log_dir, 'sim_plant')['end'] == 'stopped'
+    assert harness.summary(ros_log_dir, 'adaptive_controller')['end'] == 'stopped'
     for out in (plant.output(), ctrl.output()):
         assert 'Traceback' not in out, out
 

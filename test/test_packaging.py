@@ -170,7 +170,7 @@ PROVIDERS = {
 PIP_KEYS = {'mcap-ros2-support': 'mcap-ros2-support', 'python3-mujoco-pip': 'mujoco'}
 OWN = {'adaptive_control', 'sim_plant'}
 #: pip-only names that only the tests need (not for the README's run-time list)
-TEST_PIP = {'pytest-rerunfailures', 'pep8-naming'}
+TEST_PIP = {'pep8-naming'}
 
 
 def _package_xml() -> tuple[set[str], set[str], set[str]]:

@@ -281,7 +281,8 @@ def test_kill_plant_lockstep_no_torque_unasked_restart_answered(launch, ros_node
     # matching the new plant's reader when sample 0 goes out; the plant's retry covers that)
     stamps = [_stamp_ns(m) for _, m in states[n0:]]
     assert sorted(set(stamps)) == [k * MS for k in range(301)], stamps[:5]
-    assert 'duration reached: 301 states' in plant2.output()
+    done = harness.summary(plant2.ros_log_dir, 'sim_plant')
+    assert (done['end'], done['states_published']) == ('duration', 301), done
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
     out = ctrl.output()
     assert 'in lock-step' in out and 'restarted at the current state' in out, out

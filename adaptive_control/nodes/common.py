@@ -11,10 +11,13 @@ streams :data:`QOS_STREAM` 1000); EventsExecutor cannot deliver a MessageInfo to
 """
 from __future__ import annotations
 
+import json
+import os
 import signal
 import sys
 import threading
-from typing import Callable, Sequence
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -81,6 +84,43 @@ def make_executor():
     return EventsExecutor()
 
 
+#: the ``schema`` key of a run summary file (see :func:`write_summary`)
+SUMMARY_SCHEMA = 'adaptive_control/run_summary/1'
+
+
+def summary_dir() -> Path:
+    """Directory of the run summaries: ``summaries/`` in ROS' log directory (``ROS_LOG_DIR``)."""
+    try:
+        base = Path(rclpy.logging.get_logging_directory())
+    except Exception:  # no logging directory available: the documented default
+        base = Path(os.environ.get('ROS_LOG_DIR') or Path.home() / '.ros' / 'log')
+    return base / 'summaries'
+
+
+def write_summary(node_name: str, values: Mapping[str, Any]) -> Path | None:
+    """Write a node's end-of-run summary as one JSON file; return its path (None if it failed).
+
+    The machine-readable twin of the summary line a node logs at the end of a run: tests and
+    benchmarks read this file, not the log text. The file is
+    ``<log dir>/summaries/<node>.<pid>.json`` (:func:`summary_dir`), one JSON object with
+    the keys ``schema`` (:data:`SUMMARY_SCHEMA`), ``node``, ``pid``, ``end`` (``duration`` /
+    ``stopped``) and the node's own values (docs/architecture.md, *Run summaries*).
+    Written atomically (a temporary file, then a rename); a failure is logged, not raised.
+    """
+    doc = {'schema': SUMMARY_SCHEMA, 'node': node_name, 'pid': os.getpid(), **values}
+    path = summary_dir() / f'{node_name}.{os.getpid()}.json'
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix('.json.tmp')
+        tmp.write_text(json.dumps(doc, indent=1, default=float) + '\n')
+        tmp.replace(path)
+    except OSError as exc:
+        print(f'[WARN] [{node_name}]: cannot write the run summary {path}: {exc}',
+              file=sys.stderr, flush=True)
+        return None
+    return path
+
+
 _STOP = threading.Event()
 
 
@@ -94,16 +134,29 @@ def ok() -> bool:
     return rclpy.ok() and not _STOP.is_set()
 
 
-def _install_stop_handlers() -> None:
-    """SIGINT/SIGTERM only set a flag (no exception, the context stays valid).
+#: set while the nodes are being built (before their loop runs): a stop request interrupts
+_STARTING = threading.Event()
 
-    The node loops (spin_once with a timeout <= 0.1 s) see :func:`stop_requested` and return;
-    the node's ``close()`` then still has a valid context, e.g. to wait until its last
-    messages are acknowledged (a writer that exits first takes unacknowledged samples with
-    it: a recorder a little behind would lose the end of a run).
+
+def _install_stop_handlers() -> None:
+    """SIGINT/SIGTERM set a flag; during start-up they also interrupt it.
+
+    While the nodes are being built (loading a URDF model, compiling or loading kernels,
+    declaring parameters: seconds on a loaded machine) the handler raises
+    ``KeyboardInterrupt``, so that start-up stops at once and the process exits 0 after
+    destroying what was built. Once the loop runs, it only sets the flag (no exception, the
+    context stays valid): the node loops (spin_once with a timeout <= 0.1 s) see
+    :func:`stop_requested` and return; the node's ``close()`` then still has a valid
+    context, e.g. to wait until its last messages are acknowledged (a writer that exits first
+    takes unacknowledged samples with it: a recorder a little behind would lose the end of a
+    run).
     """
     def handler(signum, _frame):
         _STOP.set()
+        if _STARTING.is_set():
+            _STARTING.clear()
+            raise KeyboardInterrupt
+    _STARTING.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, handler)
 
@@ -454,8 +507,10 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
             for n in nodes:
                 if n is not drivers[-1]:
                     executor.add_node(n)
+            _STARTING.clear()
             code = int(drivers[-1].run(executor) or 0)
         elif len(nodes) == 1:
+            _STARTING.clear()
             spin(nodes[0])
         else:
             raise ValueError('several nodes in one process need one with a run() loop')
@@ -478,6 +533,7 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
         print(f'error: {exc}', file=sys.stderr)
         code = 2
     finally:
+        _STARTING.clear()
         for node in reversed(nodes):
             close = getattr(node, 'close', None)
             try:

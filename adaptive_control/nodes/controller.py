@@ -86,7 +86,7 @@ from ..config.robot import load_model, torque_labels
 from ..trajectory import Trajectory
 from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, declare_parameters, labelled_layout,
                      ok, percentiles_us, plain, run_node_with_loop, startup_values, sweep,
-                     wait_for_all_acked)
+                     wait_for_all_acked, write_summary)
 from ..config.controller import NODE_NAME, SCHEMA, ControllerConfig, controller_defaults
 from .safety import FAULT, OK, STALE, SafetyConfig
 from .session import ControlSession
@@ -514,6 +514,17 @@ class AdaptiveControllerNode(Node):
                   f'{s.guard.faults}; resets {s.resets}; torques clipped '
                   f'{s.torques_clipped}; safe torques {s.safe_torques}',
                   file=sys.stderr, flush=True)
+            write_summary(self.get_name(), {
+                'end': 'stopped', 'law': s.law.name, 'samples_published': self.torques_published,
+                'states_answered': self.stats.samples, 'repeated_answers': s.repeated_answers,
+                'watchdog_torques': s.watchdog_torques, **self.stats.values(),
+                'states_skipped': self.states_skipped, 'states_lost': s.states_lost,
+                'law_swaps': s.swaps, 'watchdog_trips': wd.trips,
+                'watchdog_reaction_max_ms': (max(wd.reactions_ns) * 1e-6 if wd.reactions_ns
+                                             else None),
+                'law_restarts': s.stream_restarts, 'faults': s.guard.faults,
+                'resets': s.resets, 'torques_clipped': s.torques_clipped,
+                'safe_torques': s.safe_torques})
 
 
 def main(args=None) -> int:

@@ -61,6 +61,18 @@ class TimingStats:
                 del v[:len(v) // 2]
         return w
 
+    def values(self) -> dict:
+        """The run's figures (what :meth:`summary` writes), for a run summary file."""
+        out = {'samples': self.samples}
+        for key in ('compute', 'period'):
+            p50, p99, pmax = percentiles_us(self.run[key])
+            name = 'compute_time' if key == 'compute' else 'input_period'
+            out.update({f'{name}_p50_us': p50, f'{name}_p99_us': p99, f'{name}_max_us': pmax})
+        out['deadline_misses'] = self.deadline_misses
+        out['deadline_miss_percent'] = (100.0 * self.deadline_misses / self.samples
+                                        if self.samples else 0.0)
+        return out
+
     def summary(self, with_count: bool = True) -> str:
         parts = [f'{self.samples} samples'] if with_count else []
         for key, label in (('compute', 'compute time'), ('period', 'input period')):

@@ -163,6 +163,8 @@ class RosProcess:
             cmd[0] = self._resolve(cmd[0])
         self.cmd = cmd
         self.name = name or Path(cmd[0]).name
+        #: ROS_LOG_DIR of the process (where its run summary goes), if its env sets one
+        self.ros_log_dir = (env or os.environ).get('ROS_LOG_DIR')
         self.log_path = Path(log_path)
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, 'wb')
@@ -416,3 +418,22 @@ def assert_params_file_rejected(launch, exe: str, path, needles) -> None:
     for needle in needles:
         assert needle in out, out
     assert 'Traceback' not in out, out
+
+
+def summaries(log_dir, node: str) -> list[dict]:
+    """Return the run summaries ``node`` wrote under ``log_dir`` (oldest first).
+
+    The files of :func:`adaptive_control.nodes.common.write_summary`
+    (``<log_dir>/summaries/<node>.<pid>.json``).
+    """
+    import json
+    files = sorted(Path(log_dir).glob(f'summaries/{node}.*.json'),
+                   key=lambda f: f.stat().st_mtime)
+    return [json.loads(f.read_text()) for f in files]
+
+
+def summary(log_dir, node: str) -> dict:
+    """Return the newest run summary of ``node`` under ``log_dir`` (AssertionError if none)."""
+    found = summaries(log_dir, node)
+    assert found, f'no run summary of {node} in {Path(log_dir) / "summaries"}'
+    return found[-1]

@@ -209,10 +209,10 @@ class Lan:
 
         ``discovery``: ``subnet`` or ``server:ADDR:PORT`` (or ``localhost``: only the
         processes of one host see each other), through
-        :func:`adaptive_control.bringup.discovery_env`; ``None``: no discovery variable (the
+        :func:`adaptive_control.launch_config.discovery_env`; ``None``: no discovery variable (the
         caller adds them).
         """
-        from adaptive_control.bringup import discovery_env
+        from adaptive_control.launch_config import discovery_env
 
         from . import harness
 

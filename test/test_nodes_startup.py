@@ -1,0 +1,40 @@
+"""A node stops at once when asked, at any point of its start-up.
+
+Start-up takes seconds on a loaded machine (importing numpy, SciPy, Pinocchio and rclpy,
+loading the URDF model, loading the compiled kernels, declaring the parameters). A SIGINT in
+that time must not wait for the start-up to finish: the node stops building itself, destroys
+what it built and exits, within 2 s. Before its signal handlers are installed (while Python
+imports modules) the interpreter's own SIGINT handling ends the process; once they are
+installed the exit code is 0.
+"""
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+pytestmark = [pytest.mark.ros]
+
+#: executables with a slow start-up: the Panda's URDF model (p = 57) and its MuJoCo plant
+NODES = {
+    'controller': ('controller', '--ros-args', '-p', 'robot:=panda'),
+    'sim_plant': ('sim_plant', '--ros-args', '-p', 'robot:=panda', '-p', 'engine:=mujoco',
+                  '-p', 'mode:=lockstep'),
+}
+
+
+@pytest.mark.parametrize('delay', [0.5, 1.5, 3.0])
+@pytest.mark.parametrize('node', sorted(NODES))
+def test_sigint_during_start_up_stops_the_node_within_2_s(launch, node, delay):
+    proc = launch(*NODES[node], name=node)
+    time.sleep(delay)
+    assert proc.running(), proc.output()
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(10.0)
+    waited = time.monotonic() - sent
+    assert code in (0, -signal.SIGINT), (code, proc.output())
+    assert 'Traceback' not in proc.output() or code == -signal.SIGINT, proc.output()
+    assert waited < 2.0, (f'{node} took {waited:.2f} s to stop after SIGINT at '
+                          f'{delay} s into its start-up', proc.output())
