@@ -36,6 +36,7 @@ import numpy as np
 
 from .laws import LAW_NAMES, AdaptiveLaw, make_law
 from .config.files import as_vector, merged_params
+from .config.robot import is_paper_arm, robot_model
 from .timebase import period_ns, seconds
 from .plants import make_plant
 from .run import Run
@@ -48,25 +49,9 @@ def load_setup(params_file=None, robot: str = 'reyes_kelly'):
     The defaults are ``config/paper.yaml`` for the paper's arm and ``config/arm.yaml`` (gains
     for any arm; bounds, trajectory and initial state from the model) for every other robot.
     """
-    default = None if robot == 'reyes_kelly' else 'arm.yaml'
+    default = None if is_paper_arm(robot) else 'arm.yaml'
     return (merged_params(params_file, 'adaptive_controller', default),
             merged_params(params_file, 'sim_plant', default))
-
-
-def setup_model(robot, params: dict):
-    """Return the robot model for ``robot`` (a name, a path or a RobotModel).
-
-    For the paper's arm its parameters come from ``params`` (``model.theta``, ``model.v_c``,
-    ``tau_max``).
-    """
-    from .robots import RobotModel, load
-    from .robots.reyes_kelly import ReyesKelly
-
-    if isinstance(robot, RobotModel):
-        return robot
-    if robot == 'reyes_kelly':
-        return ReyesKelly.from_params(params)
-    return load(robot, v_c=float(params.get('model.v_c', 1e-3)))
 
 
 def simulate(law_name, params: dict | None = None, duration: float = 10.0,
@@ -124,7 +109,7 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
         law = law_name
         model = law.model
     else:
-        model = setup_model(robot, plant_params)
+        model = robot_model(robot, plant_params)
         law = make_law(law_name, params, model)
     if trajectory is not None:
         traj = trajectory

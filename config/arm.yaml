@@ -1,4 +1,7 @@
-# Defaults for any arm described by a URDF (adaptive-control simulate --robot NAME|PATH.urdf).
+# TEMPLATE of the defaults for any arm described by a URDF, not a params file for the nodes:
+#   adaptive-control params --robot NAME|PATH.urdf > my_arm.yaml
+# expands it into the complete parameters of a robot (what the nodes and `simulate --robot`
+# use when no file is given), a params file to edit and pass with --params-file.
 # ROS 2 parameter file layout, as config/paper.yaml. What is not here comes from the model:
 #   bounds.m, bounds.M  the model's default bounds (UrdfModel: theta -/+ max(|theta|, floor))
 #   theta_hat0          0, clipped into [m, M]

@@ -18,6 +18,7 @@ from adaptive_control.bag import robot as robot_mod
 from adaptive_control.bag.metadata import read_metadata, write_metadata
 from adaptive_control.bag.reindex import reindex
 from adaptive_control.bag.rerun import rerun_law
+from adaptive_control.config.robot import model_from_description
 from adaptive_control.compare import metrics
 from adaptive_control.compare import report as report_mod
 from adaptive_control.compare.from_bag import BagError, run_from_bag
@@ -237,14 +238,14 @@ def test_rerun_law_on_a_two_link_bag_without_description():
 # --- the description helpers ------------------------------------------------------------------
 
 def test_model_from_description_rule():
-    two = robots.model_from_description(REYES_KELLY, {'model.theta': [1.0] * 9})
+    two = model_from_description(REYES_KELLY, {'model.theta': [1.0] * 9})
     assert type(two).__name__ == 'ReyesKelly' and list(two.theta) == [1.0] * 9
-    assert robots.model_from_description('\n' + REYES_KELLY + '\n').p == 9
-    panda = robots.model_from_description(PANDA)
+    assert model_from_description('\n' + REYES_KELLY + '\n').p == 9
+    panda = model_from_description(PANDA)
     assert (panda.name, panda.n, panda.p) == ('panda', 7, 57)
     for bad, reason in (('', 'empty URDF text'), ('panda', 'not URDF XML')):
         with pytest.raises(ValueError, match=reason):
-            robots.model_from_description(bad)
+            model_from_description(bad)
     assert robot_mod.robot_name(PANDA) == 'panda' and robot_mod.robot_name('<x/>') == ''
     assert robot_mod.shipped_text_by_sha256(robot_mod.sha256(REYES_KELLY)) == \
         ('reyes_kelly', REYES_KELLY)

@@ -193,6 +193,13 @@ def test_bad_params_file_fails_at_startup(launch, tmp_path, exe, text, needles):
     harness.assert_params_file_rejected(launch, exe, path, needles)
 
 
+def test_the_arm_template_as_a_params_file_names_the_params_command(launch):
+    """``config/arm.yaml`` is a template: given as a params file, the error says what to do."""
+    from adaptive_control.config.files import config_dir
+    harness.assert_params_file_rejected(launch, 'controller', config_dir() / 'arm.yaml',
+                                        ['bandwidth.K_p', 'adaptive-control params --robot'])
+
+
 def test_missing_params_file(launch, tmp_path):
     path = tmp_path / 'nowhere.yaml'
     proc = launch('controller', '--ros-args', '--params-file', str(path), name='controller')

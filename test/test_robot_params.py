@@ -52,7 +52,7 @@ def test_paper_arm_defaults_are_paper_yaml():
 
 
 def test_the_shipped_two_link_urdf_is_the_closed_form_however_given():
-    """As ``compare`` reads a bag's /robot_description (robots.model_from_description)."""
+    """As ``compare`` reads a bag's /robot_description (config.robot.model_from_description)."""
     from adaptive_control.robots import shipped_urdf
     from adaptive_control.robots.reyes_kelly import ReyesKelly
     path = shipped_urdf('reyes_kelly')

@@ -9,7 +9,7 @@ and names the robot in ``metadata.yaml`` ``custom_data`` (:func:`custom_data`):
 - ``robot_description_bytes`` -- its length in bytes.
 
 ``compare`` and ``replay --rerun-law`` rebuild the model from the recorded text with
-:func:`adaptive_control.robots.model_from_description` (no URDF file needed). A bag whose
+:func:`adaptive_control.config.robot.model_from_description` (no URDF file needed). A bag whose
 ``/robot_description`` message is lost but whose ``metadata.yaml`` names a shipped arm by its
 hash gets the shipped text back (:func:`shipped_text_by_sha256`).
 """
@@ -17,6 +17,9 @@ from __future__ import annotations
 
 import hashlib
 from xml.etree import ElementTree
+
+from ..config.robot import model_from_description
+from ..robots.reyes_kelly import ReyesKelly
 
 #: Topic of the URDF text (the robot_state_publisher convention).
 TOPIC = '/robot_description'
@@ -102,7 +105,7 @@ def resolve_model(texts: list[str], custom: dict, params: dict, topic: str = TOP
     """Return ``(model, source, notes)``: the robot model of a bag.
 
     The text of :func:`description_text` through
-    :func:`~adaptive_control.robots.model_from_description` with the flat parameters
+    :func:`~adaptive_control.config.robot.model_from_description` with the flat parameters
     ``params``; without a text, the paper's two-link arm of ``params``
     (``ReyesKelly.from_params``), as for bags recorded before the description.
 
@@ -112,9 +115,6 @@ def resolve_model(texts: list[str], custom: dict, params: dict, topic: str = TOP
         The text does not make a model, or see :func:`description_text`; the message names
         the topic.
     """
-    from ..robots import model_from_description
-    from ..robots.reyes_kelly import ReyesKelly
-
     text, source, notes = description_text(texts, custom, topic)
     if text is None:
         try:

@@ -25,7 +25,7 @@ Topic contract (names can be remapped with ``topics=``):
   text the plant published, latched).
 
 The robot. The model (joint names, n, p, the true theta and tau_max) is rebuilt from the bag's
-``/robot_description`` with :func:`adaptive_control.robots.model_from_description` (the
+``/robot_description`` with :func:`adaptive_control.config.robot.model_from_description` (the
 shipped two-link URDF: the closed form with its parameters from ``params``, as the nodes do;
 any other URDF: its own model), so no URDF file is needed. Without that message, a
 ``metadata.yaml`` ``robot_description_sha256`` of a shipped URDF gives its text; a bag with

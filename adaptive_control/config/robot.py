@@ -51,9 +51,9 @@ class RobotSource:
         """The paper's arm in closed form (its parameters come from ``model.theta``).
 
         ``robot: reyes_kelly``, or the shipped ``reyes_kelly.urdf`` given as ``urdf`` or as
-        ``robot_description``: the rule of
-        :func:`adaptive_control.robots.model_from_description`, which ``compare`` applies to
-        the ``/robot_description`` of a bag.
+        ``robot_description``: the one paper-arm check, which the nodes, the offline tools and
+        ``compare`` (the ``/robot_description`` of a bag, :func:`model_from_description`)
+        share.
         """
         if self.kind == 'robot':
             return self.value == DEFAULT_ROBOT
@@ -152,6 +152,83 @@ def load_model(values: Mapping[str, Any]):
     if source.closed_form:
         return ReyesKelly.from_params(values)
     return _urdf_model(source.kind, source.value, float(values.get('model.v_c', 1e-3)))
+
+
+def source_of(robot: str) -> RobotSource:
+    """Return the source a robot given as one string means (an API or command-line value).
+
+    A shipped name (:data:`adaptive_control.robots.ROBOT_NAMES`) is ``robot``; URDF text
+    (starting with ``<``) is ``robot_description``; anything else is the path of a URDF file
+    (``urdf``).
+
+    Raises
+    ------
+    ValueError
+        An empty value.
+    """
+    text = str(robot).strip()
+    if not text:
+        raise ValueError('empty robot: give a shipped name '
+                         f"({', '.join(robots.ROBOT_NAMES)}), a URDF path or URDF text")
+    if text in robots.ROBOT_NAMES:
+        return RobotSource('robot', text)
+    if text.startswith('<'):
+        return RobotSource('robot_description', str(robot))
+    return RobotSource('urdf', str(Path(text).expanduser()))
+
+
+def is_paper_arm(robot) -> bool:
+    """Return True if ``robot`` (a model, a :class:`RobotSource` or a string) is the paper's arm.
+
+    The closed-form model, or a source whose :attr:`RobotSource.closed_form` is true.
+    """
+    if isinstance(robot, robots.RobotModel):
+        return isinstance(robot, ReyesKelly)
+    source = robot if isinstance(robot, RobotSource) else source_of(robot)
+    return source.closed_form
+
+
+def robot_model(robot, params: Mapping[str, Any] | None = None):
+    """Return the model of ``robot`` with the parameters ``params``: the one robot resolver.
+
+    ``robot`` is a :class:`~adaptive_control.robots.RobotModel` (returned as it is), a
+    :class:`RobotSource`, or a string (:func:`source_of`): a shipped name, a URDF path or URDF
+    text. The paper's arm (:attr:`RobotSource.closed_form`) is built in closed form from
+    ``params`` (``model.theta``, ``model.v_c``, ``tau_max``, ``joint_names``); any other robot
+    is its URDF model (cached), with ``model.v_c`` from ``params``.
+
+    Raises
+    ------
+    ValueError
+        Naming the source: an unknown name, a missing or invalid file, invalid URDF.
+    """
+    if isinstance(robot, robots.RobotModel):
+        return robot
+    source = robot if isinstance(robot, RobotSource) else source_of(robot)
+    values = {k: v for k, v in (params or {}).items() if k not in SOURCE_PARAMS}
+    values[source.kind] = source.value
+    return load_model(values)
+
+
+def model_from_description(text: str, params: Mapping[str, Any] | None = None):
+    """Return the model for the ``robot_description`` URDF text ``text``.
+
+    The rule every consumer of a ``robot_description`` shares (controller, ``compare``,
+    ``replay --rerun-law``): :func:`robot_model` of the text, so the shipped
+    ``robots/data/reyes_kelly.urdf`` is the paper's arm in closed form (its 9 parameters from
+    ``params``, as without a description) and any other text its URDF model.
+
+    Raises
+    ------
+    ValueError
+        Empty text, or a URDF the model cannot be built from (the message says why).
+    """
+    text = str(text)
+    if not text.strip():
+        raise ValueError('robot_description: empty URDF text')
+    if not text.lstrip().startswith('<'):
+        raise ValueError(f'robot_description: not URDF XML (starts with {text.strip()[:40]!r})')
+    return robot_model(RobotSource('robot_description', text), params)
 
 
 def check_model_params(values: Mapping[str, Any], model) -> None:

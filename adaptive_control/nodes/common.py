@@ -84,6 +84,9 @@ def make_executor():
     return EventsExecutor()
 
 
+#: keys of the template ``config/arm.yaml`` that no node has (the params command expands them)
+TEMPLATE_KEYS = frozenset(['bandwidth.K_p', 'bandwidth.Lambda'])
+
 #: the ``schema`` key of a run summary file (see :func:`write_summary`)
 SUMMARY_SCHEMA = 'adaptive_control/run_summary/1'
 
@@ -587,6 +590,11 @@ def check_overrides(node: Node, schema, args=None) -> None:
                 continue
             close = difflib.get_close_matches(name, schema.names, n=3, cutoff=0.75)
             hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ''
+            if name in TEMPLATE_KEYS:
+                hint = ('; it is a key of the template config/arm.yaml, which is not a params '
+                        'file: `adaptive-control params --robot NAME > FILE.yaml` expands it '
+                        "into the complete parameters of a robot (its K_p and Lambda from "
+                        'these bandwidths)')
             raise ParameterError(name, f'unknown parameter {name!r}: {node.get_name()} has no '
                                        f'such parameter{hint}')
         expected = schema.ros_type(name)

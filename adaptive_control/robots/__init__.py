@@ -7,8 +7,9 @@
 
 ``load(name_or_path)`` returns the model; keyword options go to the model's constructor
 (for a URDF: :class:`~adaptive_control.robots.urdf.UrdfModel`).
-``model_from_description(text, params)`` is the one rule that turns a ``robot_description``
-(the URDF text a plant publishes, or a bag holds) into the model the controller runs.
+Which model a set of node parameters, a ``robot_description`` or a bag means (the paper's
+arm in closed form, or a URDF model) is decided in one place above this package:
+:mod:`adaptive_control.config.robot`.
 """
 from __future__ import annotations
 
@@ -65,42 +66,5 @@ def is_shipped_reyes_kelly(text: str) -> bool:
     return str(text).strip() == shipped_urdf('reyes_kelly').read_text().strip()
 
 
-def model_from_description(text: str, params: dict | None = None) -> RobotModel:
-    """Return the model for the ``robot_description`` URDF text ``text``.
-
-    The rule every consumer of a ``robot_description`` shares (controller, ``compare``,
-    ``replay --rerun-law``):
-
-    - ``text`` is the shipped ``robots/data/reyes_kelly.urdf`` -> the paper's arm in closed
-      form, ``ReyesKelly.from_params(params)`` (its 9 parameters from ``model.theta``,
-      ``model.v_c``, ``tau_max``, ``joint_names``, as without a description);
-    - any other text -> :func:`load` of it (a :class:`~adaptive_control.robots.urdf.UrdfModel`
-      with ``v_c = params['model.v_c']``, default ``1e-3``).
-
-    Parameters
-    ----------
-    text : str
-        URDF XML text.
-    params : dict, optional
-        Flat plant parameters (``merged_params(path, 'sim_plant')``); default: none (the
-        models' defaults).
-
-    Raises
-    ------
-    ValueError
-        Empty text, or a URDF the model cannot be built from (the message says why).
-    """
-    params = dict(params or {})
-    text = str(text)
-    if not text.strip():
-        raise ValueError('robot_description: empty URDF text')
-    if is_shipped_reyes_kelly(text):
-        from .reyes_kelly import ReyesKelly
-        return ReyesKelly.from_params(params)
-    if not text.lstrip().startswith('<'):
-        raise ValueError(f'robot_description: not URDF XML (starts with {text.strip()[:40]!r})')
-    return load(text, v_c=float(params.get('model.v_c', 1e-3)))
-
-
 __all__ = ['JointLimits', 'RobotModel', 'ROBOT_NAMES', 'is_shipped_reyes_kelly', 'load',
-           'model_from_description', 'sgn_c', 'shipped_urdf']
+           'sgn_c', 'shipped_urdf']

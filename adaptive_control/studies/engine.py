@@ -205,7 +205,8 @@ def execute(cfg: RunConfig) -> dict:
     from ..compare import metrics as metrics_mod
     from ..timebase import period_ns, seconds
     from ..plants import make_plant
-    from ..simulate import load_setup, setup_model, simulate
+    from ..config.robot import robot_model
+    from ..simulate import load_setup, simulate
     from ..trajectory import Trajectory
     from .perturb import StudyPlant, payload_theta
 
@@ -213,7 +214,7 @@ def execute(cfg: RunConfig) -> dict:
     robot = cfg.robot
     p_ctrl, p_plant = load_setup(None, robot)
     params = _controller_params(cfg, p_ctrl)
-    model = setup_model(robot, p_plant)
+    model = robot_model(robot, p_plant)
     if 'trajectory.k1_deg' in params or model.name == 'reyes_kelly':
         traj = Trajectory.from_params(params, model.n)
     else:
