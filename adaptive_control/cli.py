@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from . import __version__
 
 SUBCOMMANDS = {
     'simulate': ('adaptive_control.simulate', 'offline closed-loop simulation of one law'),
@@ -36,7 +37,6 @@ def main(argv=None) -> int:
         return 0 if argv else 2
     command, rest = argv[0], argv[1:]
     if command == 'version':
-        from . import __version__
         print(__version__)
         return 0
     if command not in SUBCOMMANDS:

@@ -35,6 +35,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .laws import LAW_NAMES
+from .config.robot import robot_arguments
+from .plants import PLANT_KINDS
 
 PACKAGE = 'adaptive_control'
 #: node names (as the executables name them; ``config/paper.yaml``'s sections)
@@ -286,7 +288,6 @@ def _discovery(value: Any) -> dict:
 
 def _robot(value: Any) -> dict:
     """Return the parameters naming the robot ``value`` (a shipped name or a URDF path)."""
-    from .config.robot import robot_arguments
     try:
         return robot_arguments(value)
     except ValueError as exc:
@@ -294,7 +295,6 @@ def _robot(value: Any) -> dict:
 
 
 def _plant(value: Any) -> dict:
-    from .plants import PLANT_KINDS
     text = '' if value is None else str(value).strip()
     if text and text not in PLANT_KINDS:
         raise ValueError(f"launch argument 'plant': unknown engine {text!r}; choose one of "

@@ -34,12 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .laws import LAW_NAMES, AdaptiveLaw, make_law
 from .config.files import as_vector, merged_params
 from .config.robot import is_paper_arm, robot_model
-from .timebase import period_ns, seconds
-from .plants import make_plant
+from .laws import LAW_NAMES, AdaptiveLaw, make_law
+from .plants import PLANT_KINDS, make_plant
+from .plants import saturate as saturated
+from .robots import ROBOT_NAMES
 from .run import Run
+from .timebase import period_ns, seconds
 from .trajectory import Trajectory
 
 
@@ -233,9 +235,7 @@ def _sampled(law, plant, traj, n, rate, observe=None) -> Run:
 
 def _continuous(law, model, traj, q0, q_dot0, n, rate, saturate, rtol, atol, method,
                 max_step) -> Run:
-    from scipy.integrate import solve_ivp
-
-    from .plants import saturate as saturated
+    from scipy.integrate import solve_ivp  # (lazy: the continuous mode only)
 
     law.reset(q0, q_dot0)
     x_law0 = law.ct_initial(q0, q_dot0)
@@ -290,13 +290,13 @@ def save(run: Run, out_dir, plots: bool = True) -> dict:
     run.save_npz(out / 'run.npz')
     summary = {'meta': run.meta}
     try:
-        from .compare import metrics as metrics_mod
+        from .compare import metrics as metrics_mod  # (lazy: simulate is below compare)
         summary['metrics'] = metrics_mod.compute(run)
     except ImportError:  # the comparison package is optional for the simulator
         summary['metrics'] = {}
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=_json_default))
     if plots:
-        from .compare import plots as plots_mod
+        from .compare import plots as plots_mod  # (lazy: matplotlib, with plots only)
         plots_mod.fig1([run], out / 'fig1.png')
     return summary
 
@@ -310,9 +310,6 @@ def _json_default(o):
 
 
 def main(argv=None) -> int:
-    from .plants import PLANT_KINDS
-    from .robots import ROBOT_NAMES
-
     ap = argparse.ArgumentParser(prog='adaptive-control simulate',
                                  description='Offline closed-loop simulation of one law.')
     ap.add_argument('--robot', default='reyes_kelly', metavar='{%s,PATH.urdf}'

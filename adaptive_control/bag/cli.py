@@ -18,6 +18,8 @@ import sys
 
 from .reader import BagReader, BagSummary, check_metadata
 from .writer import BagError
+from . import robot as robot_mod
+from .reindex import reindex
 
 EXIT_DAMAGED = 3
 
@@ -37,7 +39,6 @@ def _stamp(ns: int) -> str:
 
 def _robot_line(custom: dict | None) -> str | None:
     """``Robot: NAME (sha256 ...)`` from ``custom_data``, or None if it names no robot."""
-    from . import robot as robot_mod
     custom = custom or {}
     if robot_mod.SHA_KEY not in custom:
         return None
@@ -122,7 +123,6 @@ def cmd_info(args) -> int:
 
 
 def cmd_reindex(args) -> int:
-    from .reindex import reindex
     meta, summary = reindex(args.bag, repair=args.repair)
     print(f'{args.bag}/metadata.yaml: {meta.message_count} messages on {len(meta.topics)} '
           f'topics, {meta.duration_ns * 1e-9:.3f} s')

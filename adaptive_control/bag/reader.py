@@ -36,6 +36,7 @@ from mcap.stream_reader import CRCValidationError, breakup_chunk
 from . import qos as qos_mod
 from .metadata import BagMetadata, read_metadata
 from .writer import BagError
+from .definitions import split_type
 
 MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 _PARSERS = {
@@ -402,7 +403,6 @@ class BagReader:
 
 def message_class(type_name: str):
     """Return the installed Python class of ``pkg/msg/Type`` (else ImportError/AttributeError)."""
-    from .definitions import split_type
     pkg, ns, name = split_type(type_name)
     module = importlib.import_module(f'{pkg}.{ns}')
     return getattr(module, name)

@@ -34,6 +34,7 @@ from ..timebase import seconds, stamp_ns
 from ..trajectory import Trajectory
 from . import robot as robot_mod
 from .reader import BagProblem, BagReader
+from ..config import nodes as robot_params
 
 STATE_TOPIC = '/joint_states'
 TORQUE_TOPIC = '/joint_torques'
@@ -115,7 +116,6 @@ def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=Non
     from them as the controller node builds them. A robot that cannot be rebuilt is a
     ValueError starting with ``where``.
     """
-    from ..config import nodes as robot_params
     try:
         text, source, notes = robot_mod.description_text(texts, custom)
     except ValueError as exc:

@@ -20,6 +20,7 @@ from xml.etree import ElementTree
 
 from ..config.robot import model_from_description
 from ..robots.reyes_kelly import ReyesKelly
+from ..robots import SHIPPED_URDFS, shipped_urdf
 
 #: Topic of the URDF text (the robot_state_publisher convention).
 TOPIC = '/robot_description'
@@ -54,7 +55,6 @@ def custom_data(text: str) -> dict[str, str]:
 
 def shipped_text_by_sha256(digest: str) -> tuple[str, str] | None:
     """``(name, URDF text)`` of the shipped arm whose text hashes to ``digest``, else None."""
-    from ..robots import SHIPPED_URDFS, shipped_urdf
     digest = str(digest).strip().lower()
     for name in SHIPPED_URDFS:
         text = shipped_urdf(name).read_text()

@@ -37,6 +37,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from . import qos as qos_mod
 from .definitions import MessageDefinition, message_definition, normalize_type, type_hash
 from .metadata import (BagMetadata, FileInfo, TopicMetadata, metadata_path, write_metadata)
+from .. import __version__
 
 #: upper bound of ``chunk_duration`` (s): what a SIGKILL may lose
 MAX_CHUNK_DURATION = 1.0
@@ -218,7 +219,6 @@ class BagWriter:
         self._committed_pos = 0
         self._closed = False
         self.failure: BagWriteError | None = None
-        from .. import __version__
         try:
             self._mcap.start(profile='ros2',
                              library=f'adaptive_control/{__version__} {LIBRARY_IDENTIFIER}')

@@ -79,6 +79,7 @@ from ..bag import robot as robot_mod
 from ..laws import LAW_NAMES
 from ..timebase import seconds, stamp_ns
 from ..run import Run
+from ..config.files import merged_params
 
 #: Default topic names by role.
 TOPICS = {
@@ -417,7 +418,6 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
         the robot (entry count, labels); the message names both.
     """
     if params is None:
-        from ..config.files import merged_params
         params = merged_params(None, 'sim_plant')
     params = dict(params)
     names = {**TOPICS, **(dict(topics) if topics else {})}

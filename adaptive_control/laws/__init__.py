@@ -31,6 +31,8 @@ from __future__ import annotations
 import importlib
 
 from .base import COMMON_PARAMETERS, AdaptiveLaw, CommonGains, default_model, sliding_variable
+from ..robots.reyes_kelly import ReyesKelly
+from . import arteaga_tang_two_link as fast
 
 #: the three laws of the paper (Arteaga & Tang 2002, Section IV)
 PAPER_LAWS = ('arteaga_tang', 'yao_tomizuka', 'tomei')
@@ -66,13 +68,11 @@ def law_class(name: str, model=None) -> type[AdaptiveLaw]:
                          + ', '.join(LAW_NAMES))
     module = importlib.import_module(f'{__name__}.{name}')
     if name == 'arteaga_tang' and _is_two_link(model):
-        from . import arteaga_tang_two_link as fast
         return fast.compiled_class() or fast.ArteagaTangTwoLink
     return getattr(module, _CLASSES[name])
 
 
 def _is_two_link(model) -> bool:
-    from ..robots.reyes_kelly import ReyesKelly
     return model is None or isinstance(model, ReyesKelly)
 
 

@@ -31,6 +31,7 @@ import numpy as np
 from ..config.files import as_scalar, as_vector, require
 from ..config.schema import PER_JOINT, PER_PARAMETER, Param, gt, resolve
 from ..trajectory import Reference
+from ..robots.reyes_kelly import ReyesKelly
 
 
 def default_model(p: dict):
@@ -38,7 +39,6 @@ def default_model(p: dict):
 
     Its ``model.theta``, ``model.v_c`` and ``tau_max`` come from ``p`` (SPEC 2).
     """
-    from ..robots.reyes_kelly import ReyesKelly
     return ReyesKelly.from_params(p)
 
 

@@ -26,6 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from .timing import percentiles_us, samples_ns  # noqa: F401 (the nodes import them from here)
+from ..config.files import _flatten, load_params
 
 #: QoS of the 1 kHz control topics (joint states, torques, estimates): reliable, depth 10.
 QOS_CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -288,7 +289,6 @@ def check_params_files(node_name: str, args=None) -> None:
     rcl's own parser reports a bad file with a message that names neither file nor
     parameter; this raises ``ValueError`` naming the file instead.
     """
-    from ..config.files import load_params
     for path in params_files(args):
         try:
             load_params(path, node_name)
@@ -328,7 +328,6 @@ class ParamSources:
     def __init__(self, node_name: str, args=None, fq_name: str | None = None):
         import yaml
 
-        from ..config.files import _flatten
         self.node = node_name
         self._names = {node_name, (fq_name or '/' + node_name).lstrip('/')}
         #: section key -> list of (label, flat values) in argument order; keys in order of

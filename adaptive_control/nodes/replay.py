@@ -36,6 +36,8 @@ import time
 
 from ..bag.reader import BagReader, message_class
 from ..bag.writer import BagError
+from ..bag import qos as qos_mod
+from ..bag.rerun import rerun_law
 
 EXIT_DAMAGED = 3
 MIN_DEPTH = 100
@@ -86,7 +88,6 @@ def _report_problems(problems) -> int:
 # --- re-run ------------------------------------------------------------------------------------
 
 def rerun(args) -> int:
-    from ..bag.rerun import rerun_law
     result = rerun_law(args.bag, args.rerun_law, args.params, state_topic=args.state_topic,
                        torque_topic=args.torque_topic)
     print(result.text())
@@ -112,7 +113,6 @@ class Player:
     def __init__(self, node, summary, messages, args):
         from rosgraph_msgs.msg import Clock
 
-        from ..bag import qos as qos_mod
         self.node = node
         self.args = args
         self.messages = messages

@@ -18,6 +18,7 @@ import numpy as np
 from ..robots.reyes_kelly import ReyesKelly
 from .base import Plant, saturate
 from .two_link import TwoLinkPlant
+from .rigid import RigidPlant
 
 PLANT_KINDS = ('builtin', 'pinocchio', 'mujoco')
 
@@ -27,7 +28,7 @@ def _urdf_model(model):
 
     The latter from its shipped URDF, with the same joint names and Coulomb regularisation.
     """
-    from ..robots.urdf import UrdfModel
+    from ..robots.urdf import UrdfModel  # (lazy: Pinocchio, for a URDF model only)
 
     if isinstance(model, UrdfModel):
         return model
@@ -48,10 +49,9 @@ def make_plant(kind: str, model, q0=None, q_dot0=None, substeps: int = 10,
             return TwoLinkPlant(model, q0, q_dot0, substeps=substeps, saturate=saturate)
         kind = 'pinocchio'
     if kind == 'pinocchio':
-        from .rigid import RigidPlant
         return RigidPlant(_urdf_model(model), q0, q_dot0, substeps=substeps, saturate=saturate)
     if kind == 'mujoco':
-        from .mujoco import MujocoPlant
+        from .mujoco import MujocoPlant  # (lazy: MuJoCo, for this engine only)
         return MujocoPlant(_urdf_model(model), q0, q_dot0, substeps=substeps, saturate=saturate)
     raise ValueError(f'unknown plant {kind!r}; choose one of {", ".join(PLANT_KINDS)}')
 
@@ -68,8 +68,7 @@ def payload_change(kind: str, model, mass: float, link: str | None = None,
     payload must lie on the link's line, as the closed form assumes); for every other plant it
     is a new plant of the URDF with the payload, started at the current state.
     """
-    from ..robots.reyes_kelly import ReyesKelly
-    from ..robots.urdf import UrdfModel, with_payload
+    from ..robots.urdf import UrdfModel, with_payload  # (lazy: Pinocchio)
 
     urdf = _urdf_model(model)
     text = with_payload(urdf.urdf, mass, link, offset, tuple(model.joint_names),

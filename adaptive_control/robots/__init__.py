@@ -17,6 +17,7 @@ import os
 from pathlib import Path
 
 from .base import JointLimits, RobotModel, sgn_c
+from .reyes_kelly import ReyesKelly
 
 DATA_DIR = Path(__file__).resolve().parent / 'data'
 #: shipped URDF arms, by name (files in ``robots/data/``)
@@ -45,9 +46,8 @@ def load(name_or_path: str | os.PathLike, **options) -> RobotModel:
     """
     text = str(name_or_path)
     if text == 'reyes_kelly':
-        from .reyes_kelly import ReyesKelly
         return ReyesKelly(**options)
-    from .urdf import UrdfModel
+    from .urdf import UrdfModel  # (lazy: Pinocchio, for a URDF only)
     if text.lstrip().startswith('<'):
         return UrdfModel.from_string(text, **options)
     if text in SHIPPED_URDFS:

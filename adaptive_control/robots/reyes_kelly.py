@@ -18,6 +18,7 @@ import numpy as np
 from . import closed_form
 from ..config.files import as_scalar, as_vector
 from .base import JointLimits, RobotModel
+from pathlib import Path
 
 NAME = 'reyes_kelly'
 #: the paper's nominal parameters (SPEC 2); config/paper.yaml holds the same numbers
@@ -70,8 +71,7 @@ class ReyesKelly(RobotModel):
     @property
     def urdf(self) -> str:
         """The shipped URDF of this arm (CICESE physical data)."""
-        from . import shipped_urdf
-        return shipped_urdf(NAME).read_text()
+        return (Path(__file__).resolve().parent / 'data' / f'{NAME}.urdf').read_text()
 
     def Y_a(self, q, q_dot, q_r_dot, q_r_ddot) -> np.ndarray:
         return closed_form.Y(q, q_dot, q_r_dot, q_r_ddot, self.v_c)
