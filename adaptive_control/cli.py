@@ -16,6 +16,8 @@ SUBCOMMANDS = {
     'bag': ('adaptive_control.bag.cli', 'bag info / reindex'),
     'replay': ('adaptive_control.nodes.replay', 'republish a bag, or re-run a law on it'),
     'params': ('adaptive_control.robot_params', 'print the complete node parameters of a robot'),
+    'discovery-server': ('adaptive_control.discovery_server',
+                         'the Fast DDS discovery server (its libraries found)'),
     'study': ('adaptive_control.studies.command',
               'studies: rate | gains | noise | payload | mismatch'),
 }

@@ -41,6 +41,9 @@ PACKAGE = 'adaptive_control'
 CONTROLLER = 'adaptive_controller'
 PLANT = 'sim_plant'
 RECORDER = 'recorder'
+FOXGLOVE = 'foxglove_bridge'
+#: ``foxglove:=true``: the port of ``bringup --foxglove`` without a number
+FOXGLOVE_DEFAULT_PORT = 8765
 MODES = ('lockstep', 'realtime')
 _TRUE = ('true', '1', 'yes', 'on')
 _FALSE = ('false', '0', 'no', 'off', '')
@@ -83,6 +86,9 @@ LAUNCH_ARGUMENTS = (
                    'localhost (this machine only) | subnet (multicast on the LAN) | '
                    'server[:ADDR:PORT] (a Fast DDS discovery server, default '
                    '127.0.0.1:11811); docs/multi-host.md'),
+    LaunchArgument('foxglove', '', 'PORT: also run foxglove_bridge, the live graph on '
+                                   'ws://127.0.0.1:PORT for Foxglove (true = 8765; empty = '
+                                   'none), as `adaptive-control bringup --foxglove PORT`'),
 )
 
 
@@ -200,6 +206,23 @@ def _discovery(value: Any) -> dict:
         raise ValueError(f"launch argument 'discovery': {exc}") from None
 
 
+def _foxglove(value: Any) -> int | None:
+    """Return the port of the ``foxglove`` launch argument (None: no bridge)."""
+    text = '' if value is None else str(value).strip().lower()
+    if text in _FALSE:
+        return None
+    if text in _TRUE:
+        return FOXGLOVE_DEFAULT_PORT
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise ValueError(f"launch argument 'foxglove': expected a TCP port 1-65535 (or true "
+                         f'for {FOXGLOVE_DEFAULT_PORT}, empty for none), got {value!r}')
+    return port
+
+
 def _robot(value: Any) -> dict:
     """Return the parameters naming the robot ``value`` (a shipped name or a URDF path)."""
     from .robot_params import robot_arguments
@@ -221,7 +244,7 @@ def _plant(value: Any) -> dict:
 def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', plant: Any = '',
                       duration: Any = '10.0', params_file: Any = '', record: Any = '',
                       overwrite: Any = 'false', composed: Any = 'false',
-                      discovery: Any = 'localhost') -> list[ProcessLaunch]:
+                      discovery: Any = 'localhost', foxglove: Any = '') -> list[ProcessLaunch]:
     """Return the processes of ``ros2 launch adaptive_control bringup.launch.py``, in order.
 
     The arguments are the launch arguments (:data:`LAUNCH_ARGUMENTS`), as strings or as
@@ -237,7 +260,9 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
     ``overwrite``. Every process reads the params file (a ``recorder:`` section may set the
     recorder's ``topics``). Every process gets the environment of ``discovery``
     (``localhost``, ``subnet`` or ``server[:ADDR:PORT]``, as ``adaptive-control bringup
-    --discovery``): :attr:`ProcessLaunch.env`.
+    --discovery``): :attr:`ProcessLaunch.env`. ``foxglove`` (a port, ``true`` for 8765)
+    adds ``foxglove_bridge`` with that ``port`` before the plant, as ``adaptive-control
+    bringup --foxglove PORT`` (a reader of the graph, not in the loop).
 
     Returns
     -------
@@ -261,6 +286,10 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
     replace = _flag('overwrite', overwrite)
     one_process = _flag('composed', composed)
     env = _discovery(discovery)
+    foxglove_port = _foxglove(foxglove)
+    bridge = ([ProcessLaunch(FOXGLOVE, FOXGLOVE, (FOXGLOVE,), params,
+                             {FOXGLOVE: {'port': foxglove_port}}, env=env)]
+              if foxglove_port is not None else [])
 
     arm, engine = _robot(robot), _plant(plant)
     plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1,
@@ -272,12 +301,14 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
         out.append(ProcessLaunch('recorder', RECORDER, (RECORDER,), params,
                                  {RECORDER: {'output': bag, 'overwrite': replace}}, env=env))
     if one_process:
+        out += bridge
         out.append(ProcessLaunch('composed', None, (CONTROLLER, PLANT), params,
                                  {CONTROLLER: controller, PLANT: plant}, ends_launch=True,
                                  env=env))
     else:
         out.append(ProcessLaunch('controller', CONTROLLER, (CONTROLLER,), params,
                                  {CONTROLLER: controller}, env=env))
+        out += bridge
         out.append(ProcessLaunch('sim_plant', PLANT, (PLANT,), params, {PLANT: plant},
                                  ends_launch=True, env=env))
     return out

@@ -5,6 +5,7 @@
     ros2 launch adaptive_control bringup.launch.py law:=tomei record:=/tmp/bag composed:=true
     ros2 launch adaptive_control bringup.launch.py robot:=panda plant:=mujoco
     ros2 launch adaptive_control bringup.launch.py discovery:=subnet    # see docs/multi-host.md
+    ros2 launch adaptive_control bringup.launch.py foxglove:=8765       # + the Foxglove bridge
 
 The same graph as ``adaptive-control bringup`` (the PyPI install has no ``ros2 launch``).
 ``ros2 launch adaptive_control bringup.launch.py --show-args`` lists the arguments. When the

@@ -111,6 +111,9 @@ def test_node_names_are_the_executables_and_params_files():
     ({'discovery': 'subnet:10.0.0.1:1'}, "'discovery'"),
     ({'robot': 'nothing'}, "'robot': neither a shipped robot (reyes_kelly, panda)"),
     ({'plant': 'bullet'}, "'plant': unknown engine 'bullet'"),
+    ({'foxglove': 'yes please'}, "'foxglove': expected a TCP port"),
+    ({'foxglove': '70000'}, "'foxglove': expected a TCP port"),
+    ({'foxglove': '-1'}, "'foxglove'"),
 ])
 def test_bad_launch_argument_is_named(kwargs, needle):
     with pytest.raises(ValueError, match='launch argument') as info:
@@ -135,6 +138,49 @@ def test_robot_and_plant_reach_the_nodes_that_take_them(composed, tmp_path):
     procs = lc.bringup_processes(composed=composed)
     assert not any({'robot', 'urdf', 'engine'} & set(v) for p in procs
                    for v in p.overrides.values())
+
+
+@pytest.mark.parametrize('composed', [False, True])
+def test_foxglove_argument_adds_the_bridge_on_its_port(composed, tmp_path):
+    """``foxglove:=PORT`` (as ``bringup --foxglove PORT``) adds foxglove_bridge before the plant."""
+    plain = lc.bringup_processes(composed=composed, record=str(tmp_path / 'bag'))
+    assert 'foxglove_bridge' not in [p.executable for p in plain]
+    for value, port in (('9001', 9001), (9002, 9002), ('true', 8765)):
+        procs = lc.bringup_processes(composed=composed, record=str(tmp_path / 'bag'),
+                                     discovery='subnet', foxglove=value)
+        names = [p.executable for p in procs]
+        assert names == (['recorder', 'foxglove_bridge', 'composed'] if composed else
+                         ['recorder', 'controller', 'foxglove_bridge', 'sim_plant']), names
+        bridge = _by_executable(procs)['foxglove_bridge']
+        assert bridge.name == 'foxglove_bridge' and not bridge.ends_launch
+        assert bridge.overrides == {'foxglove_bridge': {'port': port}}
+        assert '-p' in bridge.ros_arguments and \
+            f'foxglove_bridge:port:={port}' in bridge.ros_arguments
+        assert bridge.env == procs[0].env     # the same discovery as every process
+    for off in ('', 'false', None):
+        assert len(lc.bringup_processes(foxglove=off)) == 2
+
+
+@pytest.mark.ros
+def test_foxglove_bridge_starts_with_what_the_launch_passes_it(launch, ros_node):
+    """The bridge accepts the params file and listens on the port of ``foxglove:=PORT``."""
+    import socket
+    with socket.socket() as s:      # a free port
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    bridge = _by_executable(lc.bringup_processes(foxglove=str(port)))['foxglove_bridge']
+    proc = launch(*node_command(bridge), name='foxglove_bridge')
+    assert get_params(ros_node, 'foxglove_bridge', ['port']) == {'port': port}, proc.output()
+    import time
+    end = time.monotonic() + 30.0
+    while True:     # the websocket server may come up just after the node
+        try:
+            with socket.create_connection(('127.0.0.1', port), timeout=5):
+                break
+        except OSError:
+            assert time.monotonic() < end and proc.running(), proc.output()
+            time.sleep(0.2)
+    assert proc.stop(signal.SIGINT) == 0, proc.output()
 
 
 @pytest.mark.parametrize('discovery, expected', [
