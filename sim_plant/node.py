@@ -26,7 +26,9 @@ Modes (parameter ``mode``):
 
 Start-up: before sample 0 the node waits (``wait_for_controller`` seconds) until a node that
 subscribes the state topic also publishes the torque topic, both endpoints are matched and
-``min_subscribers`` readers of the state topic are matched (e.g. 2 with a recorder).
+``min_subscribers`` readers of the state topic are matched (e.g. 2 with a recorder). While it
+waits (every 5 s) and when it gives up it says what is missing, naming the nodes the graph
+shows on both topics (a controller that is there while the recorder is not is named).
 In lock-step, a state whose torque has not come within ``lockstep_retry`` seconds is
 published again (the controller answers a repeated stamp with the torque it already computed).
 
@@ -35,11 +37,20 @@ Topics (remappable): publishes ``joint_states`` (sensor_msgs/JointState), ``cloc
 (std_msgs/Float64MultiArray, labels ``tau_<joint>``).
 
 ``duration > 0``: after sample ``N = round(duration * rate)`` (``N + 1`` samples, like the
-simulator) the node logs a summary and exits 0.
+simulator) the node waits until its readers have acknowledged the last states, then removes
+its ``joint_states`` and ``clock`` publishers from the graph at once (the end of the run, as
+the other nodes see it: the controller's lock-step watchdog then takes the end of the states
+for the end of the run, not for a stalled plant), logs a summary and exits 0. The summary's
+wall time and steps/s cover sample 0 to the last torque; the end-of-run wait is given apart.
+
+Real time: the diagnostics and the summary give the *real-time factor* (simulated time over
+wall time); below 0.9 over one diagnostics period (1 s) the node warns that it falls behind
+the wall clock (a descheduled or overloaded process: ticks are skipped, not caught up).
 
 Safe behaviour when the controller dies (issue 5 item 6): in real time the plant applies zero
 torque ``torque_timeout`` (20 ms) after the last torque and keeps doing so until torques come
-again (a restarted controller takes over at the current state); in lock-step it waits for the
+again (a restarted controller takes over at the current state; the node logs once per outage
+that torques came back, and after how long); in lock-step it waits for the
 torque (re-publishing the state every ``lockstep_retry``), so the simulated arm does not move.
 A torque that is not one finite value per joint labelled ``tau_<joint>`` is rejected (zero
 torque, counted; the error names the joints without a torque: a controller of another robot).
@@ -72,6 +83,10 @@ from adaptive_control.nodes.common import (QOS_LATCHED, QOS_STREAM, declare_para
 from adaptive_control.nodes.plant_params import NODE_NAME, SCHEMA, PlantConfig, plant_defaults
 from adaptive_control.plant import NS_PER_S, seconds
 from adaptive_control.robot_params import torque_labels
+
+#: real time: a real-time factor (simulated over wall time, per diagnostics period) below this
+#: is warned about
+RTF_WARN = 0.9
 
 
 class SimPlantNode(Node):
@@ -119,7 +134,15 @@ class SimPlantNode(Node):
         self._seq_at_tick = 0
         self._last_tick_ns = None
         self._t_start = None
+        self._t_end = None                 # monotonic s of the last torque of the run
+        self._end_wait = None              # s from then until the last states were acked
         self._diag_last = (time.monotonic(), 0)
+        self._rtf_last = None              # (monotonic s, k) at the last real-time check
+        self.rtf_window = math.nan         # real-time factor over the last diagnostics period
+        self.rtf_warnings = 0
+        self.outages = 0                   # real time: torque timeouts ended by a torque
+        self._outage_from = None           # monotonic s of the last torque before an outage
+        self._outage_ticks = 0
 
         self.state_pub = self.create_publisher(JointState, 'joint_states', QOS_STREAM)
         self.clock_pub = (self.create_publisher(Clock, 'clock', QOS_STREAM)
@@ -146,6 +169,14 @@ class SimPlantNode(Node):
         now_ns = time.monotonic_ns()
         self.torque_seq += 1
         self.last_torque_time = now_ns * 1e-9
+        if self._outage_from is not None:
+            # the first torque after a torque timeout: once per outage
+            self.outages += 1
+            self.get_logger().info(
+                f'torques came back after {(self.last_torque_time - self._outage_from) * 1e3:.0f}'
+                f' ms without a torque ({self._outage_ticks} ticks with zero torque): '
+                'applying the torques again')
+            self._outage_from = None
         if self._unanswered is not None:
             # first torque after the newest state: its latency (exact when one state is in
             # flight, as in lock-step; a controller that is behind answers older states)
@@ -219,6 +250,43 @@ class SimPlantNode(Node):
                 for i in self.get_publishers_info_by_topic(self.torque_sub.topic_name)}
         return bool(subs & pubs)
 
+    def waiting_for(self) -> str:
+        """Say what :meth:`controller_ready` still misses, naming the nodes the graph shows.
+
+        Empty when nothing is missing.
+        """
+        state, torque = self.state_pub.topic_name, self.torque_sub.topic_name
+        own = (self.get_namespace(), self.get_name())
+
+        def names(infos):
+            return sorted({(i.node_namespace, i.node_name) for i in infos} - {own})
+
+        def shown(nodes):
+            return ', '.join((ns.rstrip('/') + '/' + n) for ns, n in nodes) or 'none'
+        readers = names(self.get_subscriptions_info_by_topic(state))
+        writers = names(self.get_publishers_info_by_topic(torque))
+        need = max(1, self.cfg.min_subscribers)
+        matched = self.state_pub.get_subscription_count()
+        parts = []
+        if matched < need:
+            parts.append(f'{need} matched readers of {state} (min_subscribers), {matched} so '
+                         f'far; on the graph: {shown(readers)}')
+        both = set(readers) & set(writers)
+        if not writers or self.torque_sub.get_publisher_count() < 1:
+            parts.append(f'a publisher of {torque} (on the graph: {shown(writers)})')
+        elif not both:
+            parts.append(f'a node that reads {state} and publishes {torque} (readers: '
+                         f'{shown(readers)}; publishers: {shown(writers)})')
+        return '; '.join(parts)
+
+    def controller_nodes(self) -> list[str]:
+        """Return the nodes that read the states and publish torques (the controllers)."""
+        readers = {(i.node_namespace, i.node_name)
+                   for i in self.get_subscriptions_info_by_topic(self.state_pub.topic_name)}
+        writers = {(i.node_namespace, i.node_name)
+                   for i in self.get_publishers_info_by_topic(self.torque_sub.topic_name)}
+        return sorted(ns.rstrip('/') + '/' + n for ns, n in readers & writers)
+
     def _spin_for(self, executor, seconds_: float) -> None:
         end = time.monotonic() + seconds_
         while ok() and time.monotonic() < end:
@@ -237,11 +305,15 @@ class SimPlantNode(Node):
         if limit <= 0.0:
             return True
         end = time.monotonic() + limit
+        next_report = time.monotonic() + 5.0
         while ok() and time.monotonic() < end:
             if self.controller_ready():
                 self._spin_for(executor, 0.25)  # let the other side's matching settle
                 self.get_logger().info('controller connected: starting at sample 0')
                 return True
+            if time.monotonic() >= next_report:
+                next_report += 5.0
+                self.get_logger().info(f'waiting for {self.waiting_for()}')
             executor.spin_once(timeout_sec=0.05)
         return False
 
@@ -254,28 +326,47 @@ class SimPlantNode(Node):
             if not ok():
                 return 0
             if not ready:
+                controllers = self.controller_nodes()
+                what = (f'controller {", ".join(controllers)} on the graph, but still waiting '
+                        f'for {self.waiting_for()}' if controllers else
+                        f'no controller (waiting for {self.waiting_for()})')
                 if self.cfg.mode == 'lockstep':
                     self.get_logger().error(
-                        f'no controller after {self.cfg.wait_for_controller:g} s (nothing '
-                        f'subscribes {self.state_pub.topic_name} and publishes '
-                        f'{self.torque_sub.topic_name}): giving up')
+                        f'not started after {self.cfg.wait_for_controller:g} s: {what}: '
+                        'giving up')
                     return 1
-                self.get_logger().warn(f'no controller after {self.cfg.wait_for_controller:g}'
-                                       ' s: running with zero torque')
+                self.get_logger().warn(f'not started after {self.cfg.wait_for_controller:g} '
+                                       f's: {what}: running with zero torque')
             self._t_start = time.monotonic()
             if self.cfg.mode == 'lockstep':
                 self._run_lockstep(executor)
             else:
                 self._run_realtime(executor)
             if self.done:
+                self._t_end = time.monotonic()
                 self._drain_torques(executor)
                 # every reader (controller, recorder) gets the last states before we exit
                 wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 2.0)
+                self._leave_loop()
                 self.get_logger().info('duration reached: ' + self.summary())
                 self._summarised = True
             return 0
         finally:
             executor.remove_node(self)
+
+    def _leave_loop(self) -> None:
+        """Remove the state and clock publishers from the graph: the run is over.
+
+        DDS announces a deleted writer at once, while the process may take a second or more
+        to exit on a loaded machine; the controller's lock-step watchdog reads the end of the
+        states from the graph (no publisher of the state topic left) instead of reporting a
+        stalled plant.
+        """
+        for pub in (self.state_pub, self.clock_pub):
+            if pub is not None:
+                self.destroy_publisher(pub)
+        self.state_pub = self.clock_pub = None
+        self._end_wait = time.monotonic() - self._t_end
 
     def _finished(self) -> bool:
         return self.cfg.n_last is not None and self.k > self.cfg.n_last
@@ -339,6 +430,9 @@ class SimPlantNode(Node):
         if timeout > 0.0 and time.monotonic() - self.last_torque_time > timeout:
             tau = np.zeros(self.n)
             self.timeouts += 1
+            if self._outage_from is None:
+                self._outage_from, self._outage_ticks = self.last_torque_time, 0
+            self._outage_ticks += 1
             self.get_logger().warn(f'no torque for more than {timeout * 1e3:g} ms: applying '
                                    'zero torque', throttle_duration_sec=1.0)
         self._advance(tau)
@@ -349,10 +443,16 @@ class SimPlantNode(Node):
 
     # --- statistics -----------------------------------------------------------------------------
     def summary(self) -> str:
-        wall = time.monotonic() - self._t_start if self._t_start else 0.0
-        text = (f'{self.published} states (sim time {seconds(self.k * self.cfg.period_ns):.3f}'
+        end = self._t_end if self._t_end is not None else time.monotonic()
+        wall = end - self._t_start if self._t_start else 0.0
+        sim = seconds(self.k * self.cfg.period_ns)
+        text = (f'{self.published} states (sim time {sim:.3f}'
                 f' s) in {wall:.3f} s wall ({self.published / wall if wall else 0:.0f} '
-                f'steps/s); torques received {self.torque_seq}, rejected {self.torque_rejects}')
+                f'steps/s, real-time factor {sim / wall if wall else 0:.3f})')
+        if self._end_wait is not None:
+            text += (f', then {self._end_wait:.3f} s of end-of-run wait (the last torques, '
+                     'the readers acknowledging the last states)')
+        text += f'; torques received {self.torque_seq}, rejected {self.torque_rejects}'
         l50, l99, lmax = percentiles_us(self.latencies_ns)
         text += (f'; state->torque latency p50 {l50:.1f} us, p99 {l99:.1f} us, '
                  f'max {lmax:.1f} us')
@@ -360,13 +460,33 @@ class SimPlantNode(Node):
             p50, p99, pmax = percentiles_us(self.tick_periods_ns)
             text += (f'; tick period p50 {p50:.1f} us, p99 {p99:.1f} us, max {pmax:.1f} us; '
                      f'ticks without a new torque {self.missed}, extra torques {self.late}, '
-                     f'torque timeouts {self.timeouts}')
+                     f'torque timeouts {self.timeouts} (outages ended {self.outages}); '
+                     f'real-time factor below {RTF_WARN:g} in {self.rtf_warnings} periods')
         else:
             text += f'; re-published states {self.retries}'
         return text
 
+    def _check_real_time(self, now: float) -> None:
+        """Real time: the real-time factor over the last period; warn below :data:`RTF_WARN`."""
+        if self._t_start is None or self.done:
+            return
+        last = self._rtf_last or (self._t_start, 0)
+        self._rtf_last = (now, self.k)
+        wall = now - last[0]
+        if wall <= 0.0:
+            return
+        sim = seconds((self.k - last[1]) * self.cfg.period_ns)
+        self.rtf_window = sim / wall
+        if self.cfg.mode == 'realtime' and self.rtf_window < RTF_WARN:
+            self.rtf_warnings += 1
+            self.get_logger().warn(
+                f'real-time factor {self.rtf_window:.2f} over the last {wall:.2f} s '
+                f'({sim:.3f} s simulated): the plant falls behind the wall clock (ticks '
+                'skipped: descheduled or overloaded)')
+
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
+        self._check_real_time(now)
         t_last, n_last = self._diag_last
         rate = (self.published - n_last) / (now - t_last) if now > t_last else 0.0
         self._diag_last = (now, self.published)
@@ -379,6 +499,9 @@ class SimPlantNode(Node):
         if self.timeouts or self.torque_rejects:
             level = DiagnosticStatus.WARN
             message = 'torque timeouts or invalid torques'
+        if self.cfg.mode == 'realtime' and self.rtf_window < RTF_WARN:
+            level = DiagnosticStatus.WARN
+            message = f'behind the wall clock: real-time factor {self.rtf_window:.2f}'
         values = {
             'mode': self.cfg.mode, 'sample': self.k,
             'sim_time': seconds(self.k * self.cfg.period_ns),
@@ -386,6 +509,7 @@ class SimPlantNode(Node):
             'torques_received': self.torque_seq, 'torques_rejected': self.torque_rejects,
             'ticks_without_torque': self.missed, 'extra_torques': self.late,
             'torque_timeouts': self.timeouts, 'lockstep_retries': self.retries,
+            'real_time_factor': round(self.rtf_window, 3), 'torque_outages_ended': self.outages,
             'tick_period_p50_us': p50, 'tick_period_p99_us': p99, 'tick_period_max_us': pmax,
             'latency_p50_us': l50, 'latency_p99_us': l99, 'latency_max_us': lmax,
         }
@@ -405,6 +529,7 @@ class SimPlantNode(Node):
     def close(self) -> None:
         if self._t_start is not None and not self.done:
             wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 1.0)
+            self._t_end = time.monotonic()
         if self._t_start is not None and not getattr(self, '_summarised', False):
             # plain stderr: rosout may be gone
             print(f'[INFO] [{self.get_name()}]: stopped: {self.summary()}', file=sys.stderr,

@@ -50,7 +50,9 @@ Safety (issue 5; the session and :mod:`adaptive_control.nodes.safety` hold the l
   layout dimension labelled ``watchdog_safe_torque`` (the plant reads ``dim[0]`` only). In
   lock-step (``watchdog.mode``: ``auto`` = the state source also publishes ``/clock``) the
   plant waits for our torque, and a torque sent unasked would be taken as the answer to the
-  *next* state: the watchdog then waits ``watchdog.lockstep_timeout`` and only reports;
+  *next* state: the watchdog then waits ``watchdog.lockstep_timeout`` and only reports; if by
+  then no node publishes the states any more (the plant removes its publisher at the end of
+  its run), that is the end of the run: an info line, no trip;
 - resume, restarts and the divergence guard: see :mod:`adaptive_control.nodes.session`;
   ``~/reset`` clears a FAULT, the law restarts at the next state;
 - the log lines after each watchdog trip (``joint states resumed``, ``law ... restarted``)
@@ -62,7 +64,8 @@ state it gets, from ``theta_hat0``.
 
 Timing: ``compute_time`` is callback entry to torque published; ``input_period`` is the
 time between two state callbacks; a deadline miss is a compute time above one period
-(``1 / rate``). The state-to-torque latency (state published to torque received, one clock)
+(``1 / rate``), counted in real time only: in lock-step the plant waits for each torque, so
+no deadline exists (the run summary then gives none, and the diagnostics do not warn). The state-to-torque latency (state published to torque received, one clock)
 is measured by ``sim_plant`` and is in its diagnostics: rclpy's EventsExecutor, the only
 executor that holds 1 kHz here, cannot deliver the DDS source timestamp (MessageInfo) to a
 callback (``SystemError: null argument to internal routine``).
@@ -360,10 +363,17 @@ class AdaptiveControllerNode(Node):
         except Exception:
             return False
 
+    def _states_published(self) -> bool:
+        """Some node publishes the state topic (lock-step: else the plant's run is over)."""
+        try:
+            return self.count_publishers(self.state_sub.topic_name) > 0
+        except Exception:
+            return True
+
     def check_watchdog(self, now_ns: int | None = None) -> None:
         """Trip the watchdog when no valid state came for the timeout (called by the loop)."""
         now = time.perf_counter_ns() if now_ns is None else now_ns
-        action = self.session.check_watchdog(now, self._clock_published)
+        action = self.session.check_watchdog(now, self._clock_published, self._states_published)
         if action.publish_safe:
             self._publish_safe(self.session.safe_torque_now(now))
         if action.safety_changed:
@@ -464,9 +474,10 @@ class AdaptiveControllerNode(Node):
         message = f'{self.law.name}: {n} samples in the last period'
         if n == 0:
             message = f'{self.law.name}: no joint states'
-        if window_pct > 1.0 or s.non_finite_torques:
+        if (window_pct > 1.0 and not s.lockstep) or s.non_finite_torques:
             level = DiagnosticStatus.WARN
-            message += f', {window_pct:.1f} % deadline misses'
+            message += (f', {window_pct:.1f} % deadline misses' if not s.lockstep else
+                        ', non-finite torques')
         timing = {
             'law': self.law.name, 'samples': total, 'window_samples': n,
             'compute_time_p50_us': c50, 'compute_time_p99_us': c99, 'compute_time_max_us': cmax,
@@ -507,12 +518,13 @@ class AdaptiveControllerNode(Node):
             print(f'[INFO] [{self.get_name()}]: run summary: {self.torques_published} samples '
                   f'published ({self.stats.samples} states answered, {s.repeated_answers} '
                   f'repeated answers, {s.watchdog_torques} watchdog safe torques); '
-                  f'{self.stats.summary(with_count=False)}; '
+                  f'{self.stats.summary(with_count=False, deadlines=not s.lockstep)}; '
                   f'states skipped (stale) {self.states_skipped}; states lost '
                   f'{s.states_lost}; law swaps {s.swaps}; watchdog trips {wd.trips}'
                   f'{reaction}; law restarts {s.stream_restarts}; faults '
                   f'{s.guard.faults}; resets {s.resets}; torques clipped '
-                  f'{s.torques_clipped}; safe torques {s.safe_torques}',
+                  f'{s.torques_clipped}; safe torques {s.safe_torques}'
+                  + (f'; state streams ended {s.streams_ended}' if s.lockstep else ''),
                   file=sys.stderr, flush=True)
 
 

@@ -32,7 +32,10 @@ exactly the protocol of :func:`adaptive_control.simulate.simulate`. Around it:
   :meth:`ControlSession.reset_fault` clears it and the law restarts at the next state.
 - *Torque limit*: with ``clip_torque`` the published torque is clipped to ``tau_max``.
 - *Watchdog*: :meth:`ControlSession.check_watchdog` (called by the node's loop) trips it and
-  says whether to publish the safe torque (see the node's docstring for the modes).
+  says whether to publish the safe torque (see the node's docstring for the modes). In
+  lock-step, states that stop because no node publishes them any more (the plant removes its
+  state publisher when its run is over) are the end of the run: an ``info`` message, the
+  watchdog disarmed (``WAITING``), no trip (``streams_ended`` counts them).
 
 What the node should log comes out of :meth:`ControlSession.take_messages` as ``(level,
 text)`` pairs, rate-limited per kind (at most one per second, with the number suppressed in
@@ -130,6 +133,7 @@ class ControlSession:
         self.resets = 0
         self.repeated_answers = 0         # duplicate states answered again (lock-step retry)
         self.watchdog_torques = 0         # safe torques published by the watchdog
+        self.streams_ended = 0            # lock-step: the state source left the graph
         self.callback_errors = 0
 
     # --- configuration ------------------------------------------------------------------
@@ -382,10 +386,13 @@ class ControlSession:
         return 0.01
 
     def check_watchdog(self, now_ns: int,
-                       clock_published: Callable[[], bool] | None = None) -> WatchdogAction:
+                       clock_published: Callable[[], bool] | None = None,
+                       source_present: Callable[[], bool] | None = None) -> WatchdogAction:
         """Trip the watchdog when no valid state came for the timeout.
 
-        See the module docstring; ``clock_published()`` as for :meth:`step`.
+        See the module docstring; ``clock_published()`` as for :meth:`step`;
+        ``source_present()``: whether some node still publishes the states (lock-step: if
+        none does, the run ended and the watchdog is disarmed instead of tripped).
         """
         wd = self.watchdog
         now = int(now_ns)
@@ -401,6 +408,15 @@ class ControlSession:
                 and clock_published():
             self.lockstep = True      # lock-step after all: wait for the longer timeout
             return WatchdogAction()
+        if self.lockstep and source_present is not None and not source_present():
+            silence = wd.age_ns(now) or 0
+            wd.disarm()
+            self.streams_ended += 1
+            self._messages.append((
+                'info', f'joint states ended {silence * 1e-6:.0f} ms ago and no node publishes '
+                'them any more: the plant finished its run (or was stopped); waiting for a '
+                'new stream'))
+            return WatchdogAction(safety_changed=True)
         reaction = wd.trip(now)
         safe = list(self.safety.safe_torque)
         if self.lockstep:

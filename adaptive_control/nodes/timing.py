@@ -61,11 +61,13 @@ class TimingStats:
                 del v[:len(v) // 2]
         return w
 
-    def summary(self, with_count: bool = True) -> str:
+    def summary(self, with_count: bool = True, deadlines: bool = True) -> str:
+        """Return the run's percentiles; ``deadlines``: with the deadline misses (real time)."""
         parts = [f'{self.samples} samples'] if with_count else []
         for key, label in (('compute', 'compute time'), ('period', 'input period')):
             p50, p99, pmax = percentiles_us(self.run[key])
             parts.append(f'{label} p50 {p50:.1f} us p99 {p99:.1f} us max {pmax:.1f} us')
-        pct = 100.0 * self.deadline_misses / self.samples if self.samples else 0.0
-        parts.append(f'deadline misses {self.deadline_misses} ({pct:.2f} %)')
+        if deadlines:
+            pct = 100.0 * self.deadline_misses / self.samples if self.samples else 0.0
+            parts.append(f'deadline misses {self.deadline_misses} ({pct:.2f} %)')
         return '; '.join(parts)
