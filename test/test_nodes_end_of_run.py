@@ -136,7 +136,7 @@ def test_plant_logs_once_per_outage_that_torques_came_back(launch, ros_node):
     assert plant.stop(signal.SIGINT) == 0, plant.output()[-3000:]
     out = plant.output()
     back = [float(ms) for ms in re.findall(
-        r'\[INFO\].*torques came back after (\d+) ms without a torque \((\d+) ticks', out)]
+        r'\[INFO\].*torques came back after (\d+) ms without a torque \(\d+ ticks', out)]
     assert back, out[-3000:]
     # an outage is declared only after 20 ms without a torque; the silence of 0.3 s is one
     assert min(back) > 20 and max(back) >= 250, back
