@@ -55,7 +55,7 @@ def test_discovery_server_subcommand_starts_and_connects_two_nodes(launch, ros_e
                     env=_shell_env(ros_env_dict))
     assert server.wait_for_output('Server is running', 30), server.output()
     assert f'127.0.0.1]:{port}' in server.output(), server.output()
-    env = _shell_env(ros_env_dict)
+    env = dict(ros_env_dict)
     env.update(discovery_env(f'server:127.0.0.1:{port}'))
     ctrl = launch('controller', '--ros-args', '-p', 'watchdog.mode:=lockstep', name='controller',
                   env=env)
