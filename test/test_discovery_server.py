@@ -67,3 +67,35 @@ def test_discovery_server_subcommand_starts_and_connects_two_nodes(launch, ros_e
     assert ctrl.stop() == 0, ctrl.output()[-3000:]
     server.stop()
     assert 'Server shut down' in server.output(), server.output()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_stopped_server_loop_goes_on_and_a_new_node_finds_nothing(launch, ros_env_dict):
+    """The server is needed for discovery only.
+
+    Stopped at sample 0, the lock-step loop (which needs every torque) runs to its end; a
+    node started afterwards finds no controller.
+    """
+    port = _free_udp_port()
+    server = launch(harness.executable('adaptive-control'), 'discovery-server', '-i', '0', '-l',
+                    '127.0.0.1', '-p', str(port), name='discovery_server',
+                    env=_shell_env(ros_env_dict))
+    assert server.wait_for_output('Server is running', 30), server.output()
+    env = dict(ros_env_dict)
+    env.update(discovery_env(f'server:127.0.0.1:{port}'))
+    ctrl = launch('controller', '--ros-args', '-p', 'watchdog.mode:=lockstep', name='controller',
+                  env=env)
+    plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'duration:=1.5',
+                   '-p', 'wait_for_controller:=60.0', name='sim_plant', env=env)
+    assert plant.wait_for_output('controller connected', 60), plant.output()[-3000:]
+    server.stop()
+    assert not server.running()
+    assert plant.wait(180) == 0, plant.output()[-3000:]
+    assert '1501 states' in plant.output(), plant.output()[-3000:]
+    late = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'duration:=0.1',
+                  '-p', 'wait_for_controller:=3.0', name='late_plant', env=env)
+    assert late.wait(60) == 1, late.output()[-3000:]
+    assert 'no controller' in late.output(), late.output()[-3000:]
+    assert ctrl.running()
+    assert ctrl.stop() == 0, ctrl.output()[-3000:]
