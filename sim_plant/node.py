@@ -269,7 +269,8 @@ class SimPlantNode(Node):
         matched = self.state_pub.get_subscription_count()
         parts = []
         if matched < need:
-            parts.append(f'{need} matched readers of {state} (min_subscribers), {matched} so '
+            parts.append(f'{need} matched reader{"s" if need > 1 else ""} of {state} '
+                         f'(min_subscribers), {matched} so '
                          f'far; on the graph: {shown(readers)}')
         both = set(readers) & set(writers)
         if not writers or self.torque_sub.get_publisher_count() < 1:
@@ -448,10 +449,10 @@ class SimPlantNode(Node):
         sim = seconds(self.k * self.cfg.period_ns)
         text = (f'{self.published} states (sim time {sim:.3f}'
                 f' s) in {wall:.3f} s wall ({self.published / wall if wall else 0:.0f} '
-                f'steps/s, real-time factor {sim / wall if wall else 0:.3f})')
+                f'steps/s); real-time factor {sim / wall if wall else 0:.3f}')
         if self._end_wait is not None:
-            text += (f', then {self._end_wait:.3f} s of end-of-run wait (the last torques, '
-                     'the readers acknowledging the last states)')
+            text += (f'; end-of-run wait {self._end_wait:.3f} s (the last torques, the readers '
+                     'acknowledging the last states; not in the wall time)')
         text += f'; torques received {self.torque_seq}, rejected {self.torque_rejects}'
         l50, l99, lmax = percentiles_us(self.latencies_ns)
         text += (f'; state->torque latency p50 {l50:.1f} us, p99 {l99:.1f} us, '

@@ -61,8 +61,8 @@ def test_lockstep_run_ends_without_error(launch):
     # the plant's wall time ends at its last torque: the end-of-run wait (at least the 0.1 s
     # of quiet it waits for late torques) is outside it and given apart
     pout = plant.output()
-    m = re.search(r'201 states \(sim time 0\.201 s\) in ([\d.]+) s wall \((\d+) steps/s, '
-                  r'real-time factor ([\d.]+)\), then ([\d.]+) s of end-of-run wait', pout)
+    m = re.search(r'201 states \(sim time 0\.201 s\) in ([\d.]+) s wall \((\d+) steps/s\); '
+                  r'real-time factor ([\d.]+); end-of-run wait ([\d.]+) s', pout)
     assert m, pout[-3000:]
     wall, steps, end_wait = float(m[1]), int(m[2]), float(m[4])
     assert end_wait >= 0.09 and steps == round(201 / wall), m[0]
@@ -102,7 +102,7 @@ def test_realtime_plant_reports_falling_behind_the_wall_clock(launch):
     assert plant.wait(120) == 0, plant.output()[-3000:]
     out = plant.output()
     # 2.5 simulated seconds took at least 2.5 s of running plus the 1.5 s stopped
-    m = re.search(r'real-time factor ([\d.]+)\)', out)
+    m = re.search(r'steps/s\); real-time factor ([\d.]+)', out)
     assert m and float(m[1]) <= 2.5 / 4.0, out[-3000:]
     warnings = re.findall(r'\[WARN\].*real-time factor ([\d.]+) over the last ([\d.]+) s', out)
     assert warnings and min(float(f) for f, _ in warnings) < 0.9, out[-3000:]
