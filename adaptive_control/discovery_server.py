@@ -67,7 +67,10 @@ def library_dirs() -> list[str]:
 
 
 def environment(base: dict | None = None) -> dict:
-    """Return ``base`` (default ``os.environ``) with :func:`library_dirs` first on ``LD_LIBRARY_PATH``."""
+    """Return ``base`` (default ``os.environ``), :func:`library_dirs` first in its loader path.
+
+    That is ``LD_LIBRARY_PATH``; the directories already there follow.
+    """
     env = dict(os.environ if base is None else base)
     old = [p for p in env.get('LD_LIBRARY_PATH', '').split(os.pathsep) if p]
     dirs = library_dirs()

@@ -529,8 +529,8 @@ class SimPlantNode(Node):
 
     def close(self) -> None:
         if self._t_start is not None and not self.done:
+            self._t_end = time.monotonic()   # stopped mid-run: the wall time ends here
             wait_for_all_acked([p for p in (self.state_pub, self.clock_pub) if p], 1.0)
-            self._t_end = time.monotonic()
         if self._t_start is not None and not getattr(self, '_summarised', False):
             # plain stderr: rosout may be gone
             print(f'[INFO] [{self.get_name()}]: stopped: {self.summary()}', file=sys.stderr,

@@ -64,11 +64,12 @@ state it gets, from ``theta_hat0``.
 
 Timing: ``compute_time`` is callback entry to torque published; ``input_period`` is the
 time between two state callbacks; a deadline miss is a compute time above one period
-(``1 / rate``), counted in real time only: in lock-step the plant waits for each torque, so
-no deadline exists (the run summary then gives none, and the diagnostics do not warn). The state-to-torque latency (state published to torque received, one clock)
-is measured by ``sim_plant`` and is in its diagnostics: rclpy's EventsExecutor, the only
-executor that holds 1 kHz here, cannot deliver the DDS source timestamp (MessageInfo) to a
-callback (``SystemError: null argument to internal routine``).
+(``1 / rate``), which means something in real time only: in lock-step the plant waits for
+each torque, so there is no deadline (the run summary then gives no deadline misses, and the
+diagnostics do not warn about them). The state-to-torque latency (state published to torque
+received, one clock) is measured by ``sim_plant`` and is in its diagnostics: rclpy's
+EventsExecutor, the only executor that holds 1 kHz here, cannot deliver the DDS source
+timestamp (MessageInfo) to a callback (``SystemError: null argument to internal routine``).
 """
 from __future__ import annotations
 
@@ -364,7 +365,7 @@ class AdaptiveControllerNode(Node):
             return False
 
     def _states_published(self) -> bool:
-        """Some node publishes the state topic (lock-step: else the plant's run is over)."""
+        """Return whether some node publishes the state topic (in lock-step: else the run ended)."""
         try:
             return self.count_publishers(self.state_sub.topic_name) > 0
         except Exception:
