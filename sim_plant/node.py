@@ -49,9 +49,10 @@ the wall clock (a descheduled or overloaded process: ticks are skipped, not caug
 
 Safe behaviour when the controller dies (issue 5 item 6): in real time the plant applies zero
 torque ``torque_timeout`` (20 ms) after the last torque and keeps doing so until torques come
-again (a restarted controller takes over at the current state; the node logs once per outage
-that torques came back, and after how long); in lock-step it waits for the
-torque (re-publishing the state every ``lockstep_retry``), so the simulated arm does not move.
+again (a restarted controller takes over at the current state; the node logs that torques
+came back, and after how long: once per outage, at most once a second, counting the others);
+in lock-step it waits for the torque (re-publishing the state every ``lockstep_retry``), so
+the simulated arm does not move.
 A torque that is not one finite value per joint labelled ``tau_<joint>`` is rejected (zero
 torque, counted; the error names the joints without a torque: a controller of another robot).
 
@@ -143,6 +144,9 @@ class SimPlantNode(Node):
         self.outages = 0                   # real time: torque timeouts ended by a torque
         self._outage_from = None           # monotonic s of the last torque before an outage
         self._outage_ticks = 0
+        self._outage_longest = 0.0
+        self._outage_logged = -math.inf    # monotonic s of the last "came back" message
+        self._outages_unlogged = 0
 
         self.state_pub = self.create_publisher(JointState, 'joint_states', QOS_STREAM)
         self.clock_pub = (self.create_publisher(Clock, 'clock', QOS_STREAM)
@@ -170,13 +174,7 @@ class SimPlantNode(Node):
         self.torque_seq += 1
         self.last_torque_time = now_ns * 1e-9
         if self._outage_from is not None:
-            # the first torque after a torque timeout: once per outage
-            self.outages += 1
-            self.get_logger().info(
-                f'torques came back after {(self.last_torque_time - self._outage_from) * 1e3:.0f}'
-                f' ms without a torque ({self._outage_ticks} ticks with zero torque): '
-                'applying the torques again')
-            self._outage_from = None
+            self._outage_ended()
         if self._unanswered is not None:
             # first torque after the newest state: its latency (exact when one state is in
             # flight, as in lock-step; a controller that is behind answers older states)
@@ -201,6 +199,26 @@ class SimPlantNode(Node):
                 + why, throttle_duration_sec=1.0)
             return
         self.tau_cmd = np.array(data, dtype=float)
+
+    def _outage_ended(self) -> None:
+        """Log the first torque after a torque timeout: once per outage, at most once a second.
+
+        Outages in between (an overloaded machine has many short ones) are counted in the
+        next message.
+        """
+        self.outages += 1
+        duration = self.last_torque_time - self._outage_from
+        self._outage_from = None
+        self._outage_longest = max(self._outage_longest, duration)
+        if self.last_torque_time - self._outage_logged < 1.0:
+            self._outages_unlogged += 1
+            return
+        more = (f'; {self._outages_unlogged} more outages since the last such message'
+                if self._outages_unlogged else '')
+        self._outage_logged, self._outages_unlogged = self.last_torque_time, 0
+        self.get_logger().info(
+            f'torques came back after {duration * 1e3:.0f} ms without a torque '
+            f'({self._outage_ticks} ticks with zero torque){more}: applying the torques again')
 
     # --- state output ------------------------------------------------------------------------
     def _publish_state(self) -> None:
@@ -461,7 +479,8 @@ class SimPlantNode(Node):
             p50, p99, pmax = percentiles_us(self.tick_periods_ns)
             text += (f'; tick period p50 {p50:.1f} us, p99 {p99:.1f} us, max {pmax:.1f} us; '
                      f'ticks without a new torque {self.missed}, extra torques {self.late}, '
-                     f'torque timeouts {self.timeouts} (outages ended {self.outages}); '
+                     f'torque timeouts {self.timeouts} (outages ended {self.outages}, longest '
+                     f'{self._outage_longest * 1e3:.0f} ms); '
                      f'real-time factor below {RTF_WARN:g} in {self.rtf_warnings} periods')
         else:
             text += f'; re-published states {self.retries}'

@@ -135,10 +135,14 @@ def test_plant_logs_once_per_outage_that_torques_came_back(launch, ros_node):
     assert harness.spin_until(ros_node, lambda: len(states) > n + 300, 60), plant.output()
     assert plant.stop(signal.SIGINT) == 0, plant.output()[-3000:]
     out = plant.output()
-    back = [float(ms) for ms in re.findall(
-        r'\[INFO\].*torques came back after (\d+) ms without a torque \(\d+ ticks', out)]
+    back = re.findall(r'\[INFO\].*torques came back after (\d+) ms without a torque '
+                      r'\(\d+ ticks with zero torque\)(?:; (\d+) more outages)?', out)
     assert back, out[-3000:]
     # an outage is declared only after 20 ms without a torque; the silence of 0.3 s is one
-    assert min(back) > 20 and max(back) >= 250, back
-    m = re.search(r'torque timeouts (\d+) \(outages ended (\d+)\)', out)
-    assert m and int(m[1]) > 0 and int(m[2]) == len(back), out[-3000:]
+    # (a loaded machine adds short ones: at most one message a second, counting the others)
+    ms = [int(m) for m, _ in back]
+    assert min(ms) > 20, back
+    m = re.search(r'torque timeouts (\d+) \(outages ended (\d+), longest (\d+) ms\)', out)
+    assert m and int(m[1]) > 0, out[-3000:]
+    assert int(m[2]) >= sum(1 + int(more or 0) for _, more in back), (m[0], back)
+    assert int(m[3]) >= 250 and int(m[3]) >= max(ms), (m[0], back)
