@@ -44,6 +44,8 @@ CONTROLLER = 'adaptive_controller'
 PLANT = 'sim_plant'
 RECORDER = 'recorder'
 BRIDGE = 'foxglove_bridge'
+#: ``foxglove:=true``: the port of ``bringup --foxglove`` without a number
+FOXGLOVE_DEFAULT_PORT = 8765
 MODES = ('lockstep', 'realtime')
 _TRUE = ('true', '1', 'yes', 'on')
 _FALSE = ('false', '0', 'no', 'off', '')
@@ -87,9 +89,9 @@ LAUNCH_ARGUMENTS = (
                    'localhost (this machine only) | subnet (multicast on the LAN) | '
                    'server[:ADDR:PORT] (a Fast DDS discovery server, default '
                    '127.0.0.1:11811); docs/multi-host.md'),
-    LaunchArgument('foxglove', '', 'a TCP port: also run foxglove_bridge, the live view on '
-                                   'ws://127.0.0.1:PORT (empty = none; 8765 is Foxglove\'s '
-                                   'default)'),
+    LaunchArgument('foxglove', '', 'PORT: also run foxglove_bridge, the live graph on '
+                                   'ws://127.0.0.1:PORT for Foxglove (true = 8765; empty = '
+                                   'none), as `adaptive-control bringup --foxglove PORT`'),
 )
 
 
@@ -265,25 +267,28 @@ def _params_files(value: Any) -> tuple[str, ...]:
     return (str(path.resolve()),)
 
 
-def _port(value: Any) -> int | None:
-    text = '' if value is None else str(value).strip()
-    if not text:
-        return None
-    try:
-        port = int(text)
-    except ValueError:
-        port = -1
-    if not 0 <= port <= 65535:
-        raise ValueError(f"launch argument 'foxglove': expected a TCP port (0-65535), got "
-                         f'{value!r}')
-    return port
-
-
 def _discovery(value: Any) -> dict:
     try:
         return discovery_env('localhost' if value in (None, '') else str(value))
     except ValueError as exc:
         raise ValueError(f"launch argument 'discovery': {exc}") from None
+
+
+def _foxglove(value: Any) -> int | None:
+    """Return the port of the ``foxglove`` launch argument (None: no bridge)."""
+    text = '' if value is None else str(value).strip().lower()
+    if text in _FALSE:
+        return None
+    if text in _TRUE:
+        return FOXGLOVE_DEFAULT_PORT
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise ValueError(f"launch argument 'foxglove': expected a TCP port 1-65535 (or true "
+                         f'for {FOXGLOVE_DEFAULT_PORT}, empty for none), got {value!r}')
+    return port
 
 
 def _robot(value: Any) -> dict:
@@ -323,10 +328,11 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
     ``overwrite``; ``overrides`` (``{node: {name: value}}``) adds to or replaces any of them
     (the benchmarks' ``min_subscribers``). Every process reads the params file, if one is
     given (a ``recorder:`` section may set the recorder's ``topics``); without one each node
-    takes its robot's defaults. With ``foxglove`` (a port) the bridge runs too, a reader of
-    the graph. Every process gets the environment of ``discovery``
+    takes its robot's defaults. Every process gets the environment of ``discovery``
     (``localhost``, ``subnet`` or ``server[:ADDR:PORT]``, as ``adaptive-control bringup
-    --discovery``): :attr:`ProcessLaunch.env`.
+    --discovery``): :attr:`ProcessLaunch.env`. ``foxglove`` (a port, ``true`` for 8765)
+    adds ``foxglove_bridge`` with that ``port`` before the plant, as ``adaptive-control
+    bringup --foxglove PORT`` (a reader of the graph, not in the loop).
 
     Returns
     -------
@@ -345,12 +351,17 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
                          + ', '.join(LAW_NAMES))
     seconds = _duration(duration)
     params = _params_files(params_file)
-    port = _port(foxglove)
     record = '' if record is None else str(record)
     recording = record != ''
     replace = _flag('overwrite', overwrite)
     one_process = _flag('composed', composed)
     env = _discovery(discovery)
+    foxglove_port = _foxglove(foxglove)
+    # the live view: a reader of the graph, not in the loop (see foxglove_bridge); it reads
+    # its own parameters only (no params file: it follows the plant's robot)
+    bridge = ([ProcessLaunch(BRIDGE, BRIDGE, (BRIDGE,), (), {BRIDGE: {'port': foxglove_port}},
+                             env=env)]
+              if foxglove_port is not None else [])
 
     arm, engine = _robot(robot), _plant(plant)
     plant = {'mode': mode, 'duration': seconds, 'min_subscribers': 2 if recording else 1,
@@ -369,17 +380,14 @@ def bringup_processes(mode: str = 'lockstep', law: str = '', robot: Any = '', pl
                                  {RECORDER: {'output': bag, 'overwrite': replace,
                                              **extra.get(RECORDER, {})}}, env=env))
     if one_process:
+        out += bridge
         out.append(ProcessLaunch('composed', None, (CONTROLLER, PLANT), params,
                                  {CONTROLLER: controller, PLANT: plant}, ends_launch=True,
                                  env=env))
     else:
         out.append(ProcessLaunch('controller', CONTROLLER, (CONTROLLER,), params,
                                  {CONTROLLER: controller}, env=env))
+        out += bridge
         out.append(ProcessLaunch('sim_plant', PLANT, (PLANT,), params, {PLANT: plant},
                                  ends_launch=True, env=env))
-    if port is not None:
-        # the live view: a reader of the graph, not in the loop (see foxglove_bridge); it
-        # reads its own parameters only (no params file: it follows the plant's robot)
-        out.insert(len(out) - 1, ProcessLaunch('foxglove_bridge', BRIDGE, (BRIDGE,), (),
-                                               {BRIDGE: {'port': port}}, env=env))
     return out

@@ -34,7 +34,8 @@ from ..timebase import seconds, stamp_ns
 from ..trajectory import Trajectory
 from . import robot as robot_mod
 from .reader import BagProblem, BagReader
-from ..config import nodes as robot_params
+from ..config import robot as robot_params
+from ..config.nodes import node_params
 
 STATE_TOPIC = '/joint_states'
 TORQUE_TOPIC = '/joint_torques'
@@ -122,7 +123,7 @@ def setup_for_bag(texts: list[str], custom: dict, law_name: str, params_file=Non
         raise ValueError(f'{where}: {exc}') from None
     values = {} if text is None else {'robot_description': text}
     try:
-        p = robot_params.node_params(values, 'adaptive_controller', params_file)
+        p = node_params(values, 'adaptive_controller', params_file)
         model = robot_params.load_model(p)
         robot_params.check_model_params(p, model)
     except (ValueError, RuntimeError) as exc:
