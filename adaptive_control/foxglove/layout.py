@@ -15,12 +15,22 @@ The layout reads the project's topics by their names, so it works on the live gr
 - **Plot** ``rho``: the Arteaga-Tang robust gain, ``/adaptive_controller/internals.data[n]``
   (its signals are ``s_1 .. s_n, rho, ...``; other laws put other signals there);
 - **State Transitions** of the controller's safety state (``/diagnostics``, status
-  ``adaptive_controller: safety``, value ``state``) and of the law (``/parameter_events``);
+  ``adaptive_controller: safety``, value ``state``) and of the law in force (status
+  ``adaptive_controller: timing``, value ``law``: in every diagnostics message from the
+  controller's start, so the row shows the law from the first message on -- live, after a
+  late connect, and on a bag -- and a swap within one ``diagnostics_period``);
 - **Diagnostics** (summary of ``/diagnostics``), **Raw Messages** of the internals, **Log**
   (``/rosout``), **Parameters**, **Service Call** (``/adaptive_controller/reset``);
 - **3D**: the URDF with visuals from the bridge (``/foxglove/robot_description``) at the
   frames of the bridge's transforms, and
-  the same URDF with frame prefix ``desired/`` (translucent) for the desired pose.
+  the same URDF with frame prefix ``desired/`` for the desired pose (translucent: its
+  ``fallbackColor`` has an alpha, which the app uses for visuals without a material, as the
+  bridge's stick figures are).
+
+Only keys the apps read are written (``test/test_foxglove_layout.py`` checks them against the
+panel config types of Foxglove's and Lichtblick's open-source code): a panel's title is
+``foxglovePanelTitle`` in Foxglove and ``lichtblickPanelTitle`` in Lichtblick, so both are set;
+the units are in the titles (Foxglove's Plot has no axis label key).
 
 The 3D panel needs the bridge (its transforms and visual URDF), so on a bag it shows the arm
 when the bag is replayed through the bridge (``adaptive-control replay BAG`` + ``foxglove_bridge``).
@@ -39,14 +49,20 @@ from typing import Sequence
 
 Q_TILDE_TOPIC = '/studio_script/q_tilde'
 SAFETY_STATUS = 'adaptive_controller: safety'
+#: the controller's diagnostic status whose value ``law`` is the law in force
+TIMING_STATUS = 'adaptive_controller: timing'
+#: the per-panel title key of each app (Foxglove, Lichtblick); each reads its own
+TITLE_KEYS = ('foxglovePanelTitle', 'lichtblickPanelTitle')
 #: the bridge's channel of the URDF with visuals (foxglove_bridge ``visual_description_topic``)
 VISUAL_DESCRIPTION = '/foxglove/robot_description'
 
-#: the user script computing q_tilde = q - q_d (TypeScript, Foxglove's user script API)
+#: the user script computing q_tilde = q - q_d (TypeScript, Foxglove's user script API; the
+#: apps give a ROS 2 time as ``{sec, nsec}``, not the message's ``{sec, nanosec}``)
 Q_TILDE_SCRIPT = """\
 // q_tilde = q - q_d per joint (by name): each /joint_states message is paired with the
 // /adaptive_controller/reference of the same stamp (the controller stamps its reference like
-// the state it answers). Works live and on recorded bags.
+// the state it answers). Works live and on recorded bags. A stamp is {sec, nsec} here (the
+// app's Time), not the ROS 2 message's {sec, nanosec}.
 import { Input } from "./types";
 
 export const inputs = ["/joint_states", "/adaptive_controller/reference"];
@@ -65,7 +81,7 @@ export default function script(
   event: Input<"/joint_states"> | Input<"/adaptive_controller/reference">,
 ): Output | undefined {
   const m = event.message;
-  const key = `${m.header.stamp.sec}.${m.header.stamp.nanosec}`;
+  const key = `${m.header.stamp.sec}.${m.header.stamp.nsec}`;
   if (event.topic === "/joint_states") {
     const q = new Map<string, number>();
     m.name.forEach((n: string, i: number) => q.set(n, m.position[i] ?? NaN));
@@ -82,7 +98,7 @@ export default function script(
   states.delete(key);
   const e = m.name.map((n: string, i: number) => (q.get(n) ?? NaN) - (m.position[i] ?? NaN));
   return {
-    stamp_s: m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+    stamp_s: m.header.stamp.sec + m.header.stamp.nsec * 1e-9,
     name: Array.from(m.name),
     q_tilde: e,
     q_tilde_deg: e.map((v: number) => (v * 180) / Math.PI),
@@ -99,11 +115,16 @@ def _path(value: str, label: str, k: int = 0, enabled: bool = True) -> dict:
             'label': label, 'color': _COLORS[k % len(_COLORS)]}
 
 
-def _plot(title: str, paths: list[dict], y_label: str = '') -> dict:
-    return {'title': title, 'paths': paths, 'showXAxisLabels': True, 'showYAxisLabels': True,
-            'showLegend': True, 'legendDisplay': 'floating', 'showPlotValuesInLegend': True,
-            'isSynced': True, 'xAxisVal': 'timestamp', 'sidebarDimension': 240,
-            **({'yAxisLabel': y_label} if y_label else {})}
+def _titled(title: str) -> dict:
+    """Return the panel title under each app's key."""
+    return {key: title for key in TITLE_KEYS}
+
+
+def _plot(title: str, paths: list[dict]) -> dict:
+    return {**_titled(title), 'paths': paths, 'showXAxisLabels': True,
+            'showYAxisLabels': True, 'showLegend': True, 'legendDisplay': 'floating',
+            'showPlotValuesInLegend': True, 'isSynced': True, 'xAxisVal': 'timestamp',
+            'sidebarDimension': 240}
 
 
 def _split(first, second, direction: str, percent: float = 50.0) -> dict:
@@ -111,14 +132,17 @@ def _split(first, second, direction: str, percent: float = 50.0) -> dict:
             'splitPercentage': percent}
 
 
-def _urdf_layer(instance: str, label: str, prefix: str, opacity: float, color: str,
-                order: int) -> dict:
+def _urdf_layer(instance: str, label: str, prefix: str, color: str, order: int) -> dict:
+    """Return a URDF layer; ``color`` (``#rrggbb[aa]``) colours visuals without a material."""
     return {'visible': True, 'frameLocked': True, 'label': label, 'instanceId': instance,
             'layerId': 'foxglove.Urdf', 'sourceType': 'topic', 'topic': VISUAL_DESCRIPTION,
             'url': '', 'filePath': '', 'parameter': '', 'framePrefix': prefix,
-            'displayMode': 'auto' if not prefix else 'custom', 'fallbackColor': color,
-            'showAxis': False, 'axisScale': 1, 'showOutlines': True, 'opacity': opacity,
-            'order': order}
+            'displayMode': 'auto', 'fallbackColor': color, 'order': order}
+
+
+def diagnostic_value_path(status: str, key: str) -> str:
+    """Message path of the value ``key`` of the diagnostic status ``status``."""
+    return f'/diagnostics.status[:]{{name=="{status}"}}.values[:]{{key=="{key}"}}.value'
 
 
 def build(theta: Sequence[float], n_joints: int, root_frame: str = 'base_link') -> dict:
@@ -127,12 +151,11 @@ def build(theta: Sequence[float], n_joints: int, root_frame: str = 'base_link') 
     p = len(theta)
     config: dict[str, dict] = {}
     config['Plot!q_tilde'] = _plot('q_tilde = q - q_d (deg)', [
-        _path(f'{Q_TILDE_TOPIC}.q_tilde_deg[{i}]', f'q_tilde_{i + 1}', i) for i in range(n)],
-        'deg')
+        _path(f'{Q_TILDE_TOPIC}.q_tilde_deg[{i}]', f'q_tilde_{i + 1}', i) for i in range(n)])
     for i in range(n):
         config[f'Plot!torque_{i + 1}'] = _plot(f'torque, joint {i + 1} (N m)', [
             _path(f'/joint_torques.data[{i}]', f'tau_{i + 1} commanded', 0),
-            _path(f'/joint_states.effort[{i}]', f'tau_{i + 1} applied (saturated)', 1)], 'N m')
+            _path(f'/joint_states.effort[{i}]', f'tau_{i + 1} applied (saturated)', 1)])
     # theta_hat against theta, split by magnitude so both groups are readable
     big = [k for k in range(p) if abs(theta[k]) >= 5.0]
     small = [k for k in range(p) if k not in big]
@@ -149,12 +172,10 @@ def build(theta: Sequence[float], n_joints: int, root_frame: str = 'base_link') 
     config['Plot!rho'] = _plot('rho (Arteaga-Tang robust gain, eq. 9)', [
         _path(f'/adaptive_controller/internals.data[{n}]', 'rho', 0)])
     config['StateTransitions!safety'] = {
-        'title': 'safety state, law',
-        'paths': [{'value': f'/diagnostics.status[:]{{name=="{SAFETY_STATUS}"}}'
-                            '.values[:]{key=="state"}.value',
+        **_titled('safety state, law'),
+        'paths': [{'value': diagnostic_value_path(SAFETY_STATUS, 'state'),
                    'timestampMethod': 'receiveTime', 'label': 'safety state'},
-                  {'value': '/parameter_events{node=="/adaptive_controller"}'
-                            '.changed_parameters[:]{name=="law"}.value.string_value',
+                  {'value': diagnostic_value_path(TIMING_STATUS, 'law'),
                    'timestampMethod': 'receiveTime', 'label': 'law'}],
         'isSynced': True}
     config['DiagnosticSummary!diag'] = {'minLevel': 0, 'pinnedIds': [], 'hardwareIdFilter': '',
@@ -164,7 +185,7 @@ def build(theta: Sequence[float], n_joints: int, root_frame: str = 'base_link') 
                                        'diffTopicPath': '', 'showFullMessageForDiff': False,
                                        'expansion': 'all'}
     config['RosOut!log'] = {'searchTerms': [], 'minLogLevel': 1, 'topicToRender': '/rosout'}
-    config['Parameters!params'] = {'title': 'Parameters'}
+    config['Parameters!params'] = _titled('Parameters')
     config['CallService!reset'] = {'serviceName': '/adaptive_controller/reset',
                                    'requestPayload': '{}', 'layout': 'vertical',
                                    'buttonText': 'reset (clear a FAULT)',
@@ -176,17 +197,18 @@ def build(theta: Sequence[float], n_joints: int, root_frame: str = 'base_link') 
                         'targetOffset': [0, 0, -0.3], 'targetOrientation': [0, 0, 0, 1],
                         'fovy': 45, 'near': 0.01, 'far': 5000},
         'followMode': 'follow-pose', 'followTf': root_frame,
-        'scene': {'transforms': {'showLabel': False, 'editable': False, 'visible': True,
-                                 'axisScale': 0.5}, 'meshUpAxis': 'z_up'},
+        'scene': {'transforms': {'showLabel': False, 'editable': False, 'axisScale': 0.5},
+                  'meshUpAxis': 'z_up'},
         'transforms': {}, 'topics': {},
         'layers': {
             'grid': {'visible': True, 'frameLocked': True, 'label': 'Grid',
                      'instanceId': 'grid', 'layerId': 'foxglove.Grid', 'size': 2,
                      'divisions': 20, 'lineWidth': 1, 'color': '#248eff40',
                      'position': [0, 0, 0], 'rotation': [0, 0, 0], 'order': 1},
-            'arm': _urdf_layer('arm', 'arm (joint states)', '', 1.0, '#ffffff', 2),
-            'desired': _urdf_layer('desired', 'desired pose (reference)', 'desired/', 0.35,
-                                   '#61cbff', 3),
+            'arm': _urdf_layer('arm', 'arm (joint states)', '', '#ffffff', 2),
+            # translucent: alpha 0x59 = 0.35
+            'desired': _urdf_layer('desired', 'desired pose (reference)', 'desired/',
+                                   '#61cbff59', 3),
         },
         'publish': {'type': 'point', 'poseTopic': '/move_base_simple/goal',
                     'pointTopic': '/clicked_point', 'poseEstimateTopic': '/initialpose',
