@@ -582,6 +582,12 @@ def test_slow_and_vanishing_clients_cost_the_loop_nothing(launch, ros_node):
     fresh.close()
     slow.abort()
     assert bridge.stop() == 0, bridge.output()[-2000:]
+    # each dropped client is one log line, not one per message still queued for it
+    errors = re.findall(r'Error (?:sending message to|receiving from) client (\S+): ',
+                        bridge.output())
+    per_client = {a: errors.count(a) for a in errors}
+    assert per_client and set(per_client.values()) == {1}, (per_client, bridge.output()[-3000:])
+    assert re.search(r'; \d+ repeated client errors not logged', bridge.output())
 
 
 @pytest.mark.ros

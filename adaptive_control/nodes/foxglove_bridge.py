@@ -36,7 +36,9 @@ loop's nodes get the CPU first. A message is handed to the WebSocket server with
 non-blocking ``log`` call; each client
 has its own queue of ``backlog`` messages in the server, and a slow client loses its oldest
 data messages there (the server drops, rclpy never blocks). A client that disconnects is
-simply gone. A malformed client frame is answered with an error status by the server.
+gone, with one log line (the server's first error for it; the errors of the messages still
+queued for it are counted, not logged: :mod:`adaptive_control.foxglove.logs`). A malformed
+client frame is answered with an error status by the server.
 
 Threads: rclpy runs on the main thread (EventsExecutor, ``spin_once`` loop). The server calls
 the parameter and service handlers on its own threads; they hand each ROS call to the main
@@ -53,6 +55,7 @@ foxglove_bridge`` or ``adaptive-control bringup --foxglove [PORT]``.
 from __future__ import annotations
 
 import importlib
+import logging
 import math
 import os
 import queue
@@ -68,6 +71,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..foxglove import parameters as fparams
 from ..foxglove.kinematics import ForwardKinematics, urdf_text, with_visuals
+from ..foxglove.logs import route_sdk_logs
 from ..foxglove.schemas import MESSAGE_ENCODING, channel_schema, service_definition
 from .common import ParameterError, ok, run_node_with_loop, startup_error, startup_values
 from .schema import Param, Schema, gt, one_of
@@ -270,6 +274,9 @@ class FoxgloveBridge(Node):
                 return bridge._set_parameters(list(parameters))
 
         self._foxglove = foxglove
+        # the SDK's warnings and errors to this node's logger, one error per client drop
+        # (not one per message still queued for the client)
+        self.sdk_log_filter = route_sdk_logs(self._sdk_log)
         self.fg_context = foxglove.Context()
         self.server = foxglove.start_server(
             name='adaptive_control', host=self.cfg['host'], port=self.cfg['port'],
@@ -287,6 +294,15 @@ class FoxgloveBridge(Node):
     @property
     def port(self) -> int:
         return self.server.port
+
+    def _sdk_log(self, level: int, text: str) -> None:
+        logger = self.get_logger()
+        if level >= logging.ERROR:
+            logger.error(text)
+        elif level >= logging.WARNING:
+            logger.warning(text)
+        else:
+            logger.info(text)
 
     def close(self) -> None:
         """Stop the WebSocket server (clients are disconnected) and close the channels."""
@@ -743,7 +759,9 @@ class FoxgloveBridge(Node):
             while ok():
                 self.step(executor)
             total = sum(self.forwarded.values())
-            self.get_logger().info(f'forwarded {total} messages on {len(self.forwarded)} topics')
+            self.get_logger().info(
+                f'forwarded {total} messages on {len(self.forwarded)} topics; '
+                f'{self.sdk_log_filter.suppressed} repeated client errors not logged')
         finally:
             executor.remove_node(self)
         return 0
