@@ -1,4 +1,4 @@
-"""The Foxglove bridge beside the 1 kHz loop: what it forwards, what it costs (issue 15).
+"""The Foxglove bridge beside the 1 kHz loop: what it forwards, what it costs.
 
 Three real-time runs of ``bench_ros.realtime_phase`` (plant + controller + the probe of this
 process, which measures the loop exactly as ``bench_ros`` does), one after the other on the
@@ -13,7 +13,9 @@ Reported per run: the controller's state-to-torque latency at the probe (p50 / p
 misses, the loop's lost messages (states the controller never got, torques the plant never
 got: "dropped control messages in the graph"); for the bridge runs the bridge's CPU (psutil,
 user + system time over the run / wall time, 100 % = one core) and, with the client, the rate
-the client received per topic (messages / s over its receive window). The target: no lost
+the client received per topic (messages / s over the loop's steady window, from sample 0 +
+warmup to the last state: start-up bursts such as the nodes' parameter events fall before it;
+:func:`client_rates`). The target: no lost
 control message, controller latency with a client within 0.05 ms (p50) of without.
 
 Usage::
@@ -26,6 +28,7 @@ or ``from bench_foxglove import run`` (``benchmarks/run_all.py``).
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import math
 import os
@@ -50,11 +53,11 @@ RUNS = ('no_bridge', 'bridge', 'bridge_client')
 
 # --- the client process -------------------------------------------------------------------------
 
-def client_main(port: int, seconds: float, out: str) -> int:
+def client_main(port: int, seconds: float, out: str, settle: float = 1.0) -> int:
     """Connect, subscribe to every channel, count data frames per topic; write JSON to ``out``.
 
     Runs until ``seconds`` pass or SIGINT/SIGTERM; channels advertised later are subscribed
-    as they come.
+    as they come. The rates are :func:`client_rates` with ``settle``.
     """
     import struct
 
@@ -74,9 +77,7 @@ def client_main(port: int, seconds: float, out: str) -> int:
                 raise
             time.sleep(0.2)
     topics: dict[int, str] = {}
-    counts: dict[str, int] = {}
-    first: dict[str, float] = {}
-    last: dict[str, float] = {}
+    arrivals: dict[str, list[float]] = {}
     end = time.monotonic() + seconds
     while not stop and time.monotonic() < end:
         try:
@@ -109,16 +110,45 @@ def client_main(port: int, seconds: float, out: str) -> int:
         if m[0] != 0x01:
             continue
         topic = topics.get(struct.unpack_from('<I', m, 1)[0], '?')
-        now = time.monotonic()
-        counts[topic] = counts.get(topic, 0) + 1
-        first.setdefault(topic, now)
-        last[topic] = now
+        arrivals.setdefault(topic, []).append(time.monotonic())
     ws.close()
-    # a rate only where it means one (a latched or rare topic has a handful of messages)
-    rates = {t: ((counts[t] - 1) / (last[t] - first[t])
-                 if counts[t] >= 50 and last[t] > first[t] else math.nan) for t in counts}
-    Path(out).write_text(json.dumps({'counts': counts, 'rates': rates}))
+    counts = {t: len(a) for t, a in arrivals.items()}
+    Path(out).write_text(json.dumps({'counts': counts,
+                                     'rates': client_rates(arrivals, settle=settle)}))
     return 0
+
+
+def client_rates(arrivals: dict[str, list[float]], *, settle: float = 1.0,
+                 min_window: float = 2.0, loop_topic: str = '/joint_states') -> dict[str, float]:
+    """Messages per second per topic at the client, over the loop's steady window.
+
+    The window runs from ``settle`` s after the first ``loop_topic`` message (the loop's
+    sample 0) to its last one: the start-up bursts -- the parameter events of the nodes
+    declaring their parameters, a transient-local topic's history -- come before it. Without
+    ``loop_topic`` each topic's own window is used (from ``settle`` s after its first message
+    to its last). Each rate is the topic's messages inside the window over the window's
+    length; a window shorter than ``min_window`` s gives NaN (no rate).
+
+    Parameters
+    ----------
+    arrivals : dict
+        ``{topic: receive times (s, monotonic, ascending)}``.
+    settle, min_window : float
+        Seconds skipped after the start; the shortest window that gives a rate.
+    loop_topic : str
+        The topic whose messages define the steady window.
+    """
+    loop = arrivals.get(loop_topic)
+    out = {}
+    for topic, times in arrivals.items():
+        ref = loop if loop else times
+        t0, t1 = ref[0] + settle, ref[-1]
+        if t1 - t0 < min_window:
+            out[topic] = math.nan
+            continue
+        inside = bisect.bisect_right(times, t1) - bisect.bisect_left(times, t0)
+        out[topic] = inside / (t1 - t0)
+    return out
 
 
 # --- the benchmark ------------------------------------------------------------------------------
@@ -168,7 +198,8 @@ def one_run(kind: str, seconds: float, warmup: float, domain: int, log_dir: Path
         if kind == 'bridge_client':
             out = log_dir / 'client.json'
             client = RosProcess([sys.executable, str(Path(__file__).resolve()), '--client',
-                                 str(port), str(seconds + warmup + 60.0), str(out)],
+                                 str(port), str(seconds + warmup + 60.0), str(out),
+                                 str(warmup)],
                                 env=env, log_path=log_dir / 'client.log', name='client')
         cpu0 = _cpu_seconds(bridge.pid) if bridge else math.nan
         t0 = time.monotonic()
@@ -305,7 +336,8 @@ def format_table(res: dict) -> str:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == '--client':
-        return client_main(int(argv[1]), float(argv[2]), argv[3])
+        return client_main(int(argv[1]), float(argv[2]), argv[3],
+                           *(float(a) for a in argv[4:5]))
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--seconds', type=float, default=20.0)
     ap.add_argument('--warmup', type=float, default=2.0)
