@@ -97,6 +97,15 @@ from .validation import REJECT_KINDS, InputLimits, InvalidSample
 SAFE_TORQUE_MARK = 'watchdog_safe_torque'
 
 
+def changed_parameters(params, current: dict) -> list:
+    """Return the parameters of ``params`` whose value differs from ``current[name]``.
+
+    Setting a parameter to the value it has (``ros2 param load`` of an unchanged file sets
+    every parameter) is then a no-op: no law swap or rebuild, no log line.
+    """
+    return [p for p in params if p.name not in current or plain(p.value) != current[p.name]]
+
+
 def labels(prefix: str, n: int) -> tuple[str, ...]:
     """``prefix_1 .. prefix_n`` (labels of the law's demand in the internals)."""
     return tuple(f'{prefix}_{i + 1}' for i in range(n))
@@ -184,6 +193,9 @@ class AdaptiveControllerNode(Node):
     def _post_set_parameters(self, params) -> None:
         """Apply accepted changes; they take effect at the next sample."""
         if self._declaring:
+            return
+        params = changed_parameters(params, self._values)
+        if not params:
             return
         try:
             self._apply(params)
