@@ -1,4 +1,4 @@
-"""Live view through Foxglove: the ROS-free parts of the bridge (issue 15).
+"""Live view through Foxglove: the ROS-free parts of the bridge.
 
 - :mod:`.schemas` -- ``ros2msg`` schemas of topic and service types (from the installed
   message definitions, as the bags store them);

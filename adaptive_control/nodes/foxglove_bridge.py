@@ -1,4 +1,4 @@
-"""``foxglove_bridge``: the live ROS graph on Foxglove's WebSocket protocol (issue 15).
+"""``foxglove_bridge``: the live ROS graph on Foxglove's WebSocket protocol.
 
 The node serves, with the ``foxglove-sdk`` WebSocket server (subprotocol ``foxglove.sdk.v1``,
 ``ws://host:port``, default ``127.0.0.1:8765``):
