@@ -36,7 +36,7 @@ def _applied(output: str) -> list[str]:
 def test_unchanged_values_are_a_no_op(launch, ros_node):
     from std_msgs.msg import Float64MultiArray
 
-    from adaptive_control.params import merged_params
+    from adaptive_control.config.files import merged_params
 
     theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat')
     ctrl = launch('controller', name='controller')
