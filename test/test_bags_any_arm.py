@@ -180,7 +180,7 @@ def test_compare_command_reports_seven_joints_from_the_bag_alone(panda_run, pand
     assert report_mod.main([str(panda_bag), '--out', str(out)]) == 0
     doc = json.loads((out / 'metrics.json').read_text())
     expected = metrics.compute(panda_run, **metrics.compute_kwargs_from_params(
-        report_mod.node_params(None, 'adaptive_controller')))
+        report_mod.file_params(None, 'adaptive_controller')))
     got = doc['arteaga_tang']
     keys = [k for k in expected if not k.startswith('timing_')]
     assert 'q_tilde_7_max_deg_transient' in keys and 'theta_tilde_rel_1s' in keys

@@ -84,7 +84,7 @@ def load_runs(paths: Sequence[str | Path], plant_params: Mapping[str, Any] | Non
         return [f.result() for f in futures]
 
 
-def node_params(path: str | Path | None, node: str) -> dict:
+def file_params(path: str | Path | None, node: str) -> dict:
     """Return ``merged_params(path, node)``, or the shipped defaults.
 
     The defaults if the file has no section for ``node`` (a file may configure only the
@@ -282,8 +282,8 @@ def main(argv=None) -> int:
     if args.law is not None and len(args.law) != len(args.inputs):
         ap.error(f'{len(args.law)} --law for {len(args.inputs)} inputs')
     try:
-        plant = node_params(args.params, 'sim_plant')
-        ctrl = node_params(args.params, 'adaptive_controller')
+        plant = file_params(args.params, 'sim_plant')
+        ctrl = file_params(args.params, 'adaptive_controller')
         kw = metrics_mod.compute_kwargs_from_params(ctrl)
         kw.update(transient=args.transient, hf_cutoff=args.hf_cutoff)
         print(f'reading {len(args.inputs)} input(s)', file=sys.stderr)
