@@ -5,8 +5,8 @@ The arm is any :class:`~adaptive_control.robots.RobotModel`. Two modes:
 - **sampled** (default, the controller at ``rate`` Hz): exactly the protocol of the ROS graph
   in lock-step -- at sample ``k`` (stamp ``k * period_ns``) the law sees ``(q, q_dot)`` and the
   torque applied during the previous period, returns ``tau``; the plant holds ``tau`` (after
-  saturation) for one period, integrated by
-  :class:`~adaptive_control.plants.two_link.TwoLinkPlant`. A lock-step
+  saturation) for one period, integrated by the plant (for the paper's arm by default the
+  compiled closed form, :class:`~adaptive_control.plants.two_link.TwoLinkPlant`). A lock-step
   run through ROS reproduces these numbers to round-off.
 - **continuous**: plant and law states in one ``scipy.integrate.solve_ivp`` (the paper's
   simulation as published); the output is sampled at ``rate``. The plant is the model's own

@@ -4,7 +4,7 @@
 # Angles in the trajectory block are in degrees (suffix _deg); everything else is SI.
 # Deployment data only: the type, unit, range and description of each parameter, and the
 # nodes' other defaults (watchdog, guard, input limits, plant mode, ...), are in the nodes'
-# schemas (adaptive_control/nodes/*_params.py; reference: docs/parameters.md).
+# schemas (adaptive_control/config/; reference: docs/parameters.md).
 /**:
   ros__parameters:
     # Reyes-Kelly two-link direct-drive arm, theta = [t1 .. t9] (SPEC 2).
