@@ -251,7 +251,7 @@ def _duration(value: Any) -> float:
 
 
 def _params_files(value: Any) -> tuple[str, ...]:
-    """The params file of every process: none for an empty value (the robot's defaults).
+    """Return the params file of every process: none for an empty value (the robot's defaults).
 
     Without a file each node takes the defaults of its robot (``config/paper.yaml`` for the
     paper's arm, ``config/arm.yaml`` expanded for any other), so that ``robot:=panda`` needs

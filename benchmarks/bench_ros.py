@@ -298,7 +298,7 @@ _CONTROLLER_KEYS = {'samples_published': 'samples', 'compute_time_p50_us': 'comp
 
 
 def _run_summary(proc: RosProcess, node: str, keys: dict) -> dict:
-    """The run summary file that ``node`` of the process ``proc`` wrote (empty if none).
+    """Return the run summary that ``node`` of the process ``proc`` wrote (empty if none).
 
     ``<ROS_LOG_DIR>/summaries/<node>.<pid>.json``: the nodes' machine-readable end-of-run
     summary, read instead of their log text.

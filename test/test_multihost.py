@@ -89,7 +89,7 @@ def _finish(proc, timeout):
 
 
 def _run_summary(proc, node):
-    """The run summary file ``node`` of the process ``proc`` wrote in its ROS_LOG_DIR."""
+    """Return the run summary ``node`` of the process ``proc`` wrote in its ROS_LOG_DIR."""
     return harness.summary(proc.ros_log_dir, node)
 
 

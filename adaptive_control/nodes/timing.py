@@ -62,7 +62,7 @@ class TimingStats:
         return w
 
     def values(self, deadlines: bool = True) -> dict:
-        """The run's figures (what :meth:`summary` writes), for a run summary file.
+        """Return the run's figures (what :meth:`summary` writes), for a run summary file.
 
         ``deadlines``: with the deadline misses (real time; in lock-step they mean nothing).
         """
