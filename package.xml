@@ -22,6 +22,10 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <!-- goals: ~/joint_trajectory (trajectory_msgs) and ~/follow_joint_trajectory
+       (control_msgs; a pip install builds it into the venv: tools/build_interfaces.sh) -->
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>control_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch/bringup.launch.py -->
   <exec_depend>launch</exec_depend>

@@ -42,6 +42,8 @@ if [ "$(cat "$venv/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
   echo "$req_sum" > "$venv/.requirements.sha256"
 fi
+# control_msgs (FollowJointTrajectory) is not on PyPI: built into the venv once (cached, fails soft).
+bash "$here/tools/build_interfaces.sh" "$venv"
 # A regular (non-editable) install: it also installs share/ (config, ament index marker).
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
   --force-reinstall . >/dev/null
