@@ -291,12 +291,17 @@ def _coefficients(T, p_a, v_a, a_a, p_b, v_b, a_b, degree):
         c[2] = (3.0 * h - (2.0 * v_a + v_b) * T) / T ** 2
         c[3] = (-2.0 * h + (v_a + v_b) * T) / T ** 3
     else:
+        # c_0..c_2 from the start; c_3..c_5 take up what is left at T of position, velocity
+        # and acceleration (dh, dv, da): the 3x3 system c_3 T^3 + c_4 T^4 + c_5 T^5 = dh,
+        # 3 c_3 T^2 + 4 c_4 T^3 + 5 c_5 T^4 = dv, 6 c_3 T + 12 c_4 T^2 + 20 c_5 T^3 = da
         c[1] = v_a
         c[2] = 0.5 * a_a
-        c[3] = (20.0 * h - (12.0 * v_a + 8.0 * v_b) * T - (3.0 * a_a - a_b) * T ** 2) / (2 * T ** 3)
-        c[4] = (-30.0 * h + (16.0 * v_a + 14.0 * v_b) * T + (3.0 * a_a - 2.0 * a_b) * T ** 2) \
-            / (2 * T ** 4)
-        c[5] = (12.0 * h - 6.0 * (v_a + v_b) * T + (a_a - a_b) * T ** 2) / (2 * T ** 5)
+        dh = h - (v_a + 0.5 * a_a * T) * T
+        dv = v_b - v_a - a_a * T
+        da = a_b - a_a
+        c[3] = (10.0 * dh - 4.0 * dv * T + 0.5 * da * T ** 2) / T ** 3
+        c[4] = (-15.0 * dh + 7.0 * dv * T - da * T ** 2) / T ** 4
+        c[5] = (6.0 * dh - 3.0 * dv * T + 0.5 * da * T ** 2) / T ** 5
     return c
 
 

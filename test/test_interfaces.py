@@ -1,4 +1,4 @@
-"""control_msgs on the pip path: tools/build_interfaces.sh built FollowJointTrajectory into the venv.
+"""control_msgs on the pip path: tools/build_interfaces.sh builds FollowJointTrajectory in the venv.
 
 On a pip venv run.sh builds it at set-up; on a ROS install it comes from the distribution. The
 build is impossible only without cmake or a C++ compiler (then the test is skipped, saying so);
@@ -54,12 +54,12 @@ def test_result_codes_of_the_ros_free_module_are_the_actions():
 
 
 def test_a_second_build_call_is_a_cache_hit():
-    """With control_msgs built from the same sources, the script does nothing (no cmake run)."""
+    """With control_msgs built from the same sources, the script would not build again."""
     _import_or_explain()
     if not (Path(sys.prefix) / 'share' / 'control_msgs' /
             '.adaptive_control_source.sha256').exists():
         pytest.skip('control_msgs comes from a ROS install, not from tools/build_interfaces.sh')
-    out = subprocess.run(['bash', str(ROOT / 'tools' / 'build_interfaces.sh'), sys.prefix],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0
+    out = subprocess.run(['bash', str(ROOT / 'tools' / 'build_interfaces.sh'), '--check',
+                          sys.prefix], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, 'a build is due although control_msgs was built: ' + out.stderr
     assert out.stderr == '', out.stderr

@@ -3,7 +3,8 @@
 # PyPI) into a venv, so that `from control_msgs.action import FollowJointTrajectory` works there
 # without a ROS install or any environment at run time.
 #
-#   bash tools/build_interfaces.sh VENV
+#   bash tools/build_interfaces.sh VENV           build unless cached
+#   bash tools/build_interfaces.sh --check VENV   exit 0 if cached, 1 if a build is due
 #
 # Cached: nothing is done when VENV already has control_msgs built from the same sources (a
 # sha256 of the interface files, requirements-build.txt and this script). Fails soft: on any
@@ -12,7 +13,9 @@
 # control_msgs (rosdep key control_msgs) is used and this script is not needed.
 set -uo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-venv="$(cd "${1:?usage: build_interfaces.sh VENV}" && pwd)"
+check=0
+if [ "${1:-}" = --check ]; then check=1; shift; fi
+venv="$(cd "${1:?usage: build_interfaces.sh [--check] VENV}" && pwd)"
 src="$here/interfaces/control_msgs"
 py="$venv/bin/python"
 stamp="$venv/share/control_msgs/.adaptive_control_source.sha256"
@@ -24,6 +27,7 @@ site=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') || 
 if [ "$(cat "$stamp" 2>/dev/null)" = "$sum" ] && [ -d "$site/control_msgs/action" ]; then
   exit 0
 fi
+[ "$check" = 1 ] && exit 1
 
 work="$venv/.build/control_msgs"
 blog="$venv/.build/control_msgs.log"
