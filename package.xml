@@ -56,6 +56,8 @@
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-psutil</test_depend>
   <test_depend>geometry_msgs</test_depend>
+  <!-- test/test_trajectory_server.py: the action goal states -->
+  <test_depend>action_msgs</test_depend>
   <!-- the WebSocket client of test/test_foxglove_bridge.py -->
   <test_depend>python3-websockets</test_depend>
   <!-- the style checks ROS packages run (ament_flake8 / ament_pep257), as plain pytest tests -->
