@@ -161,8 +161,10 @@ def test_times_are_relative_to_receipt_when_the_stamp_is_zero():
 def test_a_first_point_at_time_zero_is_a_step_as_in_jtc():
     g = JointTrajectory(NAMES, [P(0.0, [0.5, 0.2, -1.0], [0, 0, 0]),
                                 P(1.0, [0.6, 0.2, -1.0], [0, 0, 0])])
-    a = start(g, now=2.0)
-    np.testing.assert_allclose(a.evaluate(2.0).q_d, [0.5, 0.2, -1.0], atol=1e-12)
+    with np.errstate(all='raise'):  # no zero-length segment to it
+        a = start(g, now=2.0)
+    for t in (1.9, 2.0):
+        np.testing.assert_allclose(a.evaluate(t).q_d, [0.5, 0.2, -1.0], atol=1e-12)
 
 
 def test_after_the_last_point_its_position_is_held_at_rest():
@@ -406,6 +408,7 @@ def test_path_check_bounds_the_error_where_a_bound_is_set():
     v = Tolerances.default(3).for_goal(NAMES, path_tolerance=[('j1', 0.0, 0.2, 0.0)])
     assert v.check_path(desired, (np.zeros(3), np.array([0.3, 0.0, 0.0]))) is not None
     assert v.check_path(desired, (np.zeros(3),)) is None  # no measured velocity: unchecked
+    assert v.check_path(desired, (np.zeros(3), None, None)) is None
 
 
 def test_outcome_path_then_goal_then_goal_time():
