@@ -8,9 +8,14 @@
 #
 # Cached: nothing is done when VENV already has control_msgs built from the same sources (a
 # sha256 of the interface files, requirements-build.txt and this script). Fails soft: on any
-# error it prints one line and exits 0; the ~/joint_trajectory topic works without control_msgs,
-# only the ~/follow_joint_trajectory action is then missing. On a ROS install the distribution's
-# control_msgs (rosdep key control_msgs) is used and this script is not needed.
+# error it prints one line and exits 0, and does not try again for the same sources until
+# VENV/.build/control_msgs.failed is deleted; the ~/joint_trajectory topic works without
+# control_msgs, only the ~/follow_joint_trajectory action is then missing. On a ROS install the
+# distribution's control_msgs (rosdep key control_msgs) is used and this script is not needed.
+#
+# The ~2 min of a build (on 2 cores): pip install of requirements-build.txt (a few s), the
+# rosidl generators and the C/C++ type supports of 3 interfaces; nothing is needed at run time
+# but the venv (the libraries get an RPATH to VENV/lib).
 set -uo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 check=0
@@ -21,23 +26,33 @@ py="$venv/bin/python"
 stamp="$venv/share/control_msgs/.adaptive_control_source.sha256"
 log() { printf '[build_interfaces] %s\n' "$*" >&2; }
 
+work="$venv/.build/control_msgs"
+blog="$venv/.build/control_msgs.log"
+failed="$venv/.build/control_msgs.failed"
+sum=""
+fail() {
+  log "control_msgs not built ($1; see $blog): the ~/joint_trajectory topic works," \
+      "the ~/follow_joint_trajectory action is not available"
+  [ -n "$sum" ] && { mkdir -p "$work"; printf '%s\n%s\n' "$sum" "$1" > "$failed"; }
+  exit 0
+}
+
 sum=$(cd "$here" && cat tools/build_interfaces.sh requirements-build.txt \
         $(find interfaces/control_msgs -type f | LC_ALL=C sort) | sha256sum | cut -d' ' -f1)
-site=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') || exit 0
+site=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])' 2>/dev/null) \
+  || { [ "$check" = 1 ] && exit 1; mkdir -p "$work"; fail "no Python at $py"; }
 if [ "$(cat "$stamp" 2>/dev/null)" = "$sum" ] && [ -d "$site/control_msgs/action" ]; then
   exit 0
 fi
 [ "$check" = 1 ] && exit 1
+# a build that failed from these same sources is not tried again at every call
+if [ "$(head -n1 "$failed" 2>/dev/null)" = "$sum" ]; then
+  sum=""
+  fail "$(sed -n 2p "$failed"), at an earlier call; delete $failed to try again"
+fi
 
-work="$venv/.build/control_msgs"
-blog="$venv/.build/control_msgs.log"
 mkdir -p "$work"
 : > "$blog"
-fail() {
-  log "control_msgs not built ($1; see $blog): the ~/joint_trajectory topic works," \
-      "the ~/follow_joint_trajectory action is not available"
-  exit 0
-}
 command -v cmake >/dev/null || fail "no cmake"
 command -v c++ >/dev/null || command -v g++ >/dev/null || fail "no C++ compiler"
 start=$(date +%s)
@@ -70,6 +85,7 @@ cmake --install "$work/build" >>"$blog" 2>&1 || fail "cmake install failed"
 AMENT_PREFIX_PATH="$venv" "$py" -c 'from control_msgs.action import FollowJointTrajectory' \
   >>"$blog" 2>&1 || fail "the built control_msgs does not import"
 echo "$sum" > "$stamp"
+rm -f "$failed"
 rm -rf "$work/build"
 log "control_msgs built in $(( $(date +%s) - start )) s"
 exit 0
