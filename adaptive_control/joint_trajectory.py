@@ -382,6 +382,8 @@ class ActiveTrajectory:
     """
 
     def __init__(self, knots, coefficients, goal, previous=None):
+        # knots (K+1,), coefficients (K, 6, n) of tau = t - knots[k], goal (n,), previous: the
+        # reference before knots[0] (None: the start state)
         self._t = [float(x) for x in knots]
         self._c = np.ascontiguousarray(coefficients, dtype=float)  # (K, 6, n)
         self.goal = np.array(goal, dtype=float)
@@ -422,8 +424,10 @@ class ActiveTrajectory:
             (JTC's ``interpolate_from_desired_state``) or the measured one (JTC's default);
             missing derivatives are zero. Default: ``active`` at ``now``.
         active : ActiveTrajectory, optional
-            The reference being followed. A goal that starts later (``start_time > now``)
-            follows it until then and starts from its state at that time.
+            The reference being followed (or any object whose ``evaluate(t)`` gives a
+            Reference, such as :class:`adaptive_control.trajectory.Trajectory`). A goal that
+            starts later (``start_time > now``) follows it until then and starts from its state
+            at that time (``state`` is then not used).
         lower, upper : (n,) array_like, optional
             Position limits, for :func:`validate`.
         positions_only : {'linear', 'spline'}
@@ -456,9 +460,7 @@ class ActiveTrajectory:
             # follow the current reference until the new one's start time
             if active is None:
                 active = cls.hold(_state(state, n)[0], now)
-            if active.n != n:
-                raise ValueError(f'active trajectory has {active.n} joints, expected {n}')
-            q_a, v_a, a_a = (x.copy() for x in active.evaluate(t0))
+            q_a, v_a, a_a = _state(active.evaluate(t0), n)
             previous = active
         else:
             t0 = now
@@ -514,12 +516,6 @@ class ActiveTrajectory:
         """True for a trajectory without segments (it holds :attr:`goal`)."""
         return self._c.shape[0] == 0
 
-    def segment_index(self, t: float) -> int:
-        """-1 before :attr:`start_time`, ``k`` in segment ``k``, the number of segments after."""
-        if t < self._t[0]:
-            return -1
-        return min(bisect.bisect_right(self._t, t) - 1, self._c.shape[0])
-
     def evaluate(self, t: float, out: Reference | None = None) -> Reference:
         """Sample the reference ``q_d, q_d_dot, q_d_ddot`` at time ``t`` (s).
 
@@ -535,14 +531,16 @@ class ActiveTrajectory:
             ``out`` if given.
         """
         prev = self._previous
-        if prev is not None:
-            if t < self._t[0]:
-                return prev.evaluate(t, out)
-            self._previous = None  # handed over: the old trajectory is no longer needed
+        if prev is not None and t >= self._t[0]:
+            self._previous = prev = None  # handed over: the old reference is no longer needed
         t_k = self._t
         k = bisect.bisect_right(t_k, t) - 1
         nseg = self._c.shape[0]
-        if k >= nseg or nseg == 0:
+        if prev is not None:
+            if isinstance(prev, ActiveTrajectory):
+                return prev.evaluate(t, out)
+            r = np.asarray(prev.evaluate(t), dtype=float)  # any reference (the built-in sine)
+        elif k >= nseg or nseg == 0:
             r = self._hold
         else:
             if k < 0:

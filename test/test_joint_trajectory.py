@@ -13,7 +13,7 @@ from scipy.interpolate import CubicSpline
 from adaptive_control import joint_trajectory as jt
 from adaptive_control.joint_trajectory import (ActiveTrajectory, JointTrajectory, Tolerances,
                                                TrajectoryRejected, spline_velocities, validate)
-from adaptive_control.trajectory import Reference
+from adaptive_control.trajectory import Reference, Trajectory
 
 NAMES = ('j1', 'j2', 'j3')
 LOWER = np.array([-2.0, -2.0, -3.0])
@@ -249,6 +249,20 @@ def test_a_later_start_follows_the_old_trajectory_until_then():
     np.testing.assert_allclose(lo.q_d_dot, hi.q_d_dot, atol=1e-5)
     np.testing.assert_allclose(new.evaluate(2.2).q_d, [0.0, 0.0, -0.5], atol=1e-12)
     assert new.start_time == 1.2
+
+
+def test_a_later_start_follows_any_reference_until_then():
+    sine = Trajectory(k1=[0.1] * 3, k2=[0.2] * 3, w=[1.0, 2.0, 3.0], k_e=[2.0] * 3)
+    g = JointTrajectory(NAMES, [P(1.0, [0.0, 0.0, -0.5], [0.0] * 3, [0.0] * 3)],
+                        start_time=2.0)
+    a = ActiveTrajectory.start(g, NAMES, 1.0, None, sine)
+    out = Reference(np.zeros(3), np.zeros(3), np.zeros(3))
+    for t in (1.0, 1.5, 2.0 - 1e-9):
+        for x, y, z in zip(a.evaluate(t), a.evaluate(t, out), sine.evaluate(t)):
+            np.testing.assert_array_equal(x, z)
+            np.testing.assert_array_equal(y, z)
+    for x, y in zip(a.evaluate(2.0), sine.evaluate(2.0)):  # q_d to q_d_ddot continuous
+        np.testing.assert_allclose(x, y, atol=1e-12)
 
 
 def test_a_later_start_without_an_active_trajectory_holds_the_state_until_then():

@@ -131,10 +131,8 @@ class TrajectoryServer:
     # --- building a reference ---------------------------------------------------------------
 
     def _start(self, traj: JointTrajectory, now: float) -> ActiveTrajectory:
-        active = self._get_active()
-        state = active.evaluate(now)
-        prev = active if isinstance(active, ActiveTrajectory) else None
-        return ActiveTrajectory.start(traj, self.joint_names, now, state, prev,
+        # from the desired state at now (JTC's interpolate_from_desired_state)
+        return ActiveTrajectory.start(traj, self.joint_names, now, None, self._get_active(),
                                       lower=self.lower, upper=self.upper, **self._options)
 
     def _refuse(self, where: str, reason: str) -> None:
