@@ -224,7 +224,7 @@ def validate(traj: JointTrajectory, joint_names: Sequence[str], lower=None, uppe
                          f'at {start + t_end:.6f} s, before now ({now:.6f} s)')
     cols = [index[j] for j in got]
     prev = None
-    for k, p in enumerate(points):
+    for k, p in enumerate(points):  # structure: times, sizes, fields
         t = p.time_from_start
         if not math.isfinite(t):
             return Rejection(INVALID_GOAL, f'point {k}: time_from_start is {t}')
@@ -235,28 +235,36 @@ def validate(traj: JointTrajectory, joint_names: Sequence[str], lower=None, uppe
             return Rejection(INVALID_GOAL, f'time_from_start is not strictly increasing: '
                              f'point {k - 1} at {prev} s, point {k} at {t} s')
         prev = t
+        if len(p.effort):
+            return Rejection(INVALID_GOAL, f'point {k}: efforts are not accepted (the '
+                             'adaptive law computes the torque)')
         for field, required in (('positions', True), ('velocities', False),
-                                ('accelerations', False), ('effort', False)):
-            v = getattr(p, field)
-            size = len(v)
-            if field == 'effort':
-                if size:
-                    return Rejection(INVALID_GOAL, f'point {k}: efforts are not accepted (the '
-                                     'adaptive law computes the torque)')
-                continue
+                                ('accelerations', False)):
+            size = len(getattr(p, field))
             if (size or required) and size != m:
                 return Rejection(INVALID_GOAL, f'point {k}: {size} {field} for {m} joints')
-            if size and not all(math.isfinite(x) for x in v):
-                return Rejection(INVALID_GOAL, f'point {k}: {field} not finite: {list(v)}')
         if len(p.accelerations) and not len(p.velocities):
             return Rejection(INVALID_GOAL, f'point {k}: accelerations without velocities')
-        q = np.asarray(p.positions, dtype=float)
-        bad = np.flatnonzero((q < lo[cols]) | (q > hi[cols]))
+    for field in ('positions', 'velocities', 'accelerations'):  # values, all points at once
+        rows = [k for k, p in enumerate(points) if len(getattr(p, field))]
+        if not rows:
+            continue
+        try:
+            a = np.array([getattr(points[k], field) for k in rows], dtype=float)
+        except (TypeError, ValueError) as exc:
+            return Rejection(INVALID_GOAL, f'{field}: not numbers ({exc})')
+        bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
         if bad.size:
-            i = int(bad[0])
-            c = cols[i]
-            return Rejection(INVALID_GOAL, f'point {k}: joint {got[i]} position {q[i]} is beyond '
-                             f'its limits [{lo[c]}, {hi[c]}]')
+            k = rows[int(bad[0])]
+            return Rejection(INVALID_GOAL, f'point {k}: {field} not finite: '
+                             f'{list(getattr(points[k], field))}')
+        if field == 'positions':
+            out = (a < lo[cols]) | (a > hi[cols])
+            if out.any():
+                k, i = (int(x) for x in np.argwhere(out)[0])
+                c = cols[i]
+                return Rejection(INVALID_GOAL, f'point {k}: joint {got[i]} position {a[k, i]} '
+                                 f'is beyond its limits [{lo[c]}, {hi[c]}]')
     return None
 
 
@@ -276,32 +284,33 @@ def _state(state, n):
 
 
 def _coefficients(T, p_a, v_a, a_a, p_b, v_b, a_b, degree):
-    """Coefficients ``c_0..c_5`` (rows, (6, n)) of one segment in ``tau = t - t_a``.
+    """Coefficients ``c_0..c_5`` of segments in ``tau = t - t_a``: (S, 6, n).
 
-    The polynomial of the given degree with ``p(0) = p_a``, ``p(T) = p_b`` and, for a cubic,
-    ``p'(0) = v_a``, ``p'(T) = v_b``, for a quintic also ``p''(0) = a_a``, ``p''(T) = a_b``.
+    Segment ``s`` (arrays (S, n), its duration ``T[s]``, its degree ``degree[s]``) is the
+    polynomial with ``p(0) = p_a``, ``p(T) = p_b`` and, for a cubic, ``p'(0) = v_a``,
+    ``p'(T) = v_b``, for a quintic also ``p''(0) = a_a``, ``p''(T) = a_b``.
     """
-    c = np.zeros((6, p_a.shape[0]))
+    T = np.asarray(T, dtype=float)[:, None]  # noqa: N806 (the segments' durations)
+    c = np.zeros((T.shape[0], 6, p_a.shape[1]))
     h = p_b - p_a
-    c[0] = p_a
-    if degree == LINEAR:
-        c[1] = h / T
-    elif degree == CUBIC:
-        c[1] = v_a
-        c[2] = (3.0 * h - (2.0 * v_a + v_b) * T) / T ** 2
-        c[3] = (-2.0 * h + (v_a + v_b) * T) / T ** 3
-    else:
-        # c_0..c_2 from the start; c_3..c_5 take up what is left at T of position, velocity
-        # and acceleration (dh, dv, da): the 3x3 system c_3 T^3 + c_4 T^4 + c_5 T^5 = dh,
-        # 3 c_3 T^2 + 4 c_4 T^3 + 5 c_5 T^4 = dv, 6 c_3 T + 12 c_4 T^2 + 20 c_5 T^3 = da
-        c[1] = v_a
-        c[2] = 0.5 * a_a
-        dh = h - (v_a + 0.5 * a_a * T) * T
-        dv = v_b - v_a - a_a * T
-        da = a_b - a_a
-        c[3] = (10.0 * dh - 4.0 * dv * T + 0.5 * da * T ** 2) / T ** 3
-        c[4] = (-15.0 * dh + 7.0 * dv * T - da * T ** 2) / T ** 4
-        c[5] = (6.0 * dh - 3.0 * dv * T + 0.5 * da * T ** 2) / T ** 5
+    lin, cub, qui = (np.asarray(degree) == d for d in (LINEAR, CUBIC, QUINTIC))
+    c[:, 0] = p_a
+    c[lin, 1] = (h / T)[lin]
+    # cubic: c_2, c_3 from p(T) = p_b, p'(T) = v_b
+    c[cub, 1] = v_a[cub]
+    c[cub, 2] = ((3.0 * h - (2.0 * v_a + v_b) * T) / T ** 2)[cub]
+    c[cub, 3] = ((-2.0 * h + (v_a + v_b) * T) / T ** 3)[cub]
+    # quintic: c_0..c_2 from the start; c_3..c_5 take up what is left at T of position,
+    # velocity and acceleration (dh, dv, da): c_3 T^3 + c_4 T^4 + c_5 T^5 = dh,
+    # 3 c_3 T^2 + 4 c_4 T^3 + 5 c_5 T^4 = dv, 6 c_3 T + 12 c_4 T^2 + 20 c_5 T^3 = da
+    dh = h - (v_a + 0.5 * a_a * T) * T
+    dv = v_b - v_a - a_a * T
+    da = a_b - a_a
+    c[qui, 1] = v_a[qui]
+    c[qui, 2] = 0.5 * a_a[qui]
+    c[qui, 3] = ((10.0 * dh - 4.0 * dv * T + 0.5 * da * T ** 2) / T ** 3)[qui]
+    c[qui, 4] = ((-15.0 * dh + 7.0 * dv * T - da * T ** 2) / T ** 4)[qui]
+    c[qui, 5] = ((6.0 * dh - 3.0 * dv * T + 0.5 * da * T ** 2) / T ** 5)[qui]
     return c
 
 
@@ -482,12 +491,11 @@ class ActiveTrajectory:
         acc = np.zeros((K, n))
         has_v = np.array([len(p.velocities) > 0 for p in pts])
         has_a = np.array([len(p.accelerations) > 0 for p in pts])
-        for k, p in enumerate(pts):
-            pos[k, cols] = p.positions
-            if has_v[k]:
-                vel[k, cols] = p.velocities
-            if has_a[k]:
-                acc[k, cols] = p.accelerations
+        pos[:, cols] = [p.positions for p in pts]
+        if has_v.any():
+            vel[np.ix_(has_v, cols)] = [p.velocities for p in pts if len(p.velocities)]
+        if has_a.any():
+            acc[np.ix_(has_a, cols)] = [p.accelerations for p in pts if len(p.accelerations)]
         step = times[0] <= t0  # point 0 at the start time: no segment to it (JTC)
         if positions_only == 'spline' and not has_v.any():
             if step:
@@ -496,19 +504,17 @@ class ActiveTrajectory:
                 vel = spline_velocities(np.r_[t0, times], np.vstack([q_a, pos]), v_a)[1:]
             has_v[:] = True
         degree = np.where(has_a, QUINTIC, np.where(has_v, CUBIC, LINEAR))
-        segs = []
+        # segments: [start state ->] point 0 -> point 1 -> ... (the degree both ends allow)
         if step:
-            knots = [float(times[0])]
+            knots = times
+            ends = (pos[:-1], vel[:-1], acc[:-1], pos[1:], vel[1:], acc[1:])
+            deg = np.minimum(degree[:-1], degree[1:])
         else:
-            knots = [t0, float(times[0])]
-            segs.append(_coefficients(times[0] - t0, q_a, v_a, a_a, pos[0], vel[0], acc[0],
-                                      int(degree[0])))
-        for k in range(K - 1):
-            segs.append(_coefficients(times[k + 1] - times[k], pos[k], vel[k], acc[k],
-                                      pos[k + 1], vel[k + 1], acc[k + 1],
-                                      int(min(degree[k], degree[k + 1]))))
-            knots.append(float(times[k + 1]))
-        coeffs = np.array(segs) if segs else np.zeros((0, 6, n))
+            knots = np.r_[t0, times]
+            ends = (np.vstack([q_a, pos[:-1]]), np.vstack([v_a, vel[:-1]]),
+                    np.vstack([a_a, acc[:-1]]), pos, vel, acc)
+            deg = np.r_[degree[0], np.minimum(degree[:-1], degree[1:])]
+        coeffs = _coefficients(np.diff(knots), *ends, deg)
         return cls(knots, coeffs, pos[-1], previous)
 
     @property

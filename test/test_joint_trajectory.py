@@ -165,6 +165,20 @@ def test_a_first_point_at_time_zero_is_a_step_as_in_jtc():
         a = start(g, now=2.0)
     for t in (1.9, 2.0):
         np.testing.assert_allclose(a.evaluate(t).q_d, [0.5, 0.2, -1.0], atol=1e-12)
+    # then the cubic to point 1 (rest to rest: 1.5 times the mean velocity half-way)
+    np.testing.assert_allclose(a.evaluate(2.5).q_d_dot, [0.15, 0.0, 0.0], atol=1e-12)
+
+
+def test_a_segment_takes_the_degree_both_its_ends_allow():
+    g = JointTrajectory(NAMES, [P(1.0, [0.5, 0.2, -1.0], [0.1, 0.0, 0.0]),
+                                P(2.0, [0.7, 0.2, -1.0]),
+                                P(3.0, [0.8, 0.2, -1.0], [0.0, 0.0, 0.0])])
+    a = start(g)
+    for t in (1.3, 2.6):  # linear: a point without velocities at one end
+        np.testing.assert_array_equal(a.evaluate(t).q_d_ddot, 0.0)
+    np.testing.assert_allclose(a.evaluate(1.5).q_d_dot, [0.2, 0.0, 0.0], atol=1e-12)
+    r = a.evaluate(0.5)  # cubic from the start state (it has velocities) to point 0
+    assert np.any(r.q_d_ddot != 0.0)
 
 
 def test_after_the_last_point_its_position_is_held_at_rest():
