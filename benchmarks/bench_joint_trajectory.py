@@ -4,7 +4,9 @@ A 7-joint goal of 50 points (quintic, cubic, positions only) is sampled at 1 kHz
 whole length; each ``evaluate`` is timed with ``time.perf_counter_ns``, with a new Reference
 per call and with ``out=`` (written in place), next to the built-in sine
 (``Trajectory.evaluate``, what the controller samples today). Prints p50 / p99 / max in
-microseconds and the load average (the machine is shared: compare the rows of one run).
+microseconds and the load average (the machine is shared: compare the rows of one run), and
+the cost of building a goal's reference (``ActiveTrajectory.start``, validation included: it
+runs once per goal, in the node's receive callback) for 50 and 1000 points.
 
 Usage::
 
@@ -66,8 +68,19 @@ def run(seconds: float = 10.0) -> dict:
         res[f'{kind} (out=)'] = timed(lambda t: a.evaluate(t, out), times)
     tr = Trajectory(k1=[0.1] * N, k2=[0.2] * N, w=[1.0] * N, k_e=[2.0] * N)
     res['built-in sine Trajectory.evaluate'] = timed(tr.evaluate, times)
-    return {k: {'p50_us': float(np.percentile(v, 50)), 'p99_us': float(np.percentile(v, 99)),
-                'max_us': float(v.max())} for k, v in res.items()}
+    out = {k: {'p50_us': float(np.percentile(v, 50)), 'p99_us': float(np.percentile(v, 99)),
+               'max_us': float(v.max())} for k, v in res.items()}
+    for points in (50, 1000):
+        for kind, rule in (('quintic', 'linear'), ('positions', 'linear'),
+                           ('positions', 'spline')):
+            g = goal(kind, points, seconds)
+            ms = []
+            for _ in range(5):
+                t0 = time.perf_counter_ns()
+                ActiveTrajectory.start(g, names, 0.0, state, positions_only=rule)
+                ms.append((time.perf_counter_ns() - t0) * 1e-6)
+            out[f'start(): {points} points, {kind}, {rule}'] = {'median_ms': float(np.median(ms))}
+    return out
 
 
 def main(argv=None) -> int:
@@ -81,7 +94,10 @@ def main(argv=None) -> int:
           f'{" ".join(f"{x:.2f}" for x in os.getloadavg())}')
     print(f'{"":40s} {"p50 us":>8s} {"p99 us":>8s} {"max us":>8s}')
     for k, v in res.items():
-        print(f'{k:40s} {v["p50_us"]:8.2f} {v["p99_us"]:8.2f} {v["max_us"]:8.1f}')
+        if 'median_ms' in v:
+            print(f'{k:40s} {v["median_ms"]:8.2f} ms (median of 5)')
+        else:
+            print(f'{k:40s} {v["p50_us"]:8.2f} {v["p99_us"]:8.2f} {v["max_us"]:8.1f}')
     return 0
 
 
