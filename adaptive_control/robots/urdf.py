@@ -101,7 +101,8 @@ bounds_floor)`` (``bounds_scale >= 1``, ``bounds_floor > 0`` in the parameter's 
 Per-call cost: ``Y_a`` 3 Pinocchio calls, ``Y_1`` 1, ``Y_2`` 3 (``split_gravity``: 4, 1, 4);
 Python overhead is kept low with index arrays fixed at construction (one ``take`` builds the
 base regressor). On a 7-joint arm (a Pinocchio call about 4.5 us) the three together take
-about 65 us.
+about 65 us. The option ``regressors`` replaces these three by C code generated from the same
+model (:mod:`.compiled`: the same matrices, ``Y_2`` exactly as ``y2='exact'``), a few us each.
 """
 from __future__ import annotations
 
@@ -133,6 +134,10 @@ _ZERO1 = np.zeros(1)
 Y2_ALIGN_TOL = 1e-7
 #: |nominal value| a parameter of ``zero_params`` may have (rounding of Pinocchio's ``m c``)
 ZERO_PARAM_TOL = 1e-12
+#: who evaluates the regressors (option ``regressors``; :mod:`.compiled`)
+REGRESSORS = ('auto', 'compiled', 'pinocchio')
+#: environment variable giving the default of the option ``regressors``
+REGRESSORS_ENV = 'ADAPTIVE_CONTROL_REGRESSORS'
 
 
 @dataclass(frozen=True)
@@ -370,6 +375,17 @@ class UrdfModel(RobotModel):
     zero_params : sequence of str
         Standard parameters (``<link>.<param>``, e.g. ``'link1.mx'``) assumed exactly zero and
         left out before the reduction; each must be zero in the URDF. Default none.
+    regressors : {'auto', 'compiled', 'pinocchio'} or None
+        Who evaluates :meth:`Y_a`, :meth:`Y_1`, :meth:`Y_2` (:mod:`.compiled`). ``'compiled'``:
+        C code generated for this model, loaded from the disk cache or built now (10-20 s for
+        7 joints, never later on first use); ``'pinocchio'``: the Pinocchio calls of the module
+        docstring; ``'auto'``: compiled when this model's library is already cached, or when
+        the URDF text is a shipped arm's (``robots/data/*.urdf``, built now if not cached;
+        ``run.sh`` builds them at set-up), else Pinocchio, so that a new URDF never waits for
+        a compiler unless asked. With compiled regressors, ``Y_2`` is exact whatever ``y2``
+        says. Where compiling is impossible (no CasADi, no C compiler, a failed build) the
+        model warns once and keeps Pinocchio. None (default): ``$ADAPTIVE_CONTROL_REGRESSORS``
+        or ``'auto'``. :attr:`regressors` tells which one runs.
 
     Attributes
     ----------
@@ -395,6 +411,8 @@ class UrdfModel(RobotModel):
         independent column in step 4), ``verify_error`` (step 6).
     T : array or None
         For an aligned model (:meth:`aligned_to`): ``theta = T theta_b``; else None.
+    regressors : str
+        ``'compiled'`` or ``'pinocchio'``: who evaluates the regressors.
 
     Notes
     -----
@@ -409,7 +427,7 @@ class UrdfModel(RobotModel):
                  friction: bool = True, gravity=DEFAULT_GRAVITY, base_tol: float = 1e-8,
                  n_samples: int | None = None, seed: int | None = 0,
                  bounds_scale: float = 1.0, bounds_floor: float = 0.1, y2: str = 'fd',
-                 split_gravity: bool = False, zero_params=()):
+                 split_gravity: bool = False, zero_params=(), regressors: str | None = None):
         self.source = str(source)
         src = self.source
         self.v_c = _option_float(src, 'v_c', v_c, lo=0.0)
@@ -418,6 +436,11 @@ class UrdfModel(RobotModel):
         bounds_floor = _option_float(src, 'bounds_floor', bounds_floor, lo=0.0, open_lo=True)
         if y2 not in ('fd', 'exact'):
             raise ValueError(f"{src}: option y2 must be 'fd' or 'exact', got {y2!r}")
+        if regressors is None:
+            regressors = os.environ.get(REGRESSORS_ENV, '').strip() or 'auto'
+        if regressors not in REGRESSORS:
+            raise ValueError(f'{src}: option regressors must be one of {", ".join(REGRESSORS)}'
+                             f' (or ${REGRESSORS_ENV}), got {regressors!r}')
         self.y2 = y2
         grav = np.asarray(gravity, dtype=float)
         if grav.shape != (3,) or not np.all(np.isfinite(grav)):
@@ -559,6 +582,18 @@ class UrdfModel(RobotModel):
         self.M = self.theta + w
         self.T = None
         self._T_inv = None
+        self._compiled = None
+        self.regressors = 'pinocchio'
+        if regressors != 'pinocchio':
+            from .compiled import choose
+            self._compiled = choose(self, regressors)
+            if self._compiled is not None:
+                self.regressors = 'compiled'
+
+    @property
+    def compiled(self):
+        """The :class:`~.compiled.CompiledRegressors` in use, or None (Pinocchio)."""
+        return self._compiled
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
@@ -589,6 +624,8 @@ class UrdfModel(RobotModel):
         self._data0 = self._model0.createData()
         self._data_fd = self.pin_model.createData()
         self._zero = np.zeros(self.pin_model.nv)
+        if getattr(self, '_compiled', None) is not None:
+            self._compiled = self._compiled.clone()
 
     def __copy__(self):
         new = object.__new__(type(self))
@@ -822,17 +859,29 @@ class UrdfModel(RobotModel):
 
         ``Y_a theta = H q_r_ddot + C(q, q_dot) q_r_dot + g + D q_r_dot + f_c(q_dot)``.
         """
+        c = self._compiled
+        if c is not None:
+            y = c.Y_a(q, q_dot, q_r_dot, q_r_ddot)
+            return y if self._T_inv is None else y @ self._T_inv
         q, v, w, a = (np.asarray(x, dtype=float) for x in (q, q_dot, q_r_dot, q_r_ddot))
         rb = self._rb_a(self.pin_configuration(q), v, w, a)
         return self._base(rb, w, sgn_c(v, self.v_c) if self.friction else None)
 
     def Y_1(self, q, q_dot) -> np.ndarray:
         """Momentum regressor, ``Y_1 theta = H(q) q_dot`` (friction columns 0)."""
+        c = self._compiled
+        if c is not None:
+            y = c.Y_1(q, q_dot)
+            return y if self._T_inv is None else y @ self._T_inv
         q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
         return self._base(self._rb_1(self.pin_configuration(q), v), self._zero, self._zero)
 
     def Y_2(self, q, q_dot) -> np.ndarray:
         """``Y_2 theta = -C(q, q_dot)^T q_dot + g + D q_dot + f_c(q_dot)`` (``y2`` method)."""
+        c = self._compiled
+        if c is not None:
+            y = c.Y_2(q, q_dot)
+            return y if self._T_inv is None else y @ self._T_inv
         q, v = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
         rb = self._rb_2(q, self.pin_configuration(q), v)
         return self._base(rb, v, sgn_c(v, self.v_c) if self.friction else None)
