@@ -48,6 +48,9 @@ fi
 # Compile the numba kernels into their on-disk cache now (a few seconds after each install),
 # so that no node process compiles while a test or the demo waits for it.
 "$venv/bin/python" -c 'import adaptive_control.warmup as w; w.warm_up()'
+# Build the shipped arms' compiled regressors (C from CasADi) into their on-disk cache: only
+# when the cache has none (10-20 s for the 7-joint arm); without a C compiler, one warning.
+"$venv/bin/python" -c 'import adaptive_control.robots.compiled as c; c.build_shipped()'
 flock -u 9
 
 # ROS environment of a sourced install, for this venv.

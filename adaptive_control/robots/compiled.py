@@ -329,7 +329,8 @@ def _functions(model):
     outs = {'Y_a': (base(y_a, w, sgn), [q, v, w, a]),
             'Y_1': (base(y_1, z, z), [q, v]),
             'Y_2': (base(y_2, v, sgn), [q, v])}
-    return {nm: ca.Function(f'ac_cg_{nm}', args, [out]) for nm, (out, args) in outs.items()}
+    return {nm: ca.Function(f'ac_cg_{nm}', args, [ca.cse(out)])
+            for nm, (out, args) in outs.items()}
 
 
 def generate_c(model) -> str:
@@ -363,6 +364,21 @@ def generate_c(model) -> str:
                  f'  double w[{max(f.sz_w(), 1)}];',
                  f'  ac_cg_{nm}(arg, res, iw, w, 0);',
                  '}']
+    # one-pointer forms for Python (ctypes costs ~0.15 us per argument): buffer
+    # [q | q_dot | q_r_dot | q_r_ddot | Y_a | Y_1 | Y_2]
+    n, p = model.n, len(model.ind)
+    offsets = {'Y_a': 4 * n, 'Y_1': 4 * n + n * p, 'Y_2': 4 * n + 2 * n * p}
+    for nm, args in params.items():
+        ptrs = ', '.join(f'buf + {k * n}' for k in range(len(args)))
+        wrap.append(f'void ac_{nm}_buf(double *buf) {{ ac_{nm}({ptrs}, buf + {offsets[nm]}); }}')
+    # for benchmarks: the C cost alone (reps calls of regressor `which` = 0, 1, 2)
+    wrap += ['void ac_repeat(int which, long reps, double *buf) {',
+             '  for (long r = 0; r < reps; ++r) {',
+             '    if (which == 0) ac_Y_a_buf(buf);',
+             '    else if (which == 1) ac_Y_1_buf(buf);',
+             '    else ac_Y_2_buf(buf);',
+             '  }',
+             '}']
     wrap.append(f'int ac_shape(int i) {{ return i == 0 ? {model.n} : {len(model.ind)}; }}')
     return text + '\n'.join(wrap) + '\n'
 
@@ -403,6 +419,10 @@ def _load(root: Path, key: str, n: int, p: int):
         shape.restype, shape.argtypes = ctypes.c_int, [ctypes.c_int]
         if (shape(0), shape(1)) != (n, p):
             return None
+        for nm in NAMES:                      # every entry point (AttributeError if absent)
+            getattr(lib, f'ac_{nm}')
+            getattr(lib, f'ac_{nm}_buf')
+        lib.ac_repeat
     except (OSError, AttributeError):
         return None
     return lib
@@ -410,7 +430,7 @@ def _load(root: Path, key: str, n: int, p: int):
 
 def estimated_build_seconds(n: int) -> float:
     """A rough build time (generation and compilation at :data:`OPT_FLAGS`) of ``n`` joints."""
-    return 1.0 + 0.12 * n * n
+    return 2.0 + 0.2 * n * n
 
 
 def _say(message: str):
@@ -487,14 +507,15 @@ class CompiledRegressors:
         self.addresses = {nm: ctypes.cast(getattr(lib, f'ac_{nm}'), ctypes.c_void_p).value
                           for nm in NAMES}
         self.ctypes_functions = {nm: proto[nm](self.addresses[nm]) for nm in NAMES}
-        self._fa, self._f1, self._f2 = (self.ctypes_functions[nm] for nm in NAMES)
-        self._x = np.zeros((4, n))
-        self._out = np.zeros((3, n, p))
-        px = self._x.ctypes.data
-        po = self._out.ctypes.data
-        step = 8 * n
-        self._px = tuple(px + k * step for k in range(4))
-        self._po = tuple(po + k * 8 * n * p for k in range(3))
+        one = ctypes.CFUNCTYPE(None, ctypes.c_void_p)
+        self._fa, self._f1, self._f2 = (
+            one(ctypes.cast(getattr(lib, f'ac_{nm}_buf'), ctypes.c_void_p).value) for nm in NAMES)
+        # [q | q_dot | q_r_dot | q_r_ddot | Y_a | Y_1 | Y_2], the layout of ac_*_buf
+        self._buf = np.zeros(4 * n + 3 * n * p)
+        self._ptr = self._buf.ctypes.data
+        self._q, self._v, self._w, self._a = (self._buf[k * n:(k + 1) * n] for k in range(4))
+        self._ya, self._y1, self._y2 = (
+            self._buf[4 * n + k * n * p:4 * n + (k + 1) * n * p].reshape(n, p) for k in range(3))
 
     def __reduce__(self):
         # pickle / deepcopy: the library is found again by its key (and loaded if need be)
@@ -504,32 +525,44 @@ class CompiledRegressors:
         """Return the same functions with buffers of their own."""
         return CompiledRegressors(self._lib, self.key, self.path, self.n, self.p, self.build)
 
+    def c_seconds(self, name: str, reps: int = 20, batches: int = 500) -> float:
+        """Median seconds per call of regressor ``name`` in C alone (for benchmarks).
+
+        ``batches`` loops in C of ``reps`` calls each; the median batch (short batches, so
+        that a loaded machine's preemption hits few of them).
+        """
+        fn = self._lib.ac_repeat
+        fn.restype, fn.argtypes = None, [ctypes.c_int, ctypes.c_long, ctypes.c_void_p]
+        which, ptr, clock = NAMES.index(name), self._ptr, time.perf_counter_ns
+        times = []
+        for _ in range(batches):
+            t0 = clock()
+            fn(which, reps, ptr)
+            times.append(clock() - t0)
+        return float(np.median(times)) * 1e-9 / reps
+
     def Y_a(self, q, q_dot, q_r_dot, q_r_ddot) -> np.ndarray:  # noqa: N802 (the paper's Y_a)
         """``Y_a`` (27): ``H q_r_ddot + C(q, q_dot) q_r_dot + g + D q_r_dot + f_c``."""
-        x = self._x
-        x[0] = q
-        x[1] = q_dot
-        x[2] = q_r_dot
-        x[3] = q_r_ddot
-        px = self._px
-        self._fa(px[0], px[1], px[2], px[3], self._po[0])
-        return self._out[0].copy()
+        self._q[:] = q
+        self._v[:] = q_dot
+        self._w[:] = q_r_dot
+        self._a[:] = q_r_ddot
+        self._fa(self._ptr)
+        return self._ya.copy()
 
     def Y_1(self, q, q_dot) -> np.ndarray:  # noqa: N802 (the paper's Y_1)
         """``Y_1 theta = H(q) q_dot``."""
-        x = self._x
-        x[0] = q
-        x[1] = q_dot
-        self._f1(self._px[0], self._px[1], self._po[1])
-        return self._out[1].copy()
+        self._q[:] = q
+        self._v[:] = q_dot
+        self._f1(self._ptr)
+        return self._y1.copy()
 
     def Y_2(self, q, q_dot) -> np.ndarray:  # noqa: N802 (the paper's Y_2)
         """``Y_2 theta = -C(q, q_dot)^T q_dot + g + D q_dot + f_c``, exact."""
-        x = self._x
-        x[0] = q
-        x[1] = q_dot
-        self._f2(self._px[0], self._px[1], self._po[2])
-        return self._out[2].copy()
+        self._q[:] = q
+        self._v[:] = q_dot
+        self._f2(self._ptr)
+        return self._y2.copy()
 
 
 def _reload(key: str, path: str, n: int, p: int) -> CompiledRegressors:
@@ -624,27 +657,38 @@ def _fallback(model, why: str):
                   'Pinocchio path', RuntimeWarning, stacklevel=4)
 
 
-def is_shipped(urdf: str) -> bool:
-    """Return True if ``urdf`` is the text of a shipped arm (``robots/data/*.urdf``)."""
-    from . import SHIPPED_URDFS, shipped_urdf
+def is_shipped(model) -> bool:
+    """Return True if ``model`` is a shipped arm as shipped.
 
-    text = str(urdf).strip()
-    return any(text == shipped_urdf(name).read_text().strip() for name in SHIPPED_URDFS)
+    Its URDF text is one of ``robots/data/*.urdf`` and its options are those
+    :func:`build_shipped` builds with (the defaults of :class:`~.urdf.UrdfModel`: friction,
+    default gravity and ``v_c``, no ``split_gravity``, no ``zero_params``).
+    """
+    from . import SHIPPED_URDFS, shipped_urdf
+    from .urdf import DEFAULT_GRAVITY
+
+    defaults = (model.friction and not model.split_gravity and not model.zero_params
+                and model.v_c == 1e-3 and tuple(model.gravity) == DEFAULT_GRAVITY)
+    text = str(model.urdf).strip()
+    return defaults and any(text == shipped_urdf(name).read_text().strip()
+                            for name in SHIPPED_URDFS)
 
 
 def choose(model, option: str) -> CompiledRegressors | None:
     """Return the compiled regressors ``model``'s option ``regressors`` asks for, or None.
 
     ``'compiled'``: :func:`compile_for` (build if needed); ``'auto'``: the cached library if
-    there is one, else a build only when the URDF is a shipped arm's (:func:`is_shipped`),
-    else None (Pinocchio, silently).
+    there is one; else a build only for a shipped arm as shipped (:func:`is_shipped`, what
+    ``run.sh`` builds at set-up); else None (Pinocchio, silently). So a test or a tool that
+    makes many models of new URDFs (or of a shipped one with other options) never waits for
+    a compiler unless it asks.
     """
     if option == 'compiled':
         return compile_for(model, build=True)
     if option == 'auto':
         if available() is not None:
             return None
-        return compile_for(model, build=is_shipped(model.urdf))
+        return compile_for(model, build=is_shipped(model))
     return None
 
 

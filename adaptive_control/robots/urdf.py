@@ -380,12 +380,13 @@ class UrdfModel(RobotModel):
         C code generated for this model, loaded from the disk cache or built now (10-20 s for
         7 joints, never later on first use); ``'pinocchio'``: the Pinocchio calls of the module
         docstring; ``'auto'``: compiled when this model's library is already cached, or when
-        the URDF text is a shipped arm's (``robots/data/*.urdf``, built now if not cached;
-        ``run.sh`` builds them at set-up), else Pinocchio, so that a new URDF never waits for
-        a compiler unless asked. With compiled regressors, ``Y_2`` is exact whatever ``y2``
+        the model is a shipped arm (``robots/data/*.urdf``) with the default options (built
+        now if not cached; ``run.sh`` builds them at set-up), else Pinocchio, so that a new
+        URDF (or other options) never waits for a compiler unless asked. With compiled regressors, ``Y_2`` is exact whatever ``y2``
         says. Where compiling is impossible (no CasADi, no C compiler, a failed build) the
         model warns once and keeps Pinocchio. None (default): ``$ADAPTIVE_CONTROL_REGRESSORS``
-        or ``'auto'``. :attr:`regressors` tells which one runs.
+        or ``'auto'``. :attr:`regressors` tells which one runs; :meth:`compile_regressors`
+        switches later.
 
     Attributes
     ----------
@@ -589,6 +590,18 @@ class UrdfModel(RobotModel):
             self._compiled = choose(self, regressors)
             if self._compiled is not None:
                 self.regressors = 'compiled'
+
+    def compile_regressors(self) -> bool:
+        """Use the compiled regressors from now on (built now if not cached).
+
+        Returns True if they run, False if this machine cannot compile them (one warning;
+        the Pinocchio path stays).
+        """
+        if self._compiled is None:
+            from .compiled import compile_for
+            self._compiled = compile_for(self, build=True)
+        self.regressors = 'pinocchio' if self._compiled is None else 'compiled'
+        return self._compiled is not None
 
     @property
     def compiled(self):
