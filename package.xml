@@ -38,6 +38,9 @@
        and MuJoCo (the key installs the pip package mujoco). -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
+  <!-- optional: the compiled regressors of a URDF arm (CasADi generates C; the key installs
+       the pip package casadi; without it, or without a C compiler, Pinocchio runs them) -->
+  <exec_depend>casadi-pip</exec_depend>
   <!-- optional: compiles the 1 kHz kernels (same results without it, slower) -->
   <exec_depend>python3-numba</exec_depend>
   <!-- the studies on a dask.distributed cluster (adaptive-control study, option dask) -->

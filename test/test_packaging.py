@@ -160,14 +160,15 @@ PROVIDERS = {
     'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
     'llvmlite': 'python3-numba',        # comes with numba
     'mcap': 'pip:mcap', 'mcap_ros2': 'mcap-ros2-support',
-    'pinocchio': 'pinocchio', 'mujoco': 'python3-mujoco-pip',
+    'pinocchio': 'pinocchio', 'mujoco': 'python3-mujoco-pip', 'casadi': 'casadi-pip',
     'psutil': 'python3-psutil', 'pytest': 'python3-pytest',
     'flake8': 'python3-flake8', 'pydocstyle': 'pydocstyle',
     'foxglove': 'pip:foxglove-sdk', 'websockets': 'python3-websockets',
     'dask': 'python3-dask', 'distributed': 'python3-distributed',
 }
 #: rosdep keys that rosdep installs with pip (rosdistro's rosdep/python.yaml) -> pip name
-PIP_KEYS = {'mcap-ros2-support': 'mcap-ros2-support', 'python3-mujoco-pip': 'mujoco'}
+PIP_KEYS = {'mcap-ros2-support': 'mcap-ros2-support', 'python3-mujoco-pip': 'mujoco',
+            'casadi-pip': 'casadi'}
 OWN = {'adaptive_control', 'sim_plant'}
 #: pip-only names that only the tests need (not for the README's run-time list)
 TEST_PIP = {'pep8-naming'}
@@ -241,7 +242,7 @@ def test_readme_lists_the_pip_installs_of_a_ros_user():
     section = section[:section.index('\n## ', 1)]
     named = {w for line in re.findall(r'pip install ([^`\n]+)', section) for w in line.split()}
     needed = (pip - TEST_PIP) | {PIP_KEYS[k] for k in run if k in PIP_KEYS}
-    assert needed == {'mcap', 'mcap-ros2-support', 'mujoco', 'foxglove-sdk'}
+    assert needed == {'mcap', 'mcap-ros2-support', 'mujoco', 'foxglove-sdk', 'casadi'}
     assert needed <= named, needed - named
     assert 'colcon-common-extensions' in section and 'source install/setup.bash' in section
     assert 'mode:=realtime duration:=0' in section and 'composed:=true' in section

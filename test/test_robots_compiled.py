@@ -56,7 +56,7 @@ def build_lines(caplog):
 
 @pytest.fixture(scope='module')
 def small_cache(tmp_path_factory):
-    """A cache directory holding the small arm's library (built once for this module)."""
+    """Return a cache directory holding the small arm's library (built once per module)."""
     root = tmp_path_factory.mktemp('numba_cache')
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv('NUMBA_CACHE_DIR', str(root))
@@ -68,7 +68,7 @@ def small_cache(tmp_path_factory):
 
 @pytest.fixture
 def cache(small_cache, tmp_path, monkeypatch):
-    """A fresh cache directory of this test with a copy of the small arm's library."""
+    """Return a fresh cache directory of this test with a copy of the small arm's library."""
     src, key = small_cache
     dst = tmp_path / 'numba_cache'
     shutil.copytree(src, dst)

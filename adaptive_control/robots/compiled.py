@@ -276,7 +276,7 @@ def _rnea_regressor(ca, pin_model, axes, q, v, a, gravity):
 
 
 def _functions(model):
-    """The three CasADi functions of ``model``'s base regressors (outputs ``Y^T``, dense)."""
+    """Return the three CasADi functions of ``model``'s base regressors (outputs ``Y^T``)."""
     import casadi as ca
 
     pm = model.pin_model
@@ -408,7 +408,7 @@ def _paths(root: Path, key: str):
 
 
 def _load(root: Path, key: str, n: int, p: int):
-    """The library of ``key`` if it is on disk, intact (checksum) and of shape ``n x p``."""
+    """Return the library of ``key`` if on disk, intact (checksum) and ``n x p``, else None."""
     so, digest, _ = _paths(root, key)
     try:
         expected = digest.read_text().strip()
@@ -429,7 +429,7 @@ def _load(root: Path, key: str, n: int, p: int):
 
 
 def estimated_build_seconds(n: int) -> float:
-    """A rough build time (generation and compilation at :data:`OPT_FLAGS`) of ``n`` joints."""
+    """Return a rough build time (s) of an arm of ``n`` joints (generate, compile)."""
     return 2.0 + 0.2 * n * n
 
 

@@ -382,11 +382,11 @@ class UrdfModel(RobotModel):
         docstring; ``'auto'``: compiled when this model's library is already cached, or when
         the model is a shipped arm (``robots/data/*.urdf``) with the default options (built
         now if not cached; ``run.sh`` builds them at set-up), else Pinocchio, so that a new
-        URDF (or other options) never waits for a compiler unless asked. With compiled regressors, ``Y_2`` is exact whatever ``y2``
-        says. Where compiling is impossible (no CasADi, no C compiler, a failed build) the
-        model warns once and keeps Pinocchio. None (default): ``$ADAPTIVE_CONTROL_REGRESSORS``
-        or ``'auto'``. :attr:`regressors` tells which one runs; :meth:`compile_regressors`
-        switches later.
+        URDF (or other options) never waits for a compiler unless asked. With compiled
+        regressors, ``Y_2`` is exact whatever ``y2`` says. Where compiling is impossible (no
+        CasADi, no C compiler, a failed build) the model warns once and keeps Pinocchio. None
+        (default): ``$ADAPTIVE_CONTROL_REGRESSORS`` or ``'auto'``. :attr:`regressors` tells
+        which one runs; :meth:`compile_regressors` switches later.
 
     Attributes
     ----------
