@@ -507,7 +507,10 @@ class CompiledRegressors:
         self.addresses = {nm: ctypes.cast(getattr(lib, f'ac_{nm}'), ctypes.c_void_p).value
                           for nm in NAMES}
         self.ctypes_functions = {nm: proto[nm](self.addresses[nm]) for nm in NAMES}
-        one = ctypes.CFUNCTYPE(None, ctypes.c_void_p)
+        # PYFUNCTYPE: the call keeps the GIL, as Pinocchio's bindings do; a CFUNCTYPE call
+        # would release it for ~2 us and then wait for it behind any other Python thread (up
+        # to the 5 ms switch interval: a latency spike in a node's 1 kHz loop)
+        one = ctypes.PYFUNCTYPE(None, ctypes.c_void_p)
         self._fa, self._f1, self._f2 = (
             one(ctypes.cast(getattr(lib, f'ac_{nm}_buf'), ctypes.c_void_p).value) for nm in NAMES)
         # [q | q_dot | q_r_dot | q_r_ddot | Y_a | Y_1 | Y_2], the layout of ac_*_buf
