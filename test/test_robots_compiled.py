@@ -11,6 +11,8 @@ import ctypes
 import logging
 import pickle
 import shutil
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -226,3 +228,24 @@ def test_a_bad_regressors_option_is_refused(monkeypatch):
     monkeypatch.setenv('ADAPTIVE_CONTROL_REGRESSORS', 'quick')
     with pytest.raises(ValueError, match=r"ADAPTIVE_CONTROL_REGRESSORS.*got 'quick'"):
         UrdfModel.from_string(SMALL)
+
+
+@pytest.mark.slow
+def test_two_processes_building_at_once_build_once(tmp_path):
+    urdf = tmp_path / 'arm.urdf'
+    urdf.write_text(arm_urdf(types=('revolute', 'revolute'), axes=('0 0 1', '0 1 0'), seed=4,
+                             name='twice'))
+    env = {**__import__('os').environ, 'NUMBA_CACHE_DIR': str(tmp_path / 'cache')}
+    code = ('import sys; from adaptive_control.robots.urdf import UrdfModel; '
+            'm = UrdfModel.from_file(sys.argv[1], regressors="compiled"); print(m.regressors)')
+    procs = [subprocess.Popen([sys.executable, '-c', code, str(urdf)], env=env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for _ in range(2)]
+    outs = [p.communicate(timeout=240) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert [out.strip() for out, _ in outs] == ['compiled', 'compiled'], outs
+    lines = [line for _, err in outs for line in err.splitlines()
+             if 'compiling regressors for twice' in line]
+    assert len(lines) == 1, outs
+    left = sorted(p.name for p in (tmp_path / 'cache').rglob('*') if p.is_file())
+    assert len(left) == 3 and [n.rsplit('.', 1)[1] for n in left] == ['lock', 'sha256', 'so']
