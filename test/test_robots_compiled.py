@@ -249,3 +249,13 @@ def test_two_processes_building_at_once_build_once(tmp_path):
     assert len(lines) == 1, outs
     left = sorted(p.name for p in (tmp_path / 'cache').rglob('*') if p.is_file())
     assert len(left) == 3 and [n.rsplit('.', 1)[1] for n in left] == ['lock', 'sha256', 'so']
+
+
+def test_the_command_builds_or_finds_a_urdf_and_refuses_a_missing_one(cache, tmp_path, capsys):
+    root, key = cache
+    path = tmp_path / 'small.urdf'
+    path.write_text(SMALL)
+    assert compiled.main([str(path)]) == 0
+    assert capsys.readouterr().out == f'{path}: compiled ({root / key}.so)\n'
+    assert compiled.main([str(tmp_path / 'missing.urdf')]) == 2
+    assert 'no such URDF file' in capsys.readouterr().err
