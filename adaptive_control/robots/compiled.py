@@ -167,8 +167,7 @@ def _spec(model) -> dict:
 
 def cache_key(model) -> str:
     """Return the sha256 (hex) naming ``model``'s compiled regressors in :func:`cache_dir`."""
-    import casadi
-    doc = dict(_spec(model), casadi=casadi.__version__, generator=GENERATOR_VERSION,
+    doc = dict(_spec(model), casadi=_casadi_version(), generator=GENERATOR_VERSION,
                cc=compiler(), flags=list(OPT_FLAGS))
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
@@ -581,11 +580,22 @@ def _reload(key: str, path: str, n: int, p: int) -> CompiledRegressors:
     return CompiledRegressors(lib, key, so, n, p)
 
 
+def _casadi_version() -> str | None:
+    """Return the installed version of CasADi, or None when it is not installed.
+
+    Read from the package's metadata: loading a cached library never imports CasADi.
+    """
+    from importlib import metadata
+
+    try:
+        return metadata.version('casadi')
+    except metadata.PackageNotFoundError:
+        return None
+
+
 def available() -> str | None:
     """Return None if regressors can be compiled here, else why not (one phrase)."""
-    try:
-        import casadi  # noqa: F401
-    except ImportError:
+    if _casadi_version() is None:
         return 'casadi is not installed'
     return None
 
@@ -647,7 +657,7 @@ def compile_for(model, build: bool = True) -> CompiledRegressors | None:
         err = _self_check(model, compiled)
         if not err <= SELF_CHECK_TOL:
             raise RuntimeError(f'{so} disagrees with the Pinocchio path (relative {err:.3g})')
-    except (OSError, RuntimeError, ValueError) as exc:
+    except (ImportError, OSError, RuntimeError, ValueError) as exc:
         if build:
             _fallback(model, str(exc))
         return None
