@@ -259,3 +259,13 @@ def test_the_command_builds_or_finds_a_urdf_and_refuses_a_missing_one(cache, tmp
     assert capsys.readouterr().out == f'{path}: compiled ({root / key}.so)\n'
     assert compiled.main([str(tmp_path / 'missing.urdf')]) == 2
     assert 'no such URDF file' in capsys.readouterr().err
+
+
+def test_without_casadi_compiled_warns_once_and_auto_is_silent(cache, monkeypatch):
+    monkeypatch.setattr(compiled, '_casadi_version', lambda: None)
+    with pytest.warns(RuntimeWarning, match=r'casadi is not installed.*Pinocchio path'):
+        model = UrdfModel.from_string(SMALL, regressors='compiled')
+    assert model.regressors == 'pinocchio'
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        assert UrdfModel.from_string(SMALL).regressors == 'pinocchio'
