@@ -139,9 +139,10 @@ def warm_up() -> str:
     not spend seconds compiling.
     """
     if enabled():
-        from .laws import arteaga_tang_two_link
+        from .laws import arteaga_tang_compiled, arteaga_tang_two_link
         from .plant import integrator
 
         integrator()
         arteaga_tang_two_link.compiled_class()
+        arteaga_tang_compiled.compiled_class()
     return backend()

@@ -22,9 +22,10 @@ returned by :func:`adaptive_control.params.merged_params`) for a
 :class:`~adaptive_control.robots.RobotModel`; it raises ``ValueError`` naming the parameter when
 a value is invalid, which is also how the controller node validates parameter changes.
 
-Fast path: for the closed-form two-link arm, ``arteaga_tang`` runs as unrolled scalar code
-(:mod:`.arteaga_tang_two_link`), compiled by numba when available; same law, tested against
-the canonical form.
+Fast paths: for the closed-form two-link arm, ``arteaga_tang`` runs as unrolled scalar code
+(:mod:`.arteaga_tang_two_link`), compiled by numba when available; for every other arm its
+sampled step runs as one numba kernel when numba is available (:mod:`.arteaga_tang_compiled`).
+Same law, tested against the canonical form.
 """
 from __future__ import annotations
 
@@ -56,6 +57,9 @@ def law_class(name: str, model=None) -> type[AdaptiveLaw]:
     if name == 'arteaga_tang' and _is_two_link(model):
         from . import arteaga_tang_two_link as fast
         return fast.compiled_class() or fast.ArteagaTangTwoLink
+    if name == 'arteaga_tang':
+        from .arteaga_tang_compiled import compiled_class
+        return compiled_class() or module.ArteagaTang
     return getattr(module, _CLASSES[name])
 
 

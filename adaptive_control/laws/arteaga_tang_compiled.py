@@ -1,0 +1,334 @@
+"""The Arteaga-Tang law for any arm with its sampled step compiled by numba.
+
+:class:`ArteagaTangCompiledStep` is :class:`~adaptive_control.laws.arteaga_tang.ArteagaTang`
+(same law, discretisation, parameters, signals and continuous-time form) whose sampled step
+(``dt > 0``) runs as one compiled function,
+:func:`adaptive_control.laws.arteaga_tang_compiled_kernel.step`: the filters, ``Z`` and ``r``,
+``lambda_min(P)`` (``dsyevr``, or the tracker of
+:class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` for more than
+:data:`~adaptive_control.laws.arteaga_tang.TRACK_MIN_P` parameters), ``rho`` (9), ``Gamma(t)``
+(10), the implicit Cholesky step, the bounded step with ``f_b`` (11)-(12), the torque (3) and
+the signals. The model computes the sliding variable and the regressors ``Y_a``, ``Y_1``,
+``Y_2`` (its own code, as in the canonical form); the kernel takes them as arrays.
+
+The canonical form is the reference: the two agree to round-off at every sample (the kernel's
+sums replace BLAS products; ``test/test_laws_compiled.py`` checks 1e-9 on the Panda and on the
+paper's arm). The states live in arrays that the kernel updates in place; the attributes the
+canonical form uses (``Z``, ``r``, ``filt.w_1``, the tracker's ``v``, ...) read and write the
+same arrays, so the canonical code runs unchanged on the first sample (``dt = 0``) and every
+inspection (``law.Z``, ``law.h``, ``law._lambda_min.fallbacks``) sees the compiled states.
+
+Built by :func:`~adaptive_control.laws.make_law` for every arm except the closed-form two-link
+arm (which has its own unrolled kernel, :mod:`~adaptive_control.laws.arteaga_tang_two_link`)
+when :func:`adaptive_control.jit.enabled`; :func:`compiled_class` returns ``None`` otherwise
+and the canonical form runs.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.linalg import LinAlgError
+
+from ..filters import FilteredRegressor
+from ..model import hold_weights
+from ..trajectory import Reference
+from .arteaga_tang import TRACK_MIN_P, ArteagaTang, ArteagaTangGains, LambdaMinTracker, _evr_work
+from .base import CommonGains, sliding_variable
+
+
+def _view_property(array: str, index, kind=None):
+    """An attribute that is ``self.<array>[index]``.
+
+    Reading gives the stored view (``kind`` None) or ``kind(value)``; writing copies the value
+    into the array, so the array the kernel works on stays the same object.
+    """
+    if index is Ellipsis:
+        def get(self):
+            return getattr(self, array)
+
+        def put(self, value):
+            getattr(self, array)[...] = value
+    elif kind is None:
+        def get(self):
+            return getattr(self, array)[index]
+
+        def put(self, value):
+            getattr(self, array)[index] = value
+    else:
+        def get(self):
+            return kind(getattr(self, array)[index])
+
+        def put(self, value):
+            getattr(self, array)[index] = float(value)
+    return property(get, put)
+
+
+class _ArrayFilteredRegressor(FilteredRegressor):
+    """:class:`~adaptive_control.filters.FilteredRegressor` with its states in one array.
+
+    ``fil`` (5 x n x p): ``w_1``, ``w_2``, ``Y_1`` and ``Y_2`` of the last sample, ``Y_f``;
+    ``tau_f`` in its own array. The attributes read and write those arrays.
+    """
+
+    def __init__(self, model, lambda_f: float):
+        self.fil = np.zeros((5, model.n, model.p))
+        self.tf = np.zeros(model.n)
+        super().__init__(model, lambda_f)
+
+    w_1 = _view_property('fil', 0)
+    w_2 = _view_property('fil', 1)
+    _Y_1 = _view_property('fil', 2)
+    _Y_2 = _view_property('fil', 3)
+    Y_f = _view_property('fil', 4)
+    tau_f = _view_property('tf', Ellipsis)
+
+
+class _ArrayTracker(LambdaMinTracker):
+    """:class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` with its state in arrays.
+
+    ``xs`` (the law's scalar array): "has an eigenvector", value, calls, fallbacks; ``vec``:
+    the eigenvector. The compiled step runs the same algorithm on the same arrays.
+    """
+
+    def __init__(self, xs: np.ndarray, p: int, **options):
+        from .arteaga_tang_compiled_kernel import (XS_CALLS, XS_FALLBACKS, XS_HAS_V,
+                                                   XS_VALUE)
+        self.xs, self.vec = xs, np.zeros(p)
+        self._slots = (XS_HAS_V, XS_VALUE, XS_CALLS, XS_FALLBACKS)
+        super().__init__(**options)
+
+    @property
+    def v(self):
+        return self.vec.copy() if self.xs[self._slots[0]] != 0.0 else None
+
+    @v.setter
+    def v(self, value):
+        if value is None:
+            self.xs[self._slots[0]] = 0.0
+        else:
+            self.vec[...] = value
+            self.xs[self._slots[0]] = 1.0
+
+    value = property(lambda self: float(self.xs[self._slots[1]]),
+                     lambda self, x: self.xs.__setitem__(self._slots[1], float(x)))
+    calls = property(lambda self: int(self.xs[self._slots[2]]),
+                     lambda self, x: self.xs.__setitem__(self._slots[2], float(x)))
+    fallbacks = property(lambda self: int(self.xs[self._slots[3]]),
+                         lambda self, x: self.xs.__setitem__(self._slots[3], float(x)))
+
+
+class ArteagaTangCompiledStep(ArteagaTang):
+    """:class:`~adaptive_control.laws.arteaga_tang.ArteagaTang` with a compiled sampled step.
+
+    Same constructor, parameters and signals; see the module docstring.
+    """
+
+    def __init__(self, common: CommonGains, gains: ArteagaTangGains, model):
+        from . import arteaga_tang_compiled_kernel as kernel
+
+        n, p = model.n, model.p
+        self._kernel = kernel
+        self._xs = np.zeros(kernel.N_XS)
+        self._xs[kernel.XS_SLOT] = 1.0
+        self._S = np.zeros((3, p, p))          # Z | Y_f^T Y_f slot 1 | slot 2
+        self._R = np.zeros((3, p))             # r | Y_f^T tau_f slot 1 | slot 2
+        self._th = np.zeros(p)
+        self._tau_buf = np.zeros(n)
+        self._scal = np.zeros(kernel.N_SCAL)
+        self._gp = np.zeros((kernel.N_GP, p))
+        self._K_p = np.zeros(n)
+        lwork, liwork = _evr_work(p)
+        self._lay = np.array(kernel.float_layout(p, lwork)[:-1], dtype=np.int64)
+        self._fw = np.zeros(kernel.float_layout(p, lwork)[-1])
+        self._fw[kernel.FW_VU] = 1.0           # dsyevr: vl = 0, vu = 1, abstol = 0
+        self._iw = np.zeros(kernel.int_length(liwork), dtype=np.int32)
+        self._iw[:11] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p)
+        self._chars = np.frombuffer(b'NVILU', dtype=np.uint8).copy()
+        self._cached = (None, None)
+        self._period = None
+        super().__init__(common, gains, model)
+        self.filt = _ArrayFilteredRegressor(model, gains.lambda_f)
+        self._tracker = _ArrayTracker(self._xs, p) if p > TRACK_MIN_P else None
+        if self._tracker is not None:           # the canonical form's choice, on arrays
+            self._lambda_min = self._tracker
+        self._vec = self._tracker.vec if self._tracker is not None else np.zeros(p)
+        self._cache_gains()
+
+    # the canonical form's states, stored in the kernel's arrays
+    Z = _view_property('_S', 0)
+    _r = _view_property('_R', 0)
+    _elapsed = _view_property('_xs', 0, float)
+    _clips = _view_property('_xs', 1, int)
+    _theta_hat = _view_property('_th', Ellipsis)
+    _tau = _view_property('_tau_buf', Ellipsis)
+
+    @property
+    def _YtY(self):  # noqa: N802 (Y_f^T Y_f)
+        return self._S[int(self._xs[2])]
+
+    @_YtY.setter
+    def _YtY(self, value):  # noqa: N802 (Y_f^T Y_f)
+        # the canonical step writes the new Y_f^T Y_f and Y_f^T tau_f together: both go into
+        # the slot after the current one
+        self._S[int(self._xs[2])] = value
+
+    @property
+    def _Ytt(self):  # noqa: N802 (Y_f^T tau_f)
+        return self._R[int(self._xs[2])]
+
+    @_Ytt.setter
+    def _Ytt(self, value):  # noqa: N802 (Y_f^T tau_f)
+        self._R[int(self._xs[2])] = value
+
+    # --- parameters ------------------------------------------------------------------------
+    def configure(self, p: dict) -> None:
+        super().configure(p)
+        self._cache_gains()
+
+    def _cache_gains(self) -> None:
+        """Copy the gains into the kernel's arrays (again after a gain change)."""
+        k, g, c = self._kernel, self.gains, self.common
+        sc = self._scal
+        sc[k.SC_RHO1], sc[k.SC_EPS1], sc[k.SC_EPS2], sc[k.SC_RHO2] = (g.rho1, g.eps1, g.eps2,
+                                                                      g.rho2)
+        tr = self._tracker
+        if tr is not None:
+            sc[k.SC_TRACK] = 1.0
+            sc[k.SC_ATOL], sc[k.SC_RTOL], sc[k.SC_MARGIN] = tr.atol, tr.rtol, tr.margin
+            sc[k.SC_ITER] = tr.iterations
+        else:
+            sc[k.SC_TRACK] = 0.0
+        self._gp[:] = [c.gamma0 - g.gamma_d, g.gamma_d, g.a, g.L, g.l, g.u, g.U, g.kappa,
+                       g.l - g.L, g.U - g.u]
+        self._K_p[:] = c.K_p
+        self._period = None
+        self._cached = (g, c)
+
+    def _set_period(self, dt: float) -> None:
+        """Hold weights of the filters and of ``Z``, ``r`` for period ``dt`` (as the canonical)."""
+        k, sc, g = self._kernel, self._scal, self.gains
+        lf = self.filt.lambda_f
+        e, w0, w1 = hold_weights(lf, dt)
+        sc[k.SC_EF], sc[k.SC_C0F], sc[k.SC_C1F], sc[k.SC_LF] = e, lf * w0, lf * w1, lf
+        e, w0, w1 = hold_weights(g.lam, dt)
+        sc[k.SC_E], sc[k.SC_C0], sc[k.SC_C1] = e, g.lambda2 * w0, g.lambda2 * w1
+        sc[k.SC_L2], sc[k.SC_W0], sc[k.SC_W1] = g.lambda2, w0, w1
+        sc[k.SC_DT] = dt
+        self._period = (dt, lf, g)
+
+    # --- discrete time -------------------------------------------------------------------
+    def reset(self, q, q_dot, theta_hat=None) -> None:
+        if theta_hat is not None:      # refuse a bad estimate before any state changes
+            th = np.asarray(theta_hat, dtype=float)
+            if th.shape != (self.p,) or not np.all(np.isfinite(th)):
+                raise ValueError(f'theta_hat must be {self.p} finite numbers, got {th}')
+        super().reset(q, q_dot, theta_hat)
+
+    def _reset_states(self, q, q_dot) -> None:
+        self._xs[self._kernel.XS_SLOT] = 1.0
+        super()._reset_states(q, q_dot)
+
+    def update(self, t, q, q_dot, ref: Reference, dt, tau_applied=None) -> np.ndarray:
+        if not dt > 0.0:               # the first sample: the canonical code, on the same arrays
+            return super().update(t, q, q_dot, ref, dt, tau_applied)
+        if self._cached[0] is not self.gains or self._cached[1] is not self.common:
+            self._cache_gains()
+        n, p = self.n, self.p
+        q = np.asarray(q, dtype=float)
+        q_dot = np.asarray(q_dot, dtype=float)
+        held = self._tau_buf if tau_applied is None else np.asarray(tau_applied, dtype=float)
+        for name, x in (('q', q), ('q_dot', q_dot), ('tau_applied', held)):
+            if x.shape != (n,):        # before any state changes (the kernel checks nothing)
+                raise ValueError(f'{name}: expected {n} values, got shape {x.shape}')
+        _, _, q_r_dot, q_r_ddot, s = sliding_variable(self.common, q, q_dot, ref)
+        model = self.model
+        Y_a = _contiguous(model.Y_a(q, q_dot, q_r_dot, q_r_ddot))
+        Y_1 = _contiguous(model.Y_1(q, q_dot))
+        Y_2 = _contiguous(model.Y_2(q, q_dot))
+        shape = (n, p)
+        if Y_a.shape != shape or Y_1.shape != shape or Y_2.shape != shape or s.shape != (n,):
+            raise ValueError(f'{model!r}: regressors of shape {Y_a.shape}, {Y_1.shape}, '
+                             f'{Y_2.shape}, expected {shape}')
+        period = self._period
+        if period is None or period[0] != dt or period[1] != self.filt.lambda_f:
+            self._set_period(dt)
+        if held is self._tau_buf:
+            held = held.copy()         # the kernel overwrites tau
+        kernel = self._kernel
+        filt = self.filt
+        code = kernel.step(_contiguous(s), Y_a, Y_1, Y_2, _contiguous(held), self._K_p,
+                           self._scal, self._gp, self._th, self._S, self._R, filt.fil, filt.tf,
+                           self._xs, self._vec, self._tau_buf, self._signals,
+                           self._chars, self._iw, self._fw, self._lay)
+        if code:
+            info = int(self._iw[kernel.IW_INFO])
+            if code == kernel.DSYEVR_FAILED:
+                raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
+            if code == kernel.DPOSV_FAILED:
+                raise LinAlgError(f'{info}-th leading minor of Gamma + T rho P is not '
+                                  'positive definite' if info > 0 else
+                                  f'dposv: illegal argument {-info}')
+            raise RuntimeError(f'Arteaga-Tang kernel: inconsistent state (code {code})')
+        return self._tau_buf.copy()
+
+
+def _contiguous(x: np.ndarray) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array (``x`` itself when it is one)."""
+    if x.__class__ is np.ndarray and x.dtype is _F64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(x, dtype=float)
+
+
+_F64 = np.dtype(np.float64)
+
+
+def compiled_class():
+    """Return :class:`ArteagaTangCompiledStep` if the kernels are compiled, else ``None``.
+
+    Compiled in this process (:func:`adaptive_control.jit.enabled`); a kernel that cannot be
+    built gives a warning and ``None`` (the canonical form is used).
+    """
+    from .. import jit
+
+    if not jit.enabled():
+        return None
+    if 'class' not in _compiled:
+        try:
+            _compile_now()
+            _compiled['class'] = ArteagaTangCompiledStep
+        except Exception as exc:  # numba present but unusable: keep the canonical form
+            warnings.warn(f'the compiled Arteaga-Tang step is unavailable ({exc}); using the '
+                          'canonical form (same results, slower)', RuntimeWarning, stacklevel=2)
+            _compiled['class'] = None
+    return _compiled['class']
+
+
+_compiled: dict = {}
+
+
+def _compile_now() -> None:
+    """Compile the kernel (or load it from numba's disk cache): one step of a small arm."""
+    from . import arteaga_tang_compiled_kernel as kernel
+
+    for track in (0.0, 1.0):
+        n, p = 2, 3
+        lwork, liwork = _evr_work(p)
+        lay = np.array(kernel.float_layout(p, lwork)[:-1], dtype=np.int64)
+        fw = np.zeros(kernel.float_layout(p, lwork)[-1])
+        fw[kernel.FW_VU] = 1.0
+        iw = np.zeros(kernel.int_length(liwork), dtype=np.int32)
+        iw[:11] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p)
+        scal = np.ones(kernel.N_SCAL)
+        scal[kernel.SC_TRACK] = track
+        scal[kernel.SC_ITER] = 2.0
+        xs = np.zeros(kernel.N_XS)
+        xs[kernel.XS_SLOT] = 1.0
+        gp = np.ones((kernel.N_GP, p))
+        gp[kernel.GP_L], gp[kernel.GP_LO] = -2.0, -1.0
+        gp[kernel.GP_UP], gp[kernel.GP_U] = 1.0, 2.0
+        ya = np.ones((n, p))
+        kernel.step(np.ones(n), ya, ya, ya, np.ones(n), np.ones(n), scal, gp, np.zeros(p),
+                    np.zeros((3, p, p)), np.zeros((3, p)), np.zeros((5, n, p)), np.zeros(n),
+                    xs, np.zeros(p), np.zeros(n), np.zeros(n + 7 + p),
+                    np.frombuffer(b'NVILU', dtype=np.uint8).copy(), iw, fw, lay)

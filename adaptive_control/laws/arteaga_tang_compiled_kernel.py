@@ -1,0 +1,384 @@
+"""One sampled step of the Arteaga-Tang law for any arm, as a kernel that numba compiles (dt > 0).
+
+This is :meth:`adaptive_control.laws.arteaga_tang.ArteagaTang.update` after the regressors
+(items 1-4 of that module's docstring, then the torque (3) and the signals) written as explicit
+loops over preallocated arrays, generic in the number of joints ``n`` and of parameters ``p``,
+so that numba compiles it to machine code (:mod:`adaptive_control.jit`). The regressors
+``Y_a``, ``Y_1``, ``Y_2`` and the sliding variable ``s`` are computed by the caller (the
+model's own code) and passed in.
+
+Every step is the canonical form's arithmetic, in the same order, with the same LAPACK
+routines called with the same arguments (``dsyevr`` for ``lambda_min(P)`` and the tracker's
+fallback, ``dpotrf``/``dpotrs`` for the tracker's inverse iteration and certificate,
+``dposv`` for the implicit step). The products the canonical form leaves to BLAS (``Y_a^T s``,
+``Y_f^T Y_f``, ``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so
+the two forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
+sample). ``lambda_min(P)`` is either ``dsyevr`` (``SC_TRACK = 0``, what the canonical form does
+for at most :data:`~adaptive_control.laws.arteaga_tang.TRACK_MIN_P` parameters) or the
+:class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` algorithm (``SC_TRACK = 1``).
+
+This module exists only compiled: importing it imports numba and registers the LAPACK symbols;
+:func:`adaptive_control.laws.arteaga_tang_compiled.compiled_class` imports it only when
+:func:`adaptive_control.jit.enabled`. There are no bounds checks in compiled code: the caller
+(:class:`~adaptive_control.laws.arteaga_tang_compiled.ArteagaTangCompiledStep`) checks every
+shape before the call.
+
+Array layout (``n`` joints, ``p`` parameters):
+
+- ``s``, ``tau_h`` (torque held over the last period), ``K_p``, ``tau_f``, ``tau`` (out): n;
+- ``Y_a``, ``Y_1``, ``Y_2``: n x p, this sample's regressors;
+- ``scal``: the ``SC_*`` entries (hold weights of the period, gains, tracker settings);
+- ``gp`` (``N_GP`` x p): rows ``gamma(0) - gamma_d, gamma_d, a, L, l, u, U, kappa, l - L,
+  U - u`` (the ``GP_*`` indices);
+- ``th``: ``theta_hat`` (p), updated in place;
+- ``S`` (3 x p x p): ``Z``, then two slots for ``Y_f^T Y_f`` (the newest in slot
+  ``xs[XS_SLOT]``, the previous sample's in the other);
+- ``R`` (3 x p): ``r``, then the same two slots for ``Y_f^T tau_f``;
+- ``fil`` (5 x n x p): ``w_1``, ``w_2``, ``Y_1`` and ``Y_2`` of the previous sample, ``Y_f``;
+- ``xs``: law and tracker scalars (``XS_*``): elapsed time, guard clips, slot, "the tracker
+  has an eigenvector", its last value, its calls and fallbacks; ``v`` (p): its eigenvector;
+- ``sig`` (out): the signals, ordered as ``ArteagaTang.signal_names``;
+- ``chars``: ``N V I L U`` (LAPACK character arguments); ``iw``/``fw``: LAPACK integers, work
+  arrays and buffers (``IW_*``, and ``fw`` offsets from :func:`float_layout`).
+"""
+from __future__ import annotations
+
+import math
+
+from ..jit import lapack_symbol, njit, pointer
+from .arteaga_tang import _outward_root
+
+# scal
+SC_DT, SC_EF, SC_C0F, SC_C1F, SC_LF = 0, 1, 2, 3, 4          # filters: e, lf w0, lf w1, lf
+SC_E, SC_C0, SC_C1, SC_L2, SC_W0, SC_W1 = 5, 6, 7, 8, 9, 10  # Z: e, l2 w0, l2 w1; r: l2, w0, w1
+SC_RHO1, SC_EPS1, SC_EPS2, SC_RHO2 = 11, 12, 13, 14
+SC_TRACK, SC_ATOL, SC_RTOL, SC_MARGIN, SC_ITER = 15, 16, 17, 18, 19
+N_SCAL = 20
+# gp rows
+GP_GD0, GP_GD, GP_A, GP_L, GP_LO, GP_UP, GP_U, GP_KAPPA, GP_WLO, GP_WHI = range(10)
+N_GP = 10
+# xs
+XS_ELAPSED, XS_CLIPS, XS_SLOT, XS_HAS_V, XS_VALUE, XS_CALLS, XS_FALLBACKS = range(7)
+N_XS = 7
+# fil slices
+F_W1, F_W2, F_Y1, F_Y2, F_YF = range(5)
+# chars
+CH_N, CH_V, CH_I, CH_L, CH_U = range(5)
+# iw: n, lda, il, iu, m, ldz, lwork, liwork, info, nrhs, ldb | isuppz (2) | iwork
+IW_N, IW_LDA, IW_IL, IW_IU, IW_M, IW_LDZ, IW_LWORK, IW_LIWORK, IW_INFO, IW_NRHS, IW_LDB = \
+    range(11)
+IW_ISUPPZ = 11
+IW_IWORK = 13
+# fw scalars
+FW_VL, FW_VU, FW_ABSTOL = 0, 1, 2
+
+#: return codes of :func:`step`
+OK, DSYEVR_FAILED, DPOSV_FAILED, BAD_STATE = 0, 1, 2, 3
+
+
+def float_layout(p: int, lwork: int) -> tuple[int, ...]:
+    """Offsets in ``fw`` of ``(w, z, rhs, y, yas, gam, nom, P, E, A, work)`` and its length.
+
+    ``w``: dsyevr's eigenvalue; ``z``: its eigenvector (p); ``rhs``: right-hand side and
+    solution of step 3; ``y``, ``nom``: the tracker's iterate and unit vector; ``yas``:
+    ``Y_a^T s``; ``gam``: ``gamma(t)``; ``P``, ``E`` (a copy LAPACK overwrites), ``A``: p x p.
+    """
+    sizes = (1, p, p, p, p, p, p, p * p, p * p, p * p, lwork)
+    out, start = [], 3
+    for size in sizes:
+        out.append(start)
+        start += size
+    return tuple(out) + (start,)
+
+
+def int_length(liwork: int) -> int:
+    """Length of ``iw`` for dsyevr's integer workspace ``liwork``."""
+    return IW_IWORK + liwork
+
+
+#: LAPACK routines of scipy (the ones ``scipy.linalg.lapack`` wraps), as named external symbols
+#: (so that the compiled kernel can be cached on disk)
+_dsyevr = lapack_symbol('dsyevr', 21)
+_dposv = lapack_symbol('dposv', 8)
+_dpotrf = lapack_symbol('dpotrf', 5)
+_dpotrs = lapack_symbol('dpotrs', 8)
+
+#: :func:`adaptive_control.laws.arteaga_tang._outward_root`, the same function compiled
+outward_root = njit(_outward_root)
+
+
+@njit
+def _py_max(a, b):
+    """``max(a, b)`` with Python's semantics (``a`` unless ``b > a``)."""
+    return b if b > a else a
+
+
+@njit
+def _py_min(a, b):
+    """``min(a, b)`` with Python's semantics (``a`` unless ``b < a``)."""
+    return b if b < a else a
+
+
+@njit
+def _clip01(x):
+    """``np.clip(x, 0, 1)`` (NaN stays NaN)."""
+    x = x if (x >= 0.0 or x != x) else 0.0
+    return x if (x <= 1.0 or x != x) else 1.0
+
+
+@njit
+def _dsyevr_smallest(jobz, p, fw, o_e, o_w, o_z, o_work, chars, iw):
+    """``dsyevr`` for the smallest eigenvalue of the p x p matrix at ``fw[o_e:]`` (destroyed).
+
+    Its arguments are those of :func:`adaptive_control.laws.arteaga_tang._dsyevr_smallest`:
+    range ``I`` with ``il = iu = 1``, lower triangle, ``abstol = 0``. Returns LAPACK's info.
+    """
+    _dsyevr(pointer(chars, jobz), pointer(chars, CH_I), pointer(chars, CH_L),
+            pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA), pointer(fw, FW_VL),
+            pointer(fw, FW_VU), pointer(iw, IW_IL), pointer(iw, IW_IU),
+            pointer(fw, FW_ABSTOL), pointer(iw, IW_M), pointer(fw, o_w), pointer(fw, o_z),
+            pointer(iw, IW_LDZ), pointer(iw, IW_ISUPPZ), pointer(fw, o_work),
+            pointer(iw, IW_LWORK), pointer(iw, IW_IWORK), pointer(iw, IW_LIWORK),
+            pointer(iw, IW_INFO))
+    return iw[IW_INFO]
+
+
+@njit
+def _shifted_factor(p, fw, o_p, o_e, shift, chars, iw):
+    """Cholesky factor (lower) of ``P - shift I`` into ``fw[o_e:]``; True if P - shift I > 0.
+
+    :meth:`LambdaMinTracker._factor <adaptive_control.laws.arteaga_tang.LambdaMinTracker>`.
+    """
+    for i in range(p * p):
+        fw[o_e + i] = fw[o_p + i]
+    for i in range(p):
+        fw[o_e + (p + 1) * i] -= shift
+    _dpotrf(pointer(chars, CH_L), pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA),
+            pointer(iw, IW_INFO))
+    return iw[IW_INFO] == 0
+
+
+@njit
+def _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw):
+    """:class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` ``(P)``, P at ``fw[o_p:]``.
+
+    Returns ``(lambda_min, info)``; ``info`` is dsyevr's when the fallback failed, else 0.
+    """
+    o_w, o_z, o_y, o_nom = lay[0], lay[1], lay[3], lay[6]
+    o_p, o_e, o_work = lay[7], lay[8], lay[10]
+    xs[XS_CALLS] += 1.0
+    if xs[XS_HAS_V] != 0.0:
+        # tol = atol + rtol max(1, max_i P_ii) (numpy's max propagates a NaN, Python's ignores)
+        dmax = fw[o_p]
+        for i in range(1, p):
+            d = fw[o_p + (p + 1) * i]
+            if d > dmax or d != d:
+                dmax = d
+                if d != d:
+                    break
+        tol = scal[SC_ATOL] + scal[SC_RTOL] * (dmax if dmax > 1.0 else 1.0)
+        lam = xs[XS_VALUE]
+        if _shifted_factor(p, fw, o_p, o_e, lam - scal[SC_MARGIN] * abs(lam) - tol, chars, iw):
+            for i in range(p):
+                fw[o_nom + i] = v[i]
+            for _ in range(int(scal[SC_ITER])):
+                for i in range(p):
+                    fw[o_y + i] = fw[o_nom + i]
+                _dpotrs(pointer(chars, CH_L), pointer(iw, IW_N), pointer(iw, IW_NRHS),
+                        pointer(fw, o_e), pointer(iw, IW_LDA), pointer(fw, o_y),
+                        pointer(iw, IW_LDB), pointer(iw, IW_INFO))
+                sq = 0.0
+                for i in range(p):
+                    sq += fw[o_y + i] * fw[o_y + i]
+                norm = math.sqrt(sq)
+                if not (norm > 0.0 and math.isfinite(norm)):
+                    break
+                for i in range(p):
+                    fw[o_nom + i] = fw[o_y + i] / norm
+            # mu = v^T (P v)
+            mu = 0.0
+            for i in range(p):
+                acc = 0.0
+                for j in range(p):
+                    acc += fw[o_p + p * i + j] * fw[o_nom + j]
+                mu += fw[o_nom + i] * acc
+            if math.isfinite(mu) and _shifted_factor(p, fw, o_p, o_e, mu - tol, chars, iw):
+                for i in range(p):
+                    v[i] = fw[o_nom + i]
+                xs[XS_VALUE] = mu
+                return mu, 0
+    xs[XS_FALLBACKS] += 1.0
+    for i in range(p * p):
+        fw[o_e + i] = fw[o_p + i]
+    info = _dsyevr_smallest(CH_V, p, fw, o_e, o_w, o_z, o_work, chars, iw)
+    if info != 0:
+        return 0.0, info
+    xs[XS_VALUE] = fw[o_w]
+    for i in range(p):
+        v[i] = fw[o_z + i]
+    xs[XS_HAS_V] = 1.0
+    return fw[o_w], 0
+
+
+@njit
+def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, tau, sig,
+         chars, iw, fw, lay):
+    """Advance the law over ``scal[SC_DT] > 0`` and write ``tau`` and ``sig``; return a code.
+
+    ``lay`` holds the offsets of :func:`float_layout`. On a non-zero code (LAPACK failed:
+    ``iw[IW_INFO]`` has its info) the states are those the canonical form leaves when it
+    raises at the same point.
+    """
+    n, p = Y_a.shape
+    dt = scal[SC_DT]
+    o_rhs, o_yas, o_gam = lay[2], lay[4], lay[5]
+    o_p, o_e, o_a = lay[7], lay[8], lay[9]
+    o_w, o_z, o_work = lay[0], lay[1], lay[10]
+    k = 3 - int(xs[XS_SLOT])       # slot of the new Y_f^T Y_f, Y_f^T tau_f (the other: previous)
+    if k != 1 and k != 2:
+        return BAD_STATE
+    kp = 3 - k
+    # Y_a^T s and its norm
+    sq = 0.0
+    for i in range(p):
+        acc = 0.0
+        for j in range(n):
+            acc += Y_a[j, i] * s[j]
+        fw[o_yas + i] = acc
+        sq += acc * acc
+    nrm = math.sqrt(sq)
+    # 1. filters: w <- e w + (lf w0) Y_prev + (lf w1) Y (first-order hold), tau_f zero-order
+    # hold, Y_f = lf (Y_1 - w_1) + w_2
+    ef, c0f, c1f, lf = scal[SC_EF], scal[SC_C0F], scal[SC_C1F], scal[SC_LF]
+    for j in range(n):
+        for i in range(p):
+            y1 = Y_1[j, i]
+            y2 = Y_2[j, i]
+            w1 = ef * fil[F_W1, j, i] + c0f * fil[F_Y1, j, i] + c1f * y1
+            w2 = ef * fil[F_W2, j, i] + c0f * fil[F_Y2, j, i] + c1f * y2
+            fil[F_W1, j, i] = w1
+            fil[F_W2, j, i] = w2
+            fil[F_Y1, j, i] = y1
+            fil[F_Y2, j, i] = y2
+            fil[F_YF, j, i] = lf * (y1 - w1) + w2
+        tau_f[j] = ef * tau_f[j] + (1.0 - ef) * tau_h[j]
+    # Y_f^T Y_f (exactly symmetric) into slot k, Y_f^T tau_f into R[k]
+    for i in range(p):
+        for j in range(i, p):
+            acc = 0.0
+            for m in range(n):
+                acc += fil[F_YF, m, i] * fil[F_YF, m, j]
+            S[k, i, j] = acc
+            S[k, j, i] = acc
+        acc = 0.0
+        for m in range(n):
+            acc += fil[F_YF, m, i] * tau_f[m]
+        R[k, i] = acc
+    # 2. Z <- e Z + (l2 w0) YtY_prev + (l2 w1) YtY; r <- e r + l2 (w0 Ytt_prev + w1 Ytt)
+    e, c0, c1 = scal[SC_E], scal[SC_C0], scal[SC_C1]
+    l2, w0, w1 = scal[SC_L2], scal[SC_W0], scal[SC_W1]
+    for i in range(p):
+        for j in range(p):
+            z = S[0, i, j] * e + c0 * S[kp, i, j] + c1 * S[k, i, j]
+            S[0, i, j] = z
+            fw[o_p + p * i + j] = z + S[k, i, j]          # P = Z + Y_f^T Y_f
+        R[0, i] = e * R[0, i] + l2 * (w0 * R[kp, i] + w1 * R[k, i])
+    xs[XS_SLOT] = k
+    xs[XS_ELAPSED] += dt
+    # robust gain (9)
+    if scal[SC_TRACK] != 0.0:
+        lam_min, info = _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw)
+        if info != 0:
+            return DSYEVR_FAILED
+    else:
+        for i in range(p * p):
+            fw[o_e + i] = fw[o_p + i]
+        if _dsyevr_smallest(CH_N, p, fw, o_e, o_w, o_z, o_work, chars, iw) != 0:
+            return DSYEVR_FAILED
+        lam_min = fw[o_w]
+    lam_min = 0.0 if 0.0 > lam_min else lam_min
+    rho = scal[SC_RHO1] * nrm / (scal[SC_EPS1] * (lam_min + scal[SC_EPS2])) + scal[SC_RHO2]
+    # gamma(t) of (10)
+    t = xs[XS_ELAPSED]
+    gamma_min = 0.0
+    for i in range(p):
+        g = gp[GP_GD0, i] * math.exp(-gp[GP_A, i] * t) + gp[GP_GD, i]
+        fw[o_gam + i] = g
+        if i == 0 or g < gamma_min:
+            gamma_min = g
+    # 3. (Gamma + T rho P) theta_hat+ = Gamma theta_hat - T (Y_a^T s - rho b), b = r + Ytt
+    c = dt * rho
+    for i in range(p * p):
+        fw[o_a + i] = c * fw[o_p + i]
+    for i in range(p):
+        fw[o_a + (p + 1) * i] += fw[o_gam + i]
+        fw[o_rhs + i] = fw[o_gam + i] * th[i] - dt * (fw[o_yas + i] - rho * (R[0, i] + R[k, i]))
+    _dposv(pointer(chars, CH_U), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, o_a),
+           pointer(iw, IW_LDA), pointer(fw, o_rhs), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
+    if iw[IW_INFO] != 0:
+        return DPOSV_FAILED
+    # 4. the bounding term f_b (11)-(12), per component (bounded_step), and sigma (12)
+    clips = 0
+    f_b_sq = 0.0
+    n_sig = n + 7
+    for i in range(p):
+        x0 = th[i]
+        d = fw[o_rhs + i] - x0
+        out = x0 + d
+        Lb, lb, ub, Ub = gp[GP_L, i], gp[GP_LO, i], gp[GP_UP, i], gp[GP_U, i]
+        kappa = gp[GP_KAPPA, i]
+        x = out
+        if not (lb < x0 < ub and lb <= out <= ub):
+            if d < 0.0:
+                if x0 > ub:        # from the upper ramp, towards the interior
+                    ramp = _py_min(_py_max((x0 - ub) / gp[GP_WHI, i], 0.0), 1.0)
+                    x = x0 + d * (1.0 + kappa * ramp)
+                else:
+                    x = outward_root(x0, d, kappa, lb, Lb)
+            elif d > 0.0:
+                if x0 < lb:        # from the lower ramp, towards the interior
+                    ramp = _py_min(_py_max((lb - x0) / gp[GP_WLO, i], 0.0), 1.0)
+                    x = x0 + d * (1.0 + kappa * ramp)
+                else:
+                    x = outward_root(x0, d, kappa, ub, Ub)
+        # guard: np.clip(x, L, U)
+        cl = x if (x >= Lb or x != x) else Lb
+        cl = cl if (cl <= Ub or cl != cl) else Ub
+        if cl != x:
+            clips += 1
+        fb = fw[o_gam + i] * (cl - out) / dt
+        f_b_sq += fb * fb
+        th[i] = cl
+        lo = _clip01((lb - cl) / gp[GP_WLO, i])
+        hi = _clip01((cl - ub) / gp[GP_WHI, i])
+        sig[n_sig + i] = lo if (lo != lo or lo >= hi) else hi
+        if hi != hi:
+            sig[n_sig + i] = hi
+    xs[XS_CLIPS] += clips
+    # control (3): tau = Y_a theta_hat - K_p s; eps = Y_f theta_hat - tau_f; h = Z theta_hat - r
+    eps_sq = 0.0
+    for j in range(n):
+        acc = 0.0
+        acc_f = 0.0
+        for i in range(p):
+            acc += Y_a[j, i] * th[i]
+            acc_f += fil[F_YF, j, i] * th[i]
+        tau[j] = acc - K_p[j] * s[j]
+        eps = acc_f - tau_f[j]
+        eps_sq += eps * eps
+        sig[j] = s[j]
+    h_sq = 0.0
+    for i in range(p):
+        acc = 0.0
+        for j in range(p):
+            acc += S[0, i, j] * th[j]
+        h = acc - R[0, i]
+        h_sq += h * h
+    sig[n] = rho
+    sig[n + 1] = lam_min
+    sig[n + 2] = math.sqrt(eps_sq)
+    sig[n + 3] = math.sqrt(h_sq)
+    sig[n + 4] = math.sqrt(f_b_sq)
+    sig[n + 5] = gamma_min
+    sig[n + 6] = xs[XS_CLIPS]
+    return OK
