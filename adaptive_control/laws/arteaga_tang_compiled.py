@@ -38,7 +38,7 @@ from .base import CommonGains, sliding_variable
 
 
 def _view_property(array: str, index, kind=None):
-    """An attribute that is ``self.<array>[index]``.
+    """Return an attribute that is ``self.<array>[index]``.
 
     Reading gives the stored view (``kind`` None) or ``kind(value)``; writing copies the value
     into the array, so the array the kernel works on stays the same object.
