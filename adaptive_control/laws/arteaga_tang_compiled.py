@@ -232,9 +232,7 @@ class ArteagaTangCompiledStep(ArteagaTang):
     def update(self, t, q, q_dot, ref: Reference, dt, tau_applied=None) -> np.ndarray:
         if not dt > 0.0:               # the first sample: the canonical code, on the same arrays
             return super().update(t, q, q_dot, ref, dt, tau_applied)
-        if self._cached[0] is not self.gains or self._cached[1] is not self.common:
-            self._cache_gains()
-        n, p = self.n, self.p
+        n = self.n
         q = np.asarray(q, dtype=float)
         q_dot = np.asarray(q_dot, dtype=float)
         held = self._tau_buf if tau_applied is None else np.asarray(tau_applied, dtype=float)
@@ -243,13 +241,30 @@ class ArteagaTangCompiledStep(ArteagaTang):
                 raise ValueError(f'{name}: expected {n} values, got shape {x.shape}')
         _, _, q_r_dot, q_r_ddot, s = sliding_variable(self.common, q, q_dot, ref)
         model = self.model
-        Y_a = _contiguous(model.Y_a(q, q_dot, q_r_dot, q_r_ddot))
-        Y_1 = _contiguous(model.Y_1(q, q_dot))
-        Y_2 = _contiguous(model.Y_2(q, q_dot))
+        return self.step_arrays(dt, s, model.Y_a(q, q_dot, q_r_dot, q_r_ddot),
+                                model.Y_1(q, q_dot), model.Y_2(q, q_dot), held)
+
+    def step_arrays(self, dt: float, s, Y_a, Y_1, Y_2, held) -> np.ndarray:
+        """Advance over ``dt > 0`` from this sample's sliding variable and regressors.
+
+        What :meth:`update` does after it has computed ``s`` (n) and ``Y_a``, ``Y_1``, ``Y_2``
+        (n x p); ``held`` is the torque that acted over the last period. Returns ``tau``. A
+        shape that is not these is a ValueError before any state changes (the kernel has no
+        bounds checks).
+        """
+        n, p = self.n, self.p
+        s, Y_a, Y_1, Y_2, held = (_contiguous(x) for x in (s, Y_a, Y_1, Y_2, held))
         shape = (n, p)
-        if Y_a.shape != shape or Y_1.shape != shape or Y_2.shape != shape or s.shape != (n,):
-            raise ValueError(f'{model!r}: regressors of shape {Y_a.shape}, {Y_1.shape}, '
+        if Y_a.shape != shape or Y_1.shape != shape or Y_2.shape != shape:
+            raise ValueError(f'{self.model!r}: regressors of shape {Y_a.shape}, {Y_1.shape}, '
                              f'{Y_2.shape}, expected {shape}')
+        if s.shape != (n,) or held.shape != (n,):
+            raise ValueError(f's and the held torque must have {n} values, got shapes '
+                             f'{s.shape}, {held.shape}')
+        if not dt > 0.0:
+            raise ValueError(f'step_arrays: the period must be > 0, got {dt!r}')
+        if self._cached[0] is not self.gains or self._cached[1] is not self.common:
+            self._cache_gains()
         period = self._period
         if period is None or period[0] != dt or period[1] != self.filt.lambda_f:
             self._set_period(dt)
@@ -257,7 +272,7 @@ class ArteagaTangCompiledStep(ArteagaTang):
             held = held.copy()         # the kernel overwrites tau
         kernel = self._kernel
         filt = self.filt
-        code = kernel.step(_contiguous(s), Y_a, Y_1, Y_2, _contiguous(held), self._K_p,
+        code = kernel.step(s, Y_a, Y_1, Y_2, held, self._K_p,
                            self._scal, self._gp, self._th, self._S, self._R, filt.fil, filt.tf,
                            self._xs, self._vec, self._tau_buf, self._signals,
                            self._chars, self._iw, self._fw, self._lay)

@@ -195,13 +195,16 @@ def _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw):
                     break
                 for i in range(p):
                     fw[o_nom + i] = fw[o_y + i] / norm
-            # mu = v^T (P v)
+            # mu = v^T (P v); P v by columns (P is symmetric: contiguous inner loops)
+            for i in range(p):
+                fw[o_y + i] = 0.0
+            for j in range(p):
+                vj = fw[o_nom + j]
+                for i in range(p):
+                    fw[o_y + i] += fw[o_p + p * j + i] * vj
             mu = 0.0
             for i in range(p):
-                acc = 0.0
-                for j in range(p):
-                    acc += fw[o_p + p * i + j] * fw[o_nom + j]
-                mu += fw[o_nom + i] * acc
+                mu += fw[o_nom + i] * fw[o_y + i]
             if math.isfinite(mu) and _shifted_factor(p, fw, o_p, o_e, mu - tol, chars, iw):
                 for i in range(p):
                     v[i] = fw[o_nom + i]
@@ -262,18 +265,22 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
             fil[F_Y2, j, i] = y2
             fil[F_YF, j, i] = lf * (y1 - w1) + w2
         tau_f[j] = ef * tau_f[j] + (1.0 - ef) * tau_h[j]
-    # Y_f^T Y_f (exactly symmetric) into slot k, Y_f^T tau_f into R[k]
+    # Y_f^T Y_f into slot k: the upper triangle row by row of Y_f (contiguous inner loops),
+    # then mirrored (exactly symmetric); Y_f^T tau_f into R[k]
     for i in range(p):
+        a = fil[F_YF, 0, i]
         for j in range(i, p):
-            acc = 0.0
-            for m in range(n):
-                acc += fil[F_YF, m, i] * fil[F_YF, m, j]
-            S[k, i, j] = acc
-            S[k, j, i] = acc
-        acc = 0.0
-        for m in range(n):
-            acc += fil[F_YF, m, i] * tau_f[m]
-        R[k, i] = acc
+            S[k, i, j] = a * fil[F_YF, 0, j]
+        R[k, i] = a * tau_f[0]
+    for m in range(1, n):
+        for i in range(p):
+            a = fil[F_YF, m, i]
+            for j in range(i, p):
+                S[k, i, j] += a * fil[F_YF, m, j]
+            R[k, i] += a * tau_f[m]
+    for i in range(p):
+        for j in range(i + 1, p):
+            S[k, j, i] = S[k, i, j]
     # 2. Z <- e Z + (l2 w0) YtY_prev + (l2 w1) YtY; r <- e r + l2 (w0 Ytt_prev + w1 Ytt)
     e, c0, c1 = scal[SC_E], scal[SC_C0], scal[SC_C1]
     l2, w0, w1 = scal[SC_L2], scal[SC_W0], scal[SC_W1]
@@ -367,12 +374,17 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
         eps = acc_f - tau_f[j]
         eps_sq += eps * eps
         sig[j] = s[j]
+    # h = Z theta_hat - r, Z theta_hat by columns (Z is symmetric)
+    o_y = lay[3]
+    for i in range(p):
+        fw[o_y + i] = 0.0
+    for j in range(p):
+        tj = th[j]
+        for i in range(p):
+            fw[o_y + i] += S[0, j, i] * tj
     h_sq = 0.0
     for i in range(p):
-        acc = 0.0
-        for j in range(p):
-            acc += S[0, i, j] * th[j]
-        h = acc - R[0, i]
+        h = fw[o_y + i] - R[0, i]
         h_sq += h * h
     sig[n] = rho
     sig[n + 1] = lam_min
