@@ -267,3 +267,38 @@ def test_non_finite_measurement_gives_the_canonical_outcome(panda):
         except Exception as exc:  # noqa: B902 (whatever the canonical form raises)
             outcomes.append((type(exc).__name__, None))
     assert outcomes[0] == outcomes[1]
+
+
+def test_compiled_tracker_follows_the_canonical_one_through_a_jump(panda):
+    """The kernel's lambda_min(P) tracker: same values, same fallbacks, through two jumps.
+
+    A matrix (dsyevr), a small change (certified, no fallback), a new smallest eigenvalue just
+    below the last one in another direction (the shifted factor exists, inverse iteration from
+    the old vector stays near it: only the certificate catches it), then one far below (the
+    shifted factor fails).
+    """
+    from adaptive_control.laws import arteaga_tang_compiled_kernel as kernel
+
+    p, _, model = panda
+    law = _compiled().from_params(p, model)
+    canonical = LambdaMinTracker()
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(model.p, model.p))
+    P = A @ A.T / model.p + 0.5 * np.eye(model.p)
+    p_2 = P + 1e-6 * np.eye(model.p)
+    w, V = np.linalg.eigh(p_2)
+    p_3 = p_2 + (w[0] * (1.0 - 5e-4) - w[1]) * np.outer(V[:, 1], V[:, 1])
+    p_4 = p_3 - 0.4 * np.outer(V[:, 3], V[:, 3])
+    sequence = [P, p_2, p_3, p_4]
+    o_p = int(law._lay[7])
+    for k, M in enumerate(sequence):
+        law._fw[o_p:o_p + M.size] = M.ravel()
+        value, info = kernel._tracked_lambda_min(model.p, law._scal, law._xs, law._vec,
+                                                 law._fw, law._lay, law._chars, law._iw)
+        assert info == 0
+        want = canonical(M)
+        assert value == pytest.approx(want, abs=1e-11), k
+        assert law._lambda_min.fallbacks == canonical.fallbacks, k
+        assert law._lambda_min.calls == canonical.calls == k + 1
+        assert value == pytest.approx(np.linalg.eigvalsh(M)[0], abs=1e-11), k
+    assert canonical.fallbacks == 3
