@@ -78,7 +78,7 @@ def setup(arm: str):
 
 
 def record(p, pp, model, traj, kind, n: int, rate: float) -> list[tuple]:
-    """Samples ``(t, q, q_dot, ref, held)`` of a canonical closed loop (saturated)."""
+    """Record the samples ``(t, q, q_dot, ref, held)`` of a canonical closed loop (saturated)."""
     law = ArteagaTang.from_params(p, model)
     plant = make_plant(kind, model, traj.evaluate(0.0).q_d, np.zeros(model.n),
                        substeps=int(pp.get('substeps', 10)), saturate=True)
@@ -153,7 +153,8 @@ def time_law(law, samples, rate: float, warmup: int, stand_in=None) -> dict:
     """Time ``law.update`` replayed over ``samples`` (``stand_in``: precomputed regressors)."""
     if stand_in is not None:
         law.model = stand_in
-        law.filt.model = stand_in
+        if hasattr(law, 'filt'):
+            law.filt.model = stand_in
     t0, q0, qd0, _, _ = samples[0]
     law.reset(q0, qd0)
     dt = 1.0 / rate
@@ -210,9 +211,16 @@ def agreement(law_a, law_b, samples, rate: float) -> dict:
     return worst
 
 
+BASELINES = ('yao_tomizuka', 'tomei', 'slotine_li', 'composite')
+
+
 def run(steps: int = 3000, warmup: int = 300, arms=('panda', 'reyes_kelly'),
-        rate: float = 1000.0, verbose: bool = True) -> dict:
-    """Benchmark every variant on every arm; print a table, return the numbers."""
+        rate: float = 1000.0, verbose: bool = True, baselines: bool = False) -> dict:
+    """Benchmark every variant on every arm; print a table, return the numbers.
+
+    ``baselines``: also time the other adaptive laws' canonical steps (``update`` with the
+    model's regressors, and without: :data:`BASELINES`), on the same samples.
+    """
     if not jit.enabled():
         raise RuntimeError('bench_step compares compiled forms: numba is not available')
     from adaptive_control.laws.arteaga_tang_compiled import compiled_class
@@ -239,6 +247,13 @@ def run(steps: int = 3000, warmup: int = 300, arms=('panda', 'reyes_kelly'),
                                              _Precomputed(model, regs))
         res['compiled']['kernel'] = time_kernel(compiled.from_params(p, model), samples, regs,
                                                 rate, warmup)
+        if baselines:
+            from adaptive_control.laws import law_class
+            for name in BASELINES:
+                cls = law_class(name, model)
+                res[name] = {'incl': time_law(cls.from_params(p, model), samples, rate, warmup),
+                             'excl': time_law(cls.from_params(p, model), samples, rate, warmup,
+                                              _Precomputed(model, regs))}
         res['agreement_compiled_vs_canonical'] = agreement(
             ArteagaTang.from_params(p, model), compiled.from_params(p, model), samples, rate)
         out['arms'][arm] = res
@@ -276,9 +291,11 @@ def main(argv=None) -> int:
     ap.add_argument('--warmup', type=int, default=300, help='untimed steps first')
     ap.add_argument('--arms', nargs='+', default=['panda', 'reyes_kelly'],
                     choices=['panda', 'reyes_kelly'])
+    ap.add_argument('--baselines', action='store_true',
+                    help='also time ' + ', '.join(BASELINES) + ' (canonical forms)')
     ap.add_argument('--json', help='also write the results to this JSON file')
     args = ap.parse_args(argv)
-    res = run(args.steps, args.warmup, tuple(args.arms))
+    res = run(args.steps, args.warmup, tuple(args.arms), baselines=args.baselines)
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
     return 0
