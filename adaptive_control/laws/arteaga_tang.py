@@ -56,7 +56,8 @@ printed, for ``solve_ivp``.
 
 The two-link arm has a fast path beside this form
 (:mod:`~adaptive_control.laws.arteaga_tang_two_link`: unrolled scalar code and a compiled
-kernel), tested against it.
+kernel), and every other arm a compiled sampled step when numba is available
+(:mod:`~adaptive_control.laws.arteaga_tang_compiled`), both tested against it.
 """
 from __future__ import annotations
 
