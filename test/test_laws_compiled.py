@@ -12,6 +12,10 @@ saturating, the estimates in the ramps of ``f_b`` (11)-(12) and ``Gamma(t)`` (10
 """
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -211,6 +215,17 @@ def test_make_law_picks_the_compiled_step_for_a_urdf_arm(panda, two_link):
     assert law_class('tomei', model).__module__.endswith('tomei')
 
 
+@pytest.mark.parametrize('value, name', [('0', 'ArteagaTang'), ('auto', 'ArteagaTangCompiledStep')])
+def test_switch_selects_the_canonical_form_without_numba(value, name):
+    """``ADAPTIVE_CONTROL_JIT=0``: a URDF arm gets the canonical form, else the compiled step."""
+    code = ('from adaptive_control.laws import law_class; from adaptive_control.robots import '
+            'load; print(law_class("arteaga_tang", load("panda")).__name__)')
+    env = {**os.environ, jit.JIT_ENV: value}
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout.split()
+    assert out == [name]
+
+
 def _started(p, model):
     law = _compiled().from_params(p, model)
     traj = Trajectory.default_for(model)
@@ -236,6 +251,26 @@ def test_bad_shape_is_refused_and_loses_nothing(panda, bad):
     with pytest.raises(ValueError, match=bad):
         law.update(2e-3, args['q'], args['q_dot'], traj.evaluate(2e-3), 1e-3,
                    args['tau_applied'])
+    for a, b in zip(before, _state(law)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_bad_regressor_shape_is_refused_and_loses_nothing(panda):
+    """``step_arrays`` (regressors computed elsewhere) checks every shape before the kernel."""
+    p, _, model = panda
+    law, _ = _started(p, model)
+    before = _state(law)
+    n, n_p = model.n, model.p
+    good = [np.zeros(n), np.zeros((n, n_p)), np.zeros((n, n_p)), np.zeros((n, n_p)),
+            np.zeros(n)]
+    for i, bad in ((0, np.zeros(n + 1)), (1, np.zeros((n, n_p - 1))), (2, np.zeros((n_p, n))),
+                   (3, np.zeros(n * n_p)), (4, np.zeros(n - 1))):
+        args = list(good)
+        args[i] = bad
+        with pytest.raises(ValueError, match='shape'):
+            law.step_arrays(1e-3, *args)
+    with pytest.raises(ValueError, match='period'):
+        law.step_arrays(0.0, *good)
     for a, b in zip(before, _state(law)):
         np.testing.assert_array_equal(a, b)
 
