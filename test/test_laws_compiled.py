@@ -5,10 +5,16 @@ as one numba kernel) and :class:`~adaptive_control.laws.arteaga_tang.ArteagaTang
 canonical matrix form) are fed the identical input stream: at each sample the same ``q``,
 ``q_dot``, reference and held torque, taken from one closed loop that the canonical form drives.
 (Two independent closed loops cannot be compared: the saturated 7-joint loop is chaotic, a
-1e-13 difference grows to percents within 0.1 s.) ``tau``, ``theta_hat`` and every signal must
+1e-13 difference grows to percents within 0.1 s.) ``tau``, ``Z``, ``r`` and the signals must
 agree to 1e-9 of their size at every sample, on the Panda (57 parameters: ``lambda_min(P)`` by
 the tracker) and on the paper's two-link arm (9 parameters: by ``dsyevr``), with the actuators
 saturating, the estimates in the ramps of ``f_b`` (11)-(12) and ``Gamma(t)`` (10) varying.
+``theta_hat`` must agree to 1e-9 or to ten times the canonical form's own sensitivity to one
+ulp of ``q``, whichever is larger: where ``rho`` reaches 1e6 and ``P`` is nearly singular the
+implicit step amplifies the last bit of its inputs (a BLAS sum against a plain one) to ~1e-9
+of ``theta_hat`` (on the saturated Panda run: 1e-9 here, 4e-9 between the canonical form and
+itself fed one ulp more in ``q``); signals computed from ``theta_hat`` or ``lambda_min(P)``
+carry their inputs' tolerances through their formulas (:func:`_signal_tolerances`).
 """
 from __future__ import annotations
 

@@ -13,7 +13,8 @@ fallback, ``dpotrf``/``dpotrs`` for the tracker's inverse iteration and certific
 ``dposv`` for the implicit step). The products the canonical form leaves to BLAS (``Y_a^T s``,
 ``Y_f^T Y_f``, ``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so
 the two forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
-sample). ``lambda_min(P)`` is either ``dsyevr`` (``SC_TRACK = 0``, what the canonical form does
+sample; ``theta_hat`` as closely as the canonical form agrees with itself under a one-ulp
+change of ``q`` where the implicit step is ill-conditioned). ``lambda_min(P)`` is either ``dsyevr`` (``SC_TRACK = 0``, what the canonical form does
 for at most :data:`~adaptive_control.laws.arteaga_tang.TRACK_MIN_P` parameters) or the
 :class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` algorithm (``SC_TRACK = 1``).
 
