@@ -14,10 +14,11 @@ the signals. The model computes the sliding variable and the regressors ``Y_a``,
 The canonical form is the reference: the two agree to round-off at every sample (the kernel's
 sums replace BLAS products; ``test/test_laws_compiled.py`` checks 1e-9 on the Panda and on the
 paper's arm, and for ``theta_hat`` where the implicit step is ill-conditioned, the canonical
-form's own sensitivity to one ulp of ``q``). The states live in arrays that the kernel updates in place; the attributes the
-canonical form uses (``Z``, ``r``, ``filt.w_1``, the tracker's ``v``, ...) read and write the
-same arrays, so the canonical code runs unchanged on the first sample (``dt = 0``) and every
-inspection (``law.Z``, ``law.h``, ``law._lambda_min.fallbacks``) sees the compiled states.
+form's own sensitivity to one ulp of ``q``). The states live in arrays that the kernel updates
+in place; the attributes the canonical form uses (``Z``, ``r``, ``filt.w_1``, the tracker's
+``v``, ...) read and write the same arrays, so the canonical code runs unchanged on the first
+sample (``dt = 0``) and every inspection (``law.Z``, ``law.h``, ``law._lambda_min.fallbacks``)
+sees the compiled states.
 
 Built by :func:`~adaptive_control.laws.make_law` for every arm except the closed-form two-link
 arm (which has its own unrolled kernel, :mod:`~adaptive_control.laws.arteaga_tang_two_link`)

@@ -14,8 +14,9 @@ fallback, ``dpotrf``/``dpotrs`` for the tracker's inverse iteration and certific
 ``Y_f^T Y_f``, ``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so
 the two forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
 sample; ``theta_hat`` as closely as the canonical form agrees with itself under a one-ulp
-change of ``q`` where the implicit step is ill-conditioned). ``lambda_min(P)`` is either ``dsyevr`` (``SC_TRACK = 0``, what the canonical form does
-for at most :data:`~adaptive_control.laws.arteaga_tang.TRACK_MIN_P` parameters) or the
+change of ``q`` where the implicit step is ill-conditioned). ``lambda_min(P)`` is either
+``dsyevr`` (``SC_TRACK = 0``, what the canonical form does for at most
+:data:`~adaptive_control.laws.arteaga_tang.TRACK_MIN_P` parameters) or the
 :class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` algorithm (``SC_TRACK = 1``).
 
 This module exists only compiled: importing it imports numba and registers the LAPACK symbols;
