@@ -151,10 +151,12 @@ def _shifted_factor(p, fw, o_p, o_e, shift, chars, iw):
 
     :meth:`LambdaMinTracker._factor <adaptive_control.laws.arteaga_tang.LambdaMinTracker>`.
     """
+    p_v = fw[o_p:o_p + p * p]      # (views: loops over them compile to vector code)
+    e_v = fw[o_e:o_e + p * p]
     for i in range(p * p):
-        fw[o_e + i] = fw[o_p + i]
+        e_v[i] = p_v[i]
     for i in range(p):
-        fw[o_e + (p + 1) * i] -= shift
+        e_v[(p + 1) * i] -= shift
     _dpotrf(pointer(chars, CH_L), pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA),
             pointer(iw, IW_INFO))
     return iw[IW_INFO] == 0
@@ -168,12 +170,15 @@ def _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw):
     """
     o_w, o_z, o_y, o_nom = lay[0], lay[1], lay[3], lay[6]
     o_p, o_e, o_work = lay[7], lay[8], lay[10]
+    w_v, z_v, y_v, nom_v = fw[o_w:o_w + 1], fw[o_z:o_z + p], fw[o_y:o_y + p], fw[o_nom:o_nom + p]
+    p_v, e_v = fw[o_p:o_p + p * p], fw[o_e:o_e + p * p]
+    p_m = p_v.reshape((p, p))
     xs[XS_CALLS] += 1.0
     if xs[XS_HAS_V] != 0.0:
         # tol = atol + rtol max(1, max_i P_ii) (numpy's max propagates a NaN, Python's ignores)
-        dmax = fw[o_p]
+        dmax = p_v[0]
         for i in range(1, p):
-            d = fw[o_p + (p + 1) * i]
+            d = p_v[(p + 1) * i]
             if d > dmax or d != d:
                 dmax = d
                 if d != d:
@@ -182,47 +187,47 @@ def _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw):
         lam = xs[XS_VALUE]
         if _shifted_factor(p, fw, o_p, o_e, lam - scal[SC_MARGIN] * abs(lam) - tol, chars, iw):
             for i in range(p):
-                fw[o_nom + i] = v[i]
+                nom_v[i] = v[i]
             for _ in range(int(scal[SC_ITER])):
                 for i in range(p):
-                    fw[o_y + i] = fw[o_nom + i]
+                    y_v[i] = nom_v[i]
                 _dpotrs(pointer(chars, CH_L), pointer(iw, IW_N), pointer(iw, IW_NRHS),
                         pointer(fw, o_e), pointer(iw, IW_LDA), pointer(fw, o_y),
                         pointer(iw, IW_LDB), pointer(iw, IW_INFO))
                 sq = 0.0
                 for i in range(p):
-                    sq += fw[o_y + i] * fw[o_y + i]
+                    sq += y_v[i] * y_v[i]
                 norm = math.sqrt(sq)
                 if not (norm > 0.0 and math.isfinite(norm)):
                     break
                 for i in range(p):
-                    fw[o_nom + i] = fw[o_y + i] / norm
+                    nom_v[i] = y_v[i] / norm
             # mu = v^T (P v); P v by columns (P is symmetric: contiguous inner loops)
             for i in range(p):
-                fw[o_y + i] = 0.0
+                y_v[i] = 0.0
             for j in range(p):
-                vj = fw[o_nom + j]
+                vj = nom_v[j]
                 for i in range(p):
-                    fw[o_y + i] += fw[o_p + p * j + i] * vj
+                    y_v[i] += p_m[j, i] * vj
             mu = 0.0
             for i in range(p):
-                mu += fw[o_nom + i] * fw[o_y + i]
+                mu += nom_v[i] * y_v[i]
             if math.isfinite(mu) and _shifted_factor(p, fw, o_p, o_e, mu - tol, chars, iw):
                 for i in range(p):
-                    v[i] = fw[o_nom + i]
+                    v[i] = nom_v[i]
                 xs[XS_VALUE] = mu
                 return mu, 0
     xs[XS_FALLBACKS] += 1.0
     for i in range(p * p):
-        fw[o_e + i] = fw[o_p + i]
+        e_v[i] = p_v[i]
     info = _dsyevr_smallest(CH_V, p, fw, o_e, o_w, o_z, o_work, chars, iw)
     if info != 0:
         return 0.0, info
-    xs[XS_VALUE] = fw[o_w]
+    xs[XS_VALUE] = w_v[0]
     for i in range(p):
-        v[i] = fw[o_z + i]
+        v[i] = z_v[i]
     xs[XS_HAS_V] = 1.0
-    return fw[o_w], 0
+    return w_v[0], 0
 
 
 @njit
@@ -239,6 +244,11 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     o_rhs, o_yas, o_gam = lay[2], lay[4], lay[5]
     o_p, o_e, o_a = lay[7], lay[8], lay[9]
     o_w, o_z, o_work = lay[0], lay[1], lay[10]
+    # views of the work array (loops over them compile to vector code; LAPACK gets pointers)
+    rhs_v, yas_v, gam_v = fw[o_rhs:o_rhs + p], fw[o_yas:o_yas + p], fw[o_gam:o_gam + p]
+    p_v, e_v, a_v = fw[o_p:o_p + p * p], fw[o_e:o_e + p * p], fw[o_a:o_a + p * p]
+    w_v, y_v = fw[o_w:o_w + 1], fw[lay[3]:lay[3] + p]
+    p_m = p_v.reshape((p, p))
     k = 3 - int(xs[XS_SLOT])       # slot of the new Y_f^T Y_f, Y_f^T tau_f (the other: previous)
     if k != 1 and k != 2:
         return BAD_STATE
@@ -249,7 +259,7 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
         acc = 0.0
         for j in range(n):
             acc += Y_a[j, i] * s[j]
-        fw[o_yas + i] = acc
+        yas_v[i] = acc
         sq += acc * acc
     nrm = math.sqrt(sq)
     # 1. filters: w <- e w + (lf w0) Y_prev + (lf w1) Y (first-order hold), tau_f zero-order
@@ -290,7 +300,7 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
         for j in range(p):
             z = S[0, i, j] * e + c0 * S[kp, i, j] + c1 * S[k, i, j]
             S[0, i, j] = z
-            fw[o_p + p * i + j] = z + S[k, i, j]          # P = Z + Y_f^T Y_f
+            p_m[i, j] = z + S[k, i, j]          # P = Z + Y_f^T Y_f
         R[0, i] = e * R[0, i] + l2 * (w0 * R[kp, i] + w1 * R[k, i])
     xs[XS_SLOT] = k
     xs[XS_ELAPSED] += dt
@@ -301,10 +311,10 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
             return DSYEVR_FAILED
     else:
         for i in range(p * p):
-            fw[o_e + i] = fw[o_p + i]
+            e_v[i] = p_v[i]
         if _dsyevr_smallest(CH_N, p, fw, o_e, o_w, o_z, o_work, chars, iw) != 0:
             return DSYEVR_FAILED
-        lam_min = fw[o_w]
+        lam_min = w_v[0]
     lam_min = 0.0 if 0.0 > lam_min else lam_min
     rho = scal[SC_RHO1] * nrm / (scal[SC_EPS1] * (lam_min + scal[SC_EPS2])) + scal[SC_RHO2]
     # gamma(t) of (10)
@@ -312,16 +322,16 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     gamma_min = 0.0
     for i in range(p):
         g = gp[GP_GD0, i] * math.exp(-gp[GP_A, i] * t) + gp[GP_GD, i]
-        fw[o_gam + i] = g
+        gam_v[i] = g
         if i == 0 or g < gamma_min:
             gamma_min = g
     # 3. (Gamma + T rho P) theta_hat+ = Gamma theta_hat - T (Y_a^T s - rho b), b = r + Ytt
     c = dt * rho
     for i in range(p * p):
-        fw[o_a + i] = c * fw[o_p + i]
+        a_v[i] = c * p_v[i]
     for i in range(p):
-        fw[o_a + (p + 1) * i] += fw[o_gam + i]
-        fw[o_rhs + i] = fw[o_gam + i] * th[i] - dt * (fw[o_yas + i] - rho * (R[0, i] + R[k, i]))
+        a_v[(p + 1) * i] += gam_v[i]
+        rhs_v[i] = gam_v[i] * th[i] - dt * (yas_v[i] - rho * (R[0, i] + R[k, i]))
     _dposv(pointer(chars, CH_U), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, o_a),
            pointer(iw, IW_LDA), pointer(fw, o_rhs), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
     if iw[IW_INFO] != 0:
@@ -332,7 +342,7 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     n_sig = n + 7
     for i in range(p):
         x0 = th[i]
-        d = fw[o_rhs + i] - x0
+        d = rhs_v[i] - x0
         out = x0 + d
         Lb, lb, ub, Ub = gp[GP_L, i], gp[GP_LO, i], gp[GP_UP, i], gp[GP_U, i]
         kappa = gp[GP_KAPPA, i]
@@ -355,7 +365,7 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
         cl = cl if (cl <= Ub or cl != cl) else Ub
         if cl != x:
             clips += 1
-        fb = fw[o_gam + i] * (cl - out) / dt
+        fb = gam_v[i] * (cl - out) / dt
         f_b_sq += fb * fb
         th[i] = cl
         lo = _clip01((lb - cl) / gp[GP_WLO, i])
@@ -377,16 +387,15 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
         eps_sq += eps * eps
         sig[j] = s[j]
     # h = Z theta_hat - r, Z theta_hat by columns (Z is symmetric)
-    o_y = lay[3]
     for i in range(p):
-        fw[o_y + i] = 0.0
+        y_v[i] = 0.0
     for j in range(p):
         tj = th[j]
         for i in range(p):
-            fw[o_y + i] += S[0, j, i] * tj
+            y_v[i] += S[0, j, i] * tj
     h_sq = 0.0
     for i in range(p):
-        h = fw[o_y + i] - R[0, i]
+        h = y_v[i] - R[0, i]
         h_sq += h * h
     sig[n] = rho
     sig[n + 1] = lam_min
