@@ -164,7 +164,7 @@ def test_truncated_bag_reads_what_is_readable(params, tmp_path):
     k = run.t.size
     np.testing.assert_array_equal(run.tau, src.tau[:k])
     np.testing.assert_array_equal(run.q, src.q[:k])
-    assert metrics.compute(run)['stable'] is True
+    assert metrics.compute(run)['diverged_at_s'] is None      # (tau_2 saturates by design)
 
 
 def test_undecodable_optional_topic_is_reported_not_fatal(params, tmp_path):

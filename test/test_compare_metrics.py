@@ -99,7 +99,10 @@ def test_hf_cutoff_is_where_it_says(run):
 
 
 def test_basic_fields_and_json(m):
-    assert m['stable'] is True and m['unstable_at_s'] is None
+    # tau_2 = 16 sin(2 pi t) sits above its 15 N m limit 23 % of the time: not "stable"
+    assert m['verdict'] == 'saturated' and m['stable'] is False
+    assert m['unstable_at_s'] is None and m['diverged_at_s'] is None
+    assert m['tau_2_sat_frac'] == pytest.approx(m['tau_2_sat_time_s'] / 10.0, rel=1e-3)
     assert m['n_samples'] == 10001 and m['duration_s'] == pytest.approx(10.0)
     assert m['rate_hz'] == pytest.approx(1000.0)
     json.dumps(m, allow_nan=False)
@@ -112,7 +115,7 @@ def test_divergence_is_reported_and_nan_safe():
     run.q[k:] = np.nan
     run.tau[k + 5:] = np.inf
     m = metrics.compute(run)
-    assert m['stable'] is False
+    assert m['stable'] is False and m['verdict'] == 'diverged'
     assert m['unstable_at_s'] == pytest.approx(3.0)
     json.dumps(m, allow_nan=False)
     assert m['q_tilde_1_max_rad_transient'] == pytest.approx(0.01)
@@ -150,12 +153,12 @@ def test_params_give_the_paper_radius():
 
 
 def test_table_and_writers(tmp_path, m):
-    m2 = dict(m, law='other', tau_1_peak_Nm=None, stable=False)
+    m2 = dict(m, law='other', tau_1_peak_Nm=None, stable=True)
     by_law = {'a': m, 'b': m2}
     md = metrics.table(by_law, keys=['stable', 'tau_1_peak_Nm', 'no_such_key'])
     lines = md.strip().splitlines()
     assert lines[0] == '| metric | a | b |'
-    assert lines[2] == '| `stable` | yes | no |'
+    assert lines[2] == '| `stable` | no | yes |'
     assert lines[3].startswith('| `tau_1_peak_Nm` | ') and lines[3].endswith(' | - |')
     assert len(lines) == 4
     assert len(metrics.table(by_law).splitlines()) == len(m) + 1   # all keys but 'law'

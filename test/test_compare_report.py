@@ -58,8 +58,8 @@ def test_duplicate_laws_unstable_runs_and_bad_extra(tmp_path):
     md = report.write_report([a, b], tmp_path / 'r').read_text()
     assert (list(json.loads((tmp_path / 'r' / 'metrics.json').read_text()))
             == ['tomei', 'tomei_2'])
-    assert '`tomei_2` is unstable' in md and 't = 0.5 s' in md
-    assert '`tomei` is unstable' not in md
+    assert '`tomei_2`: verdict diverged: diverged at 0.5 s' in md
+    assert '`tomei`: verdict saturated' in md          # its tau_2 = 16 sin(2 pi t), limit 15
     with pytest.raises(ValueError, match='unknown runs'):
         report.write_report([a], tmp_path / 'r2', {'metrics': {'nope': {}}})
     assert not (tmp_path / 'r2').exists()                   # refused before writing anything

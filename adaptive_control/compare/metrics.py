@@ -42,9 +42,15 @@ Definitions (also in :data:`METRIC_NOTES`, which the report prints):
 - Controller timing (bags only): ``timing_compute_{p50,p99,max}_us`` of the per-sample
   ``compute_time`` signal, ``timing_deadline_misses`` (compute time above one period) and
   ``timing_diag_*`` from the controller's diagnostics (see :mod:`.from_bag`).
-- ``stable``: q, q_dot, tau and theta_hat (unless entirely missing) are finite at every
-  sample and ``|q_tilde| < q_tilde_bound`` (default pi rad); ``unstable_at_s`` is the first
-  time this fails (``None`` if stable).
+- ``verdict``: ``diverged``, ``chattering``, ``saturated`` or ``tracking``, from
+  :func:`adaptive_control.verdict.verdict` (the one definition every metrics file uses; its
+  thresholds are documented there), with ``verdict_reasons`` in words and the numbers behind
+  it (``tau_j_chatter_frac``: share of the torque's power above ``chatter_cutoff_hz``,
+  ``tau_j_sat_frac``: share of time at the effort limit). ``stable`` is ``verdict ==
+  'tracking'`` (never true for a run whose torque chatters or sits at a limit);
+  ``unstable_at_s`` = ``diverged_at_s`` is the first time q, q_dot, tau or theta_hat is not
+  finite or ``|q_tilde| >= q_tilde_bound`` (default pi rad), ``None`` if the run did not
+  diverge.
 """
 from __future__ import annotations
 
@@ -57,14 +63,23 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import signal as sp_signal
 
+from .. import verdict as verdict_mod
 from ..run import Run
 
 #: Human-readable definition of each family of metrics (printed under the report's table).
 METRIC_NOTES = {
     'n_samples, duration_s, rate_hz': 'number of controller samples, t_last - t_first, '
                                       '1 / median sampling period',
-    'stable, unstable_at_s': 'q, q_dot, tau, theta_hat finite and |q_tilde| < bound (pi rad) '
-                             'at every sample; first time this fails',
+    'verdict, verdict_reasons': 'diverged (non-finite or |q_tilde| >= pi rad), chattering (a '
+                                'joint puts > 1 % of its torque power above the cut-off, '
+                                '50 Hz at 1 kHz), saturated (a joint at its effort limit > '
+                                '10 % of the time) or tracking; checked in that order '
+                                '(adaptive_control.verdict)',
+    'stable, unstable_at_s, diverged_at_s': "verdict == 'tracking'; first time the run "
+                                            'diverged (empty: never)',
+    'tau_j_chatter_frac, tau_j_sat_frac': 'share of the commanded tau_j power (mean square) '
+                                          'above chatter_cutoff_hz; share of time with '
+                                          '|tau_j| >= tau_max_j',
     'q_tilde_j_{max,rms}_{deg,rad}_{transient,after}':
         'max |q_tilde_j| and RMS of q_tilde_j (time-weighted, zero-order hold) over '
         '[0, transient] and over t > transient; degrees or radians as named',
@@ -210,22 +225,6 @@ def high_frequency(t: np.ndarray, x: np.ndarray, cutoff: float = 50.0,
     return frac, math.sqrt(max(hf, 0.0))
 
 
-def _stability(run: Run, bound: float) -> tuple[bool, float | None]:
-    """``(stable, first failing time)``; see the module docstring."""
-    t = np.asarray(run.t, dtype=float)
-    ok = np.ones(t.size, dtype=bool)
-    for arr in (run.q, run.q_dot, run.tau):
-        ok &= np.all(np.isfinite(np.asarray(arr, dtype=float)), axis=1)
-    th = np.asarray(run.theta_hat, dtype=float)
-    if th.size and not np.all(np.isnan(th)):
-        ok &= np.all(np.isfinite(th), axis=1)
-    with np.errstate(invalid='ignore'):
-        ok &= np.all(np.abs(run.q_tilde) < bound, axis=1)
-    if np.all(ok):
-        return True, None
-    return False, _num(t[int(np.argmin(ok))])
-
-
 def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAULT_TIMES,
             eps1: float = 0.01, rho1: float = 2.5, gamma: Sequence[float] = (0.1, 0.1),
             hf_cutoff: float = 50.0, q_tilde_bound: float = math.pi) -> dict:
@@ -280,7 +279,11 @@ def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAUL
                          'duration_s': _num(t[-1] - t[0]),
                          'rate_hz': _num(1.0 / np.median(dt)) if dt.size and np.median(dt) > 0
                          else None}
-    m['stable'], m['unstable_at_s'] = _stability(run, q_tilde_bound)
+    v = verdict_mod.verdict(run, q_tilde_bound=q_tilde_bound).as_metrics()
+    m['verdict'], m['verdict_reasons'], m['stable'] = (v.pop('verdict'),
+                                                       v.pop('verdict_reasons'), v.pop('stable'))
+    m['unstable_at_s'] = v['diverged_at_s']
+    m.update(v)
     m['transient_s'] = float(transient)
 
     # Tracking error over the transient and after it.
@@ -369,7 +372,7 @@ def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAUL
 # --- tables and files ------------------------------------------------------------------------
 
 #: Rows of the short summary table (issue 2's closing-note list), in order.
-SUMMARY_KEYS = ('stable', 'q_tilde_1_max_deg_transient', 'q_tilde_2_max_deg_transient',
+SUMMARY_KEYS = ('verdict', 'stable', 'q_tilde_1_max_deg_transient', 'q_tilde_2_max_deg_transient',
                 'q_tilde_1_rms_deg_after', 'q_tilde_2_rms_deg_after',
                 'theta_tilde_norm_1s', 'theta_tilde_norm_2s', 'theta_tilde_norm_5s',
                 'theta_tilde_norm_10s', 't_enter_S_s', 'tau_1_peak_Nm', 'tau_2_peak_Nm',
@@ -380,7 +383,7 @@ SUMMARY_KEYS = ('stable', 'q_tilde_1_max_deg_transient', 'q_tilde_2_max_deg_tran
 
 #: Rows of the summary table for any other joint count: what does not depend on the joint
 #: (the per-joint values are in the tables of :data:`JOINT_FAMILIES`).
-SUMMARY_KEYS_ANY_N = ('stable', 'theta_tilde_norm_1s', 'theta_tilde_norm_2s',
+SUMMARY_KEYS_ANY_N = ('verdict', 'stable', 'theta_tilde_norm_1s', 'theta_tilde_norm_2s',
                       'theta_tilde_norm_5s', 'theta_tilde_norm_10s', 'theta_tilde_rel_1s',
                       'theta_tilde_rel_2s', 'theta_tilde_rel_5s', 'theta_tilde_rel_10s',
                       't_enter_S_s', 'tau_sat_time_s', 'timing_compute_p50_us',

@@ -37,7 +37,8 @@ from matplotlib import colors as mcolors
 
 from ..model import PARAM_UNITS
 from ..run import Run
-from .metrics import _stability, residual_radius
+from ..verdict import divergence
+from .metrics import residual_radius
 
 #: Fixed colour per law, so every figure of a report uses the same one.
 LAW_COLOURS = {'arteaga_tang': '#1f77b4', 'yao_tomizuka': '#ff7f0e', 'tomei': '#2ca02c',
@@ -83,7 +84,8 @@ class _Styles:
         self.t_bad: list[float | None] = []
         self.labels = []
         for r, label in zip(runs, _labels(runs, labels)):
-            ok, t_bad = _stability(r, math.pi)
+            bad, t_bad = divergence(r.t, r.q, r.q_dot, r.tau, r.theta_hat, r.q_tilde)
+            ok = not bad
             self.t_bad.append(None if ok else (t_bad if t_bad is not None else -math.inf))
             self.labels.append(label if ok else f'{label} (unstable at {t_bad:.3g} s)')
 

@@ -223,8 +223,8 @@ def write_report(runs: Sequence[Run], out_dir: str | Path, extra: Mapping[str, A
         md += ['\n## Run information\n', _md_list(f'{k}: {v}' for k, v in extra.items())]
     warn = [f'`{label}`: {w}' for label, run in zip(labels, runs)
             for w in (run.meta or {}).get('warnings', [])]
-    unstable = [f'`{label}` is unstable (non-finite or |q_tilde| >= pi) from t = '
-                f'{m["unstable_at_s"]} s' for label, m in by_label.items() if not m['stable']]
+    unstable = [f'`{label}`: verdict {m["verdict"]}: {m["verdict_reasons"]}'
+                for label, m in by_label.items() if m['verdict'] != 'tracking']
     if warn or unstable or extra_notes:
         md += ['\n## Notes and warnings\n', _md_list(extra_notes + unstable + warn)]
     path = out / 'report.md'
