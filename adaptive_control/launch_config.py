@@ -204,7 +204,7 @@ def _robot(value: Any) -> dict:
     """Return the parameters naming the robot ``value`` (a shipped name or a URDF path)."""
     from .robot_params import robot_arguments
     try:
-        return robot_arguments(value)
+        return robot_arguments(value, empty_ok=True)       # '' = the argument's default
     except ValueError as exc:
         raise ValueError(f"launch argument 'robot': {exc}") from None
 

@@ -60,26 +60,35 @@ class RobotSource:
         return f'{self.kind} {self.value!r}'
 
 
-def robot_arguments(robot: str | None) -> dict:
+def robot_arguments(robot: str | None, empty_ok: bool = False) -> dict:
     """Return the source parameter naming ``robot`` on a command line or launch argument.
 
     ``{'robot': name}`` for a shipped robot (:data:`adaptive_control.robots.ROBOT_NAMES`),
-    ``{'urdf': absolute path}`` for a URDF file (``~`` expanded), ``{}`` for None or empty.
+    ``{'urdf': absolute path}`` for a URDF file (``~`` expanded), ``{}`` for None (not
+    given); ``empty_ok``: also for an empty string (a launch argument's default).
 
     Raises
     ------
     ValueError
-        Neither a shipped robot nor a file (the message lists the shipped robots).
+        An empty name (unless ``empty_ok``), a directory, or neither a shipped robot nor a
+        file (the message lists the shipped robots).
     """
     from pathlib import Path
 
     from .robots import ROBOT_NAMES
-    text = '' if robot is None else str(robot).strip()
-    if not text:
+    if robot is None:
         return {}
+    text = str(robot).strip()
+    if not text:
+        if empty_ok:
+            return {}
+        raise ValueError(f"empty robot name: give a shipped robot ({', '.join(ROBOT_NAMES)}) "
+                         'or the path of a URDF file')
     if text in ROBOT_NAMES:
         return {'robot': text}
     path = Path(text).expanduser()
+    if path.is_dir():
+        raise ValueError(f'{robot}: is a directory, not a URDF file')
     if not path.is_file():
         raise ValueError(f"neither a shipped robot ({', '.join(ROBOT_NAMES)}) nor a URDF "
                          f'file: {robot}')

@@ -157,7 +157,11 @@ def test_robot_arguments_of_a_command_line(tmp_path):
     """``--robot`` / ``robot:=``: a shipped name, or a file as an absolute ``urdf`` path."""
     urdf = tmp_path / 'arm.urdf'
     urdf.write_text('<robot name="arm"/>')
-    assert rp.robot_arguments(None) == {} and rp.robot_arguments(' ') == {}
+    assert rp.robot_arguments(None) == {} and rp.robot_arguments(' ', empty_ok=True) == {}
+    with pytest.raises(ValueError, match='empty robot name'):
+        rp.robot_arguments(' ')
+    with pytest.raises(ValueError, match='is a directory'):
+        rp.robot_arguments(str(tmp_path))
     assert rp.robot_arguments('panda') == {'robot': 'panda'}
     assert rp.robot_arguments(str(urdf)) == {'urdf': str(urdf.resolve())}
     with pytest.raises(ValueError, match=r'neither a shipped robot \(reyes_kelly, panda\)'):

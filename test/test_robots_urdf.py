@@ -432,8 +432,8 @@ def _with(old, new, text=ARM):
 
 
 BAD = {
-    'not xml': ('<robot name="x"><link', r'not a valid URDF: XML parse error'),
-    'not a robot': ('<sdf version="1.6"/>', r'root element is <sdf>'),
+    'not xml': ('<robot name="x"><link', r'not a URDF: not valid XML'),
+    'not a robot': ('<sdf version="1.6"/>', r'not a URDF: root element <sdf>'),
     'no movable joint': ('<robot name="x"><link name="a"/><link name="b"><inertial><mass '
                          'value="1"/><inertia ixx="1" iyy="1" izz="1"/></inertial></link>'
                          '<joint name="f" type="fixed"><parent link="a"/><child link="b"/>'
@@ -474,9 +474,9 @@ def _inertia_urdf(ixx, iyy, izz, ixy=0.0):
 
 BAD.update({
     'inertia not positive definite': (_inertia_urdf(1, 1, 1, ixy=2),
-                                      r"link 'bar': inertia is not positive definite"),
-    'zero principal moment': (_inertia_urdf(1, 1, 0), r"link 'bar': inertia is not positive "
-                              r"definite"),
+                                      r"link 'bar': inertia is not positive semi-definite"),
+    # a thin rod along the joint axis, through it: a valid body that the joint does not move
+    'zero principal moment': (_inertia_urdf(1, 1, 0), r"joint\(s\) j move no mass"),
     'triangle inequality': (_inertia_urdf(1, 1, 2.5), r"link 'bar': inertia breaks the "
                             r"triangle inequality"),
     'triangle inequality, full tensor': (_inertia_urdf(1, 3, 1, ixy=0.5),

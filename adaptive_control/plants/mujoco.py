@@ -7,7 +7,12 @@ What it simulates, and how that differs from the Pinocchio plant
 
 - **Rigid-body dynamics** as in the URDF: link masses, centres of mass and inertia tensors
   exactly as written (``inertiafromgeom="false"``, ``balanceinertia="false"``: a tensor that
-  breaks the triangle inequality is an error, not silently changed). ``<visual>`` and
+  breaks the triangle inequality is an error, not silently changed), except that a principal
+  moment below ``1e-12`` kg m^2 is raised to it (``boundinertia``): a point mass (mass with
+  a zero inertia tensor, as some links of SO-101, TALOS or Baxter are written), which
+  Pinocchio takes as written, is refused by MuJoCo's compiler below ``mjMINVAL = 1e-15``;
+  ``1e-12`` kg m^2 is 1 g at 0.03 mm, ``1e-7`` of a hobby arm's wrist inertia, and leaves
+  every larger moment unchanged. ``<visual>`` and
   ``<collision>`` elements are dropped before loading (no meshes are read, no contacts exist),
   and contacts are disabled. Gravity ``(0, 0, -9.81)`` m/s^2, Pinocchio's default. Torque
   enters through ``qfrc_applied`` (no actuators), held for the whole period.
@@ -58,6 +63,7 @@ COMPILER = {
     'fusestatic': 'true',           # massless fixed links (a flange frame) fold into parents
     'inertiafromgeom': 'false',     # the URDF's <inertial>, never geometry
     'balanceinertia': 'false',      # a bad tensor is an error, not silently averaged
+    'boundinertia': '1e-12',        # a point mass (zero moments), which MuJoCo refuses
 }
 #: names accepted by ``integrator=``
 INTEGRATORS = {

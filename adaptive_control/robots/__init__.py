@@ -39,10 +39,13 @@ def load(name_or_path: str | os.PathLike, **options) -> RobotModel:
     Raises
     ------
     ValueError
-        If the name names nothing (no such robot, no such file), or the URDF is invalid; the
-        message names the file and the element.
+        If the name is empty or names nothing (no such robot, no such file, a directory), or
+        the file is not a URDF or an invalid one; the message names the file and the element.
     """
     text = str(name_or_path)
+    if not text.strip():
+        raise ValueError(f'empty robot name: choose one of {", ".join(ROBOT_NAMES)} or give '
+                         'the path of a .urdf file')
     if text == 'reyes_kelly':
         from .reyes_kelly import ReyesKelly
         return ReyesKelly(**options)
@@ -53,6 +56,9 @@ def load(name_or_path: str | os.PathLike, **options) -> RobotModel:
         return UrdfModel.from_file(shipped_urdf(text), **options)
     path = Path(text).expanduser()
     if path.suffix.lower() in ('.urdf', '.xml') or path.exists():
+        if path.is_dir():
+            raise ValueError(f'robot {text!r}: is a directory, not a URDF file '
+                             f'({path.resolve()})')
         if not path.is_file():
             raise ValueError(f'robot {text!r}: no such URDF file ({path.resolve()})')
         return UrdfModel.from_file(path, **options)

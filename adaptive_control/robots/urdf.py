@@ -167,11 +167,25 @@ def _float_attr(elem, attr, where, default=None):
     return value
 
 
+#: largest mass (kg) and principal moment of inertia (kg m^2) a link may have: beyond them
+#: the dynamics lose every lighter link to rounding (1e6 kg is a thousand times the heaviest
+#: link of an industrial arm)
+MAX_MASS = 1e6
+MAX_INERTIA = 1e6
+#: relative tolerance of the inertia checks (rounding of a tensor written in a rotated frame)
+INERTIA_RTOL = 1e-9
+
+
 def _check_inertial(link, where):
     """Check the mass and inertia of a link's ``<inertial>``.
 
-    Mass > 0, inertia positive definite and its principal moments satisfying the triangle
-    inequality (as MuJoCo requires); or mass 0 and no inertia at all (a frame).
+    Mass in ``(0, MAX_MASS]`` and an inertia tensor (about the centre of mass) that is
+    positive *semi*-definite with principal moments ``A, B, C`` satisfying the triangle
+    inequality ``A + B >= C`` (both up to :data:`INERTIA_RTOL` of ``A + B + C``): every
+    physical body, including the limits MuJoCo and Pinocchio build, a thin rod (one moment
+    0) and a point mass (all moments 0, as SO-101's, TALOS' and Baxter's URDFs write some
+    links). Or mass 0 and no inertia at all (a frame). Whether the joints then move any mass
+    is checked on ``H(q)`` (:meth:`UrdfModel._check_H`).
     """
     inertial = link.find('inertial')
     if inertial is None:
@@ -182,6 +196,9 @@ def _check_inertial(link, where):
     m = _float_attr(mass, 'value', f'{where} <mass>')
     if m < 0.0:
         raise ValueError(f'{where}: mass must be >= 0, got {m}')
+    if m > MAX_MASS:
+        raise ValueError(f'{where}: mass {m:g} kg is out of range (at most {MAX_MASS:g} kg; '
+                         'the lighter links would be lost to rounding)')
     inertia = inertial.find('inertia')
     if inertia is None:
         raise ValueError(f'{where}: <inertial> without <inertia>')
@@ -195,16 +212,17 @@ def _check_inertial(link, where):
             raise ValueError(f'{where}: mass 0 with a non-zero inertia (ixx={ixx}, iyy={iyy}, '
                              f'izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})')
         return
-    if ixy == 0.0 and ixz == 0.0 and iyz == 0.0:
-        moments, tol = np.array([ixx, iyy, izz]), 0.0      # exact, as MuJoCo checks
-    else:
-        tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        moments = np.linalg.eigvalsh(tensor)
-        tol = 1e-12 * abs(moments).sum()                     # rounding of the eigensolver
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    moments = (np.array([ixx, iyy, izz]) if ixy == 0.0 and ixz == 0.0 and iyz == 0.0
+               else np.linalg.eigvalsh(tensor))
+    tol = INERTIA_RTOL * float(np.abs(moments).sum())
     given = f'(ixx={ixx}, iyy={iyy}, izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})'
-    if moments.min() <= tol:
-        raise ValueError(f'{where}: inertia is not positive definite {given}: principal '
+    if moments.min() < -tol:
+        raise ValueError(f'{where}: inertia is not positive semi-definite {given}: principal '
                          f'moments {moments.tolist()}')
+    if moments.max() > MAX_INERTIA:
+        raise ValueError(f'{where}: inertia {given} is out of range (principal moments up '
+                         f'to {MAX_INERTIA:g} kg m^2)')
     a, b, c = moments
     if a + b < c - tol or a + c < b - tol or b + c < a - tol:
         raise ValueError(f'{where}: inertia breaks the triangle inequality of its principal '
@@ -216,10 +234,13 @@ def _parse(text: str, source: str):
     try:
         root = ET.fromstring(text)
     except ET.ParseError as err:
-        raise ValueError(f'{source}: not a valid URDF: XML parse error: {err}') from None
+        head = text.lstrip()[:40]
+        what = ('not XML' if not head.startswith('<') else 'not valid XML')
+        raise ValueError(f'{source}: not a URDF: {what} ({err}; it starts with {head!r})'
+                         ) from None
     if root.tag != 'robot':
-        raise ValueError(f'{source}: not a URDF: the root element is <{root.tag}>, '
-                         'expected <robot>')
+        raise ValueError(f'{source}: not a URDF: root element <{root.tag}> (a URDF has '
+                         '<robot>)')
     links = {}
     for link in root.findall('link'):
         name = link.get('name')
@@ -231,6 +252,7 @@ def _parse(text: str, source: str):
         links[name] = link
     joints = []
     seen = set()
+    parent_joint = {}            # child link -> (joint, parent link)
     for elem in root.findall('joint'):
         name = elem.get('name')
         if not name:
@@ -254,6 +276,14 @@ def _parse(text: str, source: str):
             if link not in links:
                 raise ValueError(f'{where}: {end} link {link!r} is not defined')
             ends[end] = link
+        if ends['child'] in parent_joint:
+            raise ValueError(f"{where}: link {ends['child']!r} already has a parent, through "
+                             f"joint {parent_joint[ends['child']][0]!r}: a link of a URDF has "
+                             'one parent joint (a tree; closed chains are not supported)')
+        if ends['child'] == ends['parent']:
+            raise ValueError(f"{where}: link {ends['child']!r} is its own parent (a kinematic "
+                             'loop; a URDF is a tree)')
+        parent_joint[ends['child']] = (name, ends['parent'])
         if jtype == 'fixed':
             continue
         if elem.find('mimic') is not None:
@@ -302,9 +332,27 @@ def _parse(text: str, source: str):
                                  f'damping={damping}, friction={friction}')
         joints.append(_Joint(name, jtype, ends['parent'], ends['child'], lower, upper,
                              velocity, effort, damping, friction))
+    _check_tree(parent_joint, source)
     if not joints:
         raise ValueError(f'{source}: no movable joint (revolute, continuous or prismatic)')
     return root.get('name') or 'robot', list(links), {j.name: j for j in joints}
+
+
+def _check_tree(parent_joint, source):
+    """Refuse a kinematic loop: following parents from a link must end at a root link."""
+    done = set()
+    for start in parent_joint:
+        path, link = [], start
+        while link in parent_joint and link not in done:
+            if link in path:
+                loop = path[path.index(link):]
+                joints = [parent_joint[x][0] for x in loop]
+                raise ValueError(f'{source}: joints {", ".join(map(repr, joints))} form a '
+                                 f'kinematic loop through links {", ".join(map(repr, loop))}'
+                                 ' (a URDF is a tree; closed chains are not supported)')
+            path.append(link)
+            link = parent_joint[link][1]
+        done.update(path)
 
 
 def _build_pinocchio(text: str, source: str) -> pin.Model:
@@ -565,11 +613,16 @@ class UrdfModel(RobotModel):
     def from_file(cls, path, **options) -> 'UrdfModel':
         """Return the model of the URDF file ``path``; options as for :class:`UrdfModel`."""
         p = Path(path).expanduser()
+        if p.is_dir():
+            raise ValueError(f'{p}: is a directory, not a URDF file')
         try:
             text = p.read_text(encoding='utf-8')
         except FileNotFoundError:
             raise ValueError(f'{p}: no such URDF file') from None
-        except (OSError, UnicodeDecodeError) as err:
+        except UnicodeDecodeError as err:
+            raise ValueError(f'{p}: not a URDF: not text (UTF-8: {err.reason} at byte '
+                             f'{err.start})') from None
+        except OSError as err:
             raise ValueError(f'{p}: cannot read the URDF: {err}') from None
         return cls(text, source=str(p), **options)
 
