@@ -167,3 +167,70 @@ def test_a_file_that_is_not_a_urdf_says_what_it_is(tmp_path, content, pattern):
         path.write_text(content)
     with pytest.raises(ValueError, match=re.escape(str(path)) + ': ' + pattern):
         robots.load(str(path))
+
+
+# --- rounded right angles (xArm7 writes rpy="-1.5708") ----------------------------------------
+
+def _box(mass, com, size, rpy):
+    """A box's ``<inertial>`` in a rotated frame (full tensor, triangle inequality holds)."""
+    from scipy.spatial.transform import Rotation
+    a, b, c = size
+    R = Rotation.from_euler('xyz', rpy).as_matrix()
+    J = (R @ np.diag([mass / 12 * (b * b + c * c), mass / 12 * (a * a + c * c),
+                      mass / 12 * (a * a + b * b)]) @ R.T).tolist()
+    return (f'<origin xyz="{com}"/><mass value="{mass}"/><inertia ixx="{J[0][0]!r}" '
+            f'iyy="{J[1][1]!r}" izz="{J[2][2]!r}" ixy="{J[0][1]!r}" ixz="{J[0][2]!r}" '
+            f'iyz="{J[1][2]!r}"/>')
+
+
+def rounded_angle_arm(r='1.5708'):
+    """A 4-joint chain of z axes turned by rolls of +-``r`` (xArm-like offsets)."""
+    rolls = ('0', f'-{r}', r, r)
+    offsets = ('0 0 0.267', '0 0 0', '0 -0.293 0', '0.0525 0 0')
+    bodies = ((2.4, '0.01 -0.02 0.03', (0.1, 0.12, 0.2), (0.3, -0.2, 0.1)),
+              (1.8, '0.02 0.04 -0.01', (0.08, 0.25, 0.1), (-0.4, 0.5, 0.2)),
+              (1.2, '-0.03 0.01 0.02', (0.09, 0.09, 0.18), (0.1, 0.2, -0.6)),
+              (0.9, '0.04 -0.01 0.03', (0.07, 0.15, 0.07), (0.7, -0.1, 0.3)))
+    parts, parent = ['<robot name="rounded"><link name="base"/>'], 'base'
+    for i, (roll, off, body) in enumerate(zip(rolls, offsets, bodies)):
+        parts.append(f'<joint name="j{i + 1}" type="revolute"><parent link="{parent}"/>'
+                     f'<child link="l{i + 1}"/><origin xyz="{off}" rpy="{roll} 0 0"/>'
+                     '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" '
+                     'velocity="3"/><dynamics damping="0.3" friction="0.2"/></joint>')
+        parts.append(f'<link name="l{i + 1}"><inertial>{_box(*body)}</inertial></link>')
+        parent = f'l{i + 1}'
+    return ''.join(parts) + '</robot>'
+
+
+def test_rounded_angles_keep_the_identities_on_fresh_states():
+    """``Y_a theta = RNEA`` and ``tau = d/dt(Y_1 theta) + Y_2 theta`` to 1e-9 relative.
+
+    On states never used by the reduction. Cutting ``K_s`` at ``base_tol`` (as before) left
+    them off by 7e-8 here (1e-5 on an xArm7).
+    """
+    model = UrdfModel.from_string(rounded_angle_arm(), y2='exact')
+    assert model.reduction['verify_error'] < 1e-10
+    data = model.pin_model.createData()
+    rng = np.random.default_rng(2024)             # not the reduction's seed-0 streams
+    for _ in range(40):
+        q, v, a = rng.uniform(-3, 3, 4), rng.standard_normal(4), rng.standard_normal(4)
+        tau = (pin.rnea(model.pin_model, data, q, v, a) + model.damping * v
+               + model.coulomb * np.tanh(v / model.v_c))
+        scale = np.abs(tau).max()
+        assert np.abs(model.Y_a(q, v, v, a) @ model.theta - tau).max() <= 1e-9 * scale
+
+        def momentum(t):                          # along q(t) = q + v t + a t^2 / 2
+            return model.Y_1(q + v * t + 0.5 * a * t * t, v + a * t) @ model.theta
+        h = 1e-3                                  # 5-point stencil: O(h^4) = 1e-12
+        d_momentum = (momentum(-2 * h) - 8 * momentum(-h) + 8 * momentum(h)
+                      - momentum(2 * h)) / (12 * h)
+        got = d_momentum + model.Y_2(q, v) @ model.theta
+        assert np.abs(got - tau).max() <= 1e-9 * scale
+
+
+def test_rounded_angles_give_the_exact_angles_base_parameters():
+    exact = UrdfModel.from_string(rounded_angle_arm(repr(np.pi / 2)))
+    rounded = UrdfModel.from_string(rounded_angle_arm())
+    assert rounded.param_names == exact.param_names
+    # the arms differ by 3.7e-6 rad per roll: so do their parameters, no more
+    np.testing.assert_allclose(rounded.theta, exact.theta, rtol=1e-4, atol=1e-6)

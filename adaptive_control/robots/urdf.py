@@ -45,12 +45,19 @@ positive definite. The model therefore works in *base parameters*:
    their names are the same for every ``seed`` and ``n_samples``; earlier bodies absorb later
    ones (``link1.Iyy`` takes ``l1^2 link2.m``). ``dep`` = the other columns, ``K_s`` the
    least-squares solution of ``W_ind K_s = W_dep`` (the ``R11^-1 R12`` of that QR) with
-   entries ``|K_s| < base_tol`` set to 0, unscaled to ``K = S_ind^-1 K_s S_dep``, so that
-   ``Y_full[:, dep] = Y_full[:, ind] K``;
+   entries at the rounding level set to 0 (``|K_s| < 64 eps / (|R_rr| / |R_00|)``, the
+   accuracy of that least-squares solution for the conditioning the pivoted QR shows; a
+   larger cut, such as ``base_tol``, drops real coefficients: an ``rpy`` of ``-1.5708``
+   instead of ``-pi/2`` moves dependencies by ``1e-9`` .. ``1e-6``, and dropping those left
+   ``Y_b theta_b`` off by ``1e-7`` .. ``1e-5`` of the torque), unscaled to ``K = S_ind^-1 K_s
+   S_dep``, so that ``Y_full[:, dep] = Y_full[:, ind] K``;
 5. base parameters ``theta_b = theta_full[ind] + K theta_full[dep]`` and the base regressor
    ``Y_b = Y_full[:, ind]``, so ``Y_full theta_full = Y_b theta_b`` for every ``theta_full``;
-6. verified on fresh random states (another stream of the same seed): ``||W_dep - W_ind K_s||_F
-   <= base_tol ||W||_F`` for ``Y_a``, ``Y_1`` and ``Y_2`` (else a ValueError).
+6. verified on fresh random states (another stream of the same seed), for ``Y_a``, ``Y_1``
+   and ``Y_2`` stacked: every dependent column, ``||w_dep_j - W_ind K_s e_j|| <= base_tol
+   ||w_dep_j||``, and the nominal torques, ``||Y_full theta_full - Y_b theta_b|| <= base_tol
+   ||Y_full theta_full||`` (else a ValueError; the errors are in :attr:`UrdfModel.reduction`,
+   ``1e-12`` or below on the shipped Panda and on rounded-angle chains).
 
 A base parameter is named after its leading standard parameter (the independent column it
 keeps), e.g. ``link2.Iyy`` for ``Iyy`` of link 2 plus the multiples of the dependent parameters
@@ -133,6 +140,8 @@ _ZERO1 = np.zeros(1)
 Y2_ALIGN_TOL = 1e-7
 #: |nominal value| a parameter of ``zero_params`` may have (rounding of Pinocchio's ``m c``)
 ZERO_PARAM_TOL = 1e-12
+#: a coefficient of ``K_s`` below ``K_ZERO_EPS eps / |R_rr / R_00|`` is rounding (set to 0)
+K_ZERO_EPS = 64.0
 
 
 @dataclass(frozen=True)
@@ -440,7 +449,9 @@ class UrdfModel(RobotModel):
     reduction : dict
         ``rank``, ``n_full``, ``R_diag`` (``|R_ii| / |R_00|`` of the pivoted QR),
         ``gap`` (smallest kept, largest dropped), ``min_residual`` (smallest residual of an
-        independent column in step 4), ``verify_error`` (step 6).
+        independent column in step 4), ``k_zero`` (the rounding cut of ``K_s``),
+        ``verify_error`` (step 6: the larger of ``verify_column_error`` and
+        ``verify_torque_error``).
     T : array or None
         For an aligned model (:meth:`aligned_to`): ``theta = T theta_b``; else None.
 
@@ -704,21 +715,38 @@ class UrdfModel(RobotModel):
         ind_l = np.array(ind_l, dtype=int)
         dep_l = np.setdiff1d(np.arange(Ws.shape[1]), ind_l)
         Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]  # noqa: N806 (K scaled)
-        Ks[np.abs(Ks) < self.base_tol] = 0.0
+        # only rounding is set to 0: a coefficient of a dependency that a rounded angle
+        # (rpy="-1.5708") puts at 1e-9 is real, and dropping it leaves Y_b theta_b off by as
+        # much (1e-5 of the torque on an xArm7-like chain with the former cut at base_tol)
+        k_zero = K_ZERO_EPS * np.finfo(float).eps / float(d[r - 1])
+        Ks[np.abs(Ks) < k_zero] = 0.0
         self.ind, self.dep = cols[ind_l], cols[dep_l]
         s_i, s_d = scale[ind_l], scale[dep_l]
         self.K = Ks * s_d[None, :] / s_i[:, None]
-        # step 6: verify on fresh states, all three regressors
+        # step 6: verify on fresh states, all three regressors: each dependent column, and the
+        # nominal torques Y_full theta_full = Y_b theta_b
         fresh = self._sample_states(rng, self.n_samples)
         blocks = []
         for q, v, w, a in fresh:
             blocks += [self._full_Y_a(q, v, w, a), self._full_Y_1(q, v), self._full_Y_2(q, v)]
         V = np.vstack(blocks)[:, cols] / scale
-        err = (np.linalg.norm(V[:, dep_l] - V[:, ind_l] @ Ks)
-               / max(np.linalg.norm(V), np.finfo(float).tiny))
+        # (a column of rounding-level terms, ``tiny``, is measured against a typical one)
+        norms = np.linalg.norm(V, axis=0)
+        typical = float(np.median(norms[~tiny])) if np.any(~tiny) else 1.0
+        col_norm = np.maximum(np.where(tiny[dep_l], typical, norms[dep_l]),
+                              np.finfo(float).tiny)
+        col_err = (np.linalg.norm(V[:, dep_l] - V[:, ind_l] @ Ks, axis=0) / col_norm
+                   if dep_l.size else np.zeros(1))
+        theta_s = self.theta_full[cols] * scale
+        tau = V @ theta_s
+        tau_b = V[:, ind_l] @ (theta_s[ind_l] + Ks @ theta_s[dep_l])
+        tau_err = np.linalg.norm(tau - tau_b) / max(np.linalg.norm(tau), np.finfo(float).tiny)
+        err = max(float(col_err.max()), float(tau_err))
         self.reduction = {'rank': r, 'n_full': len(cols), 'R_diag': d,
                           'gap': (float(d[r - 1]), float(d[r]) if r < len(d) else 0.0),
-                          'min_residual': float(min(resid)), 'verify_error': float(err)}
+                          'min_residual': float(min(resid)), 'k_zero': float(k_zero),
+                          'verify_error': err, 'verify_column_error': float(col_err.max()),
+                          'verify_torque_error': float(tau_err)}
         if not err <= self.base_tol:
             raise ValueError(f'{src}: the reduction to base parameters does not verify on '
                              f'fresh states (relative error {err:.3g} > base_tol '
