@@ -262,8 +262,8 @@ def expand(p: Mapping[str, Any], model, node: str) -> dict:
                             ('gamma0', common.gamma0), ('theta_hat0', common.theta_hat0),
                             ('bounds.m', common.m), ('bounds.M', common.M)):
             out[name] = [float(v) for v in value]
-        for name in ('bandwidth.K_p', 'bandwidth.Lambda'):
-            out.pop(name, None)
+        for name in [k for k in out if k.startswith('bandwidth.')]:
+            out.pop(name)
     if 'q0' in schema:
         out.setdefault('q0', [float(v) for v in traj.evaluate(0.0).q_d])
         out.setdefault('q_dot0', [0.0] * model.n)

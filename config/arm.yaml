@@ -24,13 +24,18 @@ adaptive_controller:
     law: arteaga_tang
     rate: 1000.0
     # K_p and Lambda per joint from bandwidths (rad/s), so that any arm gets gains that fit
-    # its inertia: K_p_i = bandwidth.K_p / (H(home)^-1)_ii, Lambda = bandwidth.Lambda (set
-    # K_p, Lambda instead to give them directly). home = the middle of the joint ranges.
+    # its inertia: K_p_i = bandwidth.K_p / (H(home)^-1)_ii, Lambda = bandwidth.Lambda, both
+    # capped for the sample period (T lambda_max(H^-1 K_p) <= 0.5, T Lambda <= 0.5). home = the
+    # middle of the joint ranges. gamma0 from bandwidth.gamma0, the paper's adaptation gain
+    # (SPEC 8), one number for every parameter, raised (a slower adaptation) where the
+    # adaptive loop's mode omega_theta = sqrt(lambda_max(H^-1 Y_a Gamma^-1 Y_a^T)) on the
+    # trajectory would exceed 0.7 of the Nyquist frequency: a light arm's small inertias make
+    # 0.1 far too fast. Set K_p, Lambda, gamma0 to give them directly.
+    # (adaptive_control.robots.defaults; docs/theory.md, "Default gains of a new arm")
     bandwidth:
       K_p: 50.0
       Lambda: 10.0
-    # The paper's adaptation gains (SPEC 8), one number for every parameter.
-    gamma0: 0.1
+      gamma0: 0.1
     arteaga_tang:
       lambda_f: 1.0
       eps1: 0.01

@@ -101,8 +101,11 @@ class CommonGains:
         ``H^-1 K_p`` add up to ``n bandwidth.K_p``), also for nearly aligned joint axes, where
         scaling by ``H_ii`` would give an internal mode of small inertia a gain a 1 kHz
         zero-order hold does not survive. Without ``Lambda``, ``Lambda = bandwidth.Lambda`` on
-        every joint; the ``bandwidth.*`` parameters are then required. ``gamma0`` is
-        required.
+        every joint; the ``bandwidth.*`` parameters are then required. Without ``gamma0``,
+        ``bandwidth.gamma0`` raised where the adaptive loop would be too fast for the sample
+        period ``1 / rate``; ``K_p`` and ``Lambda`` from the bandwidths are capped for it too
+        (:func:`adaptive_control.robots.defaults.derive`, on the params' trajectory or the
+        model's default one).
         """
         model = default_model(p) if model is None else model
         n, n_p = model.n, model.p
@@ -112,15 +115,28 @@ class CommonGains:
             if name not in p and f'bandwidth.{name}' not in p:
                 raise ValueError(f'parameter {name!r}: missing (neither {name} nor '
                                  f'bandwidth.{name} is set)')
-        K_p = (vector(p, 'K_p', n, positive=True) if 'K_p' in p else
-               as_scalar('bandwidth.K_p', p['bandwidth.K_p'], positive=True)
-               / np.diag(np.linalg.inv(model.H(model.home))))
-        Lambda = (vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else
-                  vector(p, 'bandwidth.Lambda', n, positive=True))
+        K_p = vector(p, 'K_p', n, positive=True) if 'K_p' in p else None
+        Lambda = vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else None
+        gamma0 = vector(p, 'gamma0', n_p, positive=True) if 'gamma0' in p else None
+        if K_p is None or Lambda is None or gamma0 is None:
+            from ..robots.defaults import derive
+            from ..trajectory import Trajectory
+            traj = (Trajectory.from_params(p, n) if 'trajectory.k1_deg' in p
+                    else Trajectory.default_for(model))
+            d = derive(model, as_scalar('rate', p.get('rate', 1000.0), positive=True),
+                       bandwidth_K_p=(None if K_p is not None else as_scalar(
+                           'bandwidth.K_p', p['bandwidth.K_p'], positive=True)),
+                       bandwidth_Lambda=(None if Lambda is not None else vector(
+                           p, 'bandwidth.Lambda', n, positive=True)),
+                       gamma0=(gamma0 if gamma0 is not None else vector(
+                           p, 'bandwidth.gamma0', n_p, positive=True)),
+                       trajectory=traj, K_p=K_p, Lambda=Lambda)
+            K_p, Lambda = d.K_p, d.Lambda
+            gamma0 = gamma0 if gamma0 is not None else d.gamma0
         out = cls(
             K_p=K_p,
             Lambda=Lambda,
-            gamma0=vector(p, 'gamma0', n_p, positive=True),
+            gamma0=gamma0,
             theta_hat0=vector(p, 'theta_hat0', n_p, np.clip(np.zeros(n_p), m, np.maximum(m, M))),
             m=m, M=M,
         )
