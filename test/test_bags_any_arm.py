@@ -251,12 +251,13 @@ def test_model_from_description_rule():
 
 
 def test_metric_constants_from_an_any_arm_params_file():
-    # config/arm.yaml gives each adaptation gain as one number for every parameter
+    # config/arm.yaml gives gamma_d as one number for every parameter, and gamma0 only as
+    # bandwidth.gamma0 (the arm's gamma0 is derived from it: robots.defaults)
     from adaptive_control.params import merged_params
     p = merged_params(None, 'adaptive_controller', 'arm.yaml')
-    assert isinstance(p['gamma0'], float)
+    assert isinstance(p['bandwidth.gamma0'], float) and 'gamma0' not in p
     kw = metrics.compute_kwargs_from_params(p)
-    assert kw['gamma'] == (0.1, 0.1) and kw['eps1'] == 0.01 and kw['rho1'] == 2.5
+    assert kw['gamma'] == (0.1,) and kw['eps1'] == 0.01 and kw['rho1'] == 2.5
 
 
 def test_a_description_that_makes_no_model_is_a_clear_error(tmp_path):
