@@ -109,5 +109,6 @@ def test_the_paper_gamma_on_the_small_arm_chatters_and_is_not_stable(tmp_path):
     # the derived gain: 50 times less of the torque above 50 Hz on the worst joint (what is
     # left on this plant is at the wrist roll, 1e-5 kg m^2, under its tanh Coulomb friction)
     new = _run(tmp_path / 'new', 'pinocchio')
+    assert new['verdict'] == 'tracking' and new['stable'] is True
     assert new['tau_chatter_frac_max'] < old['tau_chatter_frac_max'] / 50
     assert new['theta_tilde_rel_final'] < 1.0

@@ -56,7 +56,7 @@ def test_a_robot_that_names_nothing(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('text, message', [
-    ('<robot name="x"><link name="a"/>', 'not a valid URDF: XML parse error'),
+    ('<robot name="x"><link name="a"/>', 'not a URDF: not valid XML'),
     ('<robot name="x"><link name="a"/></robot>', 'no movable joint'),
 ])
 def test_a_bad_urdf_file_is_named(tmp_path, capsys, text, message):

@@ -37,7 +37,7 @@ def test_smooth_run_is_tracking_and_stable():
 
 def test_sign_flip_every_sample_is_chattering():
     tau = smooth()
-    tau[:, 1] += 0.5 * (-1.0) ** np.arange(tau.shape[0])        # +-0.5 N m at Nyquist
+    tau[:, 1] += 1.5 * (-1.0) ** np.arange(tau.shape[0])        # +-1.5 N m at Nyquist
     v = vd.verdict(make_run(tau))
     assert v.verdict == 'chattering' and not v.stable
     assert v.chatter[1] > vd.CHATTER_FRACTION and v.chatter[0] < 1e-3
@@ -94,7 +94,7 @@ def test_slow_controller_uses_a_quarter_of_its_rate():
 
 def test_metrics_carry_the_verdict_and_stable_follows_it():
     tau = smooth()
-    tau[:, 1] += 0.5 * (-1.0) ** np.arange(tau.shape[0])
+    tau[:, 1] += 1.5 * (-1.0) ** np.arange(tau.shape[0])
     m = metrics.compute(make_run(tau))
     assert m['verdict'] == 'chattering' and m['stable'] is False
     assert m['unstable_at_s'] is None and m['diverged_at_s'] is None

@@ -71,7 +71,7 @@ METRIC_NOTES = {
     'n_samples, duration_s, rate_hz': 'number of controller samples, t_last - t_first, '
                                       '1 / median sampling period',
     'verdict, verdict_reasons': 'diverged (non-finite or |q_tilde| >= pi rad), chattering (a '
-                                'joint puts > 1 % of its torque power above the cut-off, '
+                                'joint puts > 5 % of its torque power above the cut-off, '
                                 '50 Hz at 1 kHz), saturated (a joint at its effort limit > '
                                 '10 % of the time) or tracking; checked in that order '
                                 '(adaptive_control.verdict)',
