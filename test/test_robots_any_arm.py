@@ -172,7 +172,7 @@ def test_a_file_that_is_not_a_urdf_says_what_it_is(tmp_path, content, pattern):
 # --- rounded right angles (xArm7 writes rpy="-1.5708") ----------------------------------------
 
 def _box(mass, com, size, rpy):
-    """A box's ``<inertial>`` in a rotated frame (full tensor, triangle inequality holds)."""
+    """Return a box's ``<inertial>`` in a rotated frame (full tensor, triangle inequality)."""
     from scipy.spatial.transform import Rotation
     a, b, c = size
     R = Rotation.from_euler('xyz', rpy).as_matrix()
@@ -184,7 +184,7 @@ def _box(mass, com, size, rpy):
 
 
 def rounded_angle_arm(r='1.5708'):
-    """A 4-joint chain of z axes turned by rolls of +-``r`` (xArm-like offsets)."""
+    """Return a 4-joint chain of z axes turned by rolls of +-``r`` (xArm-like offsets)."""
     rolls = ('0', f'-{r}', r, r)
     offsets = ('0 0 0.267', '0 0 0', '0 -0.293 0', '0.0525 0 0')
     bodies = ((2.4, '0.01 -0.02 0.03', (0.1, 0.12, 0.2), (0.3, -0.2, 0.1)),

@@ -11,7 +11,7 @@ from adaptive_control.run import Run
 
 
 def make_run(tau, rate=1000.0, tau_max=(50.0, 50.0), q_tilde=None):
-    """A two-joint run with the given commanded torque (N, 2) and a small tracking error."""
+    """Return a two-joint run with the commanded torque ``tau`` (N, 2), small q_tilde."""
     tau = np.asarray(tau, dtype=float)
     n = tau.shape[0]
     t = np.arange(n) / rate

@@ -100,7 +100,7 @@ def feedback_step(model, K_p, states, period: float) -> float:
     """Return ``T max lambda_max(H(q_d)^-1 K_p)`` over the trajectory ``states``."""
     worst = 0.0
     for q, _, _ in states:
-        Li = _inv_sqrt(model.H(q))
+        Li = _inv_sqrt(model.H(q))  # noqa: N806 (L^-1)
         worst = max(worst, float(np.linalg.eigvalsh(Li @ (np.asarray(K_p)[:, None] * Li.T))
                                  .max()))
     return period * worst
@@ -115,13 +115,13 @@ def adaptation_frequency(model, gamma, states) -> float:
     g_inv = 1.0 / np.asarray(gamma, dtype=float)
     vals = []
     for q, v, a in states:
-        Li = _inv_sqrt(model.H(q))
+        Li = _inv_sqrt(model.H(q))  # noqa: N806 (L^-1)
         B = Li @ model.Y_a(q, v, v, a)                    # noqa: N806 (a matrix)
         vals.append(float(np.linalg.eigvalsh((B * g_inv) @ B.T).max()))
     return math.sqrt(max(float(np.median(vals)), 0.0))
 
 
-def derive(model, rate: float, *, bandwidth_K_p: float, bandwidth_Lambda, gamma0,
+def derive(model, rate: float, *, bandwidth_K_p: float, bandwidth_Lambda, gamma0,  # noqa: N803
            trajectory=None, K_p=None, Lambda=None) -> DerivedGains:
     """Return the default gains of ``model`` at the controller rate ``rate`` (Hz).
 
