@@ -14,16 +14,16 @@ first that holds is the verdict):
     *power* (mean square, the mean included) above the cut-off frequency: ``P_j(f > f_c) /
     mean(tau_j^2) > 0.05``, i.e. an RMS above ``f_c`` of more than 22 % of the torque's RMS.
     ``f_c = min(`` :data:`CHATTER_CUTOFF_HZ` ``, fs / 4)`` (50 Hz at a 1 kHz controller; a
-    quarter of the sampling rate for a slow one, so the band is never empty). The power
-    spectrum is the Welch estimate of :func:`adaptive_control.compare.metrics.high_frequency`
-    (Hann, 1 s segments); the mean square is time-weighted. Dividing by the mean square, not
-    the variance, keeps a joint whose torque is a nearly constant gravity load with a tiny
-    ripple from counting as chattering, while a torque that flips sign from sample to sample
-    (a sampled loop whose gain times the period is too large for the joint's inertia) has
-    nearly all its power at the Nyquist frequency. Measured at 1 kHz: tracking runs up to 0.014 (the Panda's joint 7,
-    a nearly unloaded wrist, in the first second; 0.004 over 2 s), runs whose torque flips
-    sign every sample 0.3 - 1 (Yao-Tomizuka and Tomei on the paper's arm: 0.75 - 0.84; the
-    paper's gamma on a hobby arm: 0.99); 0.05 lies between.
+    quarter of the sampling rate for a slow one, so the band is never empty). The power spectrum
+    is the Welch estimate of :func:`adaptive_control.compare.metrics.high_frequency` (Hann, 1 s
+    segments); the mean square is time-weighted. Dividing by the mean square, not the variance,
+    keeps a joint whose torque is a nearly constant gravity load with a tiny ripple from
+    counting as chattering, while a torque that flips sign from sample to sample (a sampled loop
+    whose gain times the period is too large for the joint's inertia) has nearly all its power
+    at the Nyquist frequency. Measured at 1 kHz: tracking runs up to 0.014 (the Panda's joint 7,
+    a nearly unloaded wrist, in the first second; 0.004 over 2 s), runs whose torque flips sign
+    every sample 0.3 - 1 (Yao-Tomizuka and Tomei on the paper's arm: 0.75 - 0.84; the paper's
+    gamma on a hobby arm: 0.99); 0.05 lies between.
 ``saturated``
     On some joint the commanded torque is at or beyond the effort limit, ``|tau_j| >=
     tau_max_j``, for more than :data:`SATURATION_FRACTION` (0.1) of the run's time
