@@ -65,23 +65,32 @@ class RobotSource:
         return f'{self.kind} {self.value!r}'
 
 
-def robot_arguments(robot: str | None) -> dict:
+def robot_arguments(robot: str | None, empty_ok: bool = False) -> dict:
     """Return the source parameter naming ``robot`` on a command line or launch argument.
 
     ``{'robot': name}`` for a shipped robot (:data:`adaptive_control.robots.ROBOT_NAMES`),
-    ``{'urdf': absolute path}`` for a URDF file (``~`` expanded), ``{}`` for None or empty.
+    ``{'urdf': absolute path}`` for a URDF file (``~`` expanded), ``{}`` for None (not
+    given); ``empty_ok``: also for an empty string (a launch argument's default).
 
     Raises
     ------
     ValueError
-        Neither a shipped robot nor a file (the message lists the shipped robots).
+        An empty name (unless ``empty_ok``), a directory, or neither a shipped robot nor a
+        file (the message lists the shipped robots).
     """
-    text = '' if robot is None else str(robot).strip()
-    if not text:
+    if robot is None:
         return {}
+    text = str(robot).strip()
+    if not text:
+        if empty_ok:
+            return {}
+        raise ValueError('empty robot name: give a shipped robot '
+                         f"({', '.join(robots.ROBOT_NAMES)}) or the path of a URDF file")
     if text in robots.ROBOT_NAMES:
         return {'robot': text}
     path = Path(text).expanduser()
+    if path.is_dir():
+        raise ValueError(f'{robot}: is a directory, not a URDF file')
     if not path.is_file():
         raise ValueError(f"neither a shipped robot ({', '.join(robots.ROBOT_NAMES)}) nor a URDF "
                          f'file: {robot}')
@@ -321,8 +330,8 @@ def expand(p: Mapping[str, Any], model, schema) -> dict:
                             ('gamma0', common.gamma0), ('theta_hat0', common.theta_hat0),
                             ('bounds.m', common.m), ('bounds.M', common.M)):
             out[name] = [float(v) for v in value]
-        for name in ('bandwidth.K_p', 'bandwidth.Lambda'):
-            out.pop(name, None)
+        for name in [k for k in out if k.startswith('bandwidth.')]:
+            out.pop(name)
     if 'q0' in schema:
         out.setdefault('q0', [float(v) for v in traj.evaluate(0.0).q_d])
         out.setdefault('q_dot0', [0.0] * model.n)

@@ -86,7 +86,7 @@ def make_executor():
 
 
 #: keys of the template ``config/arm.yaml`` that no node has (the params command expands them)
-TEMPLATE_KEYS = frozenset(['bandwidth.K_p', 'bandwidth.Lambda'])
+TEMPLATE_KEYS = frozenset(['bandwidth.K_p', 'bandwidth.Lambda', 'bandwidth.gamma0'])
 
 #: the ``schema`` key of a run summary file (see :func:`write_summary`)
 SUMMARY_SCHEMA = 'adaptive_control/run_summary/1'
@@ -592,8 +592,8 @@ def check_overrides(node: Node, schema, args=None) -> None:
             if name in TEMPLATE_KEYS:
                 hint = ('; it is a key of the template config/arm.yaml, which is not a params '
                         'file: `adaptive-control params --robot NAME > FILE.yaml` expands it '
-                        "into the complete parameters of a robot (its K_p and Lambda from "
-                        'these bandwidths)')
+                        'into the complete parameters of a robot (its K_p, Lambda and '
+                        'gamma0 from these bandwidths)')
             raise ParameterError(name, f'unknown parameter {name!r}: {node.get_name()} has no '
                                        f'such parameter{hint}')
         expected = schema.ros_type(name)

@@ -45,12 +45,19 @@ positive definite. The model therefore works in *base parameters*:
    their names are the same for every ``seed`` and ``n_samples``; earlier bodies absorb later
    ones (``link1.Iyy`` takes ``l1^2 link2.m``). ``dep`` = the other columns, ``K_s`` the
    least-squares solution of ``W_ind K_s = W_dep`` (the ``R11^-1 R12`` of that QR) with
-   entries ``|K_s| < base_tol`` set to 0, unscaled to ``K = S_ind^-1 K_s S_dep``, so that
-   ``Y_full[:, dep] = Y_full[:, ind] K``;
+   entries at the rounding level set to 0 (``|K_s| < 64 eps / (|R_rr| / |R_00|)``, the
+   accuracy of that least-squares solution for the conditioning the pivoted QR shows; a
+   larger cut, such as ``base_tol``, drops real coefficients: an ``rpy`` of ``-1.5708``
+   instead of ``-pi/2`` moves dependencies by ``1e-9`` .. ``1e-6``, and dropping those left
+   ``Y_b theta_b`` off by ``1e-7`` .. ``1e-5`` of the torque), unscaled to ``K = S_ind^-1 K_s
+   S_dep``, so that ``Y_full[:, dep] = Y_full[:, ind] K``;
 5. base parameters ``theta_b = theta_full[ind] + K theta_full[dep]`` and the base regressor
    ``Y_b = Y_full[:, ind]``, so ``Y_full theta_full = Y_b theta_b`` for every ``theta_full``;
-6. verified on fresh random states (another stream of the same seed): ``||W_dep - W_ind K_s||_F
-   <= base_tol ||W||_F`` for ``Y_a``, ``Y_1`` and ``Y_2`` (else a ValueError).
+6. verified on fresh random states (another stream of the same seed), for ``Y_a``, ``Y_1``
+   and ``Y_2`` stacked: every dependent column, ``||w_dep_j - W_ind K_s e_j|| <= base_tol
+   ||w_dep_j||``, and the nominal torques, ``||Y_full theta_full - Y_b theta_b|| <= base_tol
+   ||Y_full theta_full||`` (else a ValueError; the errors are in :attr:`UrdfModel.reduction`,
+   ``1e-12`` or below on the shipped Panda and on rounded-angle chains).
 
 A base parameter is named after its leading standard parameter (the independent column it
 keeps), e.g. ``link2.Iyy`` for ``Iyy`` of link 2 plus the multiples of the dependent parameters
@@ -138,6 +145,8 @@ ZERO_PARAM_TOL = 1e-12
 REGRESSORS = ('auto', 'compiled', 'pinocchio')
 #: environment variable giving the default of the option ``regressors``
 REGRESSORS_ENV = 'ADAPTIVE_CONTROL_REGRESSORS'
+#: a coefficient of ``K_s`` below ``K_ZERO_EPS eps / |R_rr / R_00|`` is rounding (set to 0)
+K_ZERO_EPS = 64.0
 
 
 @dataclass(frozen=True)
@@ -172,11 +181,25 @@ def _float_attr(elem, attr, where, default=None):
     return value
 
 
+#: largest mass (kg) and principal moment of inertia (kg m^2) a link may have: beyond them
+#: the dynamics lose every lighter link to rounding (1e6 kg is a thousand times the heaviest
+#: link of an industrial arm)
+MAX_MASS = 1e6
+MAX_INERTIA = 1e6
+#: relative tolerance of the inertia checks (rounding of a tensor written in a rotated frame)
+INERTIA_RTOL = 1e-9
+
+
 def _check_inertial(link, where):
     """Check the mass and inertia of a link's ``<inertial>``.
 
-    Mass > 0, inertia positive definite and its principal moments satisfying the triangle
-    inequality (as MuJoCo requires); or mass 0 and no inertia at all (a frame).
+    Mass in ``(0, MAX_MASS]`` and an inertia tensor (about the centre of mass) that is
+    positive *semi*-definite with principal moments ``A, B, C`` satisfying the triangle
+    inequality ``A + B >= C`` (both up to :data:`INERTIA_RTOL` of ``A + B + C``): every
+    physical body, including the limits MuJoCo and Pinocchio build, a thin rod (one moment
+    0) and a point mass (all moments 0, as SO-101's, TALOS' and Baxter's URDFs write some
+    links). Or mass 0 and no inertia at all (a frame). Whether the joints then move any mass
+    is checked on ``H(q)`` (:meth:`UrdfModel._check_H`).
     """
     inertial = link.find('inertial')
     if inertial is None:
@@ -187,6 +210,9 @@ def _check_inertial(link, where):
     m = _float_attr(mass, 'value', f'{where} <mass>')
     if m < 0.0:
         raise ValueError(f'{where}: mass must be >= 0, got {m}')
+    if m > MAX_MASS:
+        raise ValueError(f'{where}: mass {m:g} kg is out of range (at most {MAX_MASS:g} kg; '
+                         'the lighter links would be lost to rounding)')
     inertia = inertial.find('inertia')
     if inertia is None:
         raise ValueError(f'{where}: <inertial> without <inertia>')
@@ -200,16 +226,17 @@ def _check_inertial(link, where):
             raise ValueError(f'{where}: mass 0 with a non-zero inertia (ixx={ixx}, iyy={iyy}, '
                              f'izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})')
         return
-    if ixy == 0.0 and ixz == 0.0 and iyz == 0.0:
-        moments, tol = np.array([ixx, iyy, izz]), 0.0      # exact, as MuJoCo checks
-    else:
-        tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        moments = np.linalg.eigvalsh(tensor)
-        tol = 1e-12 * abs(moments).sum()                     # rounding of the eigensolver
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    moments = (np.array([ixx, iyy, izz]) if ixy == 0.0 and ixz == 0.0 and iyz == 0.0
+               else np.linalg.eigvalsh(tensor))
+    tol = INERTIA_RTOL * float(np.abs(moments).sum())
     given = f'(ixx={ixx}, iyy={iyy}, izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})'
-    if moments.min() <= tol:
-        raise ValueError(f'{where}: inertia is not positive definite {given}: principal '
+    if moments.min() < -tol:
+        raise ValueError(f'{where}: inertia is not positive semi-definite {given}: principal '
                          f'moments {moments.tolist()}')
+    if moments.max() > MAX_INERTIA:
+        raise ValueError(f'{where}: inertia {given} is out of range (principal moments up '
+                         f'to {MAX_INERTIA:g} kg m^2)')
     a, b, c = moments
     if a + b < c - tol or a + c < b - tol or b + c < a - tol:
         raise ValueError(f'{where}: inertia breaks the triangle inequality of its principal '
@@ -221,10 +248,13 @@ def _parse(text: str, source: str):
     try:
         root = ET.fromstring(text)
     except ET.ParseError as err:
-        raise ValueError(f'{source}: not a valid URDF: XML parse error: {err}') from None
+        head = text.lstrip()[:40]
+        what = ('not XML' if not head.startswith('<') else 'not valid XML')
+        raise ValueError(f'{source}: not a URDF: {what} ({err}; it starts with {head!r})'
+                         ) from None
     if root.tag != 'robot':
-        raise ValueError(f'{source}: not a URDF: the root element is <{root.tag}>, '
-                         'expected <robot>')
+        raise ValueError(f'{source}: not a URDF: root element <{root.tag}> (a URDF has '
+                         '<robot>)')
     links = {}
     for link in root.findall('link'):
         name = link.get('name')
@@ -236,6 +266,7 @@ def _parse(text: str, source: str):
         links[name] = link
     joints = []
     seen = set()
+    parent_joint = {}            # child link -> (joint, parent link)
     for elem in root.findall('joint'):
         name = elem.get('name')
         if not name:
@@ -259,6 +290,14 @@ def _parse(text: str, source: str):
             if link not in links:
                 raise ValueError(f'{where}: {end} link {link!r} is not defined')
             ends[end] = link
+        if ends['child'] in parent_joint:
+            raise ValueError(f"{where}: link {ends['child']!r} already has a parent, through "
+                             f"joint {parent_joint[ends['child']][0]!r}: a link of a URDF has "
+                             'one parent joint (a tree; closed chains are not supported)')
+        if ends['child'] == ends['parent']:
+            raise ValueError(f"{where}: link {ends['child']!r} is its own parent (a kinematic "
+                             'loop; a URDF is a tree)')
+        parent_joint[ends['child']] = (name, ends['parent'])
         if jtype == 'fixed':
             continue
         if elem.find('mimic') is not None:
@@ -307,9 +346,27 @@ def _parse(text: str, source: str):
                                  f'damping={damping}, friction={friction}')
         joints.append(_Joint(name, jtype, ends['parent'], ends['child'], lower, upper,
                              velocity, effort, damping, friction))
+    _check_tree(parent_joint, source)
     if not joints:
         raise ValueError(f'{source}: no movable joint (revolute, continuous or prismatic)')
     return root.get('name') or 'robot', list(links), {j.name: j for j in joints}
+
+
+def _check_tree(parent_joint, source):
+    """Refuse a kinematic loop: following parents from a link must end at a root link."""
+    done = set()
+    for start in parent_joint:
+        path, link = [], start
+        while link in parent_joint and link not in done:
+            if link in path:
+                loop = path[path.index(link):]
+                joints = [parent_joint[x][0] for x in loop]
+                raise ValueError(f'{source}: joints {", ".join(map(repr, joints))} form a '
+                                 f'kinematic loop through links {", ".join(map(repr, loop))}'
+                                 ' (a URDF is a tree; closed chains are not supported)')
+            path.append(link)
+            link = parent_joint[link][1]
+        done.update(path)
 
 
 def _build_pinocchio(text: str, source: str) -> pin.Model:
@@ -409,7 +466,9 @@ class UrdfModel(RobotModel):
     reduction : dict
         ``rank``, ``n_full``, ``R_diag`` (``|R_ii| / |R_00|`` of the pivoted QR),
         ``gap`` (smallest kept, largest dropped), ``min_residual`` (smallest residual of an
-        independent column in step 4), ``verify_error`` (step 6).
+        independent column in step 4), ``k_zero`` (the rounding cut of ``K_s``),
+        ``verify_error`` (step 6: the larger of ``verify_column_error`` and
+        ``verify_torque_error``).
     T : array or None
         For an aligned model (:meth:`aligned_to`): ``theta = T theta_b``; else None.
     regressors : str
@@ -613,11 +672,16 @@ class UrdfModel(RobotModel):
     def from_file(cls, path, **options) -> 'UrdfModel':
         """Return the model of the URDF file ``path``; options as for :class:`UrdfModel`."""
         p = Path(path).expanduser()
+        if p.is_dir():
+            raise ValueError(f'{p}: is a directory, not a URDF file')
         try:
             text = p.read_text(encoding='utf-8')
         except FileNotFoundError:
             raise ValueError(f'{p}: no such URDF file') from None
-        except (OSError, UnicodeDecodeError) as err:
+        except UnicodeDecodeError as err:
+            raise ValueError(f'{p}: not a URDF: not text (UTF-8: {err.reason} at byte '
+                             f'{err.start})') from None
+        except OSError as err:
             raise ValueError(f'{p}: cannot read the URDF: {err}') from None
         return cls(text, source=str(p), **options)
 
@@ -701,21 +765,38 @@ class UrdfModel(RobotModel):
         ind_l = np.array(ind_l, dtype=int)
         dep_l = np.setdiff1d(np.arange(Ws.shape[1]), ind_l)
         Ks = np.linalg.lstsq(Ws[:, ind_l], Ws[:, dep_l], rcond=None)[0]  # noqa: N806 (K scaled)
-        Ks[np.abs(Ks) < self.base_tol] = 0.0
+        # only rounding is set to 0: a coefficient of a dependency that a rounded angle
+        # (rpy="-1.5708") puts at 1e-9 is real, and dropping it leaves Y_b theta_b off by as
+        # much (1e-5 of the torque on an xArm7-like chain with the former cut at base_tol)
+        k_zero = K_ZERO_EPS * np.finfo(float).eps / float(d[r - 1])
+        Ks[np.abs(Ks) < k_zero] = 0.0
         self.ind, self.dep = cols[ind_l], cols[dep_l]
         s_i, s_d = scale[ind_l], scale[dep_l]
         self.K = Ks * s_d[None, :] / s_i[:, None]
-        # step 6: verify on fresh states, all three regressors
+        # step 6: verify on fresh states, all three regressors: each dependent column, and the
+        # nominal torques Y_full theta_full = Y_b theta_b
         fresh = self._sample_states(rng, self.n_samples)
         blocks = []
         for q, v, w, a in fresh:
             blocks += [self._full_Y_a(q, v, w, a), self._full_Y_1(q, v), self._full_Y_2(q, v)]
         V = np.vstack(blocks)[:, cols] / scale
-        err = (np.linalg.norm(V[:, dep_l] - V[:, ind_l] @ Ks)
-               / max(np.linalg.norm(V), np.finfo(float).tiny))
+        # (a column of rounding-level terms, ``tiny``, is measured against a typical one)
+        norms = np.linalg.norm(V, axis=0)
+        typical = float(np.median(norms[~tiny])) if np.any(~tiny) else 1.0
+        col_norm = np.maximum(np.where(tiny[dep_l], typical, norms[dep_l]),
+                              np.finfo(float).tiny)
+        col_err = (np.linalg.norm(V[:, dep_l] - V[:, ind_l] @ Ks, axis=0) / col_norm
+                   if dep_l.size else np.zeros(1))
+        theta_s = self.theta_full[cols] * scale
+        tau = V @ theta_s
+        tau_b = V[:, ind_l] @ (theta_s[ind_l] + Ks @ theta_s[dep_l])
+        tau_err = np.linalg.norm(tau - tau_b) / max(np.linalg.norm(tau), np.finfo(float).tiny)
+        err = max(float(col_err.max()), float(tau_err))
         self.reduction = {'rank': r, 'n_full': len(cols), 'R_diag': d,
                           'gap': (float(d[r - 1]), float(d[r]) if r < len(d) else 0.0),
-                          'min_residual': float(min(resid)), 'verify_error': float(err)}
+                          'min_residual': float(min(resid)), 'k_zero': float(k_zero),
+                          'verify_error': err, 'verify_column_error': float(col_err.max()),
+                          'verify_torque_error': float(tau_err)}
         if not err <= self.base_tol:
             raise ValueError(f'{src}: the reduction to base parameters does not verify on '
                              f'fresh states (relative error {err:.3g} > base_tol '
