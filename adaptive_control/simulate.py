@@ -41,6 +41,30 @@ from .run import Run
 from .trajectory import Trajectory
 
 
+#: Longest plant integration step (s) of sampled runs with the default ``substeps`` plant
+#: parameter (10): 0.1 ms, i.e. 10 RK4 sub-steps per period at the paper's 1 kHz.
+PLANT_STEP_S = 1e-4
+
+
+def plant_substeps(rate: float, plant_params: dict | None = None) -> int:
+    """Return the plant RK4 sub-steps per controller period: the step is fixed in seconds.
+
+    The step is at most ``h = 1 ms / substeps`` with ``substeps`` the plant parameter read as
+    the count at the paper's 1 kHz (10 in every shipped config: ``h =``
+    :data:`PLANT_STEP_S`), so the plant is integrated alike at every controller rate::
+
+        substeps(rate) = max(1, ceil(substeps * 1000 Hz / rate))    # ceil(10000 / rate)
+
+    (10 at 1 kHz, 40 at 250 Hz, 1 at 10 kHz and above). :func:`simulate` and the studies
+    (:mod:`adaptive_control.studies.engine`) both use it.
+    """
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise ValueError(f'rate must be a finite number > 0 (Hz), got {rate!r}')
+    base = (plant_params or {}).get('substeps')
+    base = 1e-3 / PLANT_STEP_S if base is None else float(base)
+    return max(1, int(math.ceil(base * 1000.0 / rate - 1e-9)))
+
+
 def load_setup(params_file=None, robot: str = 'reyes_kelly'):
     """Return the controller and plant parameters (flat dicts): a params file over the defaults.
 
@@ -105,7 +129,8 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
     continuous : bool
         Integrate plant and law together with ``solve_ivp`` instead of sampling the law.
     substeps : int, optional
-        Plant RK4 sub-steps per period (default: the ``substeps`` plant parameter).
+        Plant RK4 sub-steps per period (default: :func:`plant_substeps`, a plant step fixed
+        in seconds, 0.1 ms: 10 at 1 kHz).
     rtol, atol, method, max_step
         ``solve_ivp`` settings of the continuous mode. The closed loops are stiff (Arteaga-Tang's
         ``rho`` reaches 1e4, Yao-Tomizuka's ``tau_a`` is a gain ~1e4 on ``s``): the implicit
@@ -143,12 +168,14 @@ def simulate(law_name, params: dict | None = None, duration: float = 10.0,
                           max_step)
     else:
         if isinstance(plant, str):
-            sub = int(substeps if substeps is not None else plant_params.get('substeps', 10))
+            sub = int(substeps if substeps is not None else plant_substeps(rate, plant_params))
             sim = make_plant(plant, model, q0, q_dot0, substeps=sub, saturate=saturate)
         else:
             sim = plant
             sim.reset(q0, q_dot0)
         run = _sampled(law, sim, traj, n, rate, observe)
+        if isinstance(plant, str):
+            run.meta['substeps'] = sub
     run.meta.update(law=law.name, rate=rate, duration=duration, saturate=saturate,
                     mode='continuous' if continuous else 'sampled', robot=model.name,
                     plant='model' if continuous else plant if isinstance(plant, str)

@@ -159,3 +159,27 @@ def test_delay_and_noise_in_the_plant():
     assert not np.array_equal(a.q, c.q)
     spread = np.std([plant(sigma_q=1e-3, seed=s).q[0] for s in range(200)])   # q0 = 0
     assert math.isclose(float(spread), 1e-3, rel_tol=0.25)
+
+
+def test_study_and_simulate_integrate_the_plant_alike():
+    """One substep rule (plant step 0.1 ms): a study's run is ``simulate``'s run, at any rate."""
+    from adaptive_control.compare import metrics as metrics_mod
+    from adaptive_control import simulate as simulate_mod
+
+    p_ctrl, p_plant = simulate_mod.load_setup()
+    for law, rate, sat in (('arteaga_tang', 2000.0, True), ('tomei', 500.0, False)):
+        study = execute(RunConfig(law, rate=rate, saturate=sat, duration=0.3))['metrics']
+        run = simulate_mod.simulate(law, p_ctrl, 0.3, rate, saturate=sat, plant_params=p_plant)
+        alone = metrics_mod.compute(run)
+        for key in ('unstable_at_s', 'q_tilde_1_max_deg_transient', 'q_tilde_2_max_deg_transient',
+                    'tau_1_peak_Nm'):
+            assert study[key] == alone[key], (law, rate, key)
+    plant_substeps = simulate_mod.plant_substeps
+    assert run.meta['substeps'] == plant_substeps(500.0) == 20
+    assert [plant_substeps(r) for r in (250.0, 1000.0, 2000.0, 3000.0, 10000.0, 20000.0)] \
+        == [40, 10, 5, 4, 1, 1]
+    assert plant_substeps(1000.0, p_plant) == 10            # the paper's demo: unchanged
+    assert simulate_mod.simulate('pd_gravity', p_ctrl, 0.01, 1000.0,
+                                 plant_params=p_plant).meta['substeps'] == 10
+    with pytest.raises(ValueError, match='rate'):
+        plant_substeps(0.0)

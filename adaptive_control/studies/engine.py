@@ -22,8 +22,10 @@ Normalised torque: ``tau_rms_norm = sqrt(mean_j (rms(tau_j) / tau_max_j)^2)`` an
 ``tau_peak_norm = max_j peak|tau_j| / tau_max_j`` of the commanded torque (the ``applied``
 forms after saturation): one number per run with which to compare laws "at the same torque".
 
-Sampled runs integrate the plant with RK4 steps of at most 100 us (``substeps = ceil(10 *
-1000 Hz / rate)``, 10 at 1 kHz as the paper's set-up, 1 at 10 kHz and above).
+Sampled runs integrate the plant with RK4 steps of at most 0.1 ms, by the rule of
+:func:`adaptive_control.simulate.plant_substeps` (``substeps = ceil(10000 Hz / rate)``: 10 at
+1 kHz as the paper's set-up, 1 at 10 kHz and above), the same as ``adaptive-control
+simulate``, so a run of a study and the same run simulated alone are the same numbers.
 """
 from __future__ import annotations
 
@@ -196,16 +198,12 @@ def _controller_params(cfg: RunConfig, p_ctrl: dict) -> dict:
     return params
 
 
-def _substeps(rate: float, base: int) -> int:
-    return max(1, int(math.ceil(base * 1000.0 / rate - 1e-9)))
-
-
 def execute(cfg: RunConfig) -> dict:
     """Run ``cfg`` and return its result (module docstring); deterministic but for ``meta``."""
     from ..compare import metrics as metrics_mod
     from ..plant import period_ns, seconds
     from ..plants import make_plant
-    from ..simulate import load_setup, setup_model, simulate
+    from ..simulate import load_setup, plant_substeps, setup_model, simulate
     from ..trajectory import Trajectory
     from .perturb import StudyPlant, payload_theta
 
@@ -224,7 +222,7 @@ def execute(cfg: RunConfig) -> dict:
         plant = 'builtin'
         wrapper = None
     else:
-        sub = _substeps(cfg.rate, int(p_plant.get('substeps', 10)))
+        sub = plant_substeps(cfg.rate, p_plant)
         inner = make_plant(cfg.plant, model, None, None, substeps=sub, saturate=cfg.saturate)
         payload = None
         if cfg.payload_mass:
