@@ -1,7 +1,9 @@
 """On-disk cache of study results, one JSON file per run key (``DIR/<key[:2]>/<key>.json``).
 
 Writes are atomic (a temporary file in the same directory, flushed and fsynced, then
-``os.replace``), so a reader sees a whole entry or none. An entry is trusted only if it parses
+``os.replace``), so a reader sees a whole entry or none; the file gets the mode of any file
+the user creates (``0666`` less the umask, e.g. ``0644``), not the ``0600`` of a temporary
+file. An entry is trusted only if it parses
 as JSON, names the key it is stored under and the same configuration, and holds metrics; any
 other file (truncated, corrupt, stale) is removed and the run recomputed.
 """
@@ -13,12 +15,31 @@ import tempfile
 from pathlib import Path
 
 
+def _umask() -> int:
+    """Return this process's umask (read without changing it where Linux allows)."""
+    try:
+        with open('/proc/self/status') as f:
+            for line in f:
+                if line.startswith('Umask:'):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)          # elsewhere: set and restore
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temp file + fsync + rename)."""
+    """Write ``text`` to ``path`` atomically (temp file + fsync + rename).
+
+    The file's mode is that of ``open(path, 'w')``: ``0666`` less the umask (``mkstemp``
+    creates its file ``0600``, which the rename would keep).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.tmp')
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, 'w') as f:
             f.write(text)
             f.flush()
