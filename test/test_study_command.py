@@ -1,5 +1,6 @@
 """``adaptive-control study KIND``: a tiny study of each kind end to end, resume, bad input."""
 import csv
+import re
 import time
 
 import pytest
@@ -32,7 +33,9 @@ def test_rate(tmp_path):
     tomei_free = [r for r in rows if r['law'] == 'tomei' and r['saturate'] == 'False'
                   and r['rate'] == '1000.0']
     assert float(tomei_free[0]['diverged_at_s']) < 1.0
-    assert '| arteaga_tang | T <= 1 ms (1000 Hz and faster)' in text
+    # 1 kHz is the slowest rate swept: no boundary found, the law tracks at every rate swept
+    assert '| arteaga_tang | at every rate swept (1000 Hz and faster' in text
+    assert 'T <= 1 ms (1000 Hz and faster)' not in text
     assert 'diverged at' in text
 
 
@@ -152,7 +155,10 @@ def test_sigterm_mid_study_then_resume(tmp_path):
     assert not (out / 'report.md').exists()
     done = len(list((out / 'cache').rglob('*.json')))
     assert 1 <= done < 12
+    said = re.search(r'interrupted after (\d+) of 12 runs', err)
+    assert said, err
+    assert int(said[1]) <= done           # (a run may finish while the parent stops)
     rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert rerun.returncode == 0, rerun.stderr
-    assert f'({done} cached)' in rerun.stderr
+    assert f'12 runs: {done} cached, {12 - done} to compute' in rerun.stderr
     assert (out / 'report.md').exists()

@@ -1,4 +1,4 @@
-"""``adaptive-control study KIND [options] --out DIR``: the studies of issue 13.
+"""``adaptive-control study KIND [options] --out DIR``: the design studies of the laws.
 
 KIND is one of :data:`KINDS` (``rate``, ``gains``, ``noise``, ``payload``, ``mismatch``;
 one module each in this package). Every study writes to ``DIR``: ``report.md`` (written
@@ -6,14 +6,18 @@ last and atomically: a ``report.md`` there always belongs to a finished study), 
 (every run: configuration and metrics) and PNG figures; results are cached per run under
 ``DIR/cache/`` (:mod:`.cache`), so the same command again computes only what is new and an
 interrupted study resumes. Runs go to ``--jobs`` local processes (default: the cores) or to a
-Dask cluster (``--dask ADDRESS``). Exit status: 0 done, 2 bad arguments or an unusable
-backend, 3 interrupted (``--max-runs`` reached; rerun to resume), 130 Ctrl-C.
+Dask cluster (``--dask ADDRESS``; ``--jobs`` does not go with it: the workers' threads set the
+parallelism). Everything that can be checked before the first run is (the options, the robot,
+the output directory, the form of the Dask address and the scheduler's answer), so bad input
+costs no run. Exit status: 0 done, 2 bad arguments or an unusable backend, 3 interrupted
+(``--max-runs`` reached; rerun to resume), 130 Ctrl-C or SIGTERM.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import math
+import os
 import shlex
 import signal
 import sys
@@ -120,6 +124,42 @@ def check(opts) -> None:
             raise ValueError(f"--{name.replace('_', '-')}: values must be > 0")
     if opts.max_runs is not None and opts.max_runs < 0:
         raise ValueError('--max-runs must be >= 0')
+    if opts.dask is not None:
+        from .execution import check_dask_address
+
+        if opts.jobs is not None:
+            raise ValueError('--jobs is for local processes and cannot go with --dask: on a '
+                             'Dask cluster each worker runs as many runs at once as it has '
+                             'threads (dask worker --nthreads N)')
+        try:
+            opts.dask = check_dask_address(opts.dask)
+        except StudyError as exc:
+            raise ValueError(str(exc)) from None
+    check_robot(opts.robot)
+
+
+def check_robot(robot: str) -> None:
+    """Build the model of ``robot`` once, or raise ValueError naming ``--robot``."""
+    from ..simulate import load_setup, setup_model
+
+    try:
+        setup_model(robot, load_setup(None, robot)[1])
+    except (ValueError, OSError, KeyError) as exc:
+        raise ValueError(f'--robot: {exc}') from None
+
+
+def check_out(out: Path) -> None:
+    """Make the output directory and its cache directory, or raise StudyError saying why."""
+    for d in (out, out / 'cache'):
+        if d.exists() and not d.is_dir():
+            raise StudyError(f'--out {out}: {d} exists and is not a directory')
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StudyError(f'--out {out}: cannot create {d} ({exc.strerror or exc})') \
+                from None
+        if not os.access(d, os.W_OK | os.X_OK):
+            raise StudyError(f'--out {out}: {d} is not writable')
 
 
 def main(argv=None) -> int:
@@ -132,12 +172,18 @@ def main(argv=None) -> int:
     except ValueError as exc:
         ap.error(str(exc))
     out = Path(opts.out)
+    try:
+        check_out(out)
+    except StudyError as exc:
+        print(f'adaptive-control study: error: {exc}', file=sys.stderr)
+        return 2
     report_path = out / 'report.md'
     if report_path.exists():       # a stale report must not pass for this study's result
         report_path.unlink()
     from . import report as report_mod
     module = importlib.import_module(f'{__package__}.{opts.kind}')
     budget = [opts.max_runs]
+    counts = {'total': 0, 'done': 0}      # over every runner call (a study may have stages)
 
     def terminated(signum, frame):
         raise KeyboardInterrupt
@@ -152,6 +198,8 @@ def main(argv=None) -> int:
             return run_configs(cfgs, out / 'cache', jobs=opts.jobs, dask=opts.dask,
                                budget=budget[0], progress=not opts.quiet, stats=stats)
         finally:
+            counts['total'] += stats.get('total', 0)
+            counts['done'] += stats.get('cached', 0) + stats.get('computed', 0)
             if budget[0] is not None:
                 budget[0] -= stats.get('computed', 0)
 
@@ -168,7 +216,8 @@ def main(argv=None) -> int:
         print(f'adaptive-control study: interrupted: {exc}', file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        print('adaptive-control study: interrupted; finished runs are cached, rerun to resume',
+        print(f"\nadaptive-control study: interrupted after {counts['done']} of "
+              f"{counts['total']} runs; the finished runs are cached: rerun to resume",
               file=sys.stderr)
         return 130
     finally:

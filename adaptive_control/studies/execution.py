@@ -10,16 +10,22 @@ interrupted study (Ctrl-C, a killed worker, a run budget) resumes where it stopp
   package installed; results come back to this process, which writes the cache. An address
   that does not answer within :data:`DASK_TIMEOUT_S` is one :class:`StudyError`.
 
-Runs are submitted longest first (cost ~ ``duration * rate``) to balance the workers. A
-progress bar with the elapsed time and an ETA (from the cost of what is left) goes to stderr.
+Runs are submitted longest first (cost ~ ``duration * rate``) to balance the workers. Progress
+goes to stderr: on a terminal one line redrawn in place (runs done of all, cached, elapsed
+time); otherwise one line per finished run (its label and verdict), so a log shows every run
+as it ends. No time estimate is given: run times differ by orders of magnitude (a diverging run
+stops at its divergence), so any estimate from the runs done so far is wrong.
 A run that raises is reported in its result (``error``) and not cached.
 """
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures as cf
 import multiprocessing
 import os
+import re
 import signal
+import socket
 import sys
 import time
 import warnings
@@ -66,7 +72,12 @@ def cost(cfg: RunConfig) -> float:
 
 
 class Progress:
-    """A one-line progress bar with ETA on a text stream (plain text, no dependency)."""
+    """Progress of a set of runs on a text stream (plain text, no dependency).
+
+    On a terminal: one line redrawn in place (at most every 0.2 s), ``[####....] k/N runs
+    (c cached) mm:ss elapsed``. Otherwise (a log, a pipe): a first line with the counts, then one
+    line per finished run, ``[k/N] label: verdict (wall s)``.
+    """
 
     def __init__(self, total_cost: float, n_total: int, n_cached: int, stream=None,
                  enabled: bool = True):
@@ -78,34 +89,41 @@ class Progress:
         self.t0 = time.monotonic()
         self._last = 0.0
         self.tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
-        self.show(force=True)
+        if self.enabled and not self.tty:
+            self._write(f'{n_total} runs: {n_cached} cached, {n_total - n_cached} to compute')
+        else:
+            self.show(force=True)
 
-    def advance(self, c: float) -> None:
-        """Count one finished run of cost ``c``."""
+    def advance(self, c: float, text: str | None = None) -> None:
+        """Count one finished run of cost ``c``; ``text`` describes it (its line in a log)."""
         self.n_done += 1
         self.done_cost += c
-        self.show(force=self.n_done == self.n_total)
+        if self.enabled and not self.tty:
+            width = len(str(self.n_total))
+            self._write(f'[{self.n_done:{width}d}/{self.n_total}] {text or "run done"}; '
+                        f'{_clock(time.monotonic() - self.t0)} elapsed')
+        else:
+            self.show(force=self.n_done == self.n_total)
+
+    def _write(self, line: str) -> None:
+        self.stream.write(line + '\n')
+        self.stream.flush()
 
     def show(self, force: bool = False) -> None:
-        """Print the bar (at most every 0.2 s on a terminal, every 5 s otherwise)."""
-        if not self.enabled:
+        """Redraw the terminal line (at most every 0.2 s unless ``force``)."""
+        if not self.enabled or not self.tty:
             return
         now = time.monotonic()
-        if not force and now - self._last < (0.2 if self.tty else 5.0):
+        if not force and now - self._last < 0.2:
             return
         self._last = now
-        elapsed = now - self.t0
-        frac = self.done_cost / self.total_cost if self.total_cost > 0 else 1.0
-        if self.done_cost > 0 and frac < 1:
-            eta = _clock(elapsed * (1 - frac) / frac)
-        else:
-            eta = '--:--' if frac < 1 else '00:00'
+        frac = self.n_done / self.n_total if self.n_total else 1.0
         width = 30
         bar = '#' * int(round(width * frac)) + '.' * (width - int(round(width * frac)))
         line = (f'[{bar}] {self.n_done}/{self.n_total} runs ({self.n_cached} cached) '
-                f'{_clock(elapsed)} elapsed, ETA {eta}')
-        self.stream.write(('\r' + line) if self.tty else line + '\n')
-        if self.tty and self.n_done == self.n_total:
+                f'{_clock(now - self.t0)} elapsed')
+        self.stream.write('\r' + line)
+        if self.n_done == self.n_total:
             self.stream.write('\n')
         self.stream.flush()
 
@@ -116,6 +134,21 @@ def _clock(s: float) -> str:
         f'{s // 60:02d}:{s % 60:02d}'
 
 
+def describe(result: dict) -> str:
+    """Return ``label: verdict`` of a finished run (its progress line)."""
+    from .engine import config_from_dict
+    from .report import status
+
+    try:
+        label = config_from_dict(result['config']).label()
+    except (KeyError, TypeError, ValueError):
+        label = result.get('key', '?')
+    if 'error' in result:
+        return f"{label}: error: {result['error']}"
+    wall = (result.get('meta') or {}).get('wall_s')
+    return f'{label}: {status(result)}' + ('' if wall is None else f'; took {wall:.1f} s')
+
+
 def default_jobs() -> int:
     """Return the number of cores this process may use."""
     try:
@@ -124,18 +157,110 @@ def default_jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def dask_client(address: str, timeout: float = DASK_TIMEOUT_S):
-    """Connect to the Dask scheduler at ``address``, or raise one :class:`StudyError`."""
+#: Address forms ``--dask`` takes: ``[tcp|tls|ws|wss|ucx://]HOST:PORT`` (HOST a name, an IPv4
+#: address or ``[IPv6]``).
+_DASK_ADDRESS = re.compile(r'^(?:(?P<scheme>tcp|tls|ws|wss|ucx)://)?'
+                           r'(?P<host>\[[0-9A-Fa-f:.]+\]'
+                           r'|[A-Za-z0-9_](?:[A-Za-z0-9_.-]*[A-Za-z0-9_])?)'
+                           r':(?P<port>[0-9]{1,5})$')
+
+
+def check_dask_address(address: str) -> str:
+    """Return ``address`` as ``scheme://host:port`` (tcp by default), or raise StudyError.
+
+    Only the form is checked (no connection): ``foo``, a missing port or a port out of
+    1..65535 are refused with the expected form in the message.
+    """
+    m = _DASK_ADDRESS.match(str(address).strip())
+    if m is None or not 1 <= int(m['port']) <= 65535:
+        raise StudyError(f'--dask: {address!r} is not a scheduler address; expected '
+                         'tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786 (what `dask scheduler` '
+                         'prints as "Scheduler at")')
+    return f"{m['scheme'] or 'tcp'}://{m['host']}:{int(m['port'])}"
+
+
+def _probe_scheduler(address: str, timeout: float) -> dict:
+    """Return the scheduler's identity, or raise StudyError (one line; within ``timeout``)."""
+    m = _DASK_ADDRESS.match(address)
+    host, port = m['host'].strip('[]'), int(m['port'])
+    if m['scheme'] != 'ucx':
+        try:                    # a plain TCP connection first: a refusal is immediate
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            reason = 'no answer' if isinstance(exc, TimeoutError) else (exc.strerror or exc)
+            raise StudyError(f'dask scheduler {address} does not answer within {timeout:g} s '
+                             f'({reason})') from None
+    from distributed.comm import connect
+
+    async def identity():
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({'op': 'identity', 'reply': True})
+            return await comm.read()
+        finally:
+            await comm.close()
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            info = asyncio.run(asyncio.wait_for(identity(), timeout))
+    except Exception as exc:
+        raise StudyError(f'dask scheduler {address} does not answer within {timeout:g} s '
+                         f'({type(exc).__name__}: {exc})') from None
+    if not isinstance(info, dict) or info.get('type') != 'Scheduler':
+        raise StudyError(f'{address} answers but is not a Dask scheduler')
+    return info
+
+
+def _worker_versions():
+    """On a worker: the package version and engine version it runs (runs on the workers)."""
+    import adaptive_control
+
+    from .engine import ENGINE_VERSION
+
+    return f'{adaptive_control.__version__} (engine {ENGINE_VERSION})'
+
+
+def dask_client(address: str, timeout: float = DASK_TIMEOUT_S, stream=None):
+    """Connect to the Dask scheduler at ``address``, or raise one :class:`StudyError`.
+
+    The address form is checked first (:func:`check_dask_address`), then the scheduler is asked
+    who it is (a bounded TCP connection and one message, so an unreachable address is one line
+    within ``timeout``), then the client connects; every worker must run the same
+    ``adaptive_control`` (package and engine version) as this process. A scheduler without
+    workers is reported on ``stream`` (default stderr): runs wait until workers join.
+    """
     try:
         from distributed import Client
     except ImportError as exc:
         raise StudyError('--dask needs the dask.distributed package (requirements.txt)') \
             from exc
+    address = check_dask_address(address)
+    info = _probe_scheduler(address, timeout)
     try:
-        return Client(address, timeout=f'{timeout}s', set_as_default=False)
+        client = Client(address, timeout=f'{timeout}s', set_as_default=False)
     except Exception as exc:
-        raise StudyError(f'dask scheduler {address!r} does not answer within {timeout:g} s '
+        raise StudyError(f'dask scheduler {address} does not answer within {timeout:g} s '
                          f'({type(exc).__name__}: {exc})') from None
+    try:
+        mine = _worker_versions()
+        theirs = client.run(_worker_versions) if info.get('n_workers') else {}
+    except Exception as exc:
+        client.close()
+        raise StudyError(f'dask workers of {address} cannot run adaptive_control '
+                         f'({type(exc).__name__}: {exc}); install the same version on every '
+                         'worker') from None
+    other = {w: v for w, v in theirs.items() if v != mine}
+    if other:
+        client.close()
+        raise StudyError(f'dask workers run another adaptive_control than this one ({mine}): '
+                         + ', '.join(f'{w}: {v}' for w, v in sorted(other.items()))
+                         + '; install the same version on every worker')
+    if not info.get('n_workers'):
+        (sys.stderr if stream is None else stream).write(
+            f'adaptive-control study: note: dask scheduler {address} has no worker yet; the '
+            'runs wait until one joins (dask worker ' + address + ')\n')
+    return client
 
 
 def run_configs(configs, cache_dir, *, jobs: int | None = None, dask: str | None = None,
@@ -152,18 +277,24 @@ def run_configs(configs, cache_dir, *, jobs: int | None = None, dask: str | None
     jobs : int, optional
         Local worker processes (default :func:`default_jobs`; 1 = this process).
     dask : str, optional
-        Address of a Dask scheduler (then ``jobs`` is ignored).
+        Address of a Dask scheduler (then ``jobs`` must be None: the workers' threads set how
+        many runs go at once).
     budget : int, optional
         Compute at most this many runs, then raise :class:`Incomplete` (for tests and for
         splitting a long study into sessions).
     progress : bool
         Show the progress bar on ``stream`` (default stderr).
     stats : dict, optional
-        Counters ``cached`` and ``computed`` are added to it.
+        Counters ``total`` (distinct runs), ``cached`` and ``computed`` are added to it (also
+        when the call is interrupted).
     """
     configs = list(configs)
     if not configs:
         raise StudyError('empty sweep: no run to do')
+    if dask is not None and jobs is not None:
+        raise StudyError('--jobs is for local processes and cannot go with --dask: on a Dask '
+                         'cluster each worker runs as many runs at once as it has threads '
+                         '(dask worker --nthreads N)')
     cache = Cache(cache_dir)
     by_key: dict[str, RunConfig] = {}
     for cfg in configs:
@@ -180,13 +311,18 @@ def run_configs(configs, cache_dir, *, jobs: int | None = None, dask: str | None
 
     stats = {} if stats is None else stats
     stats['cached'] = stats.get('cached', 0) + len(results)
+    stats['total'] = stats.get('total', 0) + len(by_key)
 
     def done(result):
+        if result.get('key') not in by_key:      # another engine or config on a worker
+            raise StudyError(f"a worker returned a run this study did not ask for (key "
+                             f"{result.get('key')!r}): it runs another adaptive_control or "
+                             'other config files; install the same version on every worker')
         stats['computed'] = stats.get('computed', 0) + 1
         if 'error' not in result:
             cache.put(result)
         results[result['key']] = result
-        bar.advance(cost(by_key[result['key']]))
+        bar.advance(cost(by_key[result['key']]), describe(result))
 
     if todo:
         if dask is not None:

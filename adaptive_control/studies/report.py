@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import write_atomic
+from .verdicts import CHATTER_HF_FRAC, SAT_TIME_FRAC, VERDICTS, verdict
 
 
 @dataclass
@@ -25,6 +26,43 @@ class StudyReport:
     results: list
     sections: list = field(default_factory=list)      # (heading, markdown text)
     figures: list = field(default_factory=list)       # (file name, caption, fn(path))
+    summary: str = ''       # a few lines first in the report (default: verdicts per law)
+
+
+def verdict_summary(results) -> str:
+    """Return one line per law: how many of its runs got each verdict (worst first)."""
+    from .verdicts import VERDICTS
+
+    counts: dict = {}
+    seen = set()
+    for r in results:
+        if r['key'] in seen:
+            continue
+        seen.add(r['key'])
+        c = counts.setdefault(r['config']['law'], {})
+        v = run_verdict(r)
+        c[v] = c.get(v, 0) + 1
+    order = ('error',) + VERDICTS
+    return '\n'.join(f'- `{law}`: ' + ', '.join(f'{c[v]} {v}' for v in order if v in c)
+                     + f' (of {sum(c.values())} runs)' for law, c in counts.items())
+
+
+#: What the verdicts mean (every report says it under its summary).
+VERDICT_NOTE = ('`diverged` (the state left the bounds), `chattering` (more than '
+                f'{CHATTER_HF_FRAC:.0%} of the commanded torque variance of a joint above the '
+                'metrics\' high-frequency cut-off, 50 Hz), `saturated` (a commanded torque at a '
+                f'limit more than {SAT_TIME_FRAC:.0%} of the time), `tracking` (none of these); '
+                'a run is called stable only when it is `tracking`.')
+
+
+def substeps_rule() -> str:
+    """Return the plant integration rule of sampled runs, as the report states it."""
+    from ..simulate import PLANT_STEP_S
+
+    return (f'sampled runs integrate the plant with RK4 steps of at most '
+            f'{PLANT_STEP_S * 1e3:g} ms: `substeps = ceil(T / {PLANT_STEP_S * 1e3:g} ms)` per '
+            'controller period T (10 at 1 kHz as in the paper, 40 at 250 Hz, 1 at 10 kHz and '
+            'above), the same rule as `adaptive-control simulate`.')
 
 
 def doc_text(doc: str) -> str:
@@ -48,10 +86,61 @@ def score(m: dict | None) -> float | None:
 
 
 def stable(r: dict) -> bool | None:
-    """Tell whether the run of result ``r`` stayed stable; None if it failed to run."""
+    """Tell whether the run of result ``r`` stayed bounded (did not diverge); None if it failed.
+
+    Bounded is not "stable" in a report: a run bounded only by a limit, or chattering, is
+    called so by :func:`run_verdict`.
+    """
     if 'error' in r:
         return None
     return r['metrics'].get('diverged_at_s') is None
+
+
+#: The laws with fixed parameters (``adaptive_control.laws``: a constant ``theta_hat``, the
+#: nominal or the true parameters): a parameter error says nothing about them.
+FIXED_LAWS = ('pd_gravity', 'computed_torque')
+
+
+def param_error(law: str, value):
+    """Return a parameter-error cell: ``'n/a'`` for a law of :data:`FIXED_LAWS`, else ``value``."""
+    return 'n/a' if law in FIXED_LAWS else value
+
+
+def status(r: dict | None) -> str:
+    """Return the verdict cell of a run with its number; ``-`` for no run.
+
+    The number: the time of divergence, the time at a limit, or the high-frequency fraction.
+    """
+    if r is None:
+        return '-'
+    v = run_verdict(r)
+    m = r.get('metrics', {})
+    if v != 'diverged' and m.get('verdict') == v:        # the shared verdict: its own words
+        return f"{v} ({m['verdict_reasons']})" if m.get('verdict_reasons') else v
+    if v == 'diverged':
+        return f"diverged at {fmt(m['diverged_at_s'])} s"
+    if v == 'saturated':
+        return (f"saturated ({fmt(m.get('tau_sat_time_s'))} s of "
+                f"{fmt(m.get('duration_s'))} s at a limit)")
+    if v == 'chattering':
+        hf = max(x for k, x in m.items() if k.startswith('tau_') and k.endswith('_hf_frac')
+                 and x is not None)
+        return (f'chattering ({hf:.0%} of a joint torque\'s variance above '
+                f'{fmt(m.get("hf_cutoff_hz"))} Hz)')
+    return v
+
+
+def run_verdict(r: dict) -> str:
+    """Return ``'error'`` if the run failed to run, else its verdict.
+
+    The verdict is the metrics' own ``verdict`` where they have one (the shared verdict
+    function's, once :func:`adaptive_control.compare.metrics.compute` gives it), else
+    :func:`.verdicts.verdict` of the metrics (the local stand-in).
+    """
+    if 'error' in r:
+        return 'error'
+    m = r['metrics']
+    return m['verdict'] if m.get('verdict') in VERDICTS else verdict(m)
 
 
 def fmt(v, digits: int = 3) -> str:
@@ -74,17 +163,23 @@ def md_table(header, rows) -> str:
 
 
 def runs_csv(results) -> str:
-    """Return the CSV text of every run: key, label, configuration, error, metrics."""
+    """Return the CSV text of every run: key, label, configuration, error, verdict, metrics.
+
+    Every column name is unique: a metric named like a configuration field (``law``) is the
+    configuration's column.
+    """
     from .engine import config_from_dict
 
     cfg_keys: list[str] = []
     metric_keys: list[str] = []
     for r in results:
         cfg_keys += [k for k in r['config'] if k not in cfg_keys]
-        metric_keys += [k for k in r.get('metrics', {}) if k not in metric_keys]
+    for r in results:        # (the metrics' own ``law`` repeats the configuration's: once)
+        metric_keys += [k for k in r.get('metrics', {}) if k not in metric_keys
+                        and k not in cfg_keys]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(['key', 'label'] + cfg_keys + ['error'] + metric_keys)
+    w.writerow(['key', 'label'] + cfg_keys + ['error', 'verdict'] + metric_keys)
     seen = set()
     for r in results:
         if r['key'] in seen:
@@ -93,7 +188,7 @@ def runs_csv(results) -> str:
         cfg = r['config']
         row = [r['key'], config_from_dict(cfg).label()]
         row += [_cell(cfg.get(k)) for k in cfg_keys]
-        row.append(r.get('error', ''))
+        row += [r.get('error', ''), '' if 'error' in r else run_verdict(r)]
         row += [_cell(r.get('metrics', {}).get(k)) for k in metric_keys]
         w.writerow(row)
     return buf.getvalue()
@@ -116,7 +211,10 @@ def write(report: StudyReport, out, command: str) -> Path:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    lines = [f'# {report.title}', '', f'Command: `{command}`', '', report.intro.strip(), '']
+    summary = report.summary.strip() or verdict_summary(report.results)
+    lines = [f'# {report.title}', '', '## Summary', '', summary, '',
+             f'Verdicts: {VERDICT_NOTE}', '', f'Command: `{command}`', '',
+             report.intro.strip(), '', f'Simulation: {substeps_rule()}', '']
     for name, caption, fn in report.figures:
         fn(out / name)
     for heading, text in report.sections:
@@ -132,7 +230,8 @@ def write(report: StudyReport, out, command: str) -> Path:
         lines += [f"- {config_from_dict(r['config']).label()}: {r['error']}" for r in errors]
         lines.append('')
     lines += [f'Every run: `runs.csv` ({len({r["key"] for r in report.results})} runs, one row '
-              'each: configuration and all metrics; `diverged_at_s` empty = stable).', '']
+              'each: configuration, `verdict` and all metrics; `diverged_at_s` empty = did not '
+              'diverge).', '']
     write_atomic(out / 'runs.csv', runs_csv(report.results))
     return write_atomic(out / 'report.md', '\n'.join(lines))
 
@@ -161,5 +260,6 @@ def log_axes(ax, x: bool = False, y: bool = True) -> None:
         else:
             empty = True
     if empty:
-        ax.text(0.5, 0.5, 'no data to show\n(no stable run long enough for this metric)',
+        ax.text(0.5, 0.5, 'no data to show\n(no run that did not diverge, or none long '
+                'enough for this metric)',
                 ha='center', va='center', transform=ax.transAxes, color='0.4')
