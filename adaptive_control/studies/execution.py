@@ -204,9 +204,10 @@ def _probe_scheduler(address: str, timeout: float) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter('ignore')
             info = asyncio.run(asyncio.wait_for(identity(), timeout))
-    except Exception as exc:
-        raise StudyError(f'dask scheduler {address} does not answer within {timeout:g} s '
-                         f'({type(exc).__name__}: {exc})') from None
+    except Exception as exc:       # (MemoryError too: a non-Dask peer's bytes as a frame size)
+        detail = f'{type(exc).__name__}: {exc}'.rstrip(': ')
+        raise StudyError(f'{address} accepts a connection but does not answer as a Dask '
+                         f'scheduler within {timeout:g} s ({detail[:80]})') from None
     if not isinstance(info, dict) or info.get('type') != 'Scheduler':
         raise StudyError(f'{address} answers but is not a Dask scheduler')
     return info
