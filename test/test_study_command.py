@@ -14,6 +14,11 @@ LAWS = ['--laws', 'arteaga_tang,tomei']
 def _outputs(out, pngs):
     text = (out / 'report.md').read_text()
     rows = list(csv.DictReader((out / 'runs.csv').open()))
+    # every kind: a summary first, a verdict per run, and no run called "stable" in a table
+    assert text.index('## Summary') < text.index('Command:')
+    assert all(r['verdict'] in ('diverged', 'chattering', 'saturated', 'tracking')
+               for r in rows)
+    assert '| stable |' not in text
     for name in pngs:
         data = (out / name).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10_000, name

@@ -2,15 +2,16 @@
 
 Stage 1: law B (Yao-Tomizuka) over a grid of its robust gains ``(delta, eps)`` (paper eq.
 (28)) and law C (Tomei) over ``(k_s, k_y)`` (eq. (30)), every run at ``rate`` (1 kHz) with the
-effort limits (150 / 15 N m on the paper's arm). The best setting of a law is the stable run
-with the smallest tracking score (max over joints of the RMS of ``q_tilde`` after 2 s).
+effort limits (150 / 15 N m on the paper's arm). The best setting of a law is the run that
+did not diverge with the smallest tracking score (max over joints of the RMS of ``q_tilde``
+after 2 s); its verdict (``tracking``, ``chattering`` or ``saturated``) is reported with it.
 
 Stage 2, "at the same torque": every law (B and C at their best setting, the others at their
 defaults) runs with its ``K_p`` scaled by each factor of ``--kp-scales``. The torque of a run is
 its normalised applied RMS torque ``sqrt(mean_j (rms(tau_applied_j) / tau_max_j)^2)``; the
 peak is the same for every law by construction (the actuators saturate at the limits; the
 table gives each run's time in saturation). The reference torque is Arteaga-Tang's at scale 1
-(the paper's gains). A law is compared at the same torque through its best stable run whose
+(the paper's gains). A law is compared at the same torque through its best bounded run whose
 torque is within 5 % of the reference; a law none of whose runs comes within 5 % is reported
 as not comparable at that torque, with its nearest run. (On the paper's arm the RMS torque is
 set by the task, gravity and inertia along the trajectory: every law that tracks without
@@ -25,7 +26,8 @@ import math
 import numpy as np
 
 from .engine import RunConfig
-from .report import StudyReport, doc_text, fmt, log_axes, md_table, score, stable
+from .report import (StudyReport, doc_text, fmt, log_axes, md_table, run_verdict, score, stable,
+                     status)
 
 B, C, A = 'yao_tomizuka', 'tomei', 'arteaga_tang'
 DEFAULT_DELTA = (0.001, 0.003, 0.01, 0.03, 0.1)
@@ -52,7 +54,7 @@ def sweep_configs(opts) -> list[RunConfig]:
 
 
 def best(cfgs, results, law):
-    """Return ``(config, result)`` of the best stable setting of ``law`` (or ``(None, None)``)."""
+    """Return ``(config, result)`` of the best bounded setting of ``law`` (or ``(None, None)``)."""
     cands = [(score(r.get('metrics')), c, r) for c, r in zip(cfgs, results)
              if c.law == law and stable(r) and score(r.get('metrics')) is not None]
     if not cands:
@@ -64,12 +66,12 @@ def best(cfgs, results, law):
 def at_torque(points, target, tol: float = TORQUE_TOL):
     """Best score among ``[(torque, score, k_p_scale), ...]`` within ``tol`` of ``target``.
 
-    Returns ``(score, k_p_scale, how)``; ``score`` is None when no stable run's torque is within
+    Returns ``(score, k_p_scale, how)``; ``score`` is None when no bounded run's torque is within
     the tolerance (then ``how`` names the nearest torque).
     """
     pts = [p for p in points if p[0] and p[1]]
     if not pts:
-        return None, None, 'no stable run'
+        return None, None, 'no bounded run'
     near = [p for p in pts if abs(p[0] / target - 1.0) <= tol]
     if near:
         best_pt = min(near, key=lambda p: p[1])
@@ -91,11 +93,12 @@ def study(opts, runner) -> StudyReport:
     for law in (B, C):
         c, r = best(s_cfgs, s_res, law)
         best_gains[law] = dict(c.gains) if c else {}
-        n_stable = sum(1 for cc, rr in zip(s_cfgs, s_res) if cc.law == law and stable(rr))
-        n_all = sum(1 for cc in s_cfgs if cc.law == law)
-        rows.append([law, f'{n_stable} / {n_all}',
+        mine = [rr for cc, rr in zip(s_cfgs, s_res) if cc.law == law]
+        n_tracking = sum(1 for rr in mine if run_verdict(rr) == 'tracking')
+        n_bounded = sum(1 for rr in mine if stable(rr))
+        rows.append([law, f'{n_tracking} / {n_bounded} / {len(mine)}',
                      ', '.join(f'{k.split(".")[1]} = {v:g}' for k, v in c.gains) if c else
-                     'none stable', score(r['metrics']) if r else None,
+                     'none bounded', status(r) if r else '-', score(r['metrics']) if r else None,
                      r['metrics'].get('tau_applied_rms_norm') if r else None,
                      r['metrics'].get('tau_sat_time_s') if r else None])
     c_cfgs = []
@@ -113,7 +116,7 @@ def study(opts, runner) -> StudyReport:
             if c.law != law:
                 continue
             m = r.get('metrics', {})
-            eq_rows.append([law, dict(c.gains)['K_p_scale'], _status(r), score(m),
+            eq_rows.append([law, dict(c.gains)['K_p_scale'], status(r), score(m),
                             m.get('tau_applied_rms_norm'), m.get('tau_applied_peak_norm'),
                             m.get('tau_peak_norm'), m.get('tau_sat_time_s'),
                             m.get('theta_tilde_rel_final')])
@@ -127,14 +130,15 @@ def study(opts, runner) -> StudyReport:
     sections = [
         ('Stage 1: best robust gains at '
          f'{opts.rate:g} Hz with saturation',
-         md_table(['law', 'stable settings', 'best setting', 'tracking score (deg)',
+         md_table(['law', 'settings tracking / bounded / all', 'best setting', 'its verdict',
+                   'tracking score (deg)',
                    'applied RMS torque / limit', 'time saturated (s)'], rows)),
         ('Stage 2: all laws at the same torque',
          f'Reference torque: Arteaga-Tang at the paper\'s gains, normalised applied RMS torque '
          f'{fmt(target)}. Peak torque: the effort limits for every law (saturation).\n\n'
          + md_table(['law', f'best tracking score within {TORQUE_TOL:.0%} of the '
                     'reference torque (deg)', 'K_p scale', 'runs'], summary)
-         + '\n' + md_table(['law', 'K_p scale', 'result', 'tracking score (deg)',
+         + '\n' + md_table(['law', 'K_p scale', 'verdict', 'tracking score (deg)',
                             'applied RMS / limit', 'applied peak / limit',
                             'commanded peak / limit', 'time saturated (s)',
                             'rel. parameter error at the end'], eq_rows)),
@@ -152,13 +156,6 @@ def study(opts, runner) -> StudyReport:
     ]
     return StudyReport('Gain tuning and equal-torque comparison', intro, s_res + c_res,
                        sections, figures)
-
-
-def _status(r) -> str:
-    if 'error' in r:
-        return 'error'
-    d = r['metrics'].get('diverged_at_s')
-    return 'stable' if d is None else f'diverged at {fmt(d)} s'
 
 
 def _fig_grid(path, cfgs, results, opts):

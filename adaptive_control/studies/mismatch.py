@@ -12,7 +12,7 @@ Cases (each law at ``rate`` with saturation, default gains; :mod:`.perturb`):
 from __future__ import annotations
 
 from .engine import RunConfig
-from .report import StudyReport, doc_text, fmt, log_axes, md_table, score, stable
+from .report import StudyReport, doc_text, log_axes, md_table, score, stable, status
 
 CASES = ('nominal', 'delay', 'friction', 'mujoco')
 
@@ -40,12 +40,10 @@ def study(opts, runner) -> StudyReport:
         for case in CASES:
             r = res[(law, case)]
             m = r.get('metrics', {})
-            status = ('error' if 'error' in r else 'stable' if stable(r) else
-                      f"diverged at {fmt(m.get('diverged_at_s'))} s")
-            rows.append([law, case, status, score(m) if stable(r) else None,
+            rows.append([law, case, status(r), score(m) if stable(r) else None,
                          m.get('theta_tilde_rel_final') if stable(r) else None,
                          m.get('tau_applied_rms_norm'), m.get('tau_sat_time_s')])
-    sections = [('Results', md_table(['law', 'plant', 'result',
+    sections = [('Results', md_table(['law', 'plant', 'verdict',
                                       'tracking RMS after 2 s, worst joint (deg)',
                                       'rel. parameter error at the end',
                                       'applied RMS torque / limit', 'time saturated (s)'],

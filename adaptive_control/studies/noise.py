@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .engine import RunConfig
-from .report import StudyReport, doc_text, log_axes, md_table, score, stable
+from .report import StudyReport, doc_text, log_axes, md_table, run_verdict, score, stable
 
 DEFAULT_LEVELS = (0.0, 1e-5, 1e-4, 1e-3)
 
@@ -54,15 +54,18 @@ def study(opts, runner) -> StudyReport:
     for law in opts.laws:
         for s in opts.levels:
             rs = [r for c, r in zip(cfgs, results) if c.law == law and c.sigma_q == s]
-            n_stable = sum(1 for r in rs if stable(r))
-            cells = [law, f'{s:g}', f'{velocity_sigma(opts, s):.3g}', f'{n_stable}/{len(rs)}']
+            n_tracking = sum(1 for r in rs if run_verdict(r) == 'tracking')
+            n_bounded = sum(1 for r in rs if stable(r))
+            cells = [law, f'{s:g}', f'{velocity_sigma(opts, s):.3g}',
+                     f'{n_tracking}/{len(rs)}', f'{n_bounded}/{len(rs)}']
             for key, _ in _KEYS:
                 vals = [v for v in (_value(r, key) for r in rs) if v is not None]
                 table[(law, s, key)] = vals
                 cells.append(_mean_range(vals))
             rows.append(cells)
-    sections = [('Results (mean [min, max] over seeds; stable runs only)',
-                 md_table(['law', 'sigma_q (rad)', 'sigma_q_dot (rad/s)', 'stable']
+    sections = [('Results (mean [min, max] over seeds; runs that did not diverge)',
+                 md_table(['law', 'sigma_q (rad)', 'sigma_q_dot (rad/s)', 'tracking',
+                           'did not diverge']
                           + [h for _, h in _KEYS], rows))]
     intro = (f'Robot `{opts.robot}`, plant `{opts.plant}`, {opts.rate:g} Hz, saturation on, '
              f'{opts.duration:g} s per run, {opts.seeds} seeds per non-zero level. '

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from .engine import REID_THETA_TOL, REID_THETA_TOL_LOOSE, RunConfig
 from .perturb import payload_theta
-from .report import StudyReport, doc_text, fmt, log_axes, md_table, stable
+from .report import StudyReport, doc_text, fmt, log_axes, md_table, status
 
 
 def configs(opts) -> list[RunConfig]:
@@ -43,8 +43,7 @@ def study(opts, runner) -> StudyReport:
     rows = []
     for c, r in zip(cfgs, results):
         m = r.get('metrics', {})
-        rows.append([c.law, 'stable' if stable(r) else 'diverged' if stable(r) is False
-                     else 'error', m.get('theta_rel_before'), m.get('reid_theta_loose_s'),
+        rows.append([c.law, status(r), m.get('theta_rel_before'), m.get('reid_theta_loose_s'),
                      m.get('reid_theta_s'),
                      m.get('theta_rel_end'), m.get('reid_track_s')])
     from ..simulate import load_setup
@@ -53,7 +52,7 @@ def study(opts, runner) -> StudyReport:
     change = ', '.join(f't{i + 1}: {a:.4g} -> {b:.4g}' for i, (a, b) in
                        enumerate(zip(theta0, theta1)) if a != b)
     sections = [('Re-identification', md_table(
-        ['law', 'result', 'rel. parameter error just before (old theta)',
+        ['law', 'verdict', 'rel. parameter error just before (old theta)',
          f'time to within {REID_THETA_TOL_LOOSE:g} of theta_new (s)',
          f'time to within {REID_THETA_TOL:g} (s)',
          'rel. parameter error at the end (new theta)', 'tracking recovery time (s)'], rows)
