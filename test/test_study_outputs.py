@@ -226,6 +226,7 @@ def test_dask_errors_are_one_line_without_traceback(tmp_path, address):
     else:                           # a backend error: that one line
         assert len(lines) == 1 and 'does not answer' in lines[0], proc.stderr
     assert 'Traceback' not in proc.stderr and 'Exception ignored' not in proc.stderr
+    assert not (tmp_path / 'd').exists()            # nothing written
 
 
 # --- progress ------------------------------------------------------------------------------

@@ -173,6 +173,9 @@ def main(argv=None) -> int:
         ap.error(str(exc))
     out = Path(opts.out)
     try:
+        if opts.dask:                   # the scheduler answers (before anything is written)
+            from .execution import dask_client
+            dask_client(opts.dask).close()
         check_out(out)
     except StudyError as exc:
         print(f'adaptive-control study: error: {exc}', file=sys.stderr)
@@ -204,9 +207,6 @@ def main(argv=None) -> int:
                 budget[0] -= stats.get('computed', 0)
 
     try:
-        if opts.dask:
-            from .execution import dask_client
-            dask_client(opts.dask).close()        # fail fast, before any work
         rep = module.study(opts, runner)
         path = report_mod.write(rep, out, 'adaptive-control study ' + shlex.join(argv))
     except (StudyError, ValueError) as exc:
