@@ -255,3 +255,19 @@ def test_progress_lines_name_each_run_and_its_verdict(tmp_path):
     assert len(lines) == 3
     assert any('tomei, 1000 Hz, no sat: diverged at' in ln for ln in lines)
     assert any('pd_gravity, 1000 Hz, sat: tracking' in ln for ln in lines)
+
+
+def test_progress_on_a_terminal_is_one_line_redrawn():
+    """A terminal: the line is redrawn in place, counts and elapsed time, ended at the last run."""
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    buf = Tty()
+    bar = Progress(20.0, 2, 0, buf)
+    bar.advance(10.0, 'first')
+    bar.advance(10.0, 'second')
+    text = buf.getvalue()
+    assert text.startswith('\r[') and text.endswith('\n') and text.count('\n') == 1
+    assert '2/2 runs (0 cached)' in text.rsplit('\r', 1)[1]
+    assert 'ETA' not in text and 'first' not in text
