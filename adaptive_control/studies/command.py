@@ -62,7 +62,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument('--jobs', type=int, help='local worker processes (default: the cores)')
     ap.add_argument('--dask', metavar='ADDRESS', help='run on this Dask scheduler')
     ap.add_argument('--max-runs', type=int, help='compute at most N runs, then stop (exit 3)')
-    ap.add_argument('--quiet', action='store_true', help='no progress bar')
+    ap.add_argument('--quiet', action='store_true', help='no progress output')
     g = ap.add_argument_group('rate')
     g.add_argument('--rates', type=_floats('--rates'), default=rate.DEFAULT_RATES,
                    help='sampling rates (Hz), e.g. "250,1000,5000"')
