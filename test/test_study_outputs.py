@@ -61,15 +61,19 @@ def _row(text, *cells):
     return found[0]
 
 
-def test_a_law_at_a_limit_is_saturated_not_stable(rate_study):
-    """Tomei with saturation at 250 Hz commands a limit nearly all the time: 'saturated'."""
+def test_a_law_at_a_limit_is_not_stable(rate_study):
+    """Tomei with saturation at 250 Hz commands a limit nearly all the time: not 'stable'.
+
+    (Saturated with the studies' stand-in verdict; the shared one calls it chattering first:
+    either way the verdict, not "stable", and the cell says which.)
+    """
     _, text, _, rows, _ = rate_study
-    row = _row(text, 'tomei', 'yes', '250')
-    assert 'saturated (' in row and 'stable' not in row
     sat = [r for r in rows if r['law'] == 'tomei' and r['saturate'] == 'True'
            and r['rate'] == '250.0']
-    assert sat[0]['verdict'] == 'saturated'
     assert float(sat[0]['tau_sat_time_s']) > 0.4
+    assert sat[0]['verdict'] in ('saturated', 'chattering')
+    row = _row(text, 'tomei', 'yes', '250')
+    assert f"| {sat[0]['verdict']} (" in row and 'stable' not in row
     # no verdict of the report says "stable" of a run that is not tracking
     for r in rows:
         if r['verdict'] != 'tracking':
@@ -93,7 +97,10 @@ def test_report_starts_with_a_summary_and_states_the_substep_rule(rate_study):
     assert text.index('## Summary') < text.index('Command:')
     summary = text.split('## Summary', 1)[1].split('Command:', 1)[0]
     assert '`tomei`' in summary and '`pd_gravity`' in summary
-    assert 'saturated at 250 Hz' in summary
+    tomei = [line for line in summary.splitlines() if line.startswith('- `tomei`')][0]
+    verdict = [r['verdict'] for r in rate_study[3] if r['law'] == 'tomei'
+               and r['saturate'] == 'True' and r['rate'] == '250.0'][0]
+    assert f'with saturation: {verdict} at' in tomei
     assert 'RK4 steps of at most 0.1 ms' in text and 'ceil(T / 0.1 ms)' in text
 
 
@@ -130,7 +137,7 @@ def test_legends_match_what_is_plotted(rate_study):
             assert 'pd_gravity' not in [t.get_text() for t in ax.get_legend().get_texts()]
     fig = figures['stability.png']
     labels = {t.get_text().split(' ')[0] for lg in fig.legends for t in lg.get_texts()}
-    assert {'saturated', 'diverged', 'tracking'} <= labels
+    assert labels == {r['verdict'] for r in rate_study[3]}
     colours = {tuple(np.round(c.get_facecolor()[0], 3)) for ax in fig.axes
                for c in ax.collections}
     assert len(colours) == len(labels)       # one colour per verdict drawn, each in the legend

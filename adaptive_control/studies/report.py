@@ -165,8 +165,8 @@ def md_table(header, rows) -> str:
 def runs_csv(results) -> str:
     """Return the CSV text of every run: key, label, configuration, error, verdict, metrics.
 
-    Every column name is unique: a metric named like a configuration field (``law``) is the
-    configuration's column.
+    Every column name is unique: a metric named like a configuration field (``law``) or
+    ``verdict`` is in that one column.
     """
     from .engine import config_from_dict
 
@@ -174,12 +174,13 @@ def runs_csv(results) -> str:
     metric_keys: list[str] = []
     for r in results:
         cfg_keys += [k for k in r['config'] if k not in cfg_keys]
-    for r in results:        # (the metrics' own ``law`` repeats the configuration's: once)
+    fixed = ['key', 'label'] + cfg_keys + ['error', 'verdict']
+    for r in results:        # (the metrics' own ``law`` and ``verdict``: in their one column)
         metric_keys += [k for k in r.get('metrics', {}) if k not in metric_keys
-                        and k not in cfg_keys]
+                        and k not in fixed]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(['key', 'label'] + cfg_keys + ['error', 'verdict'] + metric_keys)
+    w.writerow(fixed + metric_keys)
     seen = set()
     for r in results:
         if r['key'] in seen:
