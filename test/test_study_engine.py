@@ -183,3 +183,14 @@ def test_study_and_simulate_integrate_the_plant_alike():
                                  plant_params=p_plant).meta['substeps'] == 10
     with pytest.raises(ValueError, match='rate'):
         plant_substeps(0.0)
+
+
+def test_a_new_metric_invalidates_the_cache(monkeypatch):
+    """A metric added to compare.metrics (its notes) changes every key: no stale entry lacks it."""
+    from adaptive_control.compare import metrics as metrics_mod
+
+    before = RunConfig('tomei').key()
+    monkeypatch.setitem(metrics_mod.METRIC_NOTES, 'verdict', 'diverged, chattering, ...')
+    assert RunConfig('tomei').key() != before
+    monkeypatch.undo()
+    assert RunConfig('tomei').key() == before

@@ -137,11 +137,14 @@ class RunConfig:
 
         The default parameters are those :func:`adaptive_control.simulate.load_setup` gives for
         the robot (``config/paper.yaml`` or ``config/arm.yaml``), so an edited config file
-        changes every key; a change of code that changes results must bump
+        changes every key; so does a change of the metrics' definitions
+        (:func:`metrics_digest`: a cached result never lacks a metric the code now computes,
+        e.g. the verdict); any other change of code that changes results must bump
         :data:`ENGINE_VERSION`.
         """
         doc = json.dumps({'engine': ENGINE_VERSION, 'defaults': defaults_digest(self.robot),
-                          **self.as_dict()}, sort_keys=True, separators=(',', ':'))
+                          'metrics': metrics_digest(), **self.as_dict()}, sort_keys=True,
+                         separators=(',', ':'))
         return hashlib.sha256(doc.encode()).hexdigest()[:24]
 
     def label(self) -> str:
@@ -173,6 +176,18 @@ def defaults_digest(robot: str) -> str:
         doc = json.dumps(load_setup(None, robot), sort_keys=True, default=str)
         _DIGESTS[robot] = hashlib.sha256(doc.encode()).hexdigest()[:16]
     return _DIGESTS[robot]
+
+
+def metrics_digest() -> str:
+    """Return a hash of the metrics' definitions, ``compare.metrics.METRIC_NOTES``.
+
+    The notes name every family of metrics :func:`~adaptive_control.compare.metrics.compute`
+    gives and say how it is defined, so a metric added or redefined there changes every key.
+    """
+    from ..compare.metrics import METRIC_NOTES
+
+    doc = json.dumps(sorted(METRIC_NOTES.items()))
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
 def config_from_dict(d: dict) -> RunConfig:

@@ -6,9 +6,10 @@ until it is merged the studies call :func:`verdict` here, which has the same fou
 meaning. When the shared function lands, :func:`verdict` should become a call to it (and
 these thresholds go away). :func:`adaptive_control.studies.report.run_verdict` already
 prefers a ``verdict`` the metrics carry (what ``compare.metrics.compute`` gives once the
-shared function is merged), so the swap is: merge, then bump
-:data:`adaptive_control.studies.engine.ENGINE_VERSION` so that cached results without that key
-are recomputed rather than judged by these thresholds.
+shared function is merged), and the cache keys hash the metrics' definitions
+(:func:`adaptive_control.studies.engine.metrics_digest`), so merging it is the whole swap:
+cached results without a verdict are recomputed, not judged by these thresholds. Then this
+module can go.
 
 The verdict is read from a run's metrics (:func:`adaptive_control.compare.metrics.compute`),
 first match wins:
