@@ -39,9 +39,10 @@ def configs(opts) -> list[RunConfig]:
 
 
 def boundary(rows: dict) -> tuple[float | None, list[float]]:
-    """``(lowest rate stable together with every faster one, rates stable below it)``.
+    """``(lowest rate good together with every faster one, good rates below it)``.
 
-    ``rows`` maps rate -> stable (True/False/None).
+    ``rows`` maps rate -> good (True/False/None); the study's "good" is the verdict
+    ``tracking``.
     """
     rates = sorted(rows, reverse=True)
     low = None
