@@ -202,7 +202,7 @@ def _fig_stability(path, laws, rates, get, continuous):
         ax.set_xticks(range(len(cols)), cols, rotation=45)
         ax.set_yticks(range(len(laws)), laws)
         ax.set_ylim(len(laws) - 0.5, -0.7)
-        ax.set_xlabel('controller rate (Hz); CT = continuous time')
+        ax.set_xlabel('controller rate (Hz)' + ('; CT = continuous time' if continuous else ''))
         ax.set_title('with saturation at the effort limits' if sat else 'without saturation')
         ax.grid(alpha=0.3)
     handles = [Line2D([], [], linestyle='', color=_STYLE[v][0], marker=_STYLE[v][1],
