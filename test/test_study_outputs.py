@@ -141,6 +141,7 @@ def test_legends_match_what_is_plotted(rate_study):
     colours = {tuple(np.round(c.get_facecolor()[0], 3)) for ax in fig.axes
                for c in ax.collections}
     assert len(colours) == len(labels)       # one colour per verdict drawn, each in the legend
+    assert not any('CT' in ax.get_xlabel() for ax in fig.axes)     # no continuous-time column
 
 
 def test_boundary_at_the_slowest_rate_is_no_boundary():
