@@ -319,9 +319,9 @@ def run_configs(configs, cache_dir, *, jobs: int | None = None, dask: str | None
             raise StudyError(f"a worker returned a run this study did not ask for (key "
                              f"{result.get('key')!r}): it runs another adaptive_control or "
                              'other config files; install the same version on every worker')
-        stats['computed'] = stats.get('computed', 0) + 1
         if 'error' not in result:
             cache.put(result)
+        stats['computed'] = stats.get('computed', 0) + 1      # (once stored: the count is safe)
         results[result['key']] = result
         bar.advance(cost(by_key[result['key']]), describe(result))
 
