@@ -15,8 +15,8 @@ import pytest
 
 from adaptive_control import simulate as sim
 from adaptive_control.laws.base import CommonGains
-from adaptive_control.params import merged_params
-from adaptive_control.robot_params import node_params
+from adaptive_control.config.files import merged_params
+from adaptive_control.config.nodes import node_params
 from adaptive_control.robots import defaults, load
 from adaptive_control.verdict import CHATTER_FRACTION
 

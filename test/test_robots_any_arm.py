@@ -15,7 +15,7 @@ import pytest
 
 from adaptive_control import robots
 from adaptive_control.plants.mujoco import MujocoPlant
-from adaptive_control.robot_params import robot_arguments
+from adaptive_control.config.robot import robot_arguments
 from adaptive_control.robots.urdf import UrdfModel
 
 ZERO6 = 'ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"'

@@ -22,8 +22,10 @@ Normalised torque: ``tau_rms_norm = sqrt(mean_j (rms(tau_j) / tau_max_j)^2)`` an
 ``tau_peak_norm = max_j peak|tau_j| / tau_max_j`` of the commanded torque (the ``applied``
 forms after saturation): one number per run with which to compare laws "at the same torque".
 
-Sampled runs integrate the plant with RK4 steps of at most 100 us (``substeps = ceil(10 *
-1000 Hz / rate)``, 10 at 1 kHz as the paper's set-up, 1 at 10 kHz and above).
+Sampled runs integrate the plant with RK4 steps of at most 0.1 ms, by the rule of
+:func:`adaptive_control.simulate.plant_substeps` (``substeps = ceil(10000 Hz / rate)``: 10 at
+1 kHz as the paper's set-up, 1 at 10 kHz and above), the same as ``adaptive-control
+simulate``, so a run of a study and the same run simulated alone are the same numbers.
 """
 from __future__ import annotations
 
@@ -135,11 +137,14 @@ class RunConfig:
 
         The default parameters are those :func:`adaptive_control.simulate.load_setup` gives for
         the robot (``config/paper.yaml`` or ``config/arm.yaml``), so an edited config file
-        changes every key; a change of code that changes results must bump
+        changes every key; so does a change of the metrics' definitions
+        (:func:`metrics_digest`: a cached result never lacks a metric the code now computes,
+        e.g. the verdict); any other change of code that changes results must bump
         :data:`ENGINE_VERSION`.
         """
         doc = json.dumps({'engine': ENGINE_VERSION, 'defaults': defaults_digest(self.robot),
-                          **self.as_dict()}, sort_keys=True, separators=(',', ':'))
+                          'metrics': metrics_digest(), **self.as_dict()}, sort_keys=True,
+                         separators=(',', ':'))
         return hashlib.sha256(doc.encode()).hexdigest()[:24]
 
     def label(self) -> str:
@@ -173,6 +178,18 @@ def defaults_digest(robot: str) -> str:
     return _DIGESTS[robot]
 
 
+def metrics_digest() -> str:
+    """Return a hash of the metrics' definitions, ``compare.metrics.METRIC_NOTES``.
+
+    The notes name every family of metrics :func:`~adaptive_control.compare.metrics.compute`
+    gives and say how it is defined, so a metric added or redefined there changes every key.
+    """
+    from ..compare.metrics import METRIC_NOTES
+
+    doc = json.dumps(sorted(METRIC_NOTES.items()))
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
 def config_from_dict(d: dict) -> RunConfig:
     """Inverse of :meth:`RunConfig.as_dict`."""
     return RunConfig(**{**d, 'gains': tuple(dict(d.get('gains', {})).items())})
@@ -196,17 +213,13 @@ def _controller_params(cfg: RunConfig, p_ctrl: dict) -> dict:
     return params
 
 
-def _substeps(rate: float, base: int) -> int:
-    return max(1, int(math.ceil(base * 1000.0 / rate - 1e-9)))
-
-
 def execute(cfg: RunConfig) -> dict:
     """Run ``cfg`` and return its result (module docstring); deterministic but for ``meta``."""
     from ..compare import metrics as metrics_mod
     from ..timebase import period_ns, seconds
     from ..plants import make_plant
     from ..config.robot import robot_model
-    from ..simulate import load_setup, simulate
+    from ..simulate import load_setup, plant_substeps, simulate
     from ..trajectory import Trajectory
     from .perturb import StudyPlant, payload_theta
 
@@ -225,7 +238,7 @@ def execute(cfg: RunConfig) -> dict:
         plant = 'builtin'
         wrapper = None
     else:
-        sub = _substeps(cfg.rate, int(p_plant.get('substeps', 10)))
+        sub = plant_substeps(cfg.rate, p_plant)
         inner = make_plant(cfg.plant, model, None, None, substeps=sub, saturate=cfg.saturate)
         payload = None
         if cfg.payload_mass:
