@@ -37,36 +37,12 @@ import numpy as np
 from .config.files import as_vector, merged_params
 from .config.robot import is_paper_arm, robot_model
 from .laws import LAW_NAMES, AdaptiveLaw, make_law
-from .plants import PLANT_KINDS, make_plant
+from .plants import PLANT_KINDS, PLANT_STEP_S, make_plant, plant_substeps  # noqa: F401
 from .plants import saturate as saturated
 from .robots import ROBOT_NAMES
 from .run import Run
 from .timebase import period_ns, seconds
 from .trajectory import Trajectory
-
-
-#: Longest plant integration step (s) of sampled runs with the default ``substeps`` plant
-#: parameter (10): 0.1 ms, i.e. 10 RK4 sub-steps per period at the paper's 1 kHz.
-PLANT_STEP_S = 1e-4
-
-
-def plant_substeps(rate: float, plant_params: dict | None = None) -> int:
-    """Return the plant RK4 sub-steps per controller period: the step is fixed in seconds.
-
-    The step is at most ``h = 1 ms / substeps`` with ``substeps`` the plant parameter read as
-    the count at the paper's 1 kHz (10 in every shipped config: ``h =``
-    :data:`PLANT_STEP_S`), so the plant is integrated alike at every controller rate::
-
-        substeps(rate) = max(1, ceil(substeps * 1000 Hz / rate))    # ceil(10000 / rate)
-
-    (10 at 1 kHz, 40 at 250 Hz, 1 at 10 kHz and above). :func:`simulate` and the studies
-    (:mod:`adaptive_control.studies.engine`) both use it.
-    """
-    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-        raise ValueError(f'rate must be a finite number > 0 (Hz), got {rate!r}')
-    base = (plant_params or {}).get('substeps')
-    base = 1e-3 / PLANT_STEP_S if base is None else float(base)
-    return max(1, int(math.ceil(base * 1000.0 / rate - 1e-9)))
 
 
 def load_setup(params_file=None, robot: str = 'reyes_kelly'):

@@ -9,7 +9,7 @@ flat values against the schema and builds the robot model
 from __future__ import annotations
 
 from ..timebase import period_ns
-from ..plants import PLANT_KINDS, make_plant, payload_change
+from ..plants import PLANT_KINDS, make_plant, payload_change, plant_substeps
 from .robot import check_model_params, load_model, schema_defaults
 from ..robots.reyes_kelly import ReyesKelly
 from .schema import SHARED, Derived, Param, Schema, ge, gt, length, one_of, size_of
@@ -30,9 +30,10 @@ SCHEMA = Schema(NODE_NAME, [
           "URDF's friction; mujoco: MuJoCo loading the URDF (damping, frictionloss)",
           default='builtin', validators=(one_of(*PLANT_KINDS, what='engine'),)),
     Param('saturate', 'bool', 'clip the commanded torque to [-tau_max, tau_max]'),
-    Param('substeps', 'int', 'integration steps per sampling period: RK4 sub-steps (builtin, '
-          'pinocchio; the smooth Coulomb term is stiff near v = 0), or MuJoCo steps of '
-          'timestep 1 / (rate substeps) (mujoco)', range=(1, 10000)),
+    Param('substeps', 'int', 'integration steps per 1 ms (per period at 1 kHz; at another rate '
+          'ceil(substeps 1000 / rate) per period, so the step is fixed in seconds, as offline): '
+          'RK4 sub-steps (builtin, pinocchio; the smooth Coulomb term is stiff near v = 0), or '
+          'MuJoCo steps (mujoco)', range=(1, 10000)),
     Param('mode', 'string', 'realtime: a wall-clock timer at the rate; lockstep: wait for the '
           'torque of each state (and publish /clock)', default='realtime',
           validators=(one_of(*MODES),)),
@@ -97,7 +98,8 @@ class PlantConfig:
         self.q0 = [float(v) for v in p['q0']]
         self.q_dot0 = [float(v) for v in p['q_dot0']]
         self.saturate = p['saturate']
-        self.substeps = p['substeps']
+        # the plant parameter is the count at 1 kHz: the integration step is fixed in seconds
+        self.substeps = plant_substeps(self.rate, p)
         self.mode = p['mode']
         self.duration = float(p['duration'])
         self.n_last = int(round(self.duration * self.rate)) if self.duration > 0 else None

@@ -13,6 +13,8 @@ Every plant saturates the commanded torque at the model's effort limits (``satur
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..robots.reyes_kelly import ReyesKelly
@@ -21,6 +23,30 @@ from .two_link import TwoLinkPlant
 from .rigid import RigidPlant
 
 PLANT_KINDS = ('builtin', 'pinocchio', 'mujoco')
+
+#: Longest plant integration step (s) of sampled runs with the default ``substeps`` plant
+#: parameter (10): 0.1 ms, i.e. 10 RK4 sub-steps per period at the paper's 1 kHz.
+PLANT_STEP_S = 1e-4
+
+
+def plant_substeps(rate: float, plant_params: dict | None = None) -> int:
+    """Return the plant RK4 sub-steps per controller period: the step is fixed in seconds.
+
+    The step is at most ``h = 1 ms / substeps`` with ``substeps`` the plant parameter read as
+    the count at the paper's 1 kHz (10 in every shipped config: ``h =``
+    :data:`PLANT_STEP_S`), so the plant is integrated alike at every controller rate::
+
+        substeps(rate) = max(1, ceil(substeps * 1000 Hz / rate))    # ceil(10000 / rate)
+
+    (10 at 1 kHz, 40 at 250 Hz, 1 at 10 kHz and above). The offline simulator
+    (:func:`adaptive_control.simulate.simulate`), the studies and the ``sim_plant`` node all
+    use it, so a lock-step run through ROS integrates as the offline run at every rate.
+    """
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise ValueError(f'rate must be a finite number > 0 (Hz), got {rate!r}')
+    base = (plant_params or {}).get('substeps')
+    base = 1e-3 / PLANT_STEP_S if base is None else float(base)
+    return max(1, int(math.ceil(base * 1000.0 / rate - 1e-9)))
 
 
 def _urdf_model(model):
@@ -101,4 +127,5 @@ def payload_change(kind: str, model, mass: float, link: str | None = None,
     return change
 
 
-__all__ = ['PLANT_KINDS', 'Plant', 'TwoLinkPlant', 'make_plant', 'payload_change', 'saturate']
+__all__ = ['PLANT_KINDS', 'PLANT_STEP_S', 'plant_substeps', 'Plant', 'TwoLinkPlant', 'make_plant',
+           'payload_change', 'saturate']

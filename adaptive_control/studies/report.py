@@ -57,7 +57,7 @@ VERDICT_NOTE = ('`diverged` (the state left the bounds), `chattering` (more than
 
 def substeps_rule() -> str:
     """Return the plant integration rule of sampled runs, as the report states it."""
-    from ..simulate import PLANT_STEP_S
+    from ..plants import PLANT_STEP_S
 
     return (f'sampled runs integrate the plant with RK4 steps of at most '
             f'{PLANT_STEP_S * 1e3:g} ms: `substeps = ceil(T / {PLANT_STEP_S * 1e3:g} ms)` per '
