@@ -56,6 +56,29 @@ the simulated arm does not move.
 A torque that is not one finite value per joint labelled ``tau_<joint>`` is rejected (zero
 torque, counted; the error names the joints without a torque: a controller of another robot).
 
+Interface (parameter ``interface``): ``native`` is the above. ``ros2_control`` makes the node a
+stand-in for a ros2_control robot running joint_state_broadcaster and an effort
+JointGroupEffortController (forward_command_controller), for tests and demos without the C++
+controller manager:
+
+- ``joint_states`` names every model joint plus ``ros2_control.extra_joints`` (unactuated,
+  position, velocity and effort 0, as the broadcaster's ``extra_joints``), in the order
+  ``ros2_control.joint_order`` (``model``: the model's joints then the extra ones;
+  ``reversed``, the default: that list reversed); sample ``k`` is stamped
+  ``ros2_control.epoch + k * period`` (a robot's clock does not start at 0; still simulated
+  time, so runs are reproducible); ``effort`` is empty with ``ros2_control.publish_effort``
+  false. In lock-step ``/clock`` carries the same stamps (a simulator's clock), so a
+  controller on sim time and the controller's lock-step watchdog see the sim clock.
+- effort commands come on ``ros2_control.command_topic`` (default
+  ``/effort_controller/commands``, the controller's ``~/commands``) as Float64MultiArray, one
+  value per ``ros2_control.command_joints`` entry in that order, the layout ignored (as
+  forward_command_controller does); a model joint not listed gets zero torque. A command of
+  the wrong size, or with a non-finite value, is refused with an error log (at most once a
+  second) and counted (``torques_rejected``); the torque applied before is held (what the
+  hardware's command interfaces do), in real time until ``torque_timeout`` after the last
+  applied command (then zero torque, as above). In lock-step any command answers its state.
+- modes, engines, start-up, duration, payload and noise are as with ``native``.
+
 Parameters: :data:`adaptive_control.config.plant.SCHEMA` (reference:
 ``docs/parameters.md``), every one read-only; the deployment data (arm, rate, initial state)
 default to the shipped ``config/paper.yaml``. Unknown or mistyped overrides, and bad values,
@@ -148,6 +171,15 @@ class SimPlantNode(Node):
         self._outage_logged = -math.inf    # monotonic s of the last "came back" message
         self._outages_unlogged = 0
 
+        # the ros2_control interface: JointState order, stamp epoch, command mapping
+        r2c = cfg.interface == 'ros2_control'
+        self._epoch_ns = cfg.epoch_ns if r2c else 0
+        self._order = np.array(cfg.state_order) if r2c else None
+        self._n_extra = len(cfg.extra_joints) if r2c else 0
+        self._command_index = np.array(cfg.command_index) if r2c else None
+        self._n_command = len(cfg.command_joints)
+        self._on_message = self._on_command if r2c else self._on_torque
+
         self.state_pub = self.create_publisher(JointState, 'joint_states', QOS_STREAM)
         self.clock_pub = (self.create_publisher(Clock, 'clock', QOS_STREAM)
                           if cfg.mode == 'lockstep' else None)
@@ -157,11 +189,18 @@ class SimPlantNode(Node):
         self.description_pub = self.create_publisher(String, 'robot_description',
                                                      QOS_LATCHED)
         self.description_pub.publish(String(data=cfg.model.urdf or ''))
-        self.torque_sub = self.create_subscription(Float64MultiArray, 'joint_torques',
-                                                   self._on_torque, QOS_STREAM)
+        self.torque_sub = self.create_subscription(
+            Float64MultiArray, cfg.command_topic if r2c else 'joint_torques', self._on_message,
+            QOS_STREAM)
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._msg = JointState()
-        self._msg.name = cfg.joint_names
+        self._msg.name = cfg.state_joint_names
+        if r2c:
+            self.get_logger().info(
+                f'ros2_control interface: {self.state_pub.topic_name} names '
+                f'{cfg.state_joint_names} (effort {"on" if cfg.publish_effort else "empty"}), '
+                f'stamps from {cfg.epoch_ns * 1e-9:.9f} s; effort commands on '
+                f'{self.torque_sub.topic_name} for {cfg.command_joints}')
         self.get_logger().info(
             f'{cfg.mode} at {cfg.rate:g} Hz, duration '
             f"{cfg.duration:g} s{' (forever)' if cfg.n_last is None else ''}, "
@@ -200,6 +239,43 @@ class SimPlantNode(Node):
             return
         self.tau_cmd = np.array(data, dtype=float)
 
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        """ros2_control: an effort command, one value per ``command_joints`` entry.
+
+        As forward_command_controller: the layout is ignored; a command of the wrong size or
+        with a non-finite value is refused (error log, at most once a second) and the torque
+        applied before is held -- in real time until ``torque_timeout`` after the last
+        applied command. In lock-step any command answers the state.
+        """
+        now_ns = time.monotonic_ns()
+        self.torque_seq += 1
+        if self._unanswered is not None:
+            self.latencies_ns.append(now_ns - self._unanswered)
+            self._unanswered = None
+        data = msg.data
+        m = self._n_command
+        if len(data) != m:     # each kind throttled on its own (one log call each)
+            self.torque_rejects += 1
+            self.get_logger().error(
+                f'refused effort command on {self.torque_sub.topic_name}: command size '
+                f'({len(data)}) does not match number of interfaces ({m}: '
+                f'{self.cfg.command_joints}); holding the previous torque '
+                f'{self.tau_cmd.tolist()}', throttle_duration_sec=1.0)
+            return
+        if not all(math.isfinite(v) for v in data):
+            self.torque_rejects += 1
+            self.get_logger().error(
+                f'refused effort command on {self.torque_sub.topic_name}: non-finite value in '
+                f'{list(data)}; holding the previous torque {self.tau_cmd.tolist()}',
+                throttle_duration_sec=1.0)
+            return
+        self.last_torque_time = now_ns * 1e-9
+        if self._outage_from is not None:
+            self._outage_ended()
+        tau = np.zeros(self.n)
+        tau[self._command_index] = data
+        self.tau_cmd = tau
+
     def _outage_ended(self) -> None:
         """Log the first torque after a torque timeout: once per outage, at most once a second.
 
@@ -222,7 +298,7 @@ class SimPlantNode(Node):
 
     # --- state output ------------------------------------------------------------------------
     def _publish_state(self) -> None:
-        ns = self.k * self.cfg.period_ns
+        ns = self._epoch_ns + self.k * self.cfg.period_ns
         sec, nanosec = divmod(ns, NS_PER_S)
         stamp = Time(sec=int(sec), nanosec=int(nanosec))
         if self.clock_pub is not None:
@@ -234,12 +310,21 @@ class SimPlantNode(Node):
             q_dot = q_dot + self.rng.normal(0.0, self.cfg.velocity_std, self.n)
         msg = self._msg
         msg.header.stamp = stamp
-        msg.position = q.tolist()
-        msg.velocity = q_dot.tolist()
-        msg.effort = self.effort.tolist()
+        if self._order is None:
+            msg.position = q.tolist()
+            msg.velocity = q_dot.tolist()
+            msg.effort = self.effort.tolist()
+        else:
+            msg.position = self._arranged(q)
+            msg.velocity = self._arranged(q_dot)
+            msg.effort = self._arranged(self.effort) if self.cfg.publish_effort else []
         self.state_pub.publish(msg)
         self._unanswered = time.monotonic_ns()
         self.published += 1
+
+    def _arranged(self, values) -> list:
+        """ros2_control: model-order ``values`` plus 0 per extra joint, in the JointState order."""
+        return np.concatenate((values, np.zeros(self._n_extra)))[self._order].tolist()
 
     def _advance(self, tau) -> None:
         """Integrate over the period starting at sample k (payload change first), k += 1."""
@@ -400,7 +485,7 @@ class SimPlantNode(Node):
                 if not ok():
                     return
                 if self.torque_seq == seq0:  # a missed "message ready" event?
-                    sweep(self.torque_sub, self._on_torque)
+                    sweep(self.torque_sub, self._on_message)
                     for hook in self.idle_hooks:
                         hook()
                 if self.torque_seq == seq0 and time.monotonic() > next_retry:
@@ -470,7 +555,8 @@ class SimPlantNode(Node):
         wall = end - self._t_start if self._t_start else 0.0
         sim = seconds(self.k * self.cfg.period_ns)
         l50, l99, lmax = percentiles_us(self.latencies_ns)
-        out = {'mode': self.cfg.mode, 'states_published': self.published,
+        out = {'mode': self.cfg.mode, 'interface': self.cfg.interface,
+               'states_published': self.published,
                'sim_time': sim, 'wall_time': wall,
                'steps_per_s': self.published / wall if wall else 0.0,
                'real_time_factor': sim / wall if wall else 0.0,

@@ -5,17 +5,31 @@ every parameter of the plant is read-only (set at start-up). :class:`PlantConfig
 flat values against the schema and builds the robot model
 (:func:`adaptive_control.config.robot.load_model`) and the plant
 (:func:`adaptive_control.plants.make_plant`).
+
+``interface`` picks the plant's ROS interface: ``native`` (its own topics) or ``ros2_control``
+(a stand-in for a ros2_control robot; the ``ros2_control.*`` parameters, see
+:mod:`sim_plant.node`): :attr:`PlantConfig.state_joint_names` and
+:attr:`PlantConfig.state_order` give the JointState's names and where each comes from,
+:attr:`PlantConfig.command_index` the model joint of each command entry.
 """
 from __future__ import annotations
 
-from ..timebase import period_ns
+import math
+
+from ..timebase import NS_PER_S, period_ns
 from ..plants import PLANT_KINDS, make_plant, payload_change
 from .robot import check_model_params, load_model, schema_defaults
 from ..robots.reyes_kelly import ReyesKelly
-from .schema import SHARED, Derived, Param, Schema, ge, gt, length, one_of, size_of
+from .schema import SHARED, Derived, Param, Schema, ge, gt, length, one_of, size_of, unique
 
 NODE_NAME = 'sim_plant'
 MODES = ('realtime', 'lockstep')
+#: the plant's ROS interface: its own topics, or those of a ros2_control robot
+INTERFACES = ('native', 'ros2_control')
+#: ros2_control interface: the order of the JointState names
+JOINT_ORDERS = ('model', 'reversed')
+#: in ``ros2_control.extra_joints``: stands for the robot's name
+ROBOT_PLACEHOLDER = '<robot>'
 
 _JOINT = size_of('joint_names', 'one per joint')
 
@@ -68,7 +82,40 @@ SCHEMA = Schema(NODE_NAME, [
     Param('lockstep_retry', 'double', 'lock-step: publish the current state again if its '
           'torque has not come within this long', 's', default=2.0, range=(0.01, 3600.0),
           validators=(gt(0.0),)),
+    Param('interface', 'string', 'native: joint_states with the model\'s joints stamped from '
+          't = 0, labelled torques on joint_torques; ros2_control: a stand-in for a ros2_control '
+          'robot with joint_state_broadcaster and an effort JointGroupEffortController (the '
+          'ros2_control.* parameters)', default='native',
+          validators=(one_of(*INTERFACES, what='interface'),)),
+    Param('ros2_control.joint_order', 'string', 'ros2_control: order of the JointState names: '
+          'model = the model\'s joints then ros2_control.extra_joints (as '
+          'joint_state_broadcaster appends its extra_joints); reversed = that list reversed',
+          default='reversed', validators=(one_of(*JOINT_ORDERS),)),
+    Param('ros2_control.extra_joints', 'string_array', 'ros2_control: unactuated joints in the '
+          'JointState besides the model\'s (position, velocity, effort 0); '
+          f'{ROBOT_PLACEHOLDER} stands for the robot\'s name (the URDF\'s robot name)',
+          default=[f'{ROBOT_PLACEHOLDER}_finger_joint'], validators=(unique(),)),
+    Param('ros2_control.epoch', 'double', 'ros2_control: stamp (and /clock) of sample 0, '
+          'sample k has epoch + k * period (to the nanosecond)', 's', default=1.7e9,
+          range=(0.0, 4.0e9)),
+    Param('ros2_control.publish_effort', 'bool', 'ros2_control: fill the JointState effort '
+          'field (the applied torque); false = leave it empty', default=True),
+    Param('ros2_control.command_topic', 'string', 'ros2_control: the topic of the effort '
+          'commands (std_msgs/Float64MultiArray, unlabelled, one value per '
+          'ros2_control.command_joints entry): the forward command controller\'s ~/commands',
+          default='/effort_controller/commands'),
+    Param('ros2_control.command_joints', 'string_array', 'ros2_control: the joints of the '
+          'commands, in their order (the effort controller\'s joints parameter); a model '
+          'joint not listed gets zero torque',
+          default=Derived(lambda d: list(d['joint_names']), 'joint_names'),
+          validators=(unique(),)),
 ]).read_only()
+
+
+def epoch_ns(epoch: float) -> int:
+    """Return ``epoch`` seconds in integer nanoseconds (the whole seconds exactly)."""
+    sec = math.floor(epoch)
+    return int(sec) * NS_PER_S + int(round((epoch - sec) * NS_PER_S))
 
 
 def plant_defaults(values: dict | None = None) -> dict:
@@ -121,6 +168,52 @@ class PlantConfig:
         self.wait_for_controller = float(p['wait_for_controller'])
         self.min_subscribers = p['min_subscribers']
         self.lockstep_retry = float(p['lockstep_retry'])
+        self.interface = p['interface']
+        self.joint_order = p['ros2_control.joint_order']
+        self.extra_joints = [j.replace(ROBOT_PLACEHOLDER, self.model.name)
+                             for j in p['ros2_control.extra_joints']]
+        clash = [j for j in self.extra_joints if j in self.joint_names]
+        if clash:
+            raise ValueError(f"parameter 'ros2_control.extra_joints': {clash} are joints of "
+                             f'the model {self.joint_names}; extra joints are the others')
+        self.epoch_ns = epoch_ns(float(p['ros2_control.epoch']))
+        self.publish_effort = p['ros2_control.publish_effort']
+        self.command_topic = p['ros2_control.command_topic']
+        if not self.command_topic:
+            raise ValueError("parameter 'ros2_control.command_topic': empty")
+        self.command_joints = list(p['ros2_control.command_joints'])
+        unknown = [j for j in self.command_joints if j not in self.joint_names]
+        if unknown:
+            extra = [j for j in unknown if j in self.extra_joints]
+            raise ValueError(
+                f"parameter 'ros2_control.command_joints': {unknown} are not joints of the "
+                f'model {self.joint_names}'
+                + (f' ({extra} are unactuated extra joints: no effort command interface)'
+                   if extra else ''))
+
+    @property
+    def state_joint_names(self) -> list[str]:
+        """The names of the published JointState, in order."""
+        if self.interface == 'native':
+            return list(self.joint_names)
+        names = self.joint_names + self.extra_joints
+        return names[::-1] if self.joint_order == 'reversed' else names
+
+    @property
+    def state_order(self) -> list[int] | None:
+        """ros2_control: index of each JointState entry in ``[model joints, extra joints]``.
+
+        None for the native interface (the model's joints, in order).
+        """
+        if self.interface == 'native':
+            return None
+        names = self.joint_names + self.extra_joints
+        return [names.index(j) for j in self.state_joint_names]
+
+    @property
+    def command_index(self) -> list[int]:
+        """ros2_control: the model index of each command entry."""
+        return [self.joint_names.index(j) for j in self.command_joints]
 
     def make_plant(self):
         """Return the plant (:func:`adaptive_control.plants.make_plant`) at ``q0, q_dot0``."""
