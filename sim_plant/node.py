@@ -546,7 +546,7 @@ class SimPlantNode(Node):
 
     # --- statistics -----------------------------------------------------------------------------
     def summary_values(self) -> dict:
-        """The run's figures: what :meth:`summary` says, for the run summary file.
+        """Return the run's figures: what :meth:`summary` says, for the run summary file.
 
         The wall time ends at the last torque: the end-of-run wait (the last torques, the
         readers acknowledging the last states) is reported on its own.

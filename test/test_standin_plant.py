@@ -154,7 +154,7 @@ def test_unknown_command_joint_fails_at_start_up(launch):
 @pytest.mark.ros
 @pytest.mark.parametrize('engine', ['builtin', 'pinocchio', 'mujoco'])
 def test_lockstep_joint_states_and_applied_commands(launch, ros_node, engine):
-    """JointState like joint_state_broadcaster's; a command in command_joints order is applied.
+    """The JointState is like joint_state_broadcaster's; a command in command_joints order applies.
 
     command_joints is [joint2, joint1]: the command (4.0, 40.0) is tau = (40.0, 4.0) in the model
     order, and the states follow the offline plant stepping that torque. The plant runs to its
