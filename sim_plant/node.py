@@ -174,8 +174,8 @@ class SimPlantNode(Node):
         # the ros2_control interface: JointState order, stamp epoch, command mapping
         r2c = cfg.interface == 'ros2_control'
         self._epoch_ns = cfg.epoch_ns if r2c else 0
-        self._order = np.array(cfg.state_order) if r2c else None
-        self._n_extra = len(cfg.extra_joints) if r2c else 0
+        self._order = cfg.state_order if r2c else None
+        self._extra_values = [0.0] * len(cfg.extra_joints)
         self._command_index = np.array(cfg.command_index) if r2c else None
         self._n_command = len(cfg.command_joints)
         self._on_message = self._on_command if r2c else self._on_torque
@@ -324,7 +324,8 @@ class SimPlantNode(Node):
 
     def _arranged(self, values) -> list:
         """ros2_control: model-order ``values`` plus 0 per extra joint, in the JointState order."""
-        return np.concatenate((values, np.zeros(self._n_extra)))[self._order].tolist()
+        full = values.tolist() + self._extra_values    # plain lists: 2 us, numpy's 7 us
+        return [full[i] for i in self._order]
 
     def _advance(self, tau) -> None:
         """Integrate over the period starting at sample k (payload change first), k += 1."""
