@@ -112,8 +112,14 @@ def test_config_joint_state_order_and_command_mapping():
     assert cfg.state_joint_names == ['joint1', 'joint2', 'grip_a', 'reyes_kelly_b']
     assert cfg.command_index == [1]
     assert cfg.epoch_ns == 1_250_000_000
-    # the native interface: the model's joints, in order, from t = 0
+    # a URDF robot: <robot> is its name
     from adaptive_control.config.plant import PlantConfig, plant_defaults
+    panda = PlantConfig({**plant_defaults({'robot': 'panda'}), 'robot': 'panda',
+                         'interface': 'ros2_control'})
+    assert panda.state_joint_names == ['panda_finger_joint'] + [f'panda_joint{i}'
+                                                                for i in range(7, 0, -1)]
+    assert panda.command_index == list(range(7))
+    # the native interface: the model's joints, in order, from t = 0
     native = PlantConfig(plant_defaults())
     assert native.interface == 'native' and native.state_joint_names == ['joint1', 'joint2']
     assert native.state_order is None

@@ -93,8 +93,11 @@ SCHEMA = Schema(NODE_NAME, [
           default='reversed', validators=(one_of(*JOINT_ORDERS),)),
     Param('ros2_control.extra_joints', 'string_array', 'ros2_control: unactuated joints in the '
           'JointState besides the model\'s (position, velocity, effort 0); '
-          f'{ROBOT_PLACEHOLDER} stands for the robot\'s name (the URDF\'s robot name)',
-          default=[f'{ROBOT_PLACEHOLDER}_finger_joint'], validators=(unique(),)),
+          f'`{ROBOT_PLACEHOLDER}` stands for the robot\'s name (the URDF\'s robot name)',
+          # a constant; Derived for its text in the docs (markdown would drop a bare <robot>)
+          default=Derived(lambda d: [f'{ROBOT_PLACEHOLDER}_finger_joint'],
+                          f'[`{ROBOT_PLACEHOLDER}_finger_joint`]'),
+          validators=(unique(),)),
     Param('ros2_control.epoch', 'double', 'ros2_control: stamp (and /clock) of sample 0, '
           'sample k has epoch + k * period (to the nanosecond)', 's', default=1.7e9,
           range=(0.0, 4.0e9)),
