@@ -1,4 +1,4 @@
-"""Speed of the any-arm path (issue 10): the shipped 7-joint arm through Pinocchio and MuJoCo.
+"""Speed of the any-arm path: the shipped 7-joint arm through Pinocchio and MuJoCo.
 
 - ``regressors``: one call of ``Y_a``, ``Y_1``, ``Y_2`` of
   :class:`~adaptive_control.robots.urdf.UrdfModel` (Pinocchio), p50/p99 us, at the states of a

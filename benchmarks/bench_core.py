@@ -1,4 +1,4 @@
-"""Speed of the ROS-free numerical core (issue 2 item 7, issue 6 item 1).
+"""Speed of the ROS-free numerical core.
 
 The plant, trajectory, offline simulator and comparison metrics.
 
@@ -66,7 +66,7 @@ from adaptive_control.trajectory import Reference, Trajectory
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import fmt, load_average  # noqa: E402
 
-#: targets of issue 2 item 7 / issue 6
+#: targets of the numerical core
 TARGETS = {'simulator_x_real_time': 20.0}
 
 

@@ -1,4 +1,4 @@
-"""Per-step cost of each adaptive law (issue 2, item 7): p50 / p99 / max of one ``update``.
+"""Per-step cost of each adaptive law: p50 / p99 / max of one ``update``.
 
 The states are realistic: one closed-loop run of a source law (Arteaga-Tang by default, with
 the shipped parameters, 1 kHz, arm integrated by
@@ -14,7 +14,7 @@ Usage::
     python benchmarks/bench_laws.py [--steps 10000] [--source arteaga_tang] [--json FILE]
 
 or ``from bench_laws import run; results = run(steps=10000)`` (``benchmarks/run_all.py``).
-Targets (issue 2): Arteaga-Tang p50 <= 40 us, p99 <= 100 us on the 2-core machine. With numba
+Targets: Arteaga-Tang p50 <= 40 us, p99 <= 100 us on the 2-core machine. With numba
 installed the Arteaga-Tang step is the compiled kernel (same results); ``ADAPTIVE_CONTROL_JIT=0``
 times the Python form.
 """
@@ -43,7 +43,7 @@ from adaptive_control.config.files import merged_params
 from adaptive_control.plants.two_link import TwoLinkPlant as Plant
 from adaptive_control.trajectory import Reference, Trajectory
 
-#: per-step targets of issue 2 (microseconds)
+#: per-step targets (microseconds)
 TARGETS = {'arteaga_tang': {'p50_us': 40.0, 'p99_us': 100.0}}
 
 

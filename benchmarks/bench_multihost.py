@@ -1,4 +1,4 @@
-"""The loop across a network link against one host (issue 14 targets).
+"""The loop across a network link against one host.
 
 Plant (``sim_plant``) and controller run as real processes in network namespaces
 (:mod:`adaptive_control.testing.netns`): *one host* (both in one namespace, talking over its
@@ -24,7 +24,7 @@ Usage::
     python benchmarks/bench_multihost.py [--seconds 10] [--lockstep-steps 5000] [--repeats 2]
                                          [--quick] [--json FILE] [--keep-logs DIR]
 
-Targets (issue 14): deadline misses <= 1 % across the link on a quiet machine; the added
+Targets: deadline misses <= 1 % across the link on a quiet machine; the added
 latency and the lock-step rates are reported next to the one-host figures.
 """
 from __future__ import annotations

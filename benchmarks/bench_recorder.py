@@ -1,4 +1,4 @@
-"""Recorder throughput (messages/s without drops) and bag size per simulated second (issue 6).
+"""Recorder throughput (messages/s without drops) and bag size per simulated second.
 
 Two measurements, both with the real ``recorder`` executable on an isolated localhost domain
 (environment as ``adaptive_control.testing.harness``'s ``ros_env``):
@@ -22,7 +22,7 @@ Usage::
         [--step-seconds 3] [--sim-seconds 10] [--quick] [--domain N] [--json FILE]
 
 or ``from bench_recorder import run; results = run()`` (``benchmarks/run_all.py``).
-Target (issue 6): >= 5000 msg/s without drops.
+Target: >= 5000 msg/s without drops.
 """
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ from common import fmt, work_dir  # noqa: E402
 TOPIC = '/bench/joint_states'
 PERIOD_NS = 1_000_000
 DEFAULT_RATES = (1000, 2000, 5000, 10000, 20000)
-#: target of issue 6 (messages per second without drops)
+#: target (messages per second without drops)
 TARGET_MSG_PER_S = 5000.0
 
 

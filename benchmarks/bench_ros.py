@@ -1,4 +1,4 @@
-"""The 1 kHz ROS loop and lock-step, against a bare echo node measured in the same run (issue 6).
+"""The 1 kHz ROS loop and lock-step, against a bare echo node measured in the same run.
 
 The plant (``sim_plant``), the controller (``controller``) and the echo node
 (``benchmarks/echo_node.py``: JointState in, Float64MultiArray out, no maths) run as real
@@ -73,7 +73,7 @@ Usage::
                                    [--keep-logs DIR]
 
 or ``from bench_ros import run; results = run(seconds=30)`` (``benchmarks/run_all.py``).
-Targets (issues 3 and 6): controller latency over the echo floor <= 0.2 ms p50, deadline
+Targets: controller latency over the echo floor <= 0.2 ms p50, deadline
 misses <= 1 %, 0 lost messages, lock-step >= 3000 steps/s, RSS 10 s -> 60 s within 5 %.
 """
 from __future__ import annotations
@@ -112,7 +112,7 @@ _LOCK_DIR = Path(tempfile.gettempdir()) / 'adaptive_control_test_domains'
 #: the controller's reference topic (stamped like the state each torque answers)
 ANSWERS_TOPIC = '/adaptive_controller/reference'
 
-#: targets of issues 3 and 6
+#: targets of the 1 kHz loop and of lock-step
 TARGETS = {
     'latency_p50_over_floor_ms': 0.2,
     'deadline_miss_percent': 1.0,

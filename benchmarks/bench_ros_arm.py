@@ -1,9 +1,9 @@
-"""The 1 kHz ROS loop and lock-step for the shipped 7-joint arm on the MuJoCo plant (issue 12).
+"""The 1 kHz ROS loop and lock-step for the shipped 7-joint arm on the MuJoCo plant.
 
 :mod:`bench_ros` with ``robot='panda', engine='mujoco'``: the controller (Arteaga-Tang, 7
 joints, 57 parameters) against the bare echo node answering the same 7-joint states, the
 plant integrating MuJoCo at ``substeps`` steps per period, and the ping-pong floor of the same
-run next to lock-step. Targets (issue 12): deadline misses <= 1 %, latency over the echo
+run next to lock-step. Targets: deadline misses <= 1 %, latency over the echo
 floor <= +0.3 ms p50, 0 lost messages; lock-step steps/s are reported against the floor (no
 target).
 

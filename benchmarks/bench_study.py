@@ -1,4 +1,4 @@
-"""Speed of the study engine (issue 13's target): the rate study, and 1 vs 2 local workers.
+"""Speed of the study engine: the rate study, and 1 vs 2 local workers.
 
 - ``rate_study``: the runs of ``study rate`` -- every law of the registry x 10 sampling rates
   (250 Hz .. 20 kHz) x {no saturation, saturation} x 10 s, no continuous-time runs -- on 2

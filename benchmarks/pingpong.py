@@ -1,4 +1,4 @@
-"""The bare transport floor of lock-step: an rclpy ping-pong with no maths and no plant (issue 6).
+"""The bare transport floor of lock-step: an rclpy ping-pong with no maths and no plant.
 
 Lock-step is one round trip per step: the plant publishes state ``k`` and waits for the
 torque answering it before it integrates and publishes ``k + 1``. This script measures the

@@ -1,4 +1,4 @@
-"""Run every benchmark present, print one table, write the numbers as JSON (issue 6).
+"""Run every benchmark present, print one table, write the numbers as JSON.
 
 The modules, each run when its file exists in ``benchmarks/`` (a missing one is listed as
 ``skipped``, one that fails as ``error``, and the others still run):

@@ -47,7 +47,7 @@ Real time: the diagnostics and the summary give the *real-time factor* (simulate
 wall time); below 0.9 over one diagnostics period (1 s) the node warns that it falls behind
 the wall clock (a descheduled or overloaded process: ticks are skipped, not caught up).
 
-Safe behaviour when the controller dies (issue 5 item 6): in real time the plant applies zero
+Safe behaviour when the controller dies: in real time the plant applies zero
 torque ``torque_timeout`` (20 ms) after the last torque and keeps doing so until torques come
 again (a restarted controller takes over at the current state; the node logs that torques
 came back, and after how long: once per outage, at most once a second, counting the others);

@@ -1,4 +1,4 @@
-"""pytest fixtures for tests across "hosts" (network namespaces; issue 14 item 1).
+"""pytest fixtures for tests across "hosts" (network namespaces).
 
 - ``netns_ok`` -> skips the test (with the reason) where namespaces cannot be made: not root,
   no iproute2, no ``ip netns add``; never passes silently;

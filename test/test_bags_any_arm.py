@@ -1,4 +1,4 @@
-"""Bags of any arm (issue 12 item 5): the robot comes from the bag's ``/robot_description``.
+"""Bags of any arm: the robot comes from the bag's ``/robot_description``.
 
 Bags are written as the nodes write them (real MCAP and CDR, ``test_compare_common.write_bag``)
 from runs of the offline simulator: the Panda (7 joints, 57 parameters) on the Pinocchio

@@ -1,6 +1,6 @@
 """compare.from_bag on real MCAP bags (real CDR, written with mcap_ros2.writer.Writer).
 
-The central check (issue 4 item 5): the metrics of a bag equal the metrics of the Run arrays it
+The central check: the metrics of a bag equal the metrics of the Run arrays it
 was written from, for runs of the reference simulator.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""End to end (issue 4 item 5): a lock-step bag of the real ROS graph equals the simulator.
+"""End to end: a lock-step bag of the real ROS graph equals the simulator.
 
 A bag recorded from the real ROS graph in lock-step gives the same run and the same metrics
 as the reference simulator's arrays.

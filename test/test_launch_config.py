@@ -1,4 +1,4 @@
-"""``launch/bringup.launch.py``'s logic: :mod:`adaptive_control.launch_config` (issue 11, 1 and 4).
+"""``launch/bringup.launch.py``'s logic: :mod:`adaptive_control.launch_config`.
 
 ``launch`` / ``launch_ros`` are not on PyPI, so ``ros2 launch`` cannot run here. The launch
 file is a thin shell that turns :func:`bringup_processes` into ``Node(executable, name,

@@ -1,4 +1,4 @@
-"""The four baselines of issue 13: Slotine-Li, composite, PD + gravity, computed torque.
+"""The four baselines: Slotine-Li, composite, PD + gravity, computed torque.
 
 One invariant per law that a wrong law breaks, on the paper's two-link arm and on the Panda
 (through the URDF model); the registry; bad gains named.

@@ -1,4 +1,4 @@
-"""The control loop across hosts: network namespaces joined by a switch (issue 14).
+"""The control loop across hosts: network namespaces joined by a switch.
 
 Each "host" is a network namespace with its own interface on a bridge (``netns_support``):
 ``sim_plant``, ``controller`` and ``recorder`` run as real processes on different hosts and

@@ -1,4 +1,4 @@
-"""Lock-step through the real ROS graph equals the reference simulator (issue 3 items 4, 7).
+"""Lock-step through the real ROS graph equals the reference simulator.
 
 sim_plant (lockstep) and the controller run as processes on an isolated domain; the test node
 records every torque, estimate, state, reference and clock message and compares them with

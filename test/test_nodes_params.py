@@ -1,4 +1,4 @@
-"""Laws and gains by ROS parameter through the real parameter services (issue 3 item 3).
+"""Laws and gains by ROS parameter through the real parameter services.
 
 - a runtime law swap (rcl_interfaces/SetParameters) takes effect at the next sample, carries
   theta_hat over and gives exactly the torque the new law implies at that state;
@@ -210,7 +210,7 @@ def test_missing_params_file(launch, tmp_path):
 def test_bad_override_names_its_source(launch, tmp_path):
     """A bad ``-p`` value is reported as the command line's, a bad file value as the file's.
 
-    Even when both are given (issue 11 item 6: ``-p`` was blamed on the file).
+    Even when both are given.
     """
     from adaptive_control.config.files import default_params_file
 

@@ -1,4 +1,4 @@
-"""sim_plant features: seeded measurement noise, payload change, torque timeout (issue 3 item 1).
+"""sim_plant features: seeded measurement noise, payload change, torque timeout.
 
 The test node plays the controller where the real one is not needed (it subscribes the
 states and publishes torques, which is what the plant waits for before sample 0).

@@ -1,4 +1,4 @@
-"""Any robot through the ROS graph (issue 12 items 1-3, 6).
+"""Any robot through the ROS graph.
 
 The shipped 7-joint Panda, as a controller and a ``sim_plant`` on an isolated domain:
 

@@ -129,7 +129,7 @@ def test_launch_file_is_a_shell_over_bringup_processes():
     """The processes, params files and overrides come from launch_config (tested there).
 
     No ``parameters=`` on a Node: launch_ros would write them under ``/**``, after the ROS
-    arguments, where the node's own section of the params file beats them (issue 11).
+    arguments, where the node's own section of the params file beats them.
     """
     tree = ast.parse(LAUNCH_FILE.read_text())
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)]
@@ -151,7 +151,7 @@ def test_setup_declares_the_executables():
     assert 'install_scripts=$base/lib/adaptive_control' in cfg
 
 
-# --- package.xml declares every dependency (issue 11, 2) ------------------------------------
+# --- package.xml declares every dependency ------------------------------------
 
 #: import name -> the package.xml dependency (rosdep key) that provides it, where the two
 #: differ; a ROS package's import name is its key (rclpy, sensor_msgs, ...)

@@ -1,4 +1,4 @@
-"""The robot of a node and its complete parameters (ROS-free; issue 12 items 1, 2, 6).
+"""The robot of a node and its complete parameters (ROS-free).
 
 - ``robot`` / ``urdf`` / ``robot_description``: one source, conflicts and bad values refused
   naming the parameter;

@@ -147,7 +147,7 @@ def test_alignment_needs_the_same_v_c(closed):
 @pytest.mark.slow
 def test_ten_second_arteaga_tang_run_through_the_urdf_path_equals_the_closed_form(aligned,
                                                                                   closed):
-    """Issue 10 item 4: the URDF path and the closed form agree within 1e-6 in q and tau.
+    """The URDF path and the closed form agree within 1e-6 in q and tau.
 
     The paper's law and gains for 10 s at 1 kHz, once through the URDF path (regressors from
     Pinocchio in the closed form's coordinates, the canonical law, the Pinocchio plant: ABA

@@ -1,4 +1,4 @@
-"""A corpus of malformed inputs driven through the real nodes (issue 5, tests).
+"""A corpus of malformed inputs driven through the real nodes.
 
 - ``STATES``: malformed ``sensor_msgs/JointState`` to the real controller, one at a time:
   each must get no torque, be counted under its kind in the ``input`` diagnostics, and leave

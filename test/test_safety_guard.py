@@ -1,7 +1,4 @@
-"""Divergence guard, ``~/reset`` and the controller's torque limit, with real processes.
-
-Issue 5 item 3.
-"""
+"""Divergence guard, ``~/reset`` and the controller's torque limit, with real processes."""
 from __future__ import annotations
 
 import signal

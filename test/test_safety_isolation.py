@@ -1,4 +1,4 @@
-"""Isolation defaults and the SROS2 plumbing of the bringup (issue 5 item 7).
+"""Isolation defaults and the SROS2 plumbing of the bringup.
 
 The PyPI Fast DDS 2.14 wheel is built without DDS Security, so a secured graph cannot run
 here (docs/security.md); what is tested: the isolated environment of the children, the

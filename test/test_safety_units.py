@@ -1,4 +1,4 @@
-"""The ROS-free safety pieces (issue 5 items 1-3).
+"""The ROS-free safety pieces.
 
 Watchdog, divergence guard, safety parameters, stream restarts of the validator, and the
 guard's defaults on the paper runs.

@@ -1,4 +1,4 @@
-"""Watchdog and process faults with the real processes (issue 5 items 2 and 6).
+"""Watchdog and process faults with the real processes.
 
 - silence on ``/joint_states`` -> the safe torque and an ERROR diagnostic within the timeout;
   the law resumes without integrating over the gap (estimate kept, dt = 0, exactly the

@@ -1,4 +1,4 @@
-"""The declarative parameter schemas of the nodes (issue 11).
+"""The declarative parameter schemas of the nodes.
 
 Every parameter defined once, the docs generated from them, the simple checks, and where an
 override comes from.

@@ -1,8 +1,7 @@
 """The controller's per-sample session (ROS-free).
 
 Exactly the simulator's protocol, resume, restarts, law swap, gaps, divergence guard,
-clipping, watchdog decisions, and the rate-limited messages after watchdog trips (issue 11
-item 5).
+clipping, watchdog decisions, and the rate-limited messages after watchdog trips.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The reference simulator's command line and its output files (issue 2 interface contract)."""
+"""The reference simulator's command line and its output files."""
 import csv
 import json
 import subprocess

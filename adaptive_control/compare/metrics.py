@@ -1,4 +1,4 @@
-"""Summary metrics of one closed-loop run (issue 4 item 3, the closing-note list of issue 2).
+"""Summary metrics of one closed-loop run.
 
 ROS-free: everything is computed from a :class:`adaptive_control.run.Run`, whether it came
 from the reference simulator, a ``.npz`` file or a bag (:mod:`.from_bag`), for any number of
@@ -371,7 +371,7 @@ def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAUL
 
 # --- tables and files ------------------------------------------------------------------------
 
-#: Rows of the short summary table (issue 2's closing-note list), in order.
+#: Rows of the short summary table, in order.
 SUMMARY_KEYS = ('verdict', 'stable', 'q_tilde_1_max_deg_transient', 'q_tilde_2_max_deg_transient',
                 'q_tilde_1_rms_deg_after', 'q_tilde_2_rms_deg_after',
                 'theta_tilde_norm_1s', 'theta_tilde_norm_2s', 'theta_tilde_norm_5s',

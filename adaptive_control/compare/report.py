@@ -5,7 +5,7 @@ Inputs are bags (rosbag2 directories or ``.mcap`` files, decoded by
 :meth:`adaptive_control.run.Run.save_npz` (e.g. the reference simulator's ``run.npz``), one per
 law, in any mix. :func:`write_report` writes to the output directory:
 
-- ``report.md`` -- the summary table (issue 2's closing-note metrics; for an arm with other
+- ``report.md`` -- the summary table (``metrics.SUMMARY_KEYS``; for an arm with other
   than two joints the joint-independent ones), one table per per-joint metric (one column
   per joint, any number of joints), the figures, the full metrics table, what each metric
   means, the inputs and every warning met reading them;

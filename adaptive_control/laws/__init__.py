@@ -6,7 +6,7 @@ The paper's three (:data:`PAPER_LAWS`, what the demo and the paper comparison ru
 - ``yao_tomizuka`` -- Yao & Tomizuka 1994, paper eq. (27)-(29);
 - ``tomei`` -- Tomei 1999, paper eq. (30)-(31).
 
-Four classical baselines (:data:`BASELINE_LAWS`, issue 13):
+Four classical baselines (:data:`BASELINE_LAWS`):
 
 - ``slotine_li`` -- Slotine & Li 1987, with law B's bound projection;
 - ``composite`` -- Slotine & Li 1989, composite adaptation (tracking and prediction error);
@@ -37,7 +37,7 @@ from . import arteaga_tang_two_link as fast
 
 #: the three laws of the paper (Arteaga & Tang 2002, Section IV)
 PAPER_LAWS = ('arteaga_tang', 'yao_tomizuka', 'tomei')
-#: the classical baselines of issue 13
+#: the classical baselines
 BASELINE_LAWS = ('slotine_li', 'composite', 'pd_gravity', 'computed_torque')
 #: every law: the values of the ``law`` parameter
 LAW_NAMES = PAPER_LAWS + BASELINE_LAWS

@@ -3,7 +3,7 @@
 The ``adaptive_controller`` node is a thin wrapper: it feeds these objects with monotonic
 times (ns) and the law's outputs, and publishes what they decide.
 
-:class:`Watchdog` (issue 5 item 2)
+:class:`Watchdog`
     ``WAITING`` (not armed) -> ``OK`` (armed) when two valid states arrive within the
     timeout of each other (a stream at the control rate); ``OK -> STALE`` when no valid state
     has been fed for the timeout; ``STALE -> WAITING`` on the next valid state
@@ -11,7 +11,7 @@ times (ns) and the law's outputs, and publishes what they decide.
     records its reaction time (trip time minus the last feed), the quantity the tests
     measure.
 
-:class:`DivergenceGuard` (issue 5 item 3)
+:class:`DivergenceGuard`
     Checks every update of the law: a non-finite torque, ``theta_hat`` or law signal, or a
     runaway one (``max |theta_hat_i| > guard.theta_hat_max``, ``|s_i| > guard.s_max``,
     ``rho > guard.rho_max``), or an exception raised by the law, latches a :class:`Fault`

@@ -1,4 +1,4 @@
-"""The three laws on an arm, through two independent plants: the numbers of issue 10's note.
+"""The three laws on an arm, through two independent plants (docs/any-arm.md: on the Panda).
 
 For a robot (default: the shipped 7-joint Panda) and each plant (Pinocchio, MuJoCo), each law
 runs ``duration`` seconds at ``rate`` Hz with saturation at the effort limits, from the default

@@ -1,4 +1,4 @@
-"""Test "hosts": Linux network namespaces on one virtual LAN (issue 14 item 1).
+"""Test "hosts": Linux network namespaces on one virtual LAN.
 
 Each host is a network namespace with its own loopback and one interface ``eth0`` holding a
 link-local address ``169.254.1.<i>/16`` (nothing is routed out of it). The hosts' ``eth0``
