@@ -52,7 +52,7 @@ bash "$here/tools/build_interfaces.sh" "$venv"
 "$venv/bin/python" -c 'import adaptive_control.warmup as w; w.warm_up()'
 # Build the shipped arms' compiled regressors (C from CasADi) into their on-disk cache: only
 # when the cache has none (10-20 s for the 7-joint arm); without a C compiler, one warning.
-"$venv/bin/python" -c 'import adaptive_control.robots.compiled as c; c.build_shipped()'
+"$venv/bin/python" -c 'import adaptive_control.robots.build_regressors as b; b.build_shipped()'
 flock -u 9
 
 # ROS environment of a sourced install, for this venv.

@@ -15,7 +15,7 @@ first that holds is the verdict):
     mean(tau_j^2) > 0.05``, i.e. an RMS above ``f_c`` of more than 22 % of the torque's RMS.
     ``f_c = min(`` :data:`CHATTER_CUTOFF_HZ` ``, fs / 4)`` (50 Hz at a 1 kHz controller; a
     quarter of the sampling rate for a slow one, so the band is never empty). The power spectrum
-    is the Welch estimate of :func:`adaptive_control.compare.metrics.high_frequency` (Hann, 1 s
+    is the Welch estimate of :func:`high_frequency` (Hann, 1 s
     segments); the mean square is time-weighted. Dividing by the mean square, not the variance,
     keeps a joint whose torque is a nearly constant gravity load with a tiny ripple from
     counting as chattering, while a torque that flips sign from sample to sample (a sampled loop
@@ -41,6 +41,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import signal as sp_signal
 
 #: the verdicts, in the order they are checked
 VERDICTS = ('diverged', 'chattering', 'saturated', 'tracking')
@@ -152,7 +153,6 @@ def chatter_cutoff(t) -> float | None:
 
 def chatter_fraction(t, x, cutoff: float) -> float | None:
     """Share of the power (mean square) of ``x(t)`` above ``cutoff`` Hz; None if undefined."""
-    from .compare.metrics import high_frequency
     x = np.asarray(x, dtype=float)
     if not np.all(np.isfinite(x)):
         return None
@@ -232,3 +232,36 @@ def verdict(run, *, q_tilde_bound: float = Q_TILDE_BOUND,
 __all__ = ['CHATTER_CUTOFF_HZ', 'CHATTER_FRACTION', 'Q_TILDE_BOUND', 'SATURATION_FRACTION',
            'VERDICTS', 'Verdict', 'chatter_cutoff', 'chatter_fraction', 'divergence',
            'saturation_fraction', 'verdict']
+
+
+def high_frequency(t: np.ndarray, x: np.ndarray, cutoff: float = 50.0,
+                   segment: float = 1.0) -> tuple[float | None, float | None]:
+    """``(hf_frac, hf_rms)`` of ``x(t)``: share of its variance above ``cutoff`` Hz, and RMS.
+
+    Welch PSD (``scipy.signal.welch``, Hann window, ``segment``-second segments, mean
+    removed per segment). A non-uniform ``t`` is linearly resampled at its median period.
+    Returns ``(None, None)`` if ``x`` is not finite, too short (< 8 samples) or the Nyquist
+    frequency is not above ``cutoff``.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if x.size < 8 or not np.all(np.isfinite(x)) or not np.all(np.isfinite(t)):
+        return None, None
+    dt = np.diff(t)
+    T = float(np.median(dt))
+    if not T > 0:
+        return None, None
+    if np.max(np.abs(dt - T)) > 1e-6 * T:
+        grid = t[0] + T * np.arange(int(math.floor((t[-1] - t[0]) / T)) + 1)
+        x = np.interp(grid, t, x)
+    fs = 1.0 / T
+    if fs / 2.0 <= cutoff:
+        return None, None
+    nperseg = int(min(x.size, max(8, round(fs * segment))))
+    f, P = sp_signal.welch(x, fs=fs, window='hann', nperseg=nperseg, detrend='constant',
+                           scaling='density')
+    df = f[1] - f[0]
+    total = float(np.sum(P) * df)
+    hf = float(np.sum(P[f > cutoff]) * df)
+    frac = hf / total if total > 0 else 0.0
+    return frac, math.sqrt(max(hf, 0.0))

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from adaptive_control import jit
-from adaptive_control.robots import compiled, load
+from adaptive_control.robots import build_regressors, compiled, load
 from adaptive_control.robots.urdf import UrdfModel
 from test_robots_urdf import Reparameterised, arm_urdf
 
@@ -255,9 +255,9 @@ def test_the_command_builds_or_finds_a_urdf_and_refuses_a_missing_one(cache, tmp
     root, key = cache
     path = tmp_path / 'small.urdf'
     path.write_text(SMALL)
-    assert compiled.main([str(path)]) == 0
+    assert build_regressors.main([str(path)]) == 0
     assert capsys.readouterr().out == f'{path}: compiled ({root / key}.so)\n'
-    assert compiled.main([str(tmp_path / 'missing.urdf')]) == 2
+    assert build_regressors.main([str(tmp_path / 'missing.urdf')]) == 2
     assert 'no such URDF file' in capsys.readouterr().err
 
 

@@ -61,9 +61,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy import signal as sp_signal
-
 from .. import verdict as verdict_mod
+from ..verdict import high_frequency
 from ..run import Run
 
 #: Human-readable definition of each family of metrics (printed under the report's table).
@@ -190,39 +189,6 @@ def _window(x: np.ndarray, w: np.ndarray,
 def _nanmax_abs(x: np.ndarray) -> float | None:
     x = x[np.isfinite(x)]
     return float(np.max(np.abs(x))) if x.size else None
-
-
-def high_frequency(t: np.ndarray, x: np.ndarray, cutoff: float = 50.0,
-                   segment: float = 1.0) -> tuple[float | None, float | None]:
-    """``(hf_frac, hf_rms)`` of ``x(t)``: share of its variance above ``cutoff`` Hz, and RMS.
-
-    Welch PSD (``scipy.signal.welch``, Hann window, ``segment``-second segments, mean
-    removed per segment). A non-uniform ``t`` is linearly resampled at its median period.
-    Returns ``(None, None)`` if ``x`` is not finite, too short (< 8 samples) or the Nyquist
-    frequency is not above ``cutoff``.
-    """
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    if x.size < 8 or not np.all(np.isfinite(x)) or not np.all(np.isfinite(t)):
-        return None, None
-    dt = np.diff(t)
-    T = float(np.median(dt))
-    if not T > 0:
-        return None, None
-    if np.max(np.abs(dt - T)) > 1e-6 * T:
-        grid = t[0] + T * np.arange(int(math.floor((t[-1] - t[0]) / T)) + 1)
-        x = np.interp(grid, t, x)
-    fs = 1.0 / T
-    if fs / 2.0 <= cutoff:
-        return None, None
-    nperseg = int(min(x.size, max(8, round(fs * segment))))
-    f, P = sp_signal.welch(x, fs=fs, window='hann', nperseg=nperseg, detrend='constant',
-                           scaling='density')
-    df = f[1] - f[0]
-    total = float(np.sum(P) * df)
-    hf = float(np.sum(P[f > cutoff]) * df)
-    frac = hf / total if total > 0 else 0.0
-    return frac, math.sqrt(max(hf, 0.0))
 
 
 def compute(run: Run, *, transient: float = 2.0, times: Iterable[float] = DEFAULT_TIMES,

@@ -30,6 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 
 
+#: gravity of a model unless it is given (m/s^2, in the base frame)
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+
+
 def sgn_c(v, v_c: float) -> np.ndarray:
     """Coulomb sign, element-wise: ``tanh(v / v_c)``, or the exact sign when ``v_c == 0``.
 

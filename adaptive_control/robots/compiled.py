@@ -99,6 +99,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import SHIPPED_URDFS, shipped_urdf
+from .base import DEFAULT_GRAVITY
+
 #: bump when the generated code changes (part of the cache key)
 GENERATOR_VERSION = 1
 #: optimisation flags of the C compiler (see benchmarks/bench_regressors.py for the choice)
@@ -674,12 +677,10 @@ def is_shipped(model) -> bool:
     """Return True if ``model`` is a shipped arm as shipped.
 
     Its URDF text is one of ``robots/data/*.urdf`` and its options are those
-    :func:`build_shipped` builds with (the defaults of :class:`~.urdf.UrdfModel`: friction,
-    default gravity and ``v_c``, no ``split_gravity``, no ``zero_params``).
+    :func:`~.build_regressors.build_shipped` builds with (the defaults of
+    :class:`~.urdf.UrdfModel`: friction, default gravity and ``v_c``, no ``split_gravity``,
+    no ``zero_params``).
     """
-    from . import SHIPPED_URDFS, shipped_urdf
-    from .urdf import DEFAULT_GRAVITY
-
     defaults = (model.friction and not model.split_gravity and not model.zero_params
                 and model.v_c == 1e-3 and tuple(model.gravity) == DEFAULT_GRAVITY)
     text = str(model.urdf).strip()
@@ -703,55 +704,3 @@ def choose(model, option: str) -> CompiledRegressors | None:
             return None
         return compile_for(model, build=is_shipped(model))
     return None
-
-
-def build_shipped(names=None) -> dict:
-    """Build (or load from the cache) the compiled regressors of the shipped URDF arms.
-
-    ``run.sh`` calls this after installing the package, as it warms the numba kernels, so no
-    node compiles while a 1 kHz loop waits. Returns ``{name: 'compiled' | 'pinocchio'}``.
-    """
-    from . import SHIPPED_URDFS, shipped_urdf
-    from .urdf import UrdfModel
-
-    out = {}
-    for name in names or SHIPPED_URDFS:
-        model = UrdfModel.from_file(shipped_urdf(name), regressors='compiled')
-        out[name] = model.regressors
-    return out
-
-
-def main(argv=None) -> int:
-    """Build (or find in the cache) the compiled regressors of robots; print where they are.
-
-    ``python -m adaptive_control.robots.compiled [ROBOT ...]``: shipped names or URDF files
-    (default: the shipped arms), with :class:`~.urdf.UrdfModel`'s default options, the ones a
-    node's model has (then ``regressors='auto'`` finds them cached). Exit code 1 if one of
-    them could not be compiled, 2 for a robot that names nothing or a bad URDF.
-    """
-    import argparse
-
-    from . import SHIPPED_URDFS, load, shipped_urdf
-
-    ap = argparse.ArgumentParser(prog='python -m adaptive_control.robots.compiled',
-                                 description=main.__doc__.split('\n')[0])
-    ap.add_argument('robots', nargs='*', help='shipped names or URDF files (default: the '
-                    f'shipped arms: {", ".join(SHIPPED_URDFS)})')
-    args = ap.parse_args(argv)
-    status = 0
-    for robot in args.robots or SHIPPED_URDFS:
-        # a shipped name as its file (load('reyes_kelly') is the closed form, not a URDF model)
-        target = str(shipped_urdf(robot)) if robot in SHIPPED_URDFS else robot
-        try:
-            model = load(target, regressors='compiled')
-        except ValueError as exc:
-            print(f'error: {exc}', file=sys.stderr)
-            return 2
-        c = model.compiled
-        print(f'{robot}: {model.regressors}' + (f' ({c.path})' if c is not None else ''))
-        status |= c is None
-    return status
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -125,7 +125,8 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from .base import JointLimits, RobotModel, sgn_c
+from . import compiled
+from .base import DEFAULT_GRAVITY, JointLimits, RobotModel, sgn_c
 
 #: the 10 standard parameters of a body, Pinocchio's order (``Inertia.toDynamicParameters``)
 STANDARD_PARAMS = ('m', 'mx', 'my', 'mz', 'Ixx', 'Ixy', 'Iyy', 'Ixz', 'Iyz', 'Izz')
@@ -135,7 +136,6 @@ STANDARD_UNITS = ('kg', 'kg m', 'kg m', 'kg m', 'kg m^2', 'kg m^2', 'kg m^2', 'k
 MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 #: step in ``q`` (rad or m) of the central difference of ``y2='fd'``
 FD_STEP = 1e-5
-DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 _ZERO1 = np.zeros(1)
 #: relative residual of ``Y_2`` allowed by :meth:`UrdfModel.aligned_to` (finite differences)
 Y2_ALIGN_TOL = 1e-7
@@ -645,8 +645,7 @@ class UrdfModel(RobotModel):
         self._compiled = None
         self.regressors = 'pinocchio'
         if regressors != 'pinocchio':
-            from .compiled import choose
-            self._compiled = choose(self, regressors)
+            self._compiled = compiled.choose(self, regressors)
             if self._compiled is not None:
                 self.regressors = 'compiled'
 
@@ -657,8 +656,7 @@ class UrdfModel(RobotModel):
         the Pinocchio path stays).
         """
         if self._compiled is None:
-            from .compiled import compile_for
-            self._compiled = compile_for(self, build=True)
+            self._compiled = compiled.compile_for(self, build=True)
         self.regressors = 'pinocchio' if self._compiled is None else 'compiled'
         return self._compiled is not None
 
