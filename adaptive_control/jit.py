@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import os
 import warnings
+from typing import Callable
 
 #: environment variable that selects the compiled kernels (``auto`` | ``1`` | ``0``)
 JIT_ENV = 'ADAPTIVE_CONTROL_JIT'
@@ -130,3 +131,24 @@ def __getattr__(name):
         _state.setdefault('pointer', _make_pointer())
         return _state['pointer']
     raise AttributeError(name)
+
+
+def compiled_once(cache: dict, compile_now: Callable[[], None], cls, what: str,
+                  fallback: str):
+    """Return ``cls`` once ``compile_now()`` has run in this process, else ``None``.
+
+    The first call compiles (or loads numba's disk cache); ``None`` without compilation
+    (:func:`enabled` false), or after a failure, which warns once that ``what`` is unavailable
+    and ``fallback`` is used (same results, slower). ``cache`` keeps the outcome.
+    """
+    if not enabled():
+        return None
+    if 'class' not in cache:
+        try:
+            compile_now()
+            cache['class'] = cls
+        except Exception as exc:  # numba present but unusable: keep the other form
+            warnings.warn(f'{what} is unavailable ({exc}); using {fallback} (same results, '
+                          'slower)', RuntimeWarning, stacklevel=3)
+            cache['class'] = None
+    return cache['class']

@@ -27,11 +27,10 @@ and the canonical form runs.
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from scipy.linalg import LinAlgError
 
+from .. import jit
 from ..filters import FilteredRegressor
 from ..robots.closed_form import hold_weights
 from ..trajectory import Reference
@@ -306,19 +305,8 @@ def compiled_class():
     Compiled in this process (:func:`adaptive_control.jit.enabled`); a kernel that cannot be
     built gives a warning and ``None`` (the canonical form is used).
     """
-    from .. import jit
-
-    if not jit.enabled():
-        return None
-    if 'class' not in _compiled:
-        try:
-            _compile_now()
-            _compiled['class'] = ArteagaTangCompiledStep
-        except Exception as exc:  # numba present but unusable: keep the canonical form
-            warnings.warn(f'the compiled Arteaga-Tang step is unavailable ({exc}); using the '
-                          'canonical form (same results, slower)', RuntimeWarning, stacklevel=2)
-            _compiled['class'] = None
-    return _compiled['class']
+    return jit.compiled_once(_compiled, _compile_now, ArteagaTangCompiledStep,
+                             'the compiled Arteaga-Tang step', 'the canonical form')
 
 
 _compiled: dict = {}

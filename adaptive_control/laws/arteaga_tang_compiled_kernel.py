@@ -48,7 +48,11 @@ from __future__ import annotations
 import math
 
 from ..jit import lapack_symbol, njit, pointer
-from .arteaga_tang import _outward_root
+# the scalar helpers of the two-link kernel, compiled once for both kernels
+from .arteaga_tang_kernel import clip01 as _clip01
+from .arteaga_tang_kernel import outward_root
+from .arteaga_tang_kernel import py_max as _py_max
+from .arteaga_tang_kernel import py_min as _py_min
 
 # scal
 SC_DT, SC_EF, SC_C0F, SC_C1F, SC_LF = 0, 1, 2, 3, 4          # filters: e, lf w0, lf w1, lf
@@ -104,28 +108,6 @@ _dsyevr = lapack_symbol('dsyevr', 21)
 _dposv = lapack_symbol('dposv', 8)
 _dpotrf = lapack_symbol('dpotrf', 5)
 _dpotrs = lapack_symbol('dpotrs', 8)
-
-#: :func:`adaptive_control.laws.arteaga_tang._outward_root`, the same function compiled
-outward_root = njit(_outward_root)
-
-
-@njit
-def _py_max(a, b):
-    """``max(a, b)`` with Python's semantics (``a`` unless ``b > a``)."""
-    return b if b > a else a
-
-
-@njit
-def _py_min(a, b):
-    """``min(a, b)`` with Python's semantics (``a`` unless ``b < a``)."""
-    return b if b < a else a
-
-
-@njit
-def _clip01(x):
-    """``np.clip(x, 0, 1)`` (NaN stays NaN)."""
-    x = x if (x >= 0.0 or x != x) else 0.0
-    return x if (x <= 1.0 or x != x) else 1.0
 
 
 @njit

@@ -28,11 +28,11 @@ round-off), and ``f_b_norm`` is exactly 0 while ``f_b`` is.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 from scipy.linalg import LinAlgError
 
+from .. import jit
 from ..robots.closed_form import N_JOINTS, N_PARAMS, FilteredRegressor, hold_weights
 from ..robots.reyes_kelly import ReyesKelly
 from ..trajectory import Reference
@@ -537,19 +537,8 @@ def compiled_class():
     Compiled in this process (:func:`adaptive_control.jit.enabled`); a kernel that cannot be
     built gives a warning and ``None`` (the Python form is used).
     """
-    from .. import jit
-
-    if not jit.enabled():
-        return None
-    if 'kernel' not in _compiled:
-        try:
-            _compile_now()
-            _compiled['kernel'] = ArteagaTangCompiled
-        except Exception as exc:  # numba present but unusable: keep the Python form
-            warnings.warn(f'the compiled Arteaga-Tang kernel is unavailable ({exc}); using '
-                          'the Python form (same results, slower)', RuntimeWarning, stacklevel=2)
-            _compiled['kernel'] = None
-    return _compiled['kernel']
+    return jit.compiled_once(_compiled, _compile_now, ArteagaTangCompiled,
+                             'the compiled Arteaga-Tang kernel', 'the Python form')
 
 
 _compiled: dict = {}
