@@ -30,9 +30,8 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import yaml
 
-from ..config.files import merged_params
+from ..config.files import merged_params, read_yaml
 from ..run import Run
 from . import metrics as metrics_mod
 from . import plots
@@ -91,13 +90,7 @@ def file_params(path: str | Path | None, node: str) -> dict:
     controller, or only the plant).
     """
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f'parameter file not found: {p}')
-        try:
-            doc = yaml.safe_load(p.read_text())
-        except yaml.YAMLError as exc:
-            raise ValueError(f'{p}: not valid YAML: {exc}') from exc
+        doc = read_yaml(path)
         if isinstance(doc, dict) and not any(k in doc for k in ('/**', node, '/' + node)):
             path = None
     return merged_params(path, node)

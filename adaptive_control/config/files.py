@@ -52,6 +52,25 @@ def default_params_file() -> Path:
     return config_dir() / DEFAULT_FILE
 
 
+def read_yaml(path) -> Any:
+    """Return the YAML document of the file ``path``.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file (the message names it).
+    ValueError
+        Not valid YAML (the message names the file).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f'parameter file not found: {path}')
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{path}: not valid YAML: {exc}') from exc
+
+
 def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
     for key, value in tree.items():
         name = f'{prefix}.{key}' if prefix else str(key)
@@ -76,12 +95,7 @@ def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_con
         the message names the file.
     """
     path = Path(path) if path is not None else default_params_file()
-    if not path.is_file():
-        raise FileNotFoundError(f'parameter file not found: {path}')
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f'{path}: not valid YAML: {exc}') from exc
+    doc = read_yaml(path)
     if not isinstance(doc, Mapping):
         raise ValueError(f'{path}: expected a mapping of node names to ros__parameters')
     out: dict[str, Any] = {}
