@@ -18,7 +18,7 @@ from __future__ import annotations
 from .engine import RunConfig
 from .report import (FIXED_LAWS, StudyReport, doc_text, log_axes, md_table, param_error,
                      run_verdict, score, status)
-from .verdicts import VERDICTS
+from ..verdict import VERDICTS
 
 DEFAULT_RATES = (250.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0, 7500.0, 10000.0, 15000.0,
                  20000.0)

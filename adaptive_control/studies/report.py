@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import write_atomic
-from .verdicts import CHATTER_HF_FRAC, SAT_TIME_FRAC, VERDICTS, verdict
+from ..plants import PLANT_STEP_S
+from ..verdict import CHATTER_CUTOFF_HZ, CHATTER_FRACTION, SATURATION_FRACTION, VERDICTS
 
 
 @dataclass
@@ -31,8 +32,6 @@ class StudyReport:
 
 def verdict_summary(results) -> str:
     """Return one line per law: how many of its runs got each verdict (worst first)."""
-    from .verdicts import VERDICTS
-
     counts: dict = {}
     seen = set()
     for r in results:
@@ -49,15 +48,15 @@ def verdict_summary(results) -> str:
 
 #: What the verdicts mean (every report says it under its summary).
 VERDICT_NOTE = ('`diverged` (the state left the bounds), `chattering` (more than '
-                f'{CHATTER_HF_FRAC:.0%} of the commanded torque variance of a joint above the '
-                'metrics\' high-frequency cut-off, 50 Hz), `saturated` (a commanded torque at a '
-                f'limit more than {SAT_TIME_FRAC:.0%} of the time), `tracking` (none of these); '
-                'a run is called stable only when it is `tracking`.')
+                f'{CHATTER_FRACTION:.0%} of the commanded torque power of a joint above '
+                f'min({CHATTER_CUTOFF_HZ:g} Hz, fs / 4)), `saturated` (a commanded torque at a '
+                f'limit more than {SATURATION_FRACTION:.0%} of the time), `tracking` (none of '
+                'these; adaptive_control.verdict); a run is called stable only when it is '
+                '`tracking`.')
 
 
 def substeps_rule() -> str:
     """Return the plant integration rule of sampled runs, as the report states it."""
-    from ..plants import PLANT_STEP_S
 
     return (f'sampled runs integrate the plant with RK4 steps of at most '
             f'{PLANT_STEP_S * 1e3:g} ms: `substeps = ceil(T / {PLANT_STEP_S * 1e3:g} ms)` per '
@@ -133,14 +132,13 @@ def status(r: dict | None) -> str:
 def run_verdict(r: dict) -> str:
     """Return ``'error'`` if the run failed to run, else its verdict.
 
-    The verdict is the metrics' own ``verdict`` where they have one (the shared verdict
-    function's, once :func:`adaptive_control.compare.metrics.compute` gives it), else
-    :func:`.verdicts.verdict` of the metrics (the local stand-in).
+    The metrics' ``verdict`` (:func:`adaptive_control.verdict.verdict`, which
+    :func:`adaptive_control.compare.metrics.compute` gives); a cached result is computed anew
+    when the metrics' definitions change (:func:`.engine.metrics_digest`).
     """
     if 'error' in r:
         return 'error'
-    m = r['metrics']
-    return m['verdict'] if m.get('verdict') in VERDICTS else verdict(m)
+    return r['metrics'].get('verdict', 'unknown')
 
 
 def fmt(v, digits: int = 3) -> str:
