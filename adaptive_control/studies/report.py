@@ -57,7 +57,6 @@ VERDICT_NOTE = ('`diverged` (the state left the bounds), `chattering` (more than
 
 def substeps_rule() -> str:
     """Return the plant integration rule of sampled runs, as the report states it."""
-
     return (f'sampled runs integrate the plant with RK4 steps of at most '
             f'{PLANT_STEP_S * 1e3:g} ms: `substeps = ceil(T / {PLANT_STEP_S * 1e3:g} ms)` per '
             'controller period T (10 at 1 kHz as in the paper, 40 at 250 Hz, 1 at 10 kHz and '
