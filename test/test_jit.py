@@ -16,7 +16,8 @@ import sys
 import numpy as np
 import pytest
 
-from adaptive_control import jit, model
+from adaptive_control import jit
+from adaptive_control.robots import closed_form as model
 from adaptive_control.laws import law_class, make_law
 from adaptive_control.laws.arteaga_tang_two_link import ArteagaTangTwoLink as ArteagaTang
 from adaptive_control.robots.reyes_kelly import ReyesKelly
