@@ -1,14 +1,18 @@
 """compare.report: the report directory and the `adaptive-control compare` command."""
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
 
+from adaptive_control import cli
 from adaptive_control.compare import metrics, report
 from adaptive_control.simulate import simulate
 from test_compare_common import synthetic_run, synthetic_run_n, write_bag
@@ -68,8 +72,25 @@ def test_duplicate_laws_unstable_runs_and_bad_extra(tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, '-m', 'adaptive_control.cli', 'compare', *args],
-                          capture_output=True, text=True, timeout=300)
+    """Run ``adaptive-control compare ARGS`` in this process (what the command's main does)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli.main(['compare', *map(str, args)])
+        except SystemExit as exc:       # argparse's usage errors
+            code = exc.code if isinstance(exc.code, int) else 2
+    return types.SimpleNamespace(returncode=code, stdout=out.getvalue(),
+                                 stderr=err.getvalue())
+
+
+@pytest.mark.slow
+def test_compare_command_runs_as_a_process(tmp_path):
+    """The entry point as a process: usage and a clear error, no traceback."""
+    res = subprocess.run([sys.executable, '-m', 'adaptive_control.cli', 'compare',
+                          str(tmp_path / 'missing_bag'), '--out', str(tmp_path / 'r')],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode != 0 and 'Traceback' not in res.stderr, res.stderr
+    assert not (tmp_path / 'r').exists()
 
 
 def test_compare_command_on_bags_and_npz(tmp_path, sim_runs):
