@@ -28,11 +28,30 @@ def test_accepts_and_maps_joints_by_name():
     assert s.effort is None and v.accepted == 2 and v.rejected == 0
 
 
+def test_extra_joints_are_ignored_and_counted():
+    """A JointState naming joints we do not control (a joint_state_broadcaster's) is accepted.
+
+    Their values are not checked (a NaN there is no rejection), the samples are counted and
+    the names kept; a joint of ours missing is still rejected.
+    """
+    v = _v(position=10.0)
+    names = ['gripper', 'joint2', 'other_arm_j1', 'joint1']
+    s = v.check(names, [math.nan, 2.0, 1e9, 1.0], [0.0, 20.0, 0.0, 10.0], [], 5)
+    np.testing.assert_array_equal(s.q, [1.0, 2.0])
+    np.testing.assert_array_equal(s.q_dot, [10.0, 20.0])
+    v.check(list(J), [1.0, 2.0], [0.0, 0.0], [], 6)
+    v.check(names, [0.0, 2.0, 0.0, 1.0], [0.0] * 4, [0.0] * 4, 7)
+    assert v.accepted == 3 and v.rejected == 0
+    assert v.with_extra_joints == 2 and v.extra_joints == ['gripper', 'other_arm_j1']
+    with pytest.raises(InvalidSample, match='missing') as err:
+        v.check(['gripper', 'joint2'], [0.0, 0.0], [0.0, 0.0], [], 8)
+    assert err.value.kind == 'names'
+
+
 @pytest.mark.parametrize('kind,names,pos,vel,eff,text', [
     ('names', [], [], [], [], 'no joint names'),
     ('names', ['joint1'], [0.0], [0.0], [], 'missing'),
     ('names', ['joint1', 'joint1'], [0.0, 0.0], [0.0, 0.0], [], 'duplicated'),
-    ('names', ['joint1', 'joint2', 'gripper'], [0.0] * 3, [0.0] * 3, [], 'unknown'),
     ('length', list(J), [0.0], [0.0, 0.0], [], '1 positions'),
     ('length', list(J), [0.0, 0.0], [0.0, 0.0], [0.0], '1 efforts'),
     ('non_finite', list(J), [math.nan, 0.0], [0.0, 0.0], [], 'position'),
@@ -126,7 +145,7 @@ def test_controller_rejects_bad_states_and_counts_them(launch, ros_node):
     counts = latest_input()
     assert counts == {'rejected_names': 1, 'rejected_length': 1, 'rejected_non_finite': 1,
                       'rejected_limits': 1, 'rejected_duplicate': 1,
-                      'rejected_stamp_order': 1, 'accepted': 2}, counts
+                      'rejected_stamp_order': 1, 'accepted': 2, 'with_extra_joints': 0}, counts
     assert ctrl.stop(signal.SIGINT) == 0
     out = ctrl.output()
     assert 'rejected joint state' in out and 'Traceback' not in out

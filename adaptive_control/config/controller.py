@@ -17,8 +17,9 @@ robot model and its consistency with ``joint_names`` and ``model.theta``
 Groups (what a run-time change rebuilds, see ``AdaptiveControllerNode._apply``): ``law`` a
 new law object, reset at the next sample with the old ``theta_hat``; ``gains``
 ``law.configure(p)``; ``initial`` nothing until the law is reset; ``trajectory`` a new
-reference; ``input_limits``, ``joints``, ``safety``, ``rate``, ``diagnostics``,
-``skip_stale`` the matching piece of the node.
+reference; ``input_limits``, ``joints`` (``joint_names``, ``command_joints``), ``safety``,
+``rate``, ``diagnostics``, ``skip_stale``, ``applied_torque`` the matching piece of the node;
+``reference`` is read-only.
 """
 from __future__ import annotations
 
@@ -28,7 +29,14 @@ from ..timebase import period_ns
 from ..trajectory import Trajectory
 from .robot import check_model_params, load_model, schema_defaults
 from .safety import INPUT_LIMITS, SAFETY, InputLimits, SafetyConfig
-from .schema import SHARED, Param, Schema, gt, one_of
+from .schema import SHARED, Derived, Param, Schema, gt, one_of, unique
+
+#: values of ``reference`` (see :mod:`adaptive_control.nodes.session`)
+REFERENCE_MODES = ('builtin', 'hold', 'trajectory')
+#: values of ``trajectory.start``
+START_MODES = ('reference', 'measured')
+#: values of ``applied_torque``
+APPLIED_TORQUE_MODES = ('effort', 'commanded')
 
 NODE_NAME = 'adaptive_controller'
 
@@ -39,6 +47,24 @@ SCHEMA = Schema(NODE_NAME, [
     Param('rate', 'double', 'control rate: the period 1 / rate is the deadline of one sample',
           'Hz', range=(1.0, 100000.0), validators=(gt(0.0),), group='rate'),
     *trajectory.PARAMETERS,
+    Param('reference', 'string', 'what the law follows from its activation (the first accepted '
+          'state): builtin = the trajectory.* trajectory (SPEC 3); hold = the posture measured '
+          'at activation; trajectory = hold until a JointTrajectory goal arrives, then the '
+          'goal', default='builtin', read_only=True,
+          validators=(one_of(*REFERENCE_MODES, what='reference'),), group='reference'),
+    Param('trajectory.start', 'string', 'where the builtin trajectory starts: reference = at '
+          'q_d(0) = trajectory.q0_deg; measured = at the posture measured at activation '
+          '(q0 := that posture)', default='reference', read_only=True,
+          validators=(one_of(*START_MODES, what='trajectory.start'),), group='reference'),
+    Param('applied_torque', 'string', "the law's tau_applied (the filtered torque's input): "
+          'effort = the effort of the JointState; commanded = the torque last published, '
+          'clipped at tau_max (also used when a JointState has no effort)', default='effort',
+          validators=(one_of(*APPLIED_TORQUE_MODES, what='applied_torque'),),
+          group='applied_torque'),
+    Param('command_joints', 'string_array', 'the joints of the published torque, in this order '
+          "(a forward command controller's joints list); the joints of joint_names",
+          default=Derived(lambda d: list(d['joint_names']), 'joint_names'),
+          validators=(unique(),), group='joints'),
     *laws.parameters(),
     *INPUT_LIMITS,
     # the node
@@ -71,7 +97,8 @@ class ControllerConfig:
 
     #: the parameters that no piece resolves itself, checked here
     OWN = tuple(p.name for p in SCHEMA
-                if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale')
+                if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale', 'reference',
+                              'trajectory.start', 'applied_torque', 'command_joints')
                 or p in SHARED or p in trajectory.PARAMETERS or p in laws.COMMON_PARAMETERS)
 
     def __init__(self, p: dict):
@@ -82,6 +109,13 @@ class ControllerConfig:
         self.model = load_model(p)
         check_model_params(p, self.model)
         self.joint_names = list(self.model.joint_names)
+        self.reference = p['reference']
+        self.trajectory_start = p['trajectory.start']
+        self.applied_torque = p['applied_torque']
+        self.command_joints = [str(j) for j in p['command_joints']]
+        if sorted(self.command_joints) != sorted(self.joint_names):
+            raise ValueError(f"parameter 'command_joints': the joints {self.joint_names} in any "
+                             f'order, got {self.command_joints}')
         self.law_name = p['law']
         self.law = make_law(self.law_name, p, self.model)
         # the other laws' gains too: a swap to them must not be the first check of their values

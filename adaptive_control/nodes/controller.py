@@ -134,7 +134,11 @@ class AdaptiveControllerNode(Node):
         self.model = cfg.model
         self.joint_names = list(cfg.joint_names)
         self.session = ControlSession(cfg.law, cfg.trajectory, cfg.period_ns, self.joint_names,
-                                      cfg.limits, cfg.safety)
+                                      cfg.limits, cfg.safety, reference=cfg.reference,
+                                      start=cfg.trajectory_start,
+                                      applied_torque=cfg.applied_torque)
+        self.command_joints = list(cfg.command_joints)
+        self._cmd_index = None
         self._skip_stale = cfg.skip_stale
         self.states_skipped = 0
         self.torques_published = 0         # every torque message (answers, repeats, safe)
@@ -221,11 +225,14 @@ class AdaptiveControllerNode(Node):
             s.configure_gains(v, lambda: make_law(v['law'], v, load_model(v)))
             self.get_logger().info(f'gains changed: {names}')
         if 'trajectory' in groups:
-            s.trajectory = Trajectory.from_params(v, len(self.joint_names))
+            s.set_trajectory(Trajectory.from_params(v, len(self.joint_names)))
+        if 'applied_torque' in groups:
+            s.set_applied_torque(v['applied_torque'])
         if 'input_limits' in groups:
             s.set_limits(InputLimits.from_params(v))
         if 'joints' in groups:
             self.joint_names = [str(n) for n in v['joint_names']]
+            self.command_joints = [str(n) for n in v['command_joints']]
             self._ref_msg.name = self.joint_names
             s.set_joint_names(self.joint_names)
             self._set_torque_layout()
@@ -241,7 +248,10 @@ class AdaptiveControllerNode(Node):
             s.set_safety(SafetyConfig.from_params(v))
 
     def _set_torque_layout(self) -> None:
-        names = torque_labels(self.joint_names)
+        """Labels of the torque messages, in ``command_joints`` order (and that order)."""
+        order = [self.joint_names.index(j) for j in self.command_joints]
+        self._cmd_index = None if order == list(range(len(order))) else order
+        names = torque_labels(self.command_joints)
         self._tau_msg.layout = labelled_layout(names)
         # a safe torque of the watchdog answers no state: marked by a second, empty dimension
         # (the plant reads dim[0] only), so a reader of the bag can tell it from the answers
@@ -293,15 +303,20 @@ class AdaptiveControllerNode(Node):
             except Exception:  # noqa: S110 (nothing more can be done here)
                 pass
 
+    def _in_command_order(self, tau) -> list:
+        """``tau`` (the law's joint order) in ``command_joints`` order."""
+        index = self._cmd_index
+        return tau if index is None else [tau[i] for i in index]
+
     def _publish_tau(self, tau) -> None:
         # Messages are built once and refilled: construction costs as much as a publish.
-        self._tau_msg.data = tau
+        self._tau_msg.data = self._in_command_order(tau)
         self.torque_pub.publish(self._tau_msg)
         self.torques_published += 1
 
     def _publish_safe(self, tau) -> None:
         """Publish a safe torque, unasked (watchdog; marked, see :data:`SAFE_TORQUE_MARK`)."""
-        self._safe_msg.data = tau
+        self._safe_msg.data = self._in_command_order(tau)
         self.torque_pub.publish(self._safe_msg)
         self.torques_published += 1
 
@@ -350,7 +365,7 @@ class AdaptiveControllerNode(Node):
         ref_msg.effort = a.ref.q_d_ddot.tolist()
         self.ref_pub.publish(ref_msg)
         internals_msg = self._internals_msg
-        internals_msg.data = a.signals + [a.t, a.dt, compute * 1e-9, *a.tau_cmd,
+        internals_msg.data = a.signals + [a.stamp, a.dt, compute * 1e-9, *a.tau_cmd,
                                           1.0 if s.guard.latched else 0.0]
         self.internals_pub.publish(internals_msg)
         if a.safety_changed:
@@ -504,13 +519,18 @@ class AdaptiveControllerNode(Node):
         validator = s.validator
         inputs = {f'rejected_{k}': validator.counts[k] for k in REJECT_KINDS}
         inputs['accepted'] = validator.accepted
+        inputs['with_extra_joints'] = validator.with_extra_joints
         in_level = DiagnosticStatus.WARN if validator.rejected else DiagnosticStatus.OK
+        in_message = f'{validator.rejected} joint states rejected'
+        if validator.extra_joints:
+            in_message += (f'; {validator.with_extra_joints} named joints not controlled '
+                           f'here, ignored: {validator.extra_joints}')
         hw = self.get_name()
         arr = DiagnosticArray(status=[
             DiagnosticStatus(level=level, name=f'{hw}: timing', message=message, hardware_id=hw,
                              values=[KeyValue(key=k, value=str(v)) for k, v in timing.items()]),
             DiagnosticStatus(level=in_level, name=f'{hw}: input', hardware_id=hw,
-                             message=f'{validator.rejected} joint states rejected',
+                             message=in_message,
                              values=[KeyValue(key=k, value=str(v)) for k, v in inputs.items()]),
             self._safety_status(),
         ])

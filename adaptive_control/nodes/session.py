@@ -9,14 +9,37 @@ A :class:`ControlSession` is fed validated samples (:meth:`ControlSession.check`
 state implies) and the wall time of their arrival (monotonic ns); :meth:`ControlSession.step`
 returns an :class:`Answer`: the torque to publish, the law's demand, ``theta_hat``, the law's
 signals, ``t``, ``dt``, the reference, and whether the safety state changed. Per accepted
-sample ``k`` (stamp ``ns_k``, ``t_k = seconds(ns_k)``; the state's stamp, never the wall time)::
+sample ``k`` (stamp ``ns_k``; the state's stamp, never the wall time)::
 
-    ref = trajectory.evaluate(t_k)                  # the controller owns the reference
+    t_k = seconds(ns_k - ns_a)                      # ns_a: the stamp at activation
+    ref = reference.evaluate(t_k)                   # the controller owns the reference
     first sample or law swap:  law.reset(q, q_dot[, theta_hat=old.theta_hat]);  dt = 0
     otherwise:                 dt = seconds(ns_k - ns_{k-1})
-    tau = law.update(t_k, q, q_dot, ref, dt, tau_applied=effort of this JointState)
+    tau = law.update(t_k, q, q_dot, ref, dt, tau_applied)
 
-exactly the protocol of :func:`adaptive_control.simulate.simulate`. Around it:
+exactly the protocol of :func:`adaptive_control.simulate.simulate` (whose plant starts at
+stamp 0, so that ``t_k = seconds(ns_k)`` there). ``tau_applied`` is the effort of this
+JointState, or (``applied_torque: commanded``, or a JointState without efforts) the torque
+this session last published, clipped at ``tau_max`` (zero before the first one).
+
+*Activation*: the first accepted state of the session, and the first state of a new stream
+(stamps began again, ``Sample.restarted``), activate the session: its stamp ``ns_a`` is the
+time origin (integer nanoseconds, so any epoch works: ROS time ~1.7e9 s, ``/clock``, 0) and
+its posture ``q_a`` is measured. :meth:`ControlSession.activate` makes the next accepted
+state an activation again (the lifecycle's activate). A resume after a watchdog trip and
+``~/reset`` of a FAULT keep the time origin. The reference at activation
+(:func:`activation_reference`, ``reference`` and ``trajectory.start``):
+
+- ``builtin``, ``trajectory.start: reference``: the built-in trajectory as configured,
+  ``q_d(0) = trajectory.q0`` (the paper's run);
+- ``builtin``, ``trajectory.start: measured``: the same trajectory with ``q0 := q_a``, i.e.
+  ``q_d(t) = q_a + (k1 + k2 sin(w t)) (1 - exp(-k_e t^3))`` (SPEC 3 about the measured
+  posture), so that ``q_d(0) = q_a`` and the motion is the configured one, shifted;
+- ``hold``: :class:`Hold` ``q_a`` (``q_d = q_a``, ``q_d_dot = q_d_ddot = 0``);
+- ``trajectory``: :class:`Hold` ``q_a`` until a goal replaces :attr:`ControlSession.trajectory`
+  (the node's trajectory goals); a new activation holds again.
+
+Around it:
 
 - *Resume*: the first valid state after a watchdog trip ends it. If its stamp is exactly one
   period after the last answered one, nothing was lost (both sides stalled) and the law goes
@@ -45,16 +68,63 @@ between): rejected inputs, watchdog trips, resumes, law restarts. Every event is
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
+import numpy as np
+
+from ..config.controller import APPLIED_TORQUE_MODES, REFERENCE_MODES, START_MODES
 from ..timebase import seconds
+from ..trajectory import Reference, Trajectory
 from .safety import (FAULT, OK, STALE, DivergenceGuard, Fault, RateLimiter, SafetyConfig,
                      Watchdog, clip_torque)
 from .validation import InputLimits, InvalidSample, JointStateValidator, Sample
 
 #: period of the rate-limited messages (per kind of rejected input, watchdog, resume, restart)
 MESSAGE_PERIOD_NS = 1_000_000_000
+
+
+class Hold:
+    """A constant reference: ``q_d = q``, ``q_d_dot = q_d_ddot = 0`` at every ``t``.
+
+    Parameters
+    ----------
+    q : (n,) array_like
+        The posture held (rad).
+    """
+
+    def __init__(self, q):
+        q = np.array(q, dtype=float)
+        q.setflags(write=False)
+        zero = np.zeros_like(q)
+        zero.setflags(write=False)
+        self.q = q
+        self._ref = Reference(q, zero, zero)
+
+    def evaluate(self, t: float) -> Reference:
+        """Return the held posture (the same arrays at every call; they are read-only)."""
+        return self._ref
+
+
+def activation_reference(mode: str, start: str, trajectory: Trajectory, q_a):
+    """Return the reference a session follows from its activation (see the module docstring).
+
+    Parameters
+    ----------
+    mode : {'builtin', 'hold', 'trajectory'}
+        The ``reference`` parameter.
+    start : {'reference', 'measured'}
+        ``trajectory.start`` (``builtin`` only).
+    trajectory : Trajectory
+        The configured built-in trajectory (SPEC 3).
+    q_a : (n,) array_like
+        The posture measured at activation.
+    """
+    if mode == 'builtin':
+        if start == 'measured':
+            return replace(trajectory, q0=tuple(float(v) for v in q_a))
+        return trajectory
+    return Hold(q_a)
 
 
 @dataclass
@@ -65,12 +135,13 @@ class Answer:
     tau_cmd: list        #: the law's demand (NaN while a FAULT is latched)
     theta_hat: list
     signals: list        #: the law's internal signals (``law.signal_names``)
-    t: float             #: seconds(stamp)
+    t: float             #: the law's time: seconds(stamp - stamp at activation)
     dt: float
     ref: object          #: the reference (``Trajectory.evaluate(t)``)
     period_in: int | None  #: wall time since the previous accepted sample (ns)
     safety_changed: bool   #: resumed, new stream or FAULT: publish the safety status now
     law_swapped: bool      #: a new law: its signal names may differ
+    stamp: float = 0.0     #: seconds(stamp), the state's own stamp
 
 
 @dataclass
@@ -89,7 +160,7 @@ class ControlSession:
     law : AdaptiveLaw
         The law in force (reset at the first sample).
     trajectory : Trajectory
-        The reference.
+        The built-in trajectory (SPEC 3).
     period_ns : int
         The control period (``period_ns(rate)``).
     joint_names : sequence of str
@@ -100,12 +171,38 @@ class ControlSession:
         Watchdog, guard, safe torque, clipping.
     reset_name : str
         How the messages name the reset service.
+    reference : {'builtin', 'hold', 'trajectory'}
+        What the law follows from activation (module docstring).
+    start : {'reference', 'measured'}
+        Where the built-in trajectory starts (module docstring).
+    applied_torque : {'effort', 'commanded'}
+        The law's ``tau_applied``: the state's effort, or the torque last published.
+
+    Attributes
+    ----------
+    trajectory : object with ``evaluate(t) -> Reference``
+        The reference followed now (set at activation; a trajectory goal replaces it).
     """
 
     def __init__(self, law, trajectory, period_ns: int, joint_names: Sequence[str],
-                 limits: InputLimits, safety: SafetyConfig, reset_name: str = '~/reset'):
+                 limits: InputLimits, safety: SafetyConfig, reset_name: str = '~/reset',
+                 reference: str = 'builtin', start: str = 'reference',
+                 applied_torque: str = 'effort'):
+        if reference not in REFERENCE_MODES:
+            raise ValueError(f"parameter 'reference': one of {list(REFERENCE_MODES)}, got "
+                             f'{reference!r}')
+        if start not in START_MODES:
+            raise ValueError(f"parameter 'trajectory.start': one of {list(START_MODES)}, got "
+                             f'{start!r}')
         self.law = law
+        self.builtin = trajectory
         self.trajectory = trajectory
+        self.reference_mode = reference
+        self.start = start
+        self.applied_torque = applied_torque
+        self.activation_ns: int | None = None  # stamp at activation; None: the next state
+        self.activation_q = None               # posture at activation
+        self.activations = 0
         self.period_ns = int(period_ns)
         self.validator = JointStateValidator(joint_names, limits)
         self.safety = safety
@@ -145,6 +242,39 @@ class ControlSession:
         """``law`` takes over at the next sample, reset there with the current estimate."""
         self.pending_law = law
 
+    def set_trajectory(self, trajectory: Trajectory) -> None:
+        """New built-in trajectory parameters: followed at once in ``builtin`` mode.
+
+        With ``trajectory.start: measured`` the new trajectory starts from the posture
+        measured at the activation, as the old one did.
+        """
+        self.builtin = trajectory
+        if self.reference_mode == 'builtin':
+            self.trajectory = (trajectory if self.activation_q is None else
+                               activation_reference('builtin', self.start, trajectory,
+                                                    self.activation_q))
+
+    def set_applied_torque(self, mode: str) -> None:
+        if mode not in APPLIED_TORQUE_MODES:
+            raise ValueError(f"parameter 'applied_torque': one of {list(APPLIED_TORQUE_MODES)}"
+                             f', got {mode!r}')
+        self.applied_torque = mode
+
+    def activate(self) -> None:
+        """Make the next accepted state the activation (time origin, posture, reference).
+
+        The law is reset there too (with ``theta_hat0``), as at the first state.
+        """
+        self.activation_ns = None
+        self._needs_reset = True
+
+    def _activate_at(self, ns: int, q) -> None:
+        self.activation_ns = int(ns)
+        self.activation_q = np.array(q, dtype=float)
+        self.activations += 1
+        self.trajectory = activation_reference(self.reference_mode, self.start, self.builtin,
+                                               self.activation_q)
+
     def configure_gains(self, p: dict, make: Callable[[], object]) -> None:
         """Apply new gains: ``law.configure(p)``, or a pending law rebuilt with ``make()``."""
         if self.pending_law is not None:
@@ -156,7 +286,9 @@ class ControlSession:
         """Apply new joint names (stream and counts are kept)."""
         v = self.validator
         self.validator = JointStateValidator(joint_names, v.limits, last_ns=v.last_ns,
-                                             counts=v.counts, accepted=v.accepted)
+                                             counts=v.counts, accepted=v.accepted,
+                                             with_extra_joints=v.with_extra_joints,
+                                             extra_joints=v.extra_joints)
 
     def set_limits(self, limits: InputLimits) -> None:
         self.validator.limits = limits
@@ -297,16 +429,21 @@ class ControlSession:
             else:
                 dt = seconds(gap)
         self._last_ns = ns
-        t = seconds(ns)
+        if self.activation_ns is None or sample.restarted:
+            self._activate_at(ns, q)
+        t = seconds(ns - self.activation_ns)
         self.last_t = t
         ref = self.trajectory.evaluate(t)
+        tau_applied = sample.effort
+        if tau_applied is None or self.applied_torque == 'commanded':
+            tau_applied = self._applied_estimate()
         law = self.law
         guard = self.guard
         tau_cmd = [math.nan] * self.n_joints
         if not guard.latched:
             try:
                 tau_cmd = [float(v) for v in law.update(t, q, q_dot, ref, dt,
-                                                        tau_applied=sample.effort)]
+                                                        tau_applied=tau_applied)]
                 theta = law.theta_hat.tolist()
                 signals = law.signals().tolist()
                 fault = guard.check(tau_cmd, theta, law.signal_names, signals, t)
@@ -333,7 +470,19 @@ class ControlSession:
             out = tau_cmd
         self._last_tau = tuple(out)
         return Answer(out, tau_cmd, theta, signals, t, dt, ref, period_in, safety_changed,
-                      law_swapped)
+                      law_swapped, seconds(ns))
+
+    def _applied_estimate(self) -> np.ndarray:
+        """The torque last published, clipped at ``tau_max`` (zero before the first one).
+
+        What the actuators were asked to apply since the previous state: the law's
+        ``tau_applied`` when the JointState carries no effort (or ``applied_torque:
+        commanded``).
+        """
+        if self._last_tau is None:
+            return np.zeros(self.n_joints)
+        tau_max = np.asarray(self.safety.tau_max, dtype=float)
+        return np.clip(np.array(self._last_tau, dtype=float), -tau_max, tau_max)
 
     # --- faults -------------------------------------------------------------------------
     @property

@@ -4,7 +4,7 @@ The controller must never turn bad data into torque. :class:`JointStateValidator
 sample's joints by name onto the configured order and rejects, with a reason naming the
 problem, and a counter per kind of rejection (published in the diagnostics):
 
-- ``names``      -- missing, duplicated or unknown joint names;
+- ``names``      -- missing or duplicated joint names;
 - ``length``     -- position/velocity/effort lengths that do not match ``name``;
 - ``non_finite`` -- NaN or Inf in position, velocity or effort;
 - ``limits``     -- absolute values beyond the configured :class:`InputLimits`, and stamps
@@ -23,6 +23,11 @@ there (``Sample.restarted``). Two consistent samples are needed, so a single rep
 bogus stamp never restarts anything. In lock-step, where a restarted plant publishes its
 sample 0 and waits for the answer, the controller passes ``restart_immediately=True`` once
 its watchdog has tripped: the first valid sample starts the new stream.
+
+Joints the controller does not control (a ``joint_state_broadcaster`` names every joint of
+the robot: fingers, other arms) are not an error: their values are ignored (not checked) and
+the samples that carried them are counted (``with_extra_joints``, the names in
+``extra_joints``). The names may come in any order.
 
 It works on plain sequences (``msg.name``, ``msg.position``, ...) so it is tested without ROS.
 """
@@ -75,11 +80,16 @@ class JointStateValidator:
     last_ns: int | None = None
     counts: dict = field(default_factory=lambda: dict.fromkeys(REJECT_KINDS, 0))
     accepted: int = 0
+    #: accepted samples that named joints besides ours (ignored)
+    with_extra_joints: int = 0
+    #: the names of those joints, in order of first appearance
+    extra_joints: list = field(default_factory=list)
 
     def __post_init__(self):
         self.joint_names = tuple(self.joint_names)
         self._index = None
         self._index_key = None
+        self._extra = []           # the joints besides ours in the names of _index_key
         self._candidate_ns = None  # an out-of-order stamp that may start a new stream
 
     def reset(self) -> None:
@@ -101,10 +111,7 @@ class JointStateValidator:
         if missing:
             raise InvalidSample('names', f'missing joint(s) {missing} in {list(key)} '
                                          f'(expected {list(self.joint_names)})')
-        unknown = [n for n in key if n not in self.joint_names]
-        if unknown:
-            raise InvalidSample('names', f'unknown joint(s) {unknown} (expected '
-                                         f'{list(self.joint_names)})')
+        self._extra = [n for n in key if n not in self.joint_names]
         index = [key.index(j) for j in self.joint_names]
         self._index_key, self._index = key, index
         return index
@@ -186,4 +193,7 @@ class JointStateValidator:
         self.last_ns = sample.ns
         self._candidate_ns = None
         self.accepted += 1
+        if self._extra:
+            self.with_extra_joints += 1
+            self.extra_joints.extend(n for n in self._extra if n not in self.extra_joints)
         return sample
