@@ -37,14 +37,16 @@ def _session(cfg: ControllerConfig) -> ControlSession:
                           applied_torque=cfg.applied_torque)
 
 
-def _run_offline(cfg, n, epoch_ns=0, q0=None, effort='plant'):
+def _run_offline(cfg, n, epoch_ns=0, q0=None, effort='plant', saturate_at=None):
     """Drive a session with an offline plant; return (tau, theta_hat, q, refs) per sample.
 
     ``effort``: ``'plant'`` the torque the plant applied, ``'none'`` an empty effort field,
-    ``'zero'`` zeros (wrong on purpose).
+    ``'zero'`` zeros (wrong on purpose); ``saturate_at``: the plant's torque limits.
     """
     s = _session(cfg)
     plant = make_plant('builtin', cfg.model, q0)
+    if saturate_at is not None:
+        plant.set_effort_limits(saturate_at)
     applied = np.zeros(cfg.model.n)
     taus, thetas, qs, refs = [], [], [], []
     for k in range(n):
@@ -135,6 +137,17 @@ def test_commanded_applied_torque_is_the_published_one_clipped():
         np.testing.assert_array_equal(run[0], ref_run[0])
         np.testing.assert_array_equal(run[1], ref_run[1])
     assert not np.array_equal(wrong[1], ref_run[1])
+
+
+def test_commanded_applied_torque_is_clipped_at_tau_max():
+    """Torque limits the law's demand exceeds: the estimate is clipped as the plant saturates."""
+    tau_max = [20.0, 2.0]
+    runs = [_run_offline(_config(tau_max=tau_max, clip_torque=False, applied_torque=mode),
+                         400, effort=effort, saturate_at=tau_max)
+            for mode, effort in (('effort', 'plant'), ('commanded', 'zero'))]
+    assert (abs(runs[0][0]) > np.array(tau_max)).any()   # the demand is beyond the limits
+    np.testing.assert_array_equal(runs[1][0], runs[0][0])
+    np.testing.assert_array_equal(runs[1][1], runs[0][1])
 
 
 def test_new_parameters_are_checked():
