@@ -22,6 +22,10 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <!-- goals: ~/joint_trajectory (trajectory_msgs) and ~/follow_joint_trajectory
+       (control_msgs; a pip install builds it into the venv: tools/build_interfaces.sh) -->
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>control_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch/bringup.launch.py -->
   <exec_depend>launch</exec_depend>
@@ -52,6 +56,8 @@
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-psutil</test_depend>
   <test_depend>geometry_msgs</test_depend>
+  <!-- test/test_trajectory_server.py: the action goal states -->
+  <test_depend>action_msgs</test_depend>
   <!-- the WebSocket client of test/test_foxglove_bridge.py -->
   <test_depend>python3-websockets</test_depend>
   <!-- the style checks ROS packages run (ament_flake8 / ament_pep257), as plain pytest tests -->
