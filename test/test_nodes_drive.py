@@ -203,11 +203,13 @@ class LockStep:
             self.proc.output()
         return self.torques[k]
 
-    def run(self, cfg, n, epoch_ns=0, q0=None, names=None, extra=None, effort='plant'):
+    def run(self, cfg, n, epoch_ns=0, q0=None, names=None, extra=None, effort='plant',
+            before=None):
         """``n`` samples of the offline plant of ``cfg``; returns (tau, q) per sample.
 
         ``names``: the order of the joints in the messages; ``extra``: more joints (name,
-        value), ignored by the controller; the torque is mapped back by its labels.
+        value), ignored by the controller; the torque is mapped back by its labels;
+        ``before(k)`` is called before state ``k`` is published.
         """
         plant = make_plant('builtin', cfg.model, q0)
         names = list(names or cfg.joint_names)
@@ -216,6 +218,8 @@ class LockStep:
         applied = np.zeros(cfg.model.n)
         taus, qs = [], []
         for k in range(n):
+            if before is not None:
+                before(k)
             q, q_dot = plant.q[order], plant.q_dot[order]
             eff = [] if effort == 'none' else applied[order]
             all_names = names + [e for e, _ in extra]
@@ -320,3 +324,32 @@ def test_commanded_torque_when_the_state_has_no_effort(launch, ros_node):
     tau, _ = ls.run(cfg, 300, effort='none')
     ls.stop()
     np.testing.assert_array_equal(tau, _run_offline(cfg, 300)[0])
+
+
+@pytest.mark.ros
+def test_trajectory_reference_holds_until_a_goal(launch, ros_node):
+    """``reference: trajectory``: the posture at activation, then a ~/joint_trajectory goal."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    cfg = _config()
+    ls = LockStep(ros_node, launch, 'reference:=trajectory')
+    goal_pub = ros_node.create_publisher(JointTrajectory, '/adaptive_controller/joint_trajectory',
+                                         10)
+    assert harness.spin_until(ros_node, lambda: goal_pub.get_subscription_count() > 0, 20)
+    target = [0.3, 0.2]
+
+    def before(k):
+        if k == 200:    # after 0.2 s of holding: a goal, reached at 0.2 + 0.5 s
+            goal_pub.publish(JointTrajectory(joint_names=['joint2', 'joint1'], points=[
+                JointTrajectoryPoint(positions=target[::-1],
+                                     time_from_start=Duration(sec=0, nanosec=500_000_000))]))
+            harness.spin_for(ros_node, 0.5)   # the controller takes it before the next state
+    _, qs = ls.run(cfg, 1200, epoch_ns=EPOCH_S * NS_PER_S, q0=Q_AWAY, before=before)
+    assert harness.spin_until(ros_node, lambda: len(ls.refs) >= 1200, 10)
+    refs = np.array([list(r.position) for r in ls.refs[-1200:]])
+    assert (refs[:200] == np.array(Q_AWAY)).all()         # held until the goal came
+    assert not (refs[200:700] == np.array(Q_AWAY)).all(axis=1).any()   # moving
+    np.testing.assert_allclose(refs[750:], np.tile(target, (450, 1)), atol=1e-12)
+    assert np.degrees(abs(qs[-1] - target)).max() < 0.5
+    out = ls.stop()
+    assert 'refused' not in out, out

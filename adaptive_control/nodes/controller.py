@@ -160,6 +160,15 @@ class AdaptiveControllerNode(Node):
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
         self.session.reset_name = self.reset_srv.srv_name
         self.diag_timer = self.create_timer(cfg.diagnostics_period, self._publish_diagnostics)
+        self.goals = None
+        if cfg.reference == 'trajectory':
+            from .trajectory_server import TrajectoryServer
+            s = self.session
+            limits = self.model.limits
+            self.goals = TrajectoryServer(
+                self, self.joint_names, limits.lower, limits.upper, now=lambda: s.last_t,
+                get_active=lambda: s.trajectory,
+                set_active=lambda active: setattr(s, 'trajectory', active))
         self._tau_msg = Float64MultiArray()
         self._safe_msg = Float64MultiArray()
         self._set_torque_layout()
@@ -368,6 +377,8 @@ class AdaptiveControllerNode(Node):
         internals_msg.data = a.signals + [a.stamp, a.dt, compute * 1e-9, *a.tau_cmd,
                                           1.0 if s.guard.latched else 0.0]
         self.internals_pub.publish(internals_msg)
+        if self.goals is not None:   # feedback, tolerances and the end of a running goal
+            self.goals.update(a.t, a.ref, sample.q, sample.q_dot)
         if a.safety_changed:
             self._log_messages()
             self._publish_safety_now()
