@@ -9,17 +9,35 @@ published first, then ``theta_hat``, the reference and the law's internals.
 
 Topics (all remappable):
 
-- subscribes ``joint_states`` (sensor_msgs/JointState; joints mapped by name);
+- subscribes ``joint_states`` (sensor_msgs/JointState; joints mapped by name, in any order;
+  joints besides ``joint_names``, as a ``joint_state_broadcaster`` names them, are ignored and
+  counted: ``with_extra_joints`` in the ``input`` diagnostics, their names in its message);
 - serves ``~/reset`` (std_srvs/Trigger: clear a latched FAULT);
-- publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>`` for the
-  model's joints), ``~/theta_hat`` (labels: the model's parameter names, ``theta_1 ..
-  theta_9`` for the paper's arm), ``~/reference`` (sensor_msgs/JointState:
-  position = q_d, velocity = q_d_dot, effort = q_d_ddot, same stamp as the state it answers),
+- with ``reference: trajectory``: ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and
+  the ``~/follow_joint_trajectory`` action (control_msgs, when built), with the semantics of
+  ros2_controllers' joint_trajectory_controller
+  (:class:`~adaptive_control.nodes.trajectory_server.TrajectoryServer`);
+- publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>``, in the
+  order of ``command_joints``: a forward command controller's ``joints``; remap it, e.g.
+  ``-r joint_torques:=/effort_controller/commands``), ``~/theta_hat`` (labels: the model's
+  parameter names, ``theta_1 .. theta_9`` for the paper's arm), ``~/reference``
+  (sensor_msgs/JointState: position = q_d, velocity = q_d_dot, effort = q_d_ddot, same stamp
+  as the state it answers),
   ``~/internals`` (labels = ``law.signal_names`` + ``stamp, dt, compute_time, tau_cmd_1 ..
-  tau_cmd_n, fault``) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
+  tau_cmd_n, fault``; ``stamp`` is the state's stamp in seconds, the law's ``t`` counts from
+  the activation) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
   ``diagnostics_period``: compute time and input period p50/p99/max, deadline misses, lost
   states, rejected inputs per kind, the safety state; at once on every watchdog trip, resume,
   fault and reset).
+
+Time and reference (:mod:`adaptive_control.nodes.session`): the law's time ``t`` counts from
+the activation, the first accepted state (``t = seconds(stamp - stamp at activation)`` from
+integer nanoseconds, so that any stamp epoch gives the same run: ROS time, ``/clock``, 0);
+``dt`` is the stamp difference. ``reference``: ``builtin`` the SPEC 3 trajectory (from
+``trajectory.q0_deg``, or with ``trajectory.start: measured`` from the posture at
+activation), ``hold`` the posture at activation, ``trajectory`` that posture until a goal.
+``applied_torque: commanded`` (and any JointState without efforts): the law's
+``tau_applied`` is the torque last published, clipped at ``tau_max``.
 
 The robot (read-only): ``robot`` (a shipped name, default the paper's arm), ``urdf`` (a
 path) or ``robot_description`` (the URDF text); its model gives the joints, the parameters
