@@ -237,7 +237,7 @@ class LockStep:
 
     @staticmethod
     def command_labels(msg) -> list[str]:
-        """The joints of a torque message, from its labels (``tau_<joint>``, comma-separated)."""
+        """Return the joints of a torque message, from its labels (``tau_<joint>``)."""
         from adaptive_control.nodes.common import labels_of
         return [x[len('tau_'):] for x in labels_of(msg.layout)]
 

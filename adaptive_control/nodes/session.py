@@ -243,7 +243,7 @@ class ControlSession:
         self.pending_law = law
 
     def set_trajectory(self, trajectory: Trajectory) -> None:
-        """New built-in trajectory parameters: followed at once in ``builtin`` mode.
+        """Take new built-in trajectory parameters (followed at once in ``builtin`` mode).
 
         With ``trajectory.start: measured`` the new trajectory starts from the posture
         measured at the activation, as the old one did.
@@ -473,7 +473,7 @@ class ControlSession:
                       law_swapped, seconds(ns))
 
     def _applied_estimate(self) -> np.ndarray:
-        """The torque last published, clipped at ``tau_max`` (zero before the first one).
+        """Return the torque last published, clipped at ``tau_max`` (zero before the first one).
 
         What the actuators were asked to apply since the previous state: the law's
         ``tau_applied`` when the JointState carries no effort (or ``applied_torque:
