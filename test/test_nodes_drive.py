@@ -353,3 +353,74 @@ def test_trajectory_reference_holds_until_a_goal(launch, ros_node):
     assert np.degrees(abs(qs[-1] - target)).max() < 0.5
     out = ls.stop()
     assert 'refused' not in out, out
+
+
+# --- lifecycle ---------------------------------------------------------------------------------
+
+def _lifecycle_state(node) -> str:
+    from lifecycle_msgs.srv import GetState
+    res = harness.call_service(node, GetState, '/adaptive_controller/get_state',
+                               GetState.Request())
+    return res.current_state.label
+
+
+def _transition(node, transition_id: int) -> bool:
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    res = harness.call_service(node, ChangeState, '/adaptive_controller/change_state',
+                               ChangeState.Request(transition=Transition(id=transition_id)))
+    return res.success
+
+
+@pytest.mark.ros
+def test_autostart_is_active(launch, ros_node):
+    """Today's command line: the controller is active at once and answers (lifecycle default)."""
+    ls = LockStep(ros_node, launch)
+    assert _lifecycle_state(ros_node) == 'active'
+    ls.run(_config(), 5)
+    ls.stop()
+
+
+@pytest.mark.ros
+def test_lifecycle_configure_activate_deactivate(launch, ros_node):
+    """With autostart false: no torque until configured and activated; deactivate: a safe torque.
+
+    Each activation starts from the posture of its first state (``reference: hold``), with the
+    time counted from there.
+    """
+    from lifecycle_msgs.msg import Transition
+
+    from adaptive_control.nodes.controller import SAFE_TORQUE_MARK
+    cfg = _config(reference='hold')
+    ls = LockStep(ros_node, launch, 'autostart:=false', 'reference:=hold',
+                  'safe_torque:=[0.5, -0.25]')
+    assert _lifecycle_state(ros_node) == 'unconfigured'
+    ns0 = EPOCH_S * NS_PER_S
+    ls.pub.publish(ls.JointState(name=list(cfg.joint_names), position=[0.1, 0.1],
+                                 velocity=[0.0, 0.0]))
+    harness.spin_for(ros_node, 0.5)
+    assert ls.torques == []                  # not active: not answered
+    assert _transition(ros_node, Transition.TRANSITION_CONFIGURE)
+    assert _lifecycle_state(ros_node) == 'inactive'
+    assert _transition(ros_node, Transition.TRANSITION_ACTIVATE)
+    assert _lifecycle_state(ros_node) == 'active'
+    for k in range(3):
+        ls.answer(cfg.joint_names, [0.2, -0.3], [0.0, 0.0], [], ns0 + k * cfg.period_ns)
+    assert harness.spin_until(ros_node, lambda: len(ls.refs) >= 3, 10)
+    assert list(ls.refs[0].position) == [0.2, -0.3]
+    assert _transition(ros_node, Transition.TRANSITION_DEACTIVATE)
+    assert harness.spin_until(ros_node, lambda: len(ls.torques) >= 4, 10)
+    safe = ls.torques[3]
+    assert list(safe.data) == [0.5, -0.25] and safe.layout.dim[1].label == SAFE_TORQUE_MARK
+    ls.pub.publish(ls.JointState(name=list(cfg.joint_names), position=[0.2, -0.3],
+                                 velocity=[0.0, 0.0]))
+    harness.spin_for(ros_node, 0.5)
+    assert len(ls.torques) == 4             # inactive: no answer
+    assert _transition(ros_node, Transition.TRANSITION_ACTIVATE)
+    # a new activation, later stamps: held at its own first posture, time from there
+    ls.answer(cfg.joint_names, [0.4, 0.1], [0.0, 0.0], [], ns0 + 10 * NS_PER_S)
+    ls.answer(cfg.joint_names, [0.41, 0.1], [0.0, 0.0], [], ns0 + 10 * NS_PER_S + 10**6)
+    assert harness.spin_until(ros_node, lambda: len(ls.refs) >= 5, 10)
+    assert list(ls.refs[3].position) == [0.4, 0.1] and list(ls.refs[4].position) == [0.4, 0.1]
+    assert len(ls.torques) == 6
+    ls.stop()

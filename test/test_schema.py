@@ -159,7 +159,7 @@ def test_groups_cover_what_the_controller_applies():
     groups = {p.group for p in CONTROLLER}
     assert groups == {'law', 'gains', 'initial', 'trajectory', 'input_limits', 'joints',
                       'safety', 'rate', 'diagnostics', 'skip_stale', 'robot', 'reference',
-                      'applied_torque'}
+                      'applied_torque', 'lifecycle'}
     assert CONTROLLER['theta_hat0'].group == 'initial'      # applied at a reset only
     assert CONTROLLER['tau_max'].group == 'safety'
 

@@ -73,6 +73,9 @@ SCHEMA = Schema(NODE_NAME, [
     Param('skip_stale', 'bool', 'when several states are queued, answer only the newest (real '
           'time under load); lock-step never queues', default=True, group='skip_stale'),
     *SAFETY,
+    Param('autostart', 'bool', 'lifecycle: configure and activate at start (as a node without '
+          'a lifecycle); false: wait in unconfigured for ~/change_state', default=True,
+          read_only=True, group='lifecycle'),
 ])
 
 
@@ -98,7 +101,8 @@ class ControllerConfig:
     #: the parameters that no piece resolves itself, checked here
     OWN = tuple(p.name for p in SCHEMA
                 if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale', 'reference',
-                              'trajectory.start', 'applied_torque', 'command_joints')
+                              'trajectory.start', 'applied_torque', 'command_joints',
+                              'autostart')
                 or p in SHARED or p in trajectory.PARAMETERS or p in laws.COMMON_PARAMETERS)
 
     def __init__(self, p: dict):
@@ -132,4 +136,5 @@ class ControllerConfig:
                              f'{self.limits.max_stamp_gap:g}')
         self.diagnostics_period = float(p['diagnostics_period'])
         self.skip_stale = p['skip_stale']
+        self.autostart = bool(p['autostart'])
         self.safety = SafetyConfig.from_params(p)

@@ -97,7 +97,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -133,7 +133,7 @@ def labels(prefix: str, n: int) -> tuple[str, ...]:
     return tuple(f'{prefix}_{i + 1}' for i in range(n))
 
 
-class AdaptiveControllerNode(Node):
+class AdaptiveControllerNode(LifecycleNode):
     """See the module docstring."""
 
     def __init__(self):
@@ -160,7 +160,7 @@ class AdaptiveControllerNode(Node):
         self._skip_stale = cfg.skip_stale
         self.states_skipped = 0
         self.torques_published = 0         # every torque message (answers, repeats, safe)
-        self._callbacks = 0
+        self._state_callbacks = 0
         self.stats = TimingStats()
         try:
             self._clock_topic = self.resolve_topic_name('clock')
@@ -200,6 +200,44 @@ class AdaptiveControllerNode(Node):
             f'{self.state_sub.topic_name}, torques to {self.torque_pub.topic_name}; watchdog '
             f'{safety.mode} ({safety.timeout * 1e3:g} ms real time, '
             f'{safety.lockstep_timeout:g} s lock-step), safe torque {list(safety.safe_torque)}')
+        self.active = False             # lifecycle: states are answered only while active
+        self.states_inactive = 0        # states that came while not active (not answered)
+        if cfg.autostart:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # --- lifecycle --------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Check the parameters in force (model and all) as a whole; FAILURE names the problem."""
+        try:
+            ControllerConfig(dict(self._values))
+        except (ValueError, TypeError, KeyError) as exc:
+            self.get_logger().error(f'configure failed: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Answer states again; the next accepted state is the activation (time, posture)."""
+        self.session.activate()
+        self.active = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Publish the safe torque once (marked), then answer no state until activated."""
+        self.active = False
+        self._publish_safe(self.session.safe_torque_now(time.perf_counter_ns()))
+        self.get_logger().info(f'deactivated: safe torque {list(self.session.safety.safe_torque)}'
+                               ' published; joint states are not answered until activated')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self.active = False
+            self._publish_safe(self.session.safe_torque_now(time.perf_counter_ns()))
+        return TransitionCallbackReturn.SUCCESS
 
     @property
     def law(self):
@@ -317,6 +355,9 @@ class AdaptiveControllerNode(Node):
 
     def _on_state(self, msg: JointState) -> None:
         """State callback: :meth:`_handle_state`; nothing raised here stops the node."""
+        if not self.active:
+            self.states_inactive += 1
+            return
         try:
             self._handle_state(msg)
         except Exception as exc:
@@ -360,7 +401,7 @@ class AdaptiveControllerNode(Node):
 
     def _handle_state(self, msg: JointState) -> None:
         t0 = time.perf_counter_ns()
-        self._callbacks += 1
+        self._state_callbacks += 1
         skipped0 = self.states_skipped
         msg = self._newest(msg)
         skipped = self.states_skipped - skipped0
@@ -429,6 +470,8 @@ class AdaptiveControllerNode(Node):
 
     def check_watchdog(self, now_ns: int | None = None) -> None:
         """Trip the watchdog when no valid state came for the timeout (called by the loop)."""
+        if not self.active:
+            return
         now = time.perf_counter_ns() if now_ns is None else now_ns
         action = self.session.check_watchdog(now, self._clock_published, self._states_published)
         if action.publish_safe:
@@ -448,9 +491,9 @@ class AdaptiveControllerNode(Node):
         executor.add_node(self)
         try:
             while ok():
-                n0 = self._callbacks
+                n0 = self._state_callbacks
                 executor.spin_once(timeout_sec=self.session.poll_timeout())
-                if self._callbacks == n0:
+                if self._state_callbacks == n0:
                     self.idle()
                 else:
                     self.check_watchdog()
@@ -507,6 +550,8 @@ class AdaptiveControllerNode(Node):
             'fault_value': fault.value if fault else '',
             'faults': s.guard.faults, 'resets': s.resets,
             'torques_clipped': s.torques_clipped, 'callback_errors': s.callback_errors,
+            'lifecycle': 'active' if self.active else 'inactive',
+            'states_inactive': self.states_inactive,
         }
         return DiagnosticStatus(level=level, name=f'{hw}: safety', message=message,
                                 hardware_id=hw,

@@ -263,10 +263,16 @@ class ControlSession:
     def activate(self) -> None:
         """Make the next accepted state the activation (time origin, posture, reference).
 
-        The law is reset there too (with ``theta_hat0``), as at the first state.
+        As at the first state: the law is reset there (``theta_hat0``), the stream of stamps
+        begins anew there (whatever came before is no reference for its stamp) and the
+        watchdog arms again from it (the lifecycle's activate).
         """
         self.activation_ns = None
         self._needs_reset = True
+        self._last_ns = None
+        self._last_arrival_ns = None
+        self.validator.reset()
+        self.watchdog.disarm()
 
     def _activate_at(self, ns: int, q) -> None:
         self.activation_ns = int(ns)
