@@ -209,7 +209,8 @@ class LockStep:
 
         ``names``: the order of the joints in the messages; ``extra``: more joints (name,
         value), ignored by the controller; the torque is mapped back by its labels;
-        ``before(k)`` is called before state ``k`` is published.
+        ``before(k)`` is called before state ``k`` is published; ``effort`` as for
+        :func:`_run_offline`.
         """
         plant = make_plant('builtin', cfg.model, q0)
         names = list(names or cfg.joint_names)
@@ -221,7 +222,8 @@ class LockStep:
             if before is not None:
                 before(k)
             q, q_dot = plant.q[order], plant.q_dot[order]
-            eff = [] if effort == 'none' else applied[order]
+            eff = {'plant': applied[order], 'none': [],
+                   'zero': np.zeros(len(order))}[effort]
             all_names = names + [e for e, _ in extra]
             msg = self.answer(all_names, [*q, *(v for _, v in extra)],
                               [*q_dot, *(0.0 for _ in extra)],
@@ -317,11 +319,11 @@ def test_ros2_control_joint_states_and_commands(launch, ros_node):
 
 
 @pytest.mark.ros
-def test_commanded_torque_when_the_state_has_no_effort(launch, ros_node):
-    """Empty effort fields (the law uses the published torque, clipped) == the plant's effort."""
+def test_commanded_torque_instead_of_the_states_effort(launch, ros_node):
+    """applied_torque commanded, the states' efforts wrong (zero): the run with right efforts."""
     cfg = _config()
     ls = LockStep(ros_node, launch, 'applied_torque:=commanded')
-    tau, _ = ls.run(cfg, 300, effort='none')
+    tau, _ = ls.run(cfg, 300, effort='zero')
     ls.stop()
     np.testing.assert_array_equal(tau, _run_offline(cfg, 300)[0])
 

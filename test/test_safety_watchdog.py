@@ -155,7 +155,7 @@ def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ro
     law = make_law('arteaga_tang', p)
     q, q_dot = np.array(state.position), np.array(state.velocity)
     law.reset(q, q_dot, theta_hat=theta_hat[j - 1])
-    t = seconds(420 * MS)
+    t = seconds(420 * MS - 300 * MS)   # the controller's time counts from its first state
     tau = law.update(t, q, q_dot, traj.evaluate(t), 0.0, tau_applied=np.array(state.effort))
     resumed = [d for tm, d in after if d != safe and tm > safe_times[0]]
     np.testing.assert_allclose(resumed[0], tau, rtol=0, atol=1e-9)

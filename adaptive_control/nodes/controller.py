@@ -39,6 +39,17 @@ activation), ``hold`` the posture at activation, ``trajectory`` that posture unt
 ``applied_torque: commanded`` (and any JointState without efforts): the law's
 ``tau_applied`` is the torque last published, clipped at ``tau_max``.
 
+Lifecycle (a managed node, ``rclpy.lifecycle``, as ros2_control controllers are; the
+``~/change_state`` and ``~/get_state`` services of lifecycle_msgs): the parameters and the
+model are read and checked when the node is built (as before: a bad start-up set fails
+there, naming the parameter); ``configure`` checks the values in force again as a whole;
+``activate``: the next accepted state is the activation (time origin, posture, a new stream
+of stamps, the law reset with ``theta_hat0``, the watchdog re-armed from it); ``deactivate``
+publishes the safe torque once (marked as the watchdog's) and then answers no state (they
+are counted, ``states_inactive`` in the ``safety`` diagnostics); the watchdog sleeps while
+not active. ``autostart`` (default true) configures and activates at start, so that
+``ros2 run`` and the launch files work as before.
+
 The robot (read-only): ``robot`` (a shipped name, default the paper's arm), ``urdf`` (a
 path) or ``robot_description`` (the URDF text); its model gives the joints, the parameters
 and every label (:mod:`adaptive_control.config.robot`).
