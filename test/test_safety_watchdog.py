@@ -235,7 +235,14 @@ def test_kill_controller_plant_holds_zero_torque_restart_resumes(launch, ros_nod
     first = err[0][2]
     t_end = err[-1][0]
     final = max(e for t, _, e in err if t > t_end - 0.3)
-    assert first > 5.0, f'the arm had fallen away from q_d ({first:.1f} deg)'
+    # the arm fell under zero torque: at the restart it is away from where it was at the kill
+    # (the new controller's time counts from its own first state: its reference starts at
+    # q_d(0) again, so the error at the restart says nothing about the fall)
+    q_kill = np.array(next(m for t, m in reversed(states) if t <= t_kill).position)
+    by_stamp = {_stamp_ns(m): m for _, m in states}
+    q_restart = np.array(by_stamp[err[0][1]].position)
+    fall = float(np.degrees(np.abs(q_restart - q_kill)).max())
+    assert fall > 5.0, f'the arm had fallen away from its posture at the kill ({fall:.1f} deg)'
     assert final < 1.0, f'tracking resumed: |q - q_d| {first:.1f} -> {final:.3f} deg'
     efforts = [m for t, m in states if t > t_end - 0.3]
     assert any(abs(m.effort[0]) > 1.0 for m in efforts)
