@@ -9,17 +9,46 @@ published first, then ``theta_hat``, the reference and the law's internals.
 
 Topics (all remappable):
 
-- subscribes ``joint_states`` (sensor_msgs/JointState; joints mapped by name);
+- subscribes ``joint_states`` (sensor_msgs/JointState; joints mapped by name, in any order;
+  joints besides ``joint_names``, as a ``joint_state_broadcaster`` names them, are ignored and
+  counted: ``with_extra_joints`` in the ``input`` diagnostics, their names in its message);
 - serves ``~/reset`` (std_srvs/Trigger: clear a latched FAULT);
-- publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>`` for the
-  model's joints), ``~/theta_hat`` (labels: the model's parameter names, ``theta_1 ..
-  theta_9`` for the paper's arm), ``~/reference`` (sensor_msgs/JointState:
-  position = q_d, velocity = q_d_dot, effort = q_d_ddot, same stamp as the state it answers),
+- with ``reference: trajectory``: ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and
+  the ``~/follow_joint_trajectory`` action (control_msgs, when built), with the semantics of
+  ros2_controllers' joint_trajectory_controller
+  (:class:`~adaptive_control.nodes.trajectory_server.TrajectoryServer`);
+- publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>``, in the
+  order of ``command_joints``: a forward command controller's ``joints``; remap it, e.g.
+  ``-r joint_torques:=/effort_controller/commands``), ``~/theta_hat`` (labels: the model's
+  parameter names, ``theta_1 .. theta_9`` for the paper's arm), ``~/reference``
+  (sensor_msgs/JointState: position = q_d, velocity = q_d_dot, effort = q_d_ddot, same stamp
+  as the state it answers),
   ``~/internals`` (labels = ``law.signal_names`` + ``stamp, dt, compute_time, tau_cmd_1 ..
-  tau_cmd_n, fault``) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
+  tau_cmd_n, fault``; ``stamp`` is the state's stamp in seconds, the law's ``t`` counts from
+  the activation) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
   ``diagnostics_period``: compute time and input period p50/p99/max, deadline misses, lost
   states, rejected inputs per kind, the safety state; at once on every watchdog trip, resume,
   fault and reset).
+
+Time and reference (:mod:`adaptive_control.nodes.session`): the law's time ``t`` counts from
+the activation, the first accepted state (``t = seconds(stamp - stamp at activation)`` from
+integer nanoseconds, so that any stamp epoch gives the same run: ROS time, ``/clock``, 0);
+``dt`` is the stamp difference. ``reference``: ``builtin`` the SPEC 3 trajectory (from
+``trajectory.q0_deg``, or with ``trajectory.start: measured`` from the posture at
+activation), ``hold`` the posture at activation, ``trajectory`` that posture until a goal.
+``applied_torque: commanded`` (and any JointState without efforts): the law's
+``tau_applied`` is the torque last published, clipped at ``tau_max``.
+
+Lifecycle (a managed node, ``rclpy.lifecycle``, as ros2_control controllers are; the
+``~/change_state`` and ``~/get_state`` services of lifecycle_msgs): the parameters and the
+model are read and checked when the node is built (as before: a bad start-up set fails
+there, naming the parameter); ``configure`` checks the values in force again as a whole;
+``activate``: the next accepted state is the activation (time origin, posture, a new stream
+of stamps, the law reset with ``theta_hat0``, the watchdog re-armed from it); ``deactivate``
+publishes the safe torque once (marked as the watchdog's) and then answers no state (they
+are counted, ``states_inactive`` in the ``safety`` diagnostics); the watchdog sleeps while
+not active. ``autostart`` (default true) configures and activates at start, so that
+``ros2 run`` and the launch files work as before.
 
 The robot (read-only): ``robot`` (a shipped name, default the paper's arm), ``urdf`` (a
 path) or ``robot_description`` (the URDF text); its model gives the joints, the parameters
@@ -39,7 +68,7 @@ callback by the parameter's ``group``: ``law`` -> a new law, reset at the next s
 old ``theta_hat``; ``gains`` -> ``law.configure(p)``; ``trajectory`` -> a new reference; the
 others -> the matching piece of the session or the node.
 
-Safety (issue 5; the session and :mod:`adaptive_control.nodes.safety` hold the logic):
+Safety (the session and :mod:`adaptive_control.nodes.safety` hold the logic):
 
 - a rejected state gets no torque, a warning rate-limited per kind (1/s, with the number
   suppressed) and a count per kind in the ``input`` diagnostics;
@@ -79,7 +108,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -115,7 +144,7 @@ def labels(prefix: str, n: int) -> tuple[str, ...]:
     return tuple(f'{prefix}_{i + 1}' for i in range(n))
 
 
-class AdaptiveControllerNode(Node):
+class AdaptiveControllerNode(LifecycleNode):
     """See the module docstring."""
 
     def __init__(self):
@@ -134,11 +163,15 @@ class AdaptiveControllerNode(Node):
         self.model = cfg.model
         self.joint_names = list(cfg.joint_names)
         self.session = ControlSession(cfg.law, cfg.trajectory, cfg.period_ns, self.joint_names,
-                                      cfg.limits, cfg.safety)
+                                      cfg.limits, cfg.safety, reference=cfg.reference,
+                                      start=cfg.trajectory_start,
+                                      applied_torque=cfg.applied_torque)
+        self.command_joints = list(cfg.command_joints)
+        self._cmd_index = None
         self._skip_stale = cfg.skip_stale
         self.states_skipped = 0
         self.torques_published = 0         # every torque message (answers, repeats, safe)
-        self._callbacks = 0
+        self._state_callbacks = 0
         self.stats = TimingStats()
         try:
             self._clock_topic = self.resolve_topic_name('clock')
@@ -156,6 +189,15 @@ class AdaptiveControllerNode(Node):
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
         self.session.reset_name = self.reset_srv.srv_name
         self.diag_timer = self.create_timer(cfg.diagnostics_period, self._publish_diagnostics)
+        self.goals = None
+        if cfg.reference == 'trajectory':
+            from .trajectory_server import TrajectoryServer
+            s = self.session
+            limits = self.model.limits
+            self.goals = TrajectoryServer(
+                self, self.joint_names, limits.lower, limits.upper, now=lambda: s.last_t,
+                get_active=lambda: s.trajectory,
+                set_active=lambda active: setattr(s, 'trajectory', active))
         self._tau_msg = Float64MultiArray()
         self._safe_msg = Float64MultiArray()
         self._set_torque_layout()
@@ -169,6 +211,44 @@ class AdaptiveControllerNode(Node):
             f'{self.state_sub.topic_name}, torques to {self.torque_pub.topic_name}; watchdog '
             f'{safety.mode} ({safety.timeout * 1e3:g} ms real time, '
             f'{safety.lockstep_timeout:g} s lock-step), safe torque {list(safety.safe_torque)}')
+        self.active = False             # lifecycle: states are answered only while active
+        self.states_inactive = 0        # states that came while not active (not answered)
+        if cfg.autostart:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # --- lifecycle --------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Check the parameters in force (model and all) as a whole; FAILURE names the problem."""
+        try:
+            ControllerConfig(dict(self._values))
+        except (ValueError, TypeError, KeyError) as exc:
+            self.get_logger().error(f'configure failed: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Answer states again; the next accepted state is the activation (time, posture)."""
+        self.session.activate()
+        self.active = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Publish the safe torque once (marked), then answer no state until activated."""
+        self.active = False
+        self._publish_safe(self.session.safe_torque_now(time.perf_counter_ns()))
+        self.get_logger().info(f'deactivated: safe torque {list(self.session.safety.safe_torque)}'
+                               ' published; joint states are not answered until activated')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self.active = False
+            self._publish_safe(self.session.safe_torque_now(time.perf_counter_ns()))
+        return TransitionCallbackReturn.SUCCESS
 
     @property
     def law(self):
@@ -221,11 +301,14 @@ class AdaptiveControllerNode(Node):
             s.configure_gains(v, lambda: make_law(v['law'], v, load_model(v)))
             self.get_logger().info(f'gains changed: {names}')
         if 'trajectory' in groups:
-            s.trajectory = Trajectory.from_params(v, len(self.joint_names))
+            s.set_trajectory(Trajectory.from_params(v, len(self.joint_names)))
+        if 'applied_torque' in groups:
+            s.set_applied_torque(v['applied_torque'])
         if 'input_limits' in groups:
             s.set_limits(InputLimits.from_params(v))
         if 'joints' in groups:
             self.joint_names = [str(n) for n in v['joint_names']]
+            self.command_joints = [str(n) for n in v['command_joints']]
             self._ref_msg.name = self.joint_names
             s.set_joint_names(self.joint_names)
             self._set_torque_layout()
@@ -241,7 +324,10 @@ class AdaptiveControllerNode(Node):
             s.set_safety(SafetyConfig.from_params(v))
 
     def _set_torque_layout(self) -> None:
-        names = torque_labels(self.joint_names)
+        """Labels of the torque messages, in ``command_joints`` order (and that order)."""
+        order = [self.joint_names.index(j) for j in self.command_joints]
+        self._cmd_index = None if order == list(range(len(order))) else order
+        names = torque_labels(self.command_joints)
         self._tau_msg.layout = labelled_layout(names)
         # a safe torque of the watchdog answers no state: marked by a second, empty dimension
         # (the plant reads dim[0] only), so a reader of the bag can tell it from the answers
@@ -280,6 +366,9 @@ class AdaptiveControllerNode(Node):
 
     def _on_state(self, msg: JointState) -> None:
         """State callback: :meth:`_handle_state`; nothing raised here stops the node."""
+        if not self.active:
+            self.states_inactive += 1
+            return
         try:
             self._handle_state(msg)
         except Exception as exc:
@@ -293,15 +382,20 @@ class AdaptiveControllerNode(Node):
             except Exception:  # noqa: S110 (nothing more can be done here)
                 pass
 
+    def _in_command_order(self, tau) -> list:
+        """``tau`` (the law's joint order) in ``command_joints`` order."""
+        index = self._cmd_index
+        return tau if index is None else [tau[i] for i in index]
+
     def _publish_tau(self, tau) -> None:
         # Messages are built once and refilled: construction costs as much as a publish.
-        self._tau_msg.data = tau
+        self._tau_msg.data = self._in_command_order(tau)
         self.torque_pub.publish(self._tau_msg)
         self.torques_published += 1
 
     def _publish_safe(self, tau) -> None:
         """Publish a safe torque, unasked (watchdog; marked, see :data:`SAFE_TORQUE_MARK`)."""
-        self._safe_msg.data = tau
+        self._safe_msg.data = self._in_command_order(tau)
         self.torque_pub.publish(self._safe_msg)
         self.torques_published += 1
 
@@ -318,7 +412,7 @@ class AdaptiveControllerNode(Node):
 
     def _handle_state(self, msg: JointState) -> None:
         t0 = time.perf_counter_ns()
-        self._callbacks += 1
+        self._state_callbacks += 1
         skipped0 = self.states_skipped
         msg = self._newest(msg)
         skipped = self.states_skipped - skipped0
@@ -350,9 +444,11 @@ class AdaptiveControllerNode(Node):
         ref_msg.effort = a.ref.q_d_ddot.tolist()
         self.ref_pub.publish(ref_msg)
         internals_msg = self._internals_msg
-        internals_msg.data = a.signals + [a.t, a.dt, compute * 1e-9, *a.tau_cmd,
+        internals_msg.data = a.signals + [a.stamp, a.dt, compute * 1e-9, *a.tau_cmd,
                                           1.0 if s.guard.latched else 0.0]
         self.internals_pub.publish(internals_msg)
+        if self.goals is not None:   # feedback, tolerances and the end of a running goal
+            self.goals.update(a.t, a.ref, sample.q, sample.q_dot)
         if a.safety_changed:
             self._log_messages()
             self._publish_safety_now()
@@ -385,6 +481,8 @@ class AdaptiveControllerNode(Node):
 
     def check_watchdog(self, now_ns: int | None = None) -> None:
         """Trip the watchdog when no valid state came for the timeout (called by the loop)."""
+        if not self.active:
+            return
         now = time.perf_counter_ns() if now_ns is None else now_ns
         action = self.session.check_watchdog(now, self._clock_published, self._states_published)
         if action.publish_safe:
@@ -404,9 +502,9 @@ class AdaptiveControllerNode(Node):
         executor.add_node(self)
         try:
             while ok():
-                n0 = self._callbacks
+                n0 = self._state_callbacks
                 executor.spin_once(timeout_sec=self.session.poll_timeout())
-                if self._callbacks == n0:
+                if self._state_callbacks == n0:
                     self.idle()
                 else:
                     self.check_watchdog()
@@ -463,6 +561,8 @@ class AdaptiveControllerNode(Node):
             'fault_value': fault.value if fault else '',
             'faults': s.guard.faults, 'resets': s.resets,
             'torques_clipped': s.torques_clipped, 'callback_errors': s.callback_errors,
+            'lifecycle': 'active' if self.active else 'inactive',
+            'states_inactive': self.states_inactive,
         }
         return DiagnosticStatus(level=level, name=f'{hw}: safety', message=message,
                                 hardware_id=hw,
@@ -504,13 +604,18 @@ class AdaptiveControllerNode(Node):
         validator = s.validator
         inputs = {f'rejected_{k}': validator.counts[k] for k in REJECT_KINDS}
         inputs['accepted'] = validator.accepted
+        inputs['with_extra_joints'] = validator.with_extra_joints
         in_level = DiagnosticStatus.WARN if validator.rejected else DiagnosticStatus.OK
+        in_message = f'{validator.rejected} joint states rejected'
+        if validator.extra_joints:
+            in_message += (f'; {validator.with_extra_joints} named joints not controlled '
+                           f'here, ignored: {validator.extra_joints}')
         hw = self.get_name()
         arr = DiagnosticArray(status=[
             DiagnosticStatus(level=level, name=f'{hw}: timing', message=message, hardware_id=hw,
                              values=[KeyValue(key=k, value=str(v)) for k, v in timing.items()]),
             DiagnosticStatus(level=in_level, name=f'{hw}: input', hardware_id=hw,
-                             message=f'{validator.rejected} joint states rejected',
+                             message=in_message,
                              values=[KeyValue(key=k, value=str(v)) for k, v in inputs.items()]),
             self._safety_status(),
         ])
