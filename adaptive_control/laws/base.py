@@ -30,7 +30,8 @@ import numpy as np
 
 from ..config.files import as_scalar, as_vector, require
 from ..config.schema import PER_JOINT, PER_PARAMETER, Param, gt, resolve
-from ..trajectory import Reference
+from ..robots.defaults import derive
+from ..trajectory import Reference, Trajectory
 from ..robots.reyes_kelly import ReyesKelly
 
 
@@ -142,7 +143,7 @@ class CommonGains:
         n, n_p = model.n, model.p
         m = vector(p, 'bounds.m', n_p, np.asarray(model.m, dtype=float))
         M = vector(p, 'bounds.M', n_p, np.asarray(model.M, dtype=float))
-        for name in ('K_p', 'Lambda'):
+        for name in ('K_p', 'Lambda', 'gamma0'):
             if name not in p and f'bandwidth.{name}' not in p:
                 raise ValueError(f'parameter {name!r}: missing (neither {name} nor '
                                  f'bandwidth.{name} is set)')
@@ -150,8 +151,6 @@ class CommonGains:
         Lambda = vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else None
         gamma0 = vector(p, 'gamma0', n_p, positive=True) if 'gamma0' in p else None
         if K_p is None or Lambda is None or gamma0 is None:
-            from ..robots.defaults import derive
-            from ..trajectory import Trajectory
             traj = (Trajectory.from_params(p, n) if 'trajectory.k1_deg' in p
                     else Trajectory.default_for(model))
             d = derive(model, as_scalar('rate', p.get('rate', 1000.0), positive=True),

@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..trajectory import Trajectory
+
 #: largest ``T lambda_max(H^-1 K_p)`` and ``T Lambda_i`` of the defaults
 FEEDBACK_STEP = 0.5
 #: largest ``omega_theta T / pi`` of the defaults (the adaptive mode against Nyquist)
@@ -147,7 +149,6 @@ def derive(model, rate: float, *, bandwidth_K_p: float, bandwidth_Lambda, gamma0
     ValueError
         A rate or gain that is not finite and positive.
     """
-    from ..trajectory import Trajectory
     rate = float(rate)
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"parameter 'rate': must be a finite number > 0, got {rate}")
