@@ -160,19 +160,65 @@ def friction_solve(M, vhat, c, damping, coulomb, v_c, x):
     return it
 
 
-_kernel = None
+def second_stage(q, v, a1, h):
+    """Return ``(Q2, v2, v.copy())`` of the ARS(2,2,2) step (module docstring).
+
+    The copy of ``v`` is Newton's initial guess of ``V2``; scalar loops (numba compiles it).
+    """
+    n = q.shape[0]
+    Q2 = np.empty(n)
+    v2 = np.empty(n)
+    guess = np.empty(n)
+    gh = GAMMA * h
+    for i in range(n):
+        Q2[i] = q[i] + gh * v[i]
+        v2[i] = v[i] + gh * a1[i]
+        guess[i] = v[i]
+    return Q2, v2, guess
+
+
+def last_stage(q, v, V2, v2, a1, a2, h):
+    """Return ``(Q3, v3)`` of the ARS(2,2,2) step (module docstring), given stage 2.
+
+    ``G2 = (V2 - v2) / (gamma h)``; scalar loops (numba compiles it).
+    """
+    n = q.shape[0]
+    Q3 = np.empty(n)
+    v3 = np.empty(n)
+    gh = GAMMA * h
+    for i in range(n):
+        G2 = (V2[i] - v2[i]) / gh
+        Q3[i] = q[i] + h * (DELTA * v[i] + (1.0 - DELTA) * V2[i])
+        v3[i] = v[i] + h * (DELTA * a1[i] + (1.0 - DELTA) * a2[i] + (1.0 - GAMMA) * G2)
+    return Q3, v3
+
+
+_kernels = None
 
 
 def friction_kernel():
     """Return :func:`friction_solve`, numba-compiled when :func:`adaptive_control.jit.enabled`."""
-    global _kernel
-    if _kernel is None:
-        kernel = jit.compile_kernel(friction_solve) or friction_solve
-        if kernel is not friction_solve:
-            # compile now (or load the cache), not inside the first period
-            kernel(np.eye(2), np.ones(2), 1e-4, np.ones(2), np.ones(2), 1e-3, np.zeros(2))
-        _kernel = kernel
-    return _kernel
+    return kernels()[0]
+
+
+def kernels():
+    """Return ``(friction_solve, second_stage, last_stage)``, compiled when :func:`~adaptive_control.
+    jit.enabled`.
+
+    Compiled (or loaded from numba's disk cache) on the first call, not inside a period.
+    """
+    global _kernels
+    if _kernels is None:
+        solve = jit.compile_kernel(friction_solve) or friction_solve
+        second = jit.compile_kernel(second_stage) or second_stage
+        last = jit.compile_kernel(last_stage) or last_stage
+        if solve is not friction_solve:
+            z = np.zeros(2)
+            solve(np.eye(2), np.ones(2), 1e-4, np.ones(2), np.ones(2), 1e-3, np.zeros(2))
+            second(z, z, z, 1e-4)
+            last(z, z, z, z, z, z, 1e-4)
+        _kernels = (solve, second, last)
+    return _kernels
 
 
 class RigidPlant(Plant):
@@ -229,7 +275,7 @@ class RigidPlant(Plant):
             self._damping = np.array(model.damping, dtype=float)
             self._coulomb = np.array(model.coulomb, dtype=float)
             self._v_c = float(model.v_c)
-            self._solve = friction_kernel()
+            self._solve, self._second_stage, self._last_stage = kernels()
         self.integrator = integrator
         super().__init__(model, q0, q_dot0, substeps, saturate)
 
@@ -243,25 +289,21 @@ class RigidPlant(Plant):
         """``substeps`` ARS(2,2,2) steps (module docstring)."""
         pin, model, data = self._pin, self.model.pin_model, self._data
         cfg = self.model.pin_configuration
-        solve, damping, coulomb, v_c = self._solve, self._damping, self._coulomb, self._v_c
+        solve, second_stage, last_stage = self._solve, self._second_stage, self._last_stage
+        damping, coulomb, v_c = self._damping, self._coulomb, self._v_c
         h = dt / self.substeps
         gh = GAMMA * h
         tau = np.array(tau, dtype=float)
         q, v = np.array(self.q, dtype=float), np.array(self.q_dot, dtype=float)
         for _ in range(self.substeps):
             a1 = pin.aba(model, data, cfg(q), v, tau)
-            Q2 = q + gh * v
-            M = pin.crba(model, data, cfg(Q2))
-            v2 = v + gh * a1
-            V2 = v.copy()
-            solve(M, v2, gh, damping, coulomb, v_c, V2)
-            G2 = (V2 - v2) / gh
-            a2 = pin.aba(model, data, cfg(Q2), V2, tau)
-            Q3 = q + h * (DELTA * v + (1.0 - DELTA) * V2)
-            v3 = v + h * (DELTA * a1 + (1.0 - DELTA) * a2 + (1.0 - GAMMA) * G2)
-            M = pin.crba(model, data, cfg(Q3))
+            Q2, v2, V2 = second_stage(q, v, a1, h)         # V2: Newton's initial guess
+            c2 = cfg(Q2)
+            solve(pin.crba(model, data, c2), v2, gh, damping, coulomb, v_c, V2)
+            a2 = pin.aba(model, data, c2, V2, tau)
+            Q3, v3 = last_stage(q, v, V2, v2, a1, a2, h)
             V3 = V2.copy()
-            solve(M, v3, gh, damping, coulomb, v_c, V3)
+            solve(pin.crba(model, data, cfg(Q3)), v3, gh, damping, coulomb, v_c, V3)
             q, v = Q3, V3
         self.q, self.q_dot = q, v
 
