@@ -1,7 +1,7 @@
 """The Pinocchio plant with stiff Coulomb friction, against a tight-tolerance reference.
 
 The smooth Coulomb term ``f_c tanh(v / v_c)`` (``v_c = 1e-3`` rad/s) has slope ``f_c / v_c``
-at ``v = 0``: with a light link the arm's fastest mode is ``lambda ~ f_c / (v_c H_min)``, and
+at ``v = 0``: with a light link the arm's fastest mode is ``lambda ~ f_c / (v_c h_min)``, and
 explicit RK4 at the default 10 sub-steps per 1 ms (``h = 0.1`` ms) is unstable once ``h lambda
 > 2.78``. The reference here is the same ODE (``model.forward_dynamics``, the torque held over
 each 1 ms period) integrated by scipy's Radau (implicit, order 5) with its exact Jacobian at
@@ -80,11 +80,11 @@ def _reference(model, q0, torque, periods):
             # (derivatives in the tangent space: d/dq of the angle, continuous joints too)
             pin.computeABADerivatives(model.pin_model, data, model.pin_configuration(q), v,
                                       tau - phi)
-            Minv = np.triu(data.Minv) + np.triu(data.Minv, 1).T
+            m_inv = np.triu(data.Minv) + np.triu(data.Minv, 1).T
             J = np.zeros((2 * n, 2 * n))
             J[:n, n:] = np.eye(n)
             J[n:, :n] = data.ddq_dq
-            J[n:, n:] = data.ddq_dv - Minv * slope
+            J[n:, n:] = data.ddq_dv - m_inv * slope
             return J
 
         sol = solve_ivp(rhs, (0.0, DT), y, method='Radau', rtol=1e-8, atol=1e-10, jac=jac)
@@ -121,12 +121,11 @@ def light_wrist():
 
 
 def test_the_light_wrist_is_stiff_beyond_rk4s_limit(light_wrist):
-    """h lambda at 10 sub-steps per ms, lambda = (f_c / v_c + D) / H_min, is far above 2.78."""
+    """At 10 sub-steps per ms ``h lambda``, ``lambda = (f_c / v_c + D) / H_min``, is >> 2.78."""
     model, q0, *_ = light_wrist
-    H_min = np.linalg.eigvalsh(pin.crba(model.pin_model, model.pin_model.createData(), q0)
-                               + np.triu(pin.crba(model.pin_model, model.pin_model.createData(),
-                                                  q0), 1).T).min()
-    lam = np.max(model.coulomb / model.v_c + model.damping) / H_min
+    upper = pin.crba(model.pin_model, model.pin_model.createData(), q0)
+    h_min = np.linalg.eigvalsh(np.triu(upper) + np.triu(upper, 1).T).min()
+    lam = np.max(model.coulomb / model.v_c + model.damping) / h_min
     assert 1e-4 * lam > 50.0
 
 
@@ -148,7 +147,7 @@ def test_default_pinocchio_plant_tracks_the_reference_with_stiff_friction(light_
 
 
 def test_implicit_friction_is_stable_at_one_substep_per_period(light_wrist):
-    """h lambda ~ 1400: one step per ms stays bounded and near the reference (1e-3 rad)."""
+    """One step per ms (``h lambda ~ 1400``) stays bounded and near the reference (1e-3 rad)."""
     model, q0, torque, periods, ref = light_wrist
     plant = RigidPlant(model, q0, substeps=1, saturate=False)
     out = _run(plant, torque, periods)

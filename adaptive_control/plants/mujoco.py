@@ -193,7 +193,28 @@ class MujocoPlant(Plant):
             m.dof_frictionloss[:] = 0.0
         self.mjdata = mujoco.MjData(m)
         self._dt = None
+        self._views()
         super().__init__(model, q0, q_dot0, substeps, saturate)
+        self._neg_tau_max = -self._tau_max
+
+    def _views(self) -> None:
+        """Keep views of the MjData arrays :meth:`_integrate` reads and writes (no copies).
+
+        MuJoCo never reallocates them (``mj_resetData`` writes in place). With the joints in
+        MuJoCo's own order (the usual case) the state is written as whole arrays, else
+        through the address maps.
+        """
+        d = self.mjdata
+        self._qpos, self._qvel, self._qfrc = d.qpos, d.qvel, d.qfrc_applied
+        self._warning_numbers = d.warning.number
+        idx = sorted(int(w) for w in _DIVERGED)
+        # the counters of the divergence warnings: one slice when they are adjacent (they are)
+        self._diverged = (slice(idx[0], idx[-1] + 1) if idx == list(range(idx[0], idx[-1] + 1))
+                          else np.array(idx))
+        n = len(self._qadr)
+        self._in_order = (np.array_equal(self._qadr, np.arange(n))
+                          and np.array_equal(self._dofadr, np.arange(n)))
+        self._finite_buf = np.empty(3 * n)
 
     @staticmethod
     def _map_joints(m, names, source):
@@ -222,8 +243,30 @@ class MujocoPlant(Plant):
         super().reset(q0, q_dot0)
         mujoco.mj_resetData(self.mjmodel, self.mjdata)
 
+    def set_effort_limits(self, tau_max) -> None:
+        super().set_effort_limits(tau_max)
+        self._neg_tau_max = -self._tau_max
+
+    def apply(self, tau) -> np.ndarray:
+        """Return the torque that reaches the joints for a commanded ``tau`` (saturation).
+
+        As :meth:`Plant.apply <adaptive_control.plants.base.Plant.apply>`, with ``np.clip``
+        written as the two ufuncs it is (``minimum(maximum(tau, -tau_max), tau_max)``: the same
+        bits, NaN passes), without its wrapper's cost.
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.n,):
+            raise ValueError(f'torque: expected {self.n} values, got shape {tau.shape}')
+        if self.saturate:
+            return np.minimum(np.maximum(tau, self._neg_tau_max), self._tau_max)
+        return tau.copy()
+
     def _integrate(self, tau_a: np.ndarray, dt: float) -> None:
-        """``substeps`` MuJoCo steps of ``dt / substeps`` with ``tau_a`` applied."""
+        """``substeps`` MuJoCo steps of ``dt / substeps`` with ``tau_a`` applied.
+
+        One ``mj_step(..., nstep=substeps)``; around it only writes into preallocated MjData
+        views and one finiteness check of torque and state together.
+        """
         if dt != self._dt:
             if not (dt > 0.0 and np.isfinite(dt)):
                 raise ValueError(f'dt must be a finite number > 0, got {dt}')
@@ -233,21 +276,36 @@ class MujocoPlant(Plant):
             self.mjmodel.dof_solref[:, 0] = FRICTION_TIMECONST_STEPS * h
             self.mjmodel.dof_solref[:, 1] = 1.0
             self._dt = dt
-        m, d = self.mjmodel, self.mjdata
-        if not (np.all(np.isfinite(tau_a)) and np.all(np.isfinite(self.q))
-                and np.all(np.isfinite(self.q_dot))):
+        n = self.n
+        buf = self._finite_buf
+        buf[:n] = tau_a
+        buf[n:2 * n] = self.q
+        buf[2 * n:] = self.q_dot
+        if not np.isfinite(buf).all():
             self._diverge()
             return
-        d.qpos[self._qadr] = self.q
-        d.qvel[self._dofadr] = self.q_dot
-        d.qfrc_applied[self._dofadr] = tau_a
-        warnings = [d.warning[w].number for w in _DIVERGED]
-        mujoco.mj_step(m, d, nstep=self.substeps)
-        if [d.warning[w].number for w in _DIVERGED] != warnings:
+        warn, idx = self._warning_numbers, self._diverged
+        before = warn[idx].tolist()
+        if self._in_order:
+            self._qpos[:] = buf[n:2 * n]
+            self._qvel[:] = buf[2 * n:]
+            self._qfrc[:] = tau_a
+            mujoco.mj_step(self.mjmodel, self.mjdata, nstep=self.substeps)
+            if warn[idx].tolist() != before:
+                self._diverge()
+            else:
+                self.q = self._qpos.copy()
+                self.q_dot = self._qvel.copy()
+            return
+        self._qpos[self._qadr] = self.q
+        self._qvel[self._dofadr] = self.q_dot
+        self._qfrc[self._dofadr] = tau_a
+        mujoco.mj_step(self.mjmodel, self.mjdata, nstep=self.substeps)
+        if warn[idx].tolist() != before:
             self._diverge()
         else:
-            self.q = d.qpos[self._qadr].copy()
-            self.q_dot = d.qvel[self._dofadr].copy()
+            self.q = self._qpos[self._qadr]          # (fancy indexing copies)
+            self.q_dot = self._qvel[self._dofadr]
 
     def _diverge(self) -> None:
         """Make the state NaN (MuJoCo would have reset it) and clear MuJoCo's data."""

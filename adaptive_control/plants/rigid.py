@@ -23,21 +23,21 @@ the friction ``-H^-1 phi(v)`` implicit by an L-stable SDIRK, ``gamma = 1 - 1/sqr
 ``delta = 1 - 1 / (2 gamma)``. One step of ``h`` from ``(q0, v0)``::
 
     a1 = a_rb(q0, v0)
-    Q2 = q0 + gamma h v0
-    V2 : H(Q2) (V2 - v2) + gamma h phi(V2) = 0,           v2 = v0 + gamma h a1
-    G2 = (V2 - v2) / (gamma h)                            # = -H(Q2)^-1 phi(V2)
-    a2 = a_rb(Q2, V2)
-    Q3 = q0 + h (delta v0 + (1 - delta) V2)
-    V3 : H(Q3) (V3 - v3) + gamma h phi(V3) = 0,
-         v3 = v0 + h (delta a1 + (1 - delta) a2 + (1 - gamma) G2)
-    (q1, v1) = (Q3, V3)
+    q2 = q0 + gamma h v0
+    v2 : H(q2) (v2 - w2) + gamma h phi(v2) = 0,           w2 = v0 + gamma h a1
+    g2 = (v2 - w2) / (gamma h)                            # = -H(q2)^-1 phi(v2)
+    a2 = a_rb(q2, v2)
+    q3 = q0 + h (delta v0 + (1 - delta) v2)
+    v3 : H(q3) (v3 - w3) + gamma h phi(v3) = 0,
+         w3 = v0 + h (delta a1 + (1 - delta) a2 + (1 - gamma) g2)
+    (q1, v1) = (q3, v3)
 
 Second order, stable for any ``h lambda`` (the friction's modes are damped, never amplified:
 the friction part is L-stable and the last stage is the solution), so ``substeps`` only sets the
 accuracy of the smooth rigid-body motion. Each implicit stage is the minimum of the strictly
-convex ``1/2 (V - v)^T H (V - v) + gamma h sum_j (D_j V_j^2 / 2 + f_c,j v_c log cosh(V_j /
+convex ``1/2 (v - w)^T H (v - w) + gamma h sum_j (D_j v_j^2 / 2 + f_c,j v_c log cosh(v_j /
 v_c))``, found by Newton's method with a backtracking line search (:func:`friction_solve`,
-compiled by numba when available), to ``1e-12 (v_c + |V_j|)``. Cost per step: two
+compiled by numba when available), to ``1e-12 (v_c + |v_j|)``. Cost per step: two
 ``pinocchio.aba``, two ``pinocchio.crba`` and two solves, against RK4's four ``aba``.
 
 ``integrator='rk4'`` is the classical RK4 of ``model.forward_dynamics`` (the former default,
@@ -161,36 +161,36 @@ def friction_solve(M, vhat, c, damping, coulomb, v_c, x):
 
 
 def second_stage(q, v, a1, h):
-    """Return ``(Q2, v2, v.copy())`` of the ARS(2,2,2) step (module docstring).
+    """Return ``(q2, w2, v.copy())`` of the ARS(2,2,2) step (module docstring).
 
-    The copy of ``v`` is Newton's initial guess of ``V2``; scalar loops (numba compiles it).
+    The copy of ``v`` is Newton's initial guess of ``v2``; scalar loops (numba compiles it).
     """
     n = q.shape[0]
-    Q2 = np.empty(n)
-    v2 = np.empty(n)
+    q2 = np.empty(n)
+    w2 = np.empty(n)
     guess = np.empty(n)
     gh = GAMMA * h
     for i in range(n):
-        Q2[i] = q[i] + gh * v[i]
-        v2[i] = v[i] + gh * a1[i]
+        q2[i] = q[i] + gh * v[i]
+        w2[i] = v[i] + gh * a1[i]
         guess[i] = v[i]
-    return Q2, v2, guess
+    return q2, w2, guess
 
 
-def last_stage(q, v, V2, v2, a1, a2, h):
-    """Return ``(Q3, v3)`` of the ARS(2,2,2) step (module docstring), given stage 2.
+def last_stage(q, v, v2, w2, a1, a2, h):
+    """Return ``(q3, w3)`` of the ARS(2,2,2) step (module docstring), given stage 2.
 
-    ``G2 = (V2 - v2) / (gamma h)``; scalar loops (numba compiles it).
+    ``g2 = (v2 - w2) / (gamma h)``; scalar loops (numba compiles it).
     """
     n = q.shape[0]
-    Q3 = np.empty(n)
-    v3 = np.empty(n)
+    q3 = np.empty(n)
+    w3 = np.empty(n)
     gh = GAMMA * h
     for i in range(n):
-        G2 = (V2[i] - v2[i]) / gh
-        Q3[i] = q[i] + h * (DELTA * v[i] + (1.0 - DELTA) * V2[i])
-        v3[i] = v[i] + h * (DELTA * a1[i] + (1.0 - DELTA) * a2[i] + (1.0 - GAMMA) * G2)
-    return Q3, v3
+        g2 = (v2[i] - w2[i]) / gh
+        q3[i] = q[i] + h * (DELTA * v[i] + (1.0 - DELTA) * v2[i])
+        w3[i] = v[i] + h * (DELTA * a1[i] + (1.0 - DELTA) * a2[i] + (1.0 - GAMMA) * g2)
+    return q3, w3
 
 
 _kernels = None
@@ -202,8 +202,9 @@ def friction_kernel():
 
 
 def kernels():
-    """Return ``(friction_solve, second_stage, last_stage)``, compiled when :func:`~adaptive_control.
-    jit.enabled`.
+    """Return ``(friction_solve, second_stage, last_stage)``, compiled when numba is enabled.
+
+    As :func:`adaptive_control.jit.enabled` decides.
 
     Compiled (or loaded from numba's disk cache) on the first call, not inside a period.
     """
@@ -297,14 +298,14 @@ class RigidPlant(Plant):
         q, v = np.array(self.q, dtype=float), np.array(self.q_dot, dtype=float)
         for _ in range(self.substeps):
             a1 = pin.aba(model, data, cfg(q), v, tau)
-            Q2, v2, V2 = second_stage(q, v, a1, h)         # V2: Newton's initial guess
-            c2 = cfg(Q2)
-            solve(pin.crba(model, data, c2), v2, gh, damping, coulomb, v_c, V2)
-            a2 = pin.aba(model, data, c2, V2, tau)
-            Q3, v3 = last_stage(q, v, V2, v2, a1, a2, h)
-            V3 = V2.copy()
-            solve(pin.crba(model, data, cfg(Q3)), v3, gh, damping, coulomb, v_c, V3)
-            q, v = Q3, V3
+            q2, w2, v2 = second_stage(q, v, a1, h)          # v2: Newton's initial guess
+            c2 = cfg(q2)
+            solve(pin.crba(model, data, c2), w2, gh, damping, coulomb, v_c, v2)
+            a2 = pin.aba(model, data, c2, v2, tau)
+            q3, w3 = last_stage(q, v, v2, w2, a1, a2, h)
+            v3 = v2.copy()
+            solve(pin.crba(model, data, cfg(q3)), w3, gh, damping, coulomb, v_c, v3)
+            q, v = q3, v3
         self.q, self.q_dot = q, v
 
     def _integrate_rk4(self, tau: np.ndarray, dt: float) -> None:
