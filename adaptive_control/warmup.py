@@ -1,13 +1,14 @@
 """Compile every numba kernel into its on-disk cache (``run.sh`` calls :func:`warm_up`).
 
-This sits above the kernels' modules (the two-link plant's integrator, the two-link
-Arteaga-Tang kernel, the generic Arteaga-Tang step) so that :mod:`adaptive_control.jit`, which
+This sits above the kernels' modules (the two-link plant's integrator, the Pinocchio plant's
+implicit friction step, the two-link Arteaga-Tang kernel, the generic Arteaga-Tang step) so that :mod:`adaptive_control.jit`, which
 they all use, imports none of them.
 """
 from __future__ import annotations
 
 from . import jit
 from .laws import arteaga_tang_compiled, arteaga_tang_two_link
+from .plants import rigid
 from .plants.two_link import integrator
 
 
@@ -19,6 +20,7 @@ def warm_up() -> str:
     """
     if jit.enabled():
         integrator()
+        rigid.kernels()
         arteaga_tang_two_link.compiled_class()
         arteaga_tang_compiled.compiled_class()
     return jit.backend()
