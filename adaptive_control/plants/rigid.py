@@ -11,10 +11,11 @@ what :func:`~adaptive_control.plants.make_plant` picks.
 **Why not plain RK4.** The friction is stiff: near ``v = 0`` its slope is ``f_c / v_c`` (``v_c
 = 1e-3`` rad/s), so the arm has eigenvalues down to ``-lambda``, ``lambda ~ (f_c / v_c + D) /
 H_min`` with ``H_min`` the smallest eigenvalue of ``H(q)``. Explicit RK4 is stable only for
-``h lambda <= 2.78``; at the default ``h = 0.1`` ms that is broken by a factor of 15 on the Panda's
-joint 7 (``h lambda ~ 40``), and by 100-300 on arms with light wrists (Unitree Z1, xArm7): the
-integration then rings around ``v = 0`` and the arm drifts (0.03 rad in 0.5 s on the Z1).
-Choosing the sub-step from ``lambda`` instead would cost 15-300 times the work.
+``h lambda <= 2.78``; at the default ``h = 0.1`` ms the Panda has ``h lambda ~ 200`` (the
+largest friction over the smallest eigenvalue of ``H``), arms with light wrists 300-700 (Unitree
+Z1, xArm7): the integration then rings around ``v = 0`` and the arm drifts (4e-4 rad in 0.2 s on
+the Panda, 0.03 rad in 0.5 s on the Z1). Sub-steps chosen from ``lambda`` instead would cost
+100-350 times the work.
 
 **What this plant does** (``integrator='imex'``, the default for a model with friction): the
 IMEX Runge-Kutta method ARS(2,2,2) (Ascher, Ruuth & Spiteri 1997, section 2.6): the rigid-body
