@@ -163,7 +163,12 @@ def test_ten_second_arteaga_tang_run_through_the_urdf_path_equals_the_closed_for
     ref = simulate('arteaga_tang', p_ctrl, 10.0, robot=closed, plant_params=p_plant)
     law = ArteagaTang.from_params(p_ctrl, aligned)
     assert type(ref.meta) is dict and ref.meta['plant'] == 'builtin'
-    run = simulate(law, p_ctrl, 10.0, plant_params=p_plant, plant='pinocchio')
+    # the Pinocchio plant with the closed-form plant's integrator (RK4, 10 sub-steps): the two
+    # paths then differ by their models only (the default, implicit-friction plant differs
+    # from RK4 by its integration error, 1.3e-6 rad over these 10 s)
+    from adaptive_control.plants.rigid import RigidPlant
+    plant = RigidPlant(aligned, substeps=10, saturate=False, integrator='rk4')
+    run = simulate(law, p_ctrl, 10.0, plant_params=p_plant, plant=plant)
     assert run.meta['robot'] == 'reyes_kelly' and run.meta['plant'] == 'pinocchio'
     assert np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.tau))
     assert np.max(np.abs(run.q - ref.q)) <= 1e-6
