@@ -100,12 +100,22 @@ def test_the_small_arm_tracks_with_its_defaults_on_mujoco(tmp_path):
 
 
 def test_the_paper_gamma_on_the_small_arm_chatters_and_is_not_stable(tmp_path):
-    """The case summary.json called "stable": the torque flips sign every sample."""
-    old = _run(tmp_path / 'old', 'pinocchio', {'gamma0': 0.1})
+    """The case summary.json called "stable": the torque flips sign every sample.
+
+    That was the Pinocchio plant's explicit RK4 (``integrator='rk4'``, the former default)
+    ringing under the wrist roll's stiff tanh Coulomb friction (1e-5 kg m^2): with the
+    friction implicit (the default plant) the paper's gamma tracks, as on MuJoCo.
+    """
+    from adaptive_control.plants.rigid import RigidPlant
+    explicit = RigidPlant(load(SMALL_ARM), substeps=10, saturate=True, integrator='rk4')
+    old = _run(tmp_path / 'old', explicit, {'gamma0': 0.1})
     assert old['verdict'] == 'chattering' and old['stable'] is False
     assert old['tau_6_chatter_frac'] > 0.5 and old['diverged_at_s'] is None
     assert 'chatters on joint(s)' in old['verdict_reasons']
     assert old['theta_tilde_rel_final'] > 5.0
+    implicit = _run(tmp_path / 'implicit', 'pinocchio', {'gamma0': 0.1})
+    assert implicit['verdict'] == 'tracking'
+    assert implicit['tau_chatter_frac_max'] < CHATTER_FRACTION
     # the derived gain: 50 times less of the torque above 50 Hz on the worst joint (what is
     # left on this plant is at the wrist roll, 1e-5 kg m^2, under its tanh Coulomb friction)
     new = _run(tmp_path / 'new', 'pinocchio')
