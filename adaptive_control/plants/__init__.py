@@ -3,8 +3,9 @@
 - ``builtin`` -- the model's own dynamics: for the closed-form two-link arm the compiled
   RK4 of :class:`~adaptive_control.plants.two_link.TwoLinkPlant`; for a URDF model the
   Pinocchio plant;
-- ``pinocchio`` -- RK4 of ``pinocchio.aba`` plus the model's friction
-  (:class:`~adaptive_control.plants.rigid.RigidPlant`), from the model's URDF;
+- ``pinocchio`` -- ``pinocchio.aba`` plus the model's friction, the friction implicit (IMEX
+  Runge-Kutta: stable under stiff Coulomb friction; :class:`~adaptive_control.plants.rigid.
+  RigidPlant`), from the model's URDF;
 - ``mujoco`` -- MuJoCo loading the same URDF: an independent physics engine, with URDF
   ``damping`` and ``friction`` as its joint damping and frictionloss
   (:class:`~adaptive_control.plants.mujoco.MujocoPlant`).
