@@ -40,7 +40,10 @@ What it simulates, and how that differs from the Pinocchio plant
   MuJoCo's RK4 (load 1.7 on 2 cores); it is first order in the step: over a 1 s open-loop
   run it departs from RK4 by 2.8e-3 rad without friction, 1.6e-4 rad with it.
   ``integrator='RK4'`` (bit for bit the RK4 of ``pinocchio.aba`` up to rounding, 1e-14 rad:
-  the tests use it), ``'Euler'`` and ``'implicit'`` are MuJoCo's others.
+  the tests use it), ``'Euler'`` and ``'implicit'`` are MuJoCo's others. Around the one
+  ``mj_step(..., nstep=substeps)`` call per period, :meth:`MujocoPlant.step` adds about 13 us
+  of Python (66 us per Panda period against MuJoCo's own 53 us, load 1.8 on 2 cores;
+  ``benchmarks/bench_plants.py``), with the same bits as before that was trimmed.
 
 Divergence: MuJoCo resets its state to the initial one when an acceleration or state turns
 non-finite. This plant does not let that hide a divergence: after such a step (or with a
