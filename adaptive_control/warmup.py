@@ -1,8 +1,8 @@
 """Compile every numba kernel into its on-disk cache (``run.sh`` calls :func:`warm_up`).
 
 This sits above the kernels' modules (the two-link plant's integrator, the Pinocchio plant's
-implicit friction step, the two-link Arteaga-Tang kernel, the generic Arteaga-Tang step) so that :mod:`adaptive_control.jit`, which
-they all use, imports none of them.
+implicit friction step, the two-link Arteaga-Tang kernel, the generic Arteaga-Tang step) so
+that :mod:`adaptive_control.jit`, which they all use, imports none of them.
 """
 from __future__ import annotations
 
