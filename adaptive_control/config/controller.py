@@ -18,7 +18,7 @@ Groups (what a run-time change rebuilds, see ``AdaptiveControllerNode._apply``):
 new law object, reset at the next sample with the old ``theta_hat``; ``gains``
 ``law.configure(p)``; ``initial`` nothing until the law is reset; ``trajectory`` a new
 reference; ``input_limits``, ``joints``, ``safety``, ``rate``, ``diagnostics``,
-``skip_stale`` the matching piece of the node.
+``skip_stale``, ``publish`` the matching piece of the node.
 """
 from __future__ import annotations
 
@@ -44,6 +44,12 @@ SCHEMA = Schema(NODE_NAME, [
     # the node
     Param('diagnostics_period', 'double', 'period of the /diagnostics report', 's', default=1.0,
           range=(0.01, 3600.0), validators=(gt(0.0),), group='diagnostics'),
+    Param('publish.internals_every', 'int', 'publish ~/internals at every N-th answered state '
+          '(the first one included); 1 = every sample, which bags and the comparison need',
+          default=1, range=(1, 1000000), group='publish'),
+    Param('publish.theta_hat_every', 'int', 'publish ~/theta_hat at every N-th answered state '
+          '(the first one included); 1 = every sample, which bags and the comparison need',
+          default=1, range=(1, 1000000), group='publish'),
     Param('skip_stale', 'bool', 'when several states are queued, answer only the newest (real '
           'time under load); lock-step never queues', default=True, group='skip_stale'),
     *SAFETY,
@@ -71,7 +77,8 @@ class ControllerConfig:
 
     #: the parameters that no piece resolves itself, checked here
     OWN = tuple(p.name for p in SCHEMA
-                if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale')
+                if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale',
+                              'publish.internals_every', 'publish.theta_hat_every')
                 or p in SHARED or p in trajectory.PARAMETERS or p in laws.COMMON_PARAMETERS)
 
     def __init__(self, p: dict):
@@ -98,4 +105,6 @@ class ControllerConfig:
                              f'{self.limits.max_stamp_gap:g}')
         self.diagnostics_period = float(p['diagnostics_period'])
         self.skip_stale = p['skip_stale']
+        self.internals_every = int(p['publish.internals_every'])
+        self.theta_hat_every = int(p['publish.theta_hat_every'])
         self.safety = SafetyConfig.from_params(p)

@@ -92,6 +92,7 @@ from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, declare_parameters, lab
                      ok, percentiles_us, plain, run_node_with_loop, startup_values, sweep,
                      wait_for_all_acked, write_summary)
 from ..config.controller import NODE_NAME, SCHEMA, ControllerConfig, controller_defaults
+from .messages import Decimator, InternalsMessage, LabelledArray, ReferenceMessage
 from .safety import FAULT, OK, STALE, SafetyConfig
 from .session import ControlSession
 from .timing import TimingStats
@@ -159,10 +160,13 @@ class AdaptiveControllerNode(Node):
         self._tau_msg = Float64MultiArray()
         self._safe_msg = Float64MultiArray()
         self._set_torque_layout()
-        self._theta_msg = Float64MultiArray(layout=labelled_layout(self.model.param_names))
-        self._ref_msg = JointState(name=self.joint_names)
-        self._internals_msg = Float64MultiArray()
+        # built once, refilled per sample (nodes/messages.py); internals and theta_hat at
+        # publish.internals_every / publish.theta_hat_every
+        self._theta = LabelledArray(self.model.param_names)
+        self._ref = ReferenceMessage(self.joint_names)
         self._set_internals_layout()
+        self._internals_due = Decimator(cfg.internals_every)
+        self._theta_due = Decimator(cfg.theta_hat_every)
         safety = self.session.safety
         self.get_logger().info(
             f'law {self.session.law.name}, rate {cfg.rate:g} Hz; states from '
@@ -226,7 +230,7 @@ class AdaptiveControllerNode(Node):
             s.set_limits(InputLimits.from_params(v))
         if 'joints' in groups:
             self.joint_names = [str(n) for n in v['joint_names']]
-            self._ref_msg.name = self.joint_names
+            self._ref.set_joint_names(self.joint_names)
             s.set_joint_names(self.joint_names)
             self._set_torque_layout()
         if 'skip_stale' in groups:
@@ -239,6 +243,9 @@ class AdaptiveControllerNode(Node):
                                                 self._publish_diagnostics)
         if 'safety' in groups:
             s.set_safety(SafetyConfig.from_params(v))
+        if 'publish' in groups:
+            self._internals_due.set_every(v['publish.internals_every'])
+            self._theta_due.set_every(v['publish.theta_hat_every'])
 
     def _set_torque_layout(self) -> None:
         names = torque_labels(self.joint_names)
@@ -250,9 +257,7 @@ class AdaptiveControllerNode(Node):
         self._safe_msg.layout = safe_layout
 
     def _set_internals_layout(self) -> None:
-        self._internals_msg.layout = labelled_layout(
-            tuple(self.law.signal_names) + ('stamp', 'dt', 'compute_time')
-            + labels('tau_cmd', len(self.joint_names)) + ('fault',))
+        self._internals = InternalsMessage(self.law.signal_names, len(self.joint_names))
 
     # --- control ---------------------------------------------------------------------------
     def _newest(self, msg: JointState) -> JointState:
@@ -340,19 +345,13 @@ class AdaptiveControllerNode(Node):
         self.stats.add(compute, a.period_in, s.period_ns)
         if a.law_swapped:
             self._set_internals_layout()
-        theta_msg = self._theta_msg
-        theta_msg.data = a.theta_hat
-        self.theta_pub.publish(theta_msg)
-        ref_msg = self._ref_msg
-        ref_msg.header.stamp = stamp
-        ref_msg.position = a.ref.q_d.tolist()
-        ref_msg.velocity = a.ref.q_d_dot.tolist()
-        ref_msg.effort = a.ref.q_d_ddot.tolist()
-        self.ref_pub.publish(ref_msg)
-        internals_msg = self._internals_msg
-        internals_msg.data = a.signals + [a.t, a.dt, compute * 1e-9, *a.tau_cmd,
-                                          1.0 if s.guard.latched else 0.0]
-        self.internals_pub.publish(internals_msg)
+        if self._theta_due.due():
+            self.theta_pub.publish(self._theta.fill(a.theta_hat))
+        ref = a.ref
+        self.ref_pub.publish(self._ref.fill(stamp, ref.q_d, ref.q_d_dot, ref.q_d_ddot))
+        if self._internals_due.due():
+            self.internals_pub.publish(self._internals.fill_sample(
+                a.signals, a.t, a.dt, compute * 1e-9, a.tau_cmd, s.guard.latched))
         if a.safety_changed:
             self._log_messages()
             self._publish_safety_now()

@@ -1,0 +1,171 @@
+"""The controller's prebuilt messages and the decimation of ~/internals and ~/theta_hat.
+
+Unit checks of :mod:`adaptive_control.nodes.messages` (layouts built once, contents as the
+node published them before, a wrong length refused with the message unchanged), and a real
+lock-step run (sim_plant and controller processes) with ``publish.internals_every`` and
+``publish.theta_hat_every``: those streams carry every N-th sample (by stamp, and theta_hat
+equal to the offline simulator's at those samples) while torques and references still answer
+every state.
+"""
+from __future__ import annotations
+
+import signal
+from array import array
+
+import numpy as np
+import pytest
+
+from adaptive_control.testing import harness
+
+
+# --- unit -------------------------------------------------------------------------------------
+
+def test_labelled_array_layout_once_data_per_sample():
+    from adaptive_control.nodes.common import labelled_layout, labels_of
+    from adaptive_control.nodes.messages import LabelledArray
+
+    out = LabelledArray(['a', 'b', 'c'])
+    assert out.msg.layout == labelled_layout(['a', 'b', 'c'])
+    msg = out.fill([1.0, 2.0, 3.0])
+    assert msg is out.msg and isinstance(msg.data, array) and list(msg.data) == [1.0, 2.0, 3.0]
+    assert list(out.fill(np.array([4.0, 5.0, 6.0])).data) == [4.0, 5.0, 6.0]
+    assert list(out.fill(np.array([7, 8, 9])).data) == [7.0, 8.0, 9.0]   # ints -> floats
+    with pytest.raises(ValueError, match=r"2 values for the 3 labels \['a', 'b', 'c'\]"):
+        out.fill([1.0, 2.0])
+    assert list(out.msg.data) == [7.0, 8.0, 9.0]      # unchanged by the refused fill
+    assert labels_of(out.msg.layout) == ['a', 'b', 'c']
+    marked = LabelledArray(['x'], mark='watchdog_safe_torque')
+    assert [d.label for d in marked.msg.layout.dim] == ['x', 'watchdog_safe_torque']
+
+
+def test_internals_message_labels_and_values_as_before():
+    from adaptive_control.nodes.common import labels_of
+    from adaptive_control.nodes.messages import InternalsMessage
+
+    im = InternalsMessage(('s_1', 's_2', 'rho'), 2)
+    assert labels_of(im.msg.layout) == ['s_1', 's_2', 'rho', 'stamp', 'dt', 'compute_time',
+                                        'tau_cmd_1', 'tau_cmd_2', 'fault']
+    msg = im.fill_sample([0.5, -0.5, 2.0], 1.25, 0.001, 3e-5, [10.0, -20.0], False)
+    assert list(msg.data) == [0.5, -0.5, 2.0, 1.25, 0.001, 3e-5, 10.0, -20.0, 0.0]
+    assert im.fill_sample([0, 0, 0], 0.0, 0.0, 0.0, [0.0, 0.0], True).data[-1] == 1.0
+    with pytest.raises(ValueError, match='2 signals and 2 demands'):
+        im.fill_sample([1.0, 2.0], 1.0, 0.001, 0.0, [1.0, 2.0], False)
+    assert im.msg.data[-1] == 1.0                       # unchanged
+
+
+def test_reference_message_names_once_stamp_and_arrays():
+    from builtin_interfaces.msg import Time
+    from adaptive_control.nodes.messages import ReferenceMessage
+
+    ref = ReferenceMessage(('j1', 'j2'))
+    buf = np.arange(6.0)
+    msg = ref.fill(Time(sec=3, nanosec=7), buf[:2], buf[2:4], buf[4:])
+    assert list(msg.name) == ['j1', 'j2']
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 7)
+    assert list(msg.position) == [0.0, 1.0] and list(msg.velocity) == [2.0, 3.0]
+    assert list(msg.effort) == [4.0, 5.0]
+    with pytest.raises(ValueError, match=r"3, 2, 2 values for the 2 joints \['j1', 'j2'\]"):
+        ref.fill(Time(sec=4), [1.0, 2.0, 3.0], [1.0, 2.0], [1.0, 2.0])
+    assert msg.header.stamp.sec == 3 and list(msg.position) == [0.0, 1.0]
+    ref.set_joint_names(['a', 'b'])
+    assert list(ref.msg.name) == ['a', 'b']
+
+
+def test_decimator_first_then_every_nth():
+    from adaptive_control.nodes.messages import Decimator
+
+    assert [Decimator(1).due() for _ in range(3)] == [True] * 3
+    d = Decimator(3)
+    assert [d.due() for _ in range(7)] == [True, False, False, True, False, False, True]
+    d.set_every(2)          # the next due call at most 2 calls later
+    assert [d.due() for _ in range(4)] == [False, True, False, True]
+    for bad in (0, -1):
+        with pytest.raises(ValueError, match='positive integer'):
+            d.set_every(bad)
+    assert d.every == 2
+
+
+def test_decimation_parameters_checked_by_name():
+    from adaptive_control.config.controller import ControllerConfig, controller_defaults
+
+    p = controller_defaults()
+    assert p['publish.internals_every'] == 1 and p['publish.theta_hat_every'] == 1
+    cfg = ControllerConfig({**p, 'publish.internals_every': 10})
+    assert (cfg.internals_every, cfg.theta_hat_every) == (10, 1)
+    with pytest.raises(ValueError, match=r"'publish.theta_hat_every'.*\[1, 1000000\].*got 0"):
+        ControllerConfig({**p, 'publish.theta_hat_every': 0})
+    with pytest.raises(ValueError, match="'publish.internals_every': expected an integer"):
+        ControllerConfig({**p, 'publish.internals_every': 2.5})
+
+
+# --- a real node ------------------------------------------------------------------------------
+
+RATE = 1000.0
+DURATION = 0.1          # 101 samples
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_lockstep_decimated_internals_and_theta_hat(launch, ros_node):
+    from rosgraph_msgs.msg import Clock  # noqa: F401 (the message package is there)
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from adaptive_control.config.files import merged_params
+    from adaptive_control.nodes.common import labels_of
+    from adaptive_control.simulate import simulate
+    from adaptive_control.timebase import period_ns
+
+    every_i, every_t = 3, 4
+    data = {
+        'torques': harness.collect(ros_node, Float64MultiArray, '/joint_torques'),
+        'theta_hat': harness.collect(ros_node, Float64MultiArray,
+                                     '/adaptive_controller/theta_hat'),
+        'reference': harness.collect(ros_node, JointState, '/adaptive_controller/reference'),
+        'internals': harness.collect(ros_node, Float64MultiArray,
+                                     '/adaptive_controller/internals'),
+    }
+    ctrl = launch('controller', '--ros-args', '-p', 'law:=arteaga_tang',
+                  '-p', f'publish.internals_every:={every_i}',
+                  '-p', f'publish.theta_hat_every:={every_t}', name='controller')
+    plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p',
+                   f'duration:={DURATION}', '-p', 'min_subscribers:=2', name='sim_plant')
+    subs = [s for s in ros_node.subscriptions if s.topic_name != '/parameter_events']
+    assert harness.spin_until(ros_node, lambda: all(s.get_publisher_count() > 0 for s in subs),
+                              20.0, period=0.05), (ctrl.output(), plant.output())
+    n = int(round(DURATION * RATE)) + 1
+    n_i, n_t = len(range(0, n, every_i)), len(range(0, n, every_t))
+    ok = harness.spin_until(ros_node, lambda: plant.returncode is not None and (
+        len(data['torques']), len(data['reference']), len(data['internals']),
+        len(data['theta_hat'])) >= (n, n, n_i, n_t), 90.0)
+    assert ok, ({k: len(v) for k, v in data.items()}, plant.output()[-3000:],
+                ctrl.output()[-3000:])
+    assert plant.wait(5) == 0, plant.output()
+    harness.spin_for(ros_node, 0.3)     # nothing more is to come
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+
+    T = period_ns(RATE)
+    # torques and references answer every state
+    assert len(data['torques']) == n
+    assert [_stamp_ns(m) for m in data['reference']] == [k * T for k in range(n)]
+    # internals: samples 0, 3, 6, ... by their stamp entry, labels unchanged
+    labels = labels_of(data['internals'][0].layout)
+    i_stamp = labels.index('stamp')
+    assert len(data['internals']) == n_i
+    assert [m.data[i_stamp] for m in data['internals']] == \
+        pytest.approx([k * T * 1e-9 for k in range(0, n, every_i)], abs=1e-12)
+    # theta_hat: samples 0, 4, 8, ... equal the offline simulator's estimate there
+    p_ctrl = merged_params(None, 'adaptive_controller')
+    p_plant = merged_params(None, 'sim_plant')
+    run = simulate('arteaga_tang', p_ctrl, DURATION, RATE, saturate=bool(p_plant['saturate']),
+                   plant_params=p_plant)
+    assert len(data['theta_hat']) == n_t
+    theta_hat = np.array([m.data for m in data['theta_hat']])
+    np.testing.assert_allclose(theta_hat, run.theta_hat[::every_t], rtol=0, atol=1e-9)
+    assert np.ptp(theta_hat, axis=0).max() > 1e-6     # the estimate moved
+    tau = np.array([m.data for m in data['torques']])
+    np.testing.assert_allclose(tau, run.tau, rtol=0, atol=1e-9)
