@@ -20,55 +20,115 @@ from adaptive_control.testing import harness
 
 # --- unit -------------------------------------------------------------------------------------
 
-def test_labelled_array_layout_once_data_per_sample():
-    from adaptive_control.nodes.common import labelled_layout, labels_of
+def _as_sent(out, msg_type):
+    """What a reader gets from ``out`` (serialised bytes or a message), as a message."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    raw = out if isinstance(out, bytes) else serialize_message(out)
+    return raw, deserialize_message(raw, msg_type)
+
+
+def test_float64s_from_lists_and_arrays():
+    from adaptive_control.nodes.messages import float64s
+
+    for values in ([1.0, 2.5], (1, 2), np.array([1.0, 2.5]), np.array([1, 2], dtype=np.int32),
+                   np.arange(6.0)[::2]):
+        out = float64s(values)
+        assert isinstance(out, array) and out.typecode == 'd'
+        assert list(out) == [float(v) for v in values]
+
+
+def test_labelled_array_bytes_equal_the_message_built_as_before():
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+    from adaptive_control.nodes.common import labelled_array, labels_of
     from adaptive_control.nodes.messages import LabelledArray
 
-    out = LabelledArray(['a', 'b', 'c'])
-    assert out.msg.layout == labelled_layout(['a', 'b', 'c'])
-    msg = out.fill([1.0, 2.0, 3.0])
-    assert msg is out.msg and isinstance(msg.data, array) and list(msg.data) == [1.0, 2.0, 3.0]
-    assert list(out.fill(np.array([4.0, 5.0, 6.0])).data) == [4.0, 5.0, 6.0]
-    assert list(out.fill(np.array([7, 8, 9])).data) == [7.0, 8.0, 9.0]   # ints -> floats
+    labels = [f'theta_{i + 1}' for i in range(57)]
+    out = LabelledArray(labels)
+    assert out.raw            # rmw_fastrtps' CDR: the fast path is taken
+    rng = np.random.default_rng(1)
+    for values in (rng.normal(size=57), rng.normal(size=57).tolist(), [0.0] * 57,
+                   [np.inf, -np.inf, np.nan] + [1e308] * 54):
+        raw, got = _as_sent(out.fill(values), Float64MultiArray)
+        assert raw == serialize_message(labelled_array(labels, values))   # byte for byte
+        assert labels_of(got.layout) == labels
+        np.testing.assert_array_equal(np.asarray(got.data), np.asarray(values, dtype=float))
+    with pytest.raises(ValueError, match=r"56 values for the 57 labels \['theta_1' .. "
+                                         r"'theta_57'\]"):
+        out.fill([1.0] * 56)
+    small = LabelledArray(['a', 'b', 'c'])
     with pytest.raises(ValueError, match=r"2 values for the 3 labels \['a', 'b', 'c'\]"):
-        out.fill([1.0, 2.0])
-    assert list(out.msg.data) == [7.0, 8.0, 9.0]      # unchanged by the refused fill
-    assert labels_of(out.msg.layout) == ['a', 'b', 'c']
+        small.fill([1.0, 2.0])
     marked = LabelledArray(['x'], mark='watchdog_safe_torque')
-    assert [d.label for d in marked.msg.layout.dim] == ['x', 'watchdog_safe_torque']
+    _, got = _as_sent(marked.fill([3.0]), Float64MultiArray)
+    assert [d.label for d in got.layout.dim] == ['x', 'watchdog_safe_torque']
+    assert list(got.data) == [3.0]
+
+
+def test_labelled_array_message_path_when_bytes_unverified():
+    """Without the fast path (:attr:`raw` False) the message itself is refilled."""
+    from adaptive_control.nodes.messages import LabelledArray
+
+    out = LabelledArray(['a', 'b'])
+    out.raw = False
+    msg = out.fill(np.array([1.0, 2.0]))
+    assert msg is out.msg and isinstance(msg.data, array) and list(msg.data) == [1.0, 2.0]
+    with pytest.raises(ValueError):
+        out.fill([1.0])
+    assert list(out.msg.data) == [1.0, 2.0]      # unchanged by the refused fill
 
 
 def test_internals_message_labels_and_values_as_before():
+    from std_msgs.msg import Float64MultiArray
     from adaptive_control.nodes.common import labels_of
     from adaptive_control.nodes.messages import InternalsMessage
 
     im = InternalsMessage(('s_1', 's_2', 'rho'), 2)
-    assert labels_of(im.msg.layout) == ['s_1', 's_2', 'rho', 'stamp', 'dt', 'compute_time',
-                                        'tau_cmd_1', 'tau_cmd_2', 'fault']
-    msg = im.fill_sample([0.5, -0.5, 2.0], 1.25, 0.001, 3e-5, [10.0, -20.0], False)
+    assert im.raw
+    raw, msg = _as_sent(im.fill_sample([0.5, -0.5, 2.0], 1.25, 0.001, 3e-5, [10.0, -20.0],
+                                       False), Float64MultiArray)
+    assert labels_of(msg.layout) == ['s_1', 's_2', 'rho', 'stamp', 'dt', 'compute_time',
+                                     'tau_cmd_1', 'tau_cmd_2', 'fault']
     assert list(msg.data) == [0.5, -0.5, 2.0, 1.25, 0.001, 3e-5, 10.0, -20.0, 0.0]
-    assert im.fill_sample([0, 0, 0], 0.0, 0.0, 0.0, [0.0, 0.0], True).data[-1] == 1.0
+    _, msg = _as_sent(im.fill_sample([0, 0, 0], 0.0, 0.0, 0.0, [0.0, 0.0], True),
+                      Float64MultiArray)
+    assert msg.data[-1] == 1.0
     with pytest.raises(ValueError, match='2 signals and 2 demands'):
         im.fill_sample([1.0, 2.0], 1.0, 0.001, 0.0, [1.0, 2.0], False)
-    assert im.msg.data[-1] == 1.0                       # unchanged
 
 
-def test_reference_message_names_once_stamp_and_arrays():
+def test_reference_message_bytes_equal_the_message_built_as_before():
     from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
     from adaptive_control.nodes.messages import ReferenceMessage
 
-    ref = ReferenceMessage(('j1', 'j2'))
-    buf = np.arange(6.0)
-    msg = ref.fill(Time(sec=3, nanosec=7), buf[:2], buf[2:4], buf[4:])
-    assert list(msg.name) == ['j1', 'j2']
-    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 7)
-    assert list(msg.position) == [0.0, 1.0] and list(msg.velocity) == [2.0, 3.0]
-    assert list(msg.effort) == [4.0, 5.0]
+    names = [f'panda_joint{i + 1}' for i in range(7)]
+    ref = ReferenceMessage(names)
+    assert ref.raw
+    buf = np.random.default_rng(2).normal(size=21)
+    for sec, nanosec in ((0, 0), (3, 7), (2**31 - 1, 999_999_999)):
+        stamp = Time(sec=sec, nanosec=nanosec)
+        raw, got = _as_sent(ref.fill(stamp, buf[:7], buf[7:14], buf[14:]), JointState)
+        before = JointState(name=names)       # as the node built it before
+        before.header.stamp = stamp
+        before.position = buf[:7].tolist()
+        before.velocity = buf[7:14].tolist()
+        before.effort = buf[14:].tolist()
+        assert raw == serialize_message(before)
+        assert list(got.name) == names and (got.header.stamp.sec, got.header.stamp.nanosec) \
+            == (sec, nanosec)
+        assert list(got.effort) == buf[14:].tolist()
     with pytest.raises(ValueError, match=r"3, 2, 2 values for the 2 joints \['j1', 'j2'\]"):
-        ref.fill(Time(sec=4), [1.0, 2.0, 3.0], [1.0, 2.0], [1.0, 2.0])
-    assert msg.header.stamp.sec == 3 and list(msg.position) == [0.0, 1.0]
+        ReferenceMessage(('j1', 'j2')).fill(Time(sec=4), [1.0, 2.0, 3.0], [1.0, 2.0],
+                                            [1.0, 2.0])
     ref.set_joint_names(['a', 'b'])
-    assert list(ref.msg.name) == ['a', 'b']
+    assert ref.raw
+    _, got = _as_sent(ref.fill(Time(sec=1), [1.0, 2.0], [3.0, 4.0], [5.0, 6.0]), JointState)
+    assert list(got.name) == ['a', 'b'] and list(got.velocity) == [3.0, 4.0]
+    ref.raw = False                           # the message path
+    msg = ref.fill(Time(sec=5), [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    assert msg is ref.msg and msg.header.stamp.sec == 5 and list(msg.position) == [1.0, 2.0]
 
 
 def test_decimator_first_then_every_nth():
@@ -111,7 +171,6 @@ def _stamp_ns(msg):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_lockstep_decimated_internals_and_theta_hat(launch, ros_node):
-    from rosgraph_msgs.msg import Clock  # noqa: F401 (the message package is there)
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
@@ -128,6 +187,8 @@ def test_lockstep_decimated_internals_and_theta_hat(launch, ros_node):
         'reference': harness.collect(ros_node, JointState, '/adaptive_controller/reference'),
         'internals': harness.collect(ros_node, Float64MultiArray,
                                      '/adaptive_controller/internals'),
+        # the plant waits for two readers of its states: the controller and this node
+        'states': harness.collect(ros_node, JointState, '/joint_states'),
     }
     ctrl = launch('controller', '--ros-args', '-p', 'law:=arteaga_tang',
                   '-p', f'publish.internals_every:={every_i}',

@@ -1,16 +1,23 @@
 """The controller's outgoing per-sample messages, laid out once and refilled (ROS messages only).
 
-Building a message costs about as much as publishing it, and so does handing rclpy a Python
-list: a ``float64[]`` field's setter stores ``array.array('d', value)`` whatever it is given
-(and with ``ROS_PYTHON_CHECK_FIELDS=1`` first checks every element of a list in Python, but
-takes an ``array('d')`` as it is), and the publish copies an ``array('d')`` with one
-``memcpy``. So each message here is built once with its layout (labels and dimensions) or its
-joint names, and per sample only its numbers are set, as an ``array('d')`` made in C from the
-values (:func:`float64s`): no per-sample list of ``p`` floats, no new message.
-``benchmarks/bench_node.py`` measures the node's per-sample work with them.
+Per sample, building a message and handing it to rclpy costs about as much as the DDS write:
+rclpy converts the Python message to a C one (every label string and joint name again) and
+the middleware serialises it. But of these messages only the numbers (and the reference's
+stamp) change from one sample to the next. So each message here is built once, with its
+layout (labels and dimensions) or its joint names, and serialised once (CDR, as rclpy would):
+per sample only the bytes of the numbers are put between the constant bytes around them, and
+the result is published as a serialised message (``Publisher.publish(bytes)``). The bytes are
+checked against ``rclpy.serialization.serialize_message`` of a message with the same contents
+when the builder is made (two sets of values); if they differ (another middleware's
+encoding), the builder publishes the message object instead, refilled from an ``array('d')``
+(a ``float64[]`` setter stores ``array.array('d', value)`` whatever it is given; with
+``ROS_PYTHON_CHECK_FIELDS=1`` it checks a list element by element, an ``array('d')`` not).
+Either way: no per-sample list of ``p`` floats, no new message.
 
 The contents are those of the messages the node published before (labels, order, values):
-``test/test_nodes_lockstep.py`` compares every sample with the offline simulator.
+``test/test_nodes_messages.py`` compares the bytes with those of a message built as before,
+``test/test_nodes_lockstep.py`` every sample with the offline simulator.
+``benchmarks/bench_node.py`` measures the node's per-sample work.
 
 :class:`Decimator` says which samples publish the ``~/internals`` and ``~/theta_hat`` streams
 (``publish.internals_every``, ``publish.theta_hat_every``: every N-th answered state, the
@@ -18,14 +25,18 @@ first one included).
 """
 from __future__ import annotations
 
+import struct
 from array import array
 from typing import Sequence
 
 import numpy as np
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from .common import labelled_layout
+
+_STAMP = struct.Struct('<iI')
 
 
 def float64s(values) -> array:
@@ -41,8 +52,17 @@ def float64s(values) -> array:
     return array('d', values)
 
 
+def _markers(n: int, k: int) -> list[float]:
+    """``n`` distinct numbers (set ``k``), found again by their bytes in a serialised message."""
+    return [float(1000 * k + i) + 0.125 * (k + 1) for i in range(n)]
+
+
 class LabelledArray:
-    """A ``std_msgs/Float64MultiArray`` with its labelled layout built once.
+    """A ``std_msgs/Float64MultiArray`` of fixed size with its labelled layout built once.
+
+    :meth:`fill` returns what to publish: the serialised message (``bytes``; see the module
+    docstring), or :attr:`msg` refilled when the serialisation could not be verified
+    (:attr:`raw` is False then).
 
     Parameters
     ----------
@@ -59,22 +79,50 @@ class LabelledArray:
         if mark is not None:
             layout.dim.append(MultiArrayDimension(label=mark, size=0, stride=0))
         self.msg = Float64MultiArray(layout=layout)
+        self._prefix = None
+        self.raw = self._verify_raw()
 
-    def fill(self, values) -> Float64MultiArray:
-        """Set the data to ``values`` (as many as labels) and return the message.
+    def _verify_raw(self) -> bool:
+        """Find the constant bytes before the data; check them on two sets of values."""
+        n = self.size
+        if n == 0:
+            return False
+        probe = Float64MultiArray(layout=self.msg.layout)
+        probe.data = array('d', _markers(n, 0))
+        ser = serialize_message(probe)
+        data = probe.data.tobytes()
+        if not ser.endswith(data):
+            return False
+        self._prefix = ser[:-len(data)]
+        probe.data = array('d', _markers(n, 1))
+        if self._prefix + probe.data.tobytes() != serialize_message(probe):
+            self._prefix = None
+            return False
+        return True
+
+    def _check_size(self, data: array) -> None:
+        if len(data) != self.size:
+            raise ValueError(f'{len(data)} values for the {self.size} labels '
+                             f'{self._shown()} of this message')
+
+    def _out(self, data: array):
+        if self.raw:
+            return self._prefix + data.tobytes()
+        self.msg.data = data
+        return self.msg
+
+    def fill(self, values):
+        """Return the message with data ``values`` (as many as labels), to publish.
 
         Raises
         ------
         ValueError
             If the number of values differs from the number of labels (the layout would
-            mislabel them); the message keeps its previous data.
+            mislabel them); nothing is changed.
         """
         data = float64s(values)
-        if len(data) != self.size:
-            raise ValueError(f'{len(data)} values for the {self.size} labels '
-                             f'{self._shown()} of this message')
-        self.msg.data = data
-        return self.msg
+        self._check_size(data)
+        return self._out(data)
 
     def _shown(self) -> str:
         labels = list(self.labels)
@@ -101,8 +149,8 @@ class InternalsMessage(LabelledArray):
         self.n_joints = int(n_joints)
 
     def fill_sample(self, signals, t: float, dt: float, compute_s: float, tau_cmd,
-                    fault: bool) -> Float64MultiArray:
-        """Set the data of one sample and return the message (see :meth:`LabelledArray.fill`)."""
+                    fault: bool):
+        """Return the message of one sample, to publish (see :meth:`LabelledArray.fill`)."""
         data = float64s(signals)
         data.append(t)
         data.append(dt)
@@ -110,16 +158,18 @@ class InternalsMessage(LabelledArray):
         data.extend(float64s(tau_cmd))
         data.append(1.0 if fault else 0.0)
         if len(data) != self.size:
-            raise ValueError(f'{len(data) - 4 - self.n_joints} signals and '
+            raise ValueError(f'{len(data) - 4 - len(tau_cmd)} signals and '
                              f'{len(tau_cmd)} demands for the internals of '
                              f'{len(self.signal_names)} signals and {self.n_joints} joints')
-        self.msg.data = data
-        return self.msg
+        return self._out(data)
 
 
 class ReferenceMessage:
     """``~/reference`` (sensor_msgs/JointState): position = q_d, velocity = q_d_dot,
     effort = q_d_ddot, at the stamp of the state it answers; the names set once.
+
+    :meth:`fill` returns the serialised message (``bytes``), or :attr:`msg` refilled when the
+    serialisation could not be verified (:attr:`raw` False; see the module docstring).
     """
 
     def __init__(self, joint_names: Sequence[str]):
@@ -127,11 +177,47 @@ class ReferenceMessage:
         self.set_joint_names(joint_names)
 
     def set_joint_names(self, joint_names: Sequence[str]) -> None:
+        """Set the names (the message's constant bytes are found again)."""
         self.joint_names = [str(n) for n in joint_names]
         self.msg.name = self.joint_names
+        self._parts = None
+        self.raw = self._verify_raw()
 
-    def fill(self, stamp, q_d, q_d_dot, q_d_ddot) -> JointState:
-        """Set the stamp (a ``builtin_interfaces/Time``) and the reference; return the message.
+    def _serialize(self, sec, nanosec, pos, vel, acc) -> bytes:
+        head, mid1, mid2, mid3 = self._parts
+        return b''.join((head, _STAMP.pack(sec, nanosec), mid1, pos.tobytes(), mid2,
+                         vel.tobytes(), mid3, acc.tobytes()))
+
+    def _verify_raw(self) -> bool:
+        """Find the constant bytes around stamp and arrays; check them on two samples."""
+        n = len(self.joint_names)
+        if n == 0:
+            return False
+        probe = JointState(name=self.joint_names)
+        probe.header.stamp.sec, probe.header.stamp.nanosec = 0x01020304, 0x05060708
+        arrays = [array('d', _markers(n, k)) for k in (0, 1, 2)]
+        probe.position, probe.velocity, probe.effort = arrays
+        ser = serialize_message(probe)
+        stamp = _STAMP.pack(probe.header.stamp.sec, probe.header.stamp.nanosec)
+        at = [ser.find(stamp)] + [ser.find(a.tobytes()) for a in arrays]
+        if min(at) < 0 or at != sorted(at):
+            return False
+        ends = [at[0] + len(stamp)] + [i + 8 * n for i in at[1:]]
+        if ends[-1] != len(ser):
+            return False
+        self._parts = (ser[:at[0]], ser[ends[0]:at[1]], ser[ends[1]:at[2]],
+                       ser[ends[2]:at[3]])
+        probe.header.stamp.sec, probe.header.stamp.nanosec = 7, 999_999_999
+        probe.position, probe.velocity, probe.effort = (
+            array('d', _markers(n, k)) for k in (3, 4, 5))
+        if self._serialize(7, 999_999_999, probe.position, probe.velocity,
+                           probe.effort) != serialize_message(probe):
+            self._parts = None
+            return False
+        return True
+
+    def fill(self, stamp, q_d, q_d_dot, q_d_ddot):
+        """Return the message with the stamp (``builtin_interfaces/Time``) and the reference.
 
         Raises
         ------
@@ -143,6 +229,8 @@ class ReferenceMessage:
         if not len(pos) == len(vel) == len(acc) == n:
             raise ValueError(f'reference of {len(pos)}, {len(vel)}, {len(acc)} values for the '
                              f'{n} joints {self.joint_names}')
+        if self.raw:
+            return self._serialize(stamp.sec, stamp.nanosec, pos, vel, acc)
         msg = self.msg
         msg.header.stamp = stamp
         msg.position = pos
