@@ -16,10 +16,13 @@ Topics (all remappable):
   theta_9`` for the paper's arm), ``~/reference`` (sensor_msgs/JointState:
   position = q_d, velocity = q_d_dot, effort = q_d_ddot, same stamp as the state it answers),
   ``~/internals`` (labels = ``law.signal_names`` + ``stamp, dt, compute_time, tau_cmd_1 ..
-  tau_cmd_n, fault``) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
-  ``diagnostics_period``: compute time and input period p50/p99/max, deadline misses, lost
-  states, rejected inputs per kind, the safety state; at once on every watchdog trip, resume,
-  fault and reset).
+  tau_cmd_n, fault``; ``~/internals`` and ``~/theta_hat`` at every ``publish.internals_every``-
+  and ``publish.theta_hat_every``-th answered state, the first included, default every one;
+  the messages are laid out and serialised once, per sample only their numbers change:
+  :mod:`adaptive_control.nodes.messages`) and ``diagnostics``
+  (diagnostic_msgs/DiagnosticArray every ``diagnostics_period``: compute time and input
+  period p50/p99/max, deadline misses, lost states, rejected inputs per kind, the safety
+  state; at once on every watchdog trip, resume, fault and reset).
 
 The robot (read-only): ``robot`` (a shipped name, default the paper's arm), ``urdf`` (a
 path) or ``robot_description`` (the URDF text); its model gives the joints, the parameters
@@ -255,6 +258,7 @@ class AdaptiveControllerNode(Node):
         safe_layout = labelled_layout(names)
         safe_layout.dim.append(MultiArrayDimension(label=SAFE_TORQUE_MARK, size=0, stride=0))
         self._safe_msg.layout = safe_layout
+        self._tau = LabelledArray(names)      # the answers' bytes, built once (messages.py)
 
     def _set_internals_layout(self) -> None:
         self._internals = InternalsMessage(self.law.signal_names, len(self.joint_names))
@@ -300,8 +304,7 @@ class AdaptiveControllerNode(Node):
 
     def _publish_tau(self, tau) -> None:
         # Messages are built once and refilled: construction costs as much as a publish.
-        self._tau_msg.data = tau
-        self.torque_pub.publish(self._tau_msg)
+        self.torque_pub.publish(self._tau.fill(tau))
         self.torques_published += 1
 
     def _publish_safe(self, tau) -> None:

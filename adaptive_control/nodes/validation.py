@@ -80,6 +80,7 @@ class JointStateValidator:
         self.joint_names = tuple(self.joint_names)
         self._index = None
         self._index_key = None
+        self._identity = False     # the message's order is the configured one
         self._candidate_ns = None  # an out-of-order stamp that may start a new stream
 
     def reset(self) -> None:
@@ -107,6 +108,7 @@ class JointStateValidator:
                                          f'{list(self.joint_names)})')
         index = [key.index(j) for j in self.joint_names]
         self._index_key, self._index = key, index
+        self._identity = index == list(range(len(index)))
         return index
 
     def _check(self, names, position, velocity, effort, ns: int, nanosec: int | None,
@@ -119,14 +121,23 @@ class JointStateValidator:
                                           f'{len(velocity)} velocities, {len(effort)} efforts')
         index = self._order(names)
         # plain floats: for two joints this is several times faster than numpy calls
-        q = [float(position[i]) for i in index]
-        q_dot = [float(velocity[i]) for i in index]
-        e = [float(effort[i]) for i in index] if len(effort) else None
+        if self._identity:
+            q = list(map(float, position))
+            q_dot = list(map(float, velocity))
+            e = list(map(float, effort)) if len(effort) else None
+        else:
+            q = [float(position[i]) for i in index]
+            q_dot = [float(velocity[i]) for i in index]
+            e = [float(effort[i]) for i in index] if len(effort) else None
         lim = self.limits
         for label, vals, bound in (('position', q, lim.position),
                                    ('velocity', q_dot, lim.velocity),
                                    ('effort', e, lim.effort)):
             if vals is None:
+                continue
+            # fast path: a finite sum has finite terms (an overflow to inf is looked at below),
+            # and finite terms within [-bound, bound] have their min and max there
+            if math.isfinite(sum(vals)) and -bound <= min(vals) and max(vals) <= bound:
                 continue
             for v in vals:
                 if not math.isfinite(v):
