@@ -21,7 +21,7 @@ from adaptive_control.testing import harness
 # --- unit -------------------------------------------------------------------------------------
 
 def _as_sent(out, msg_type):
-    """What a reader gets from ``out`` (serialised bytes or a message), as a message."""
+    """Return what a reader gets from ``out`` (bytes or a message): the bytes, the message."""
     from rclpy.serialization import deserialize_message, serialize_message
     raw = out if isinstance(out, bytes) else serialize_message(out)
     return raw, deserialize_message(raw, msg_type)

@@ -158,7 +158,7 @@ def test_sizes_follow_the_arm():
 def test_groups_cover_what_the_controller_applies():
     groups = {p.group for p in CONTROLLER}
     assert groups == {'law', 'gains', 'initial', 'trajectory', 'input_limits', 'joints',
-                      'safety', 'rate', 'diagnostics', 'skip_stale', 'robot'}
+                      'safety', 'rate', 'diagnostics', 'skip_stale', 'robot', 'publish'}
     assert CONTROLLER['theta_hat0'].group == 'initial'      # applied at a reset only
     assert CONTROLLER['tau_max'].group == 'safety'
 

@@ -1,5 +1,8 @@
-"""The validator's fast paths (joints in the configured order; min/max/sum checks) decide as
-the element-by-element checks would: same kind, same message, same sample."""
+"""The validator's fast paths decide as the element-by-element checks would.
+
+The fast paths: joints already in the configured order, and the min/max/sum checks. Same
+kind, same message, same sample.
+"""
 from __future__ import annotations
 
 import math
@@ -14,7 +17,7 @@ SPECIAL = (0.0, 1.0, -1.0, 5.0, -5.0, 5.000001, 1e308, -1e308, math.inf, -math.i
 
 
 def _plain(names, pos, vel, eff, lim):
-    """The checks element by element, in the documented order (the reference)."""
+    """Check element by element, in the documented order (the reference)."""
     index = [list(names).index(j) for j in J]
     q = [float(pos[i]) for i in index]
     q_dot = [float(vel[i]) for i in index]

@@ -165,8 +165,10 @@ class InternalsMessage(LabelledArray):
 
 
 class ReferenceMessage:
-    """``~/reference`` (sensor_msgs/JointState): position = q_d, velocity = q_d_dot,
-    effort = q_d_ddot, at the stamp of the state it answers; the names set once.
+    """``~/reference`` (sensor_msgs/JointState) with the joint names set once.
+
+    position = q_d, velocity = q_d_dot, effort = q_d_ddot, at the stamp of the state it
+    answers.
 
     :meth:`fill` returns the serialised message (``bytes``), or :attr:`msg` refilled when the
     serialisation could not be verified (:attr:`raw` False; see the module docstring).
