@@ -230,3 +230,60 @@ def test_lockstep_decimated_internals_and_theta_hat(launch, ros_node):
     assert np.ptp(theta_hat, axis=0).max() > 1e-6     # the estimate moved
     tau = np.array([m.data for m in data['torques']])
     np.testing.assert_allclose(tau, run.tau, rtol=0, atol=1e-9)
+
+
+@pytest.mark.ros
+def test_decimation_changed_at_run_time(ros_domain, ros_log_dir):
+    """``publish.*_every`` set on a running node: applied from the next sample, 0 refused."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from adaptive_control.nodes.common import labels_of
+    from adaptive_control.nodes.controller import AdaptiveControllerNode
+
+    rclpy.init(args=['--ros-args', '-p', 'publish.internals_every:=1'], domain_id=ros_domain,
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = AdaptiveControllerNode()
+        reader = rclpy.create_node('decimation_reader')
+        published = []
+        reader.create_subscription(Float64MultiArray, '/adaptive_controller/internals',
+                                   published.append, QoSProfile(depth=100))
+        assert harness.spin_until(reader, lambda: node.internals_pub.get_subscription_count(),
+                                  10.0)
+
+        def received(n):
+            harness.spin_until(reader, lambda: len(published) >= n, 10.0)
+            harness.spin_for(reader, 0.2)        # nothing more is to come
+            return len(published)
+
+        def state(k):
+            msg = JointState(name=list(node.joint_names))
+            msg.header.stamp.nanosec = k * 1_000_000
+            msg.position = [0.0] * len(node.joint_names)
+            msg.velocity = [0.0] * len(node.joint_names)
+            return msg
+
+        for k in range(3):
+            node._on_state(state(k))
+        assert received(3) == 3
+        res = node.set_parameters([Parameter('publish.internals_every', value=4)])
+        assert res[0].successful, res[0].reason
+        for k in range(3, 12):
+            node._on_state(state(k))
+        assert received(6) == 3 + 3             # samples 3, 7, 11
+        i_stamp = labels_of(published[0].layout).index('stamp')
+        assert [m.data[i_stamp] for m in published] == \
+            pytest.approx([0.0, 0.001, 0.002, 0.003, 0.007, 0.011], abs=1e-12)
+        res = node.set_parameters([Parameter('publish.theta_hat_every', value=0)])
+        assert not res[0].successful and 'publish.theta_hat_every' in res[0].reason
+        assert node._theta_due.every == 1
+        assert node.session.state != 'FAULT'
+        reader.destroy_node()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
