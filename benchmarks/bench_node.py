@@ -18,7 +18,9 @@ Per sample it times (``perf_counter_ns``):
 - ``node``: callback minus law step -- the node's own work (validation, reference, session,
   the four publishes);
 - ``state_to_torque``: the node's ``compute_time`` (callback entry to torque published), as
-  its diagnostics report it.
+  its diagnostics report it;
+- ``node_cpu``: ``node`` in this thread's CPU time (``thread_time_ns``): what the node's work
+  costs without the time the loaded machine gave to other processes meanwhile.
 
 p50/p99/max in us over ``--samples`` samples after ``--warmup``, each configuration in its own
 process (one rclpy context each, no state shared), with the load (``uptime``) before and
@@ -45,7 +47,7 @@ import numpy as np
 from common import fmt, load_average
 
 TARGETS = {'node_p50_us': 60.0, 'state_to_torque_p50_us': 150.0}
-ROBOTS = ('panda', 'paper')
+ROBOTS = ('panda', 'reyes_kelly')
 
 
 def _percentiles(values_ns) -> dict:
@@ -111,34 +113,39 @@ def measure(robot: str, every: int, samples: int, warmup: int, readers: bool) ->
                 p.get_subscription_count() > 0 for p in pubs):
             time.sleep(0.01)
         matched = all(p.get_subscription_count() > 0 for p in pubs)
-    law_ns = []
+    law_ns, law_cpu = [], []
     law = node.session.law
     update = law.update
+    clock, cpu = time.perf_counter_ns, time.thread_time_ns
 
     def timed_update(*a, **k):
-        t = time.perf_counter_ns()
+        c, t = cpu(), clock()
         try:
             return update(*a, **k)
         finally:
-            law_ns.append(time.perf_counter_ns() - t)
+            law_ns.append(clock() - t)
+            law_cpu.append(cpu() - c)
 
     law.update = timed_update
     rate = 1e9 / node.session.period_ns
     msgs = _states(node.joint_names, node.session.trajectory, rate, warmup + samples)
-    cb_ns = []
+    cb_ns, cb_cpu = [], []
     for msg in msgs:
-        t = time.perf_counter_ns()
+        c, t = cpu(), clock()
         node._on_state(msg)
-        cb_ns.append(time.perf_counter_ns() - t)
+        cb_ns.append(clock() - t)
+        cb_cpu.append(cpu() - c)
     compute = node.stats.take_window()['compute']
     law_ns, cb_ns, compute = (np.asarray(law_ns[warmup:]), np.asarray(cb_ns[warmup:]),
                               np.asarray(list(compute)[warmup:]))
+    law_cpu, cb_cpu = np.asarray(law_cpu[warmup:]), np.asarray(cb_cpu[warmup:])
     out = {'robot': robot, 'joints': len(node.joint_names),
            'parameters': len(node.model.param_names), 'every': every if decimation else 1,
            'readers': bool(readers) and matched if readers else False, 'samples': samples,
            'answered': int(node.stats.samples), 'state': node.session.state,
            'callback': _percentiles(cb_ns), 'law_step': _percentiles(law_ns),
-           'node': _percentiles(cb_ns - law_ns), 'state_to_torque': _percentiles(compute)}
+           'node': _percentiles(cb_ns - law_ns), 'state_to_torque': _percentiles(compute),
+           'node_cpu': _percentiles(cb_cpu - law_cpu), 'law_step_cpu': _percentiles(law_cpu)}
     node.destroy_node()
     if reader is not None:
         reader.destroy_node()
@@ -149,7 +156,7 @@ def measure(robot: str, every: int, samples: int, warmup: int, readers: bool) ->
 def table_rows(results: list) -> list[str]:
     head = (f"{'robot':<6} {'n':>2} {'p':>3} {'every':>5} {'readers':>7}  "
             f"{'node p50/p99':>14}  {'law p50/p99':>14}  {'callback p50/p99':>16}  "
-            f"{'state->torque p50/p99':>21}  state")
+            f"{'state->torque p50/p99':>21}  {'node CPU p50/p99':>16}  state")
     rows = [head]
     for r in results:
         if 'skipped' in r:
@@ -160,7 +167,8 @@ def table_rows(results: list) -> list[str]:
             return f"{fmt(r[key]['p50'])}/{fmt(r[key]['p99'])}"
         rows.append(f"{r['robot']:<6} {r['joints']:>2} {r['parameters']:>3} {r['every']:>5} "
                     f"{str(r['readers']):>7}  {pp('node'):>14}  {pp('law_step'):>14}  "
-                    f"{pp('callback'):>16}  {pp('state_to_torque'):>21}  {r['state']}")
+                    f"{pp('callback'):>16}  {pp('state_to_torque'):>21}  {pp('node_cpu'):>16}  "
+                    f"{r['state']}")
     return rows
 
 
