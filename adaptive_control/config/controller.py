@@ -18,8 +18,8 @@ Groups (what a run-time change rebuilds, see ``AdaptiveControllerNode._apply``):
 new law object, reset at the next sample with the old ``theta_hat``; ``gains``
 ``law.configure(p)``; ``initial`` nothing until the law is reset; ``trajectory`` a new
 reference; ``input_limits``, ``joints`` (``joint_names``, ``command_joints``), ``safety``,
-``rate``, ``diagnostics``, ``skip_stale``, ``applied_torque`` the matching piece of the node;
-``reference`` is read-only.
+``rate``, ``diagnostics``, ``skip_stale``, ``applied_torque``, ``publish`` the matching piece
+of the node; ``reference`` is read-only.
 """
 from __future__ import annotations
 
@@ -70,6 +70,12 @@ SCHEMA = Schema(NODE_NAME, [
     # the node
     Param('diagnostics_period', 'double', 'period of the /diagnostics report', 's', default=1.0,
           range=(0.01, 3600.0), validators=(gt(0.0),), group='diagnostics'),
+    Param('publish.internals_every', 'int', 'publish ~/internals at every N-th answered state '
+          '(the first one included); 1 = every sample, which bags and the comparison need',
+          default=1, range=(1, 1000000), group='publish'),
+    Param('publish.theta_hat_every', 'int', 'publish ~/theta_hat at every N-th answered state '
+          '(the first one included); 1 = every sample, which bags and the comparison need',
+          default=1, range=(1, 1000000), group='publish'),
     Param('skip_stale', 'bool', 'when several states are queued, answer only the newest (real '
           'time under load); lock-step never queues', default=True, group='skip_stale'),
     *SAFETY,
@@ -102,7 +108,8 @@ class ControllerConfig:
     OWN = tuple(p.name for p in SCHEMA
                 if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale', 'reference',
                               'trajectory.start', 'applied_torque', 'command_joints',
-                              'autostart')
+                              'autostart', 'publish.internals_every',
+                              'publish.theta_hat_every')
                 or p in SHARED or p in trajectory.PARAMETERS or p in laws.COMMON_PARAMETERS)
 
     def __init__(self, p: dict):
@@ -137,4 +144,6 @@ class ControllerConfig:
         self.diagnostics_period = float(p['diagnostics_period'])
         self.skip_stale = p['skip_stale']
         self.autostart = bool(p['autostart'])
+        self.internals_every = int(p['publish.internals_every'])
+        self.theta_hat_every = int(p['publish.theta_hat_every'])
         self.safety = SafetyConfig.from_params(p)

@@ -25,10 +25,13 @@ Topics (all remappable):
   as the state it answers),
   ``~/internals`` (labels = ``law.signal_names`` + ``stamp, dt, compute_time, tau_cmd_1 ..
   tau_cmd_n, fault``; ``stamp`` is the state's stamp in seconds, the law's ``t`` counts from
-  the activation) and ``diagnostics`` (diagnostic_msgs/DiagnosticArray every
-  ``diagnostics_period``: compute time and input period p50/p99/max, deadline misses, lost
-  states, rejected inputs per kind, the safety state; at once on every watchdog trip, resume,
-  fault and reset).
+  the activation; ``~/internals`` and ``~/theta_hat`` at every ``publish.internals_every``-
+  and ``publish.theta_hat_every``-th answered state, the first included, default every one;
+  the messages are laid out and serialised once, per sample only their numbers change:
+  :mod:`adaptive_control.nodes.messages`) and ``diagnostics``
+  (diagnostic_msgs/DiagnosticArray every ``diagnostics_period``: compute time and input
+  period p50/p99/max, deadline misses, lost states, rejected inputs per kind, the safety
+  state; at once on every watchdog trip, resume, fault and reset).
 
 Time and reference (:mod:`adaptive_control.nodes.session`): the law's time ``t`` counts from
 the activation, the first accepted state (``t = seconds(stamp - stamp at activation)`` from
@@ -121,6 +124,7 @@ from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, declare_parameters, lab
                      ok, percentiles_us, plain, run_node_with_loop, startup_values, sweep,
                      wait_for_all_acked, write_summary)
 from ..config.controller import NODE_NAME, SCHEMA, ControllerConfig, controller_defaults
+from .messages import Decimator, InternalsMessage, LabelledArray, ReferenceMessage
 from .safety import FAULT, OK, STALE, SafetyConfig
 from .session import ControlSession
 from .timing import TimingStats
@@ -201,10 +205,13 @@ class AdaptiveControllerNode(LifecycleNode):
         self._tau_msg = Float64MultiArray()
         self._safe_msg = Float64MultiArray()
         self._set_torque_layout()
-        self._theta_msg = Float64MultiArray(layout=labelled_layout(self.model.param_names))
-        self._ref_msg = JointState(name=self.joint_names)
-        self._internals_msg = Float64MultiArray()
+        # built once, refilled per sample (nodes/messages.py); internals and theta_hat at
+        # publish.internals_every / publish.theta_hat_every
+        self._theta = LabelledArray(self.model.param_names)
+        self._ref = ReferenceMessage(self.joint_names)
         self._set_internals_layout()
+        self._internals_due = Decimator(cfg.internals_every)
+        self._theta_due = Decimator(cfg.theta_hat_every)
         safety = self.session.safety
         self.get_logger().info(
             f'law {self.session.law.name}, rate {cfg.rate:g} Hz; states from '
@@ -309,7 +316,7 @@ class AdaptiveControllerNode(LifecycleNode):
         if 'joints' in groups:
             self.joint_names = [str(n) for n in v['joint_names']]
             self.command_joints = [str(n) for n in v['command_joints']]
-            self._ref_msg.name = self.joint_names
+            self._ref.set_joint_names(self.joint_names)
             s.set_joint_names(self.joint_names)
             self._set_torque_layout()
         if 'skip_stale' in groups:
@@ -322,6 +329,9 @@ class AdaptiveControllerNode(LifecycleNode):
                                                 self._publish_diagnostics)
         if 'safety' in groups:
             s.set_safety(SafetyConfig.from_params(v))
+        if 'publish' in groups:
+            self._internals_due.set_every(v['publish.internals_every'])
+            self._theta_due.set_every(v['publish.theta_hat_every'])
 
     def _set_torque_layout(self) -> None:
         """Labels of the torque messages, in ``command_joints`` order (and that order)."""
@@ -334,11 +344,10 @@ class AdaptiveControllerNode(LifecycleNode):
         safe_layout = labelled_layout(names)
         safe_layout.dim.append(MultiArrayDimension(label=SAFE_TORQUE_MARK, size=0, stride=0))
         self._safe_msg.layout = safe_layout
+        self._tau = LabelledArray(names)      # the answers' bytes, built once (messages.py)
 
     def _set_internals_layout(self) -> None:
-        self._internals_msg.layout = labelled_layout(
-            tuple(self.law.signal_names) + ('stamp', 'dt', 'compute_time')
-            + labels('tau_cmd', len(self.joint_names)) + ('fault',))
+        self._internals = InternalsMessage(self.law.signal_names, len(self.joint_names))
 
     # --- control ---------------------------------------------------------------------------
     def _newest(self, msg: JointState) -> JointState:
@@ -389,8 +398,7 @@ class AdaptiveControllerNode(LifecycleNode):
 
     def _publish_tau(self, tau) -> None:
         # Messages are built once and refilled: construction costs as much as a publish.
-        self._tau_msg.data = self._in_command_order(tau)
-        self.torque_pub.publish(self._tau_msg)
+        self.torque_pub.publish(self._tau.fill(self._in_command_order(tau)))
         self.torques_published += 1
 
     def _publish_safe(self, tau) -> None:
@@ -434,19 +442,13 @@ class AdaptiveControllerNode(LifecycleNode):
         self.stats.add(compute, a.period_in, s.period_ns)
         if a.law_swapped:
             self._set_internals_layout()
-        theta_msg = self._theta_msg
-        theta_msg.data = a.theta_hat
-        self.theta_pub.publish(theta_msg)
-        ref_msg = self._ref_msg
-        ref_msg.header.stamp = stamp
-        ref_msg.position = a.ref.q_d.tolist()
-        ref_msg.velocity = a.ref.q_d_dot.tolist()
-        ref_msg.effort = a.ref.q_d_ddot.tolist()
-        self.ref_pub.publish(ref_msg)
-        internals_msg = self._internals_msg
-        internals_msg.data = a.signals + [a.stamp, a.dt, compute * 1e-9, *a.tau_cmd,
-                                          1.0 if s.guard.latched else 0.0]
-        self.internals_pub.publish(internals_msg)
+        if self._theta_due.due():
+            self.theta_pub.publish(self._theta.fill(a.theta_hat))
+        ref = a.ref
+        self.ref_pub.publish(self._ref.fill(stamp, ref.q_d, ref.q_d_dot, ref.q_d_ddot))
+        if self._internals_due.due():
+            self.internals_pub.publish(self._internals.fill_sample(
+                a.signals, a.stamp, a.dt, compute * 1e-9, a.tau_cmd, s.guard.latched))
         if self.goals is not None:   # feedback, tolerances and the end of a running goal
             self.goals.update(a.t, a.ref, sample.q, sample.q_dot)
         if a.safety_changed:
