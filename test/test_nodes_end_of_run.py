@@ -55,17 +55,16 @@ def test_lockstep_run_ends_without_error(launch):
     out = ctrl.output()
     assert seen == 'joint states ended', out[-3000:]
     assert '[ERROR]' not in out and '[WARN]' not in out, out[-3000:]
-    summary = out[out.index('run summary'):]
-    assert 'watchdog trips 0' in summary and 'state streams ended 1' in summary, summary
-    assert 'deadline misses' not in summary, summary
+    done = harness.summary(ctrl.ros_log_dir, 'adaptive_controller')
+    assert done['watchdog_trips'] == 0 and done['streams_ended'] == 1, done
+    assert 'deadline_misses' not in done, done      # meaningless in lock-step
     # the plant's wall time ends at its last torque: the end-of-run wait (at least the 0.1 s
     # of quiet it waits for late torques) is outside it and given apart
     pout = plant.output()
-    m = re.search(r'201 states \(sim time 0\.201 s\) in ([\d.]+) s wall \((\d+) steps/s\); '
-                  r'real-time factor ([\d.]+); end-of-run wait ([\d.]+) s', pout)
-    assert m, pout[-3000:]
-    wall, steps, end_wait = float(m[1]), int(m[2]), float(m[4])
-    assert end_wait >= 0.09 and steps == round(201 / wall), m[0]
+    sp = harness.summary(plant.ros_log_dir, 'sim_plant')
+    assert (sp['states_published'], round(sp['sim_time'], 6)) == (201, 0.201), sp
+    wall, end_wait = sp['wall_time'], sp['end_wait']
+    assert end_wait >= 0.09 and sp['steps_per_s'] == 201 / wall, sp
     between = (_log_time(pout, 'duration reached') - _log_time(pout, 'controller connected'))
     assert wall + end_wait <= between + 0.005, (wall, end_wait, between)
 

@@ -657,7 +657,8 @@ class AdaptiveControllerNode(LifecycleNode):
                                              else None),
                 'law_restarts': s.stream_restarts, 'faults': s.guard.faults,
                 'resets': s.resets, 'torques_clipped': s.torques_clipped,
-                'safe_torques': s.safe_torques})
+                'safe_torques': s.safe_torques,
+                'streams_ended': s.streams_ended if s.lockstep else None})
 
 
 def main(args=None) -> int:
