@@ -16,7 +16,9 @@ Topics (all remappable):
 - with ``reference: trajectory``: ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and
   the ``~/follow_joint_trajectory`` action (control_msgs, when built), with the semantics of
   ros2_controllers' joint_trajectory_controller
-  (:class:`~adaptive_control.nodes.trajectory_server.TrajectoryServer`);
+  (:class:`~adaptive_control.nodes.trajectory_server.TrajectoryServer`); a goal running when
+  the joint states stop (a watchdog trip, or the end of the plant's run) is aborted
+  (``INVALID_GOAL``) and its desired position held;
 - publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>``, in the
   order of ``command_joints``: a forward command controller's ``joints``; remap it, e.g.
   ``-r joint_torques:=/effort_controller/commands``), ``~/theta_hat`` (labels: the model's
@@ -487,6 +489,11 @@ class AdaptiveControllerNode(LifecycleNode):
         action = self.session.check_watchdog(now, self._clock_published, self._states_published)
         if action.publish_safe:
             self._publish_safe(self.session.safe_torque_now(now))
+        if action.safety_changed and self.goals is not None \
+                and self.session.watchdog.state != OK:
+            # the states stopped (watchdog trip, or the stream ended): a goal cannot go on
+            self.goals.abort('the joint states stopped while the goal ran (watchdog '
+                             f'{self.session.watchdog.state})')
         if action.safety_changed:
             self._log_messages()
             self._publish_safety_now()

@@ -269,6 +269,17 @@ class TrajectoryServer:
             (d_v - np.asarray(actual[1], dtype=float)).tolist()
         self._goal.handle.publish_feedback(fb)
 
+    def abort(self, reason: str) -> bool:
+        """Abort the running goal (``INVALID_GOAL``, ``reason``), holding its desired position.
+
+        For the control loop when it cannot go on with the goal (e.g. the joint states stopped).
+        Returns whether a goal was running.
+        """
+        if self._goal is None:
+            return False
+        self._finish(INVALID_GOAL, reason, hold=True)
+        return True
+
     def destroy(self) -> None:
         """Abort a running goal and destroy the subscription and the action server."""
         self._finish(INVALID_GOAL, 'the controller is shutting down', hold=False)
