@@ -3,6 +3,9 @@
 ``adaptive-control demo [--mode lockstep|realtime] [--duration S] [--robot NAME|URDF]
 [--plant builtin|pinocchio|mujoco] [--params FILE] --out DIR``
 
+``--scenario trajectory``: instead, a FollowJointTrajectory goal on the ros2_control stand-in
+per law (:mod:`adaptive_control.demo_trajectory`).
+
 For each law in turn it runs ``adaptive-control bringup`` (sim_plant + adaptive_controller +
 recorder, real processes on an isolated localhost graph), which leaves a rosbag2 directory in
 ``DIR/bags/<law>/``; then it decodes the bags and writes the comparison report to
@@ -22,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+from .laws import LAW_NAMES as ALL_LAWS
 from .laws import PAPER_LAWS as LAW_NAMES  # the demo runs the paper's three laws
 from .plants import PLANT_KINDS
 
@@ -42,7 +46,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='adaptive-control demo', description=__doc__.split('\n')[0])
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     ap.add_argument('--duration', type=float, default=10.0, help='simulated seconds per law')
-    ap.add_argument('--laws', nargs='+', choices=LAW_NAMES, default=list(LAW_NAMES))
+    ap.add_argument('--laws', nargs='+', choices=ALL_LAWS, default=None,
+                    help=f"default: {' '.join(LAW_NAMES)} (the paper's; any law with "
+                    '--scenario)')
     ap.add_argument('--robot', help='the arm: reyes_kelly (default), panda or a URDF path; the '
                     'report rebuilds its model from the bags (robot_description)')
     ap.add_argument('--plant', choices=PLANT_KINDS,
@@ -51,7 +57,19 @@ def main(argv=None) -> int:
     ap.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
     ap.add_argument('--continuous-reference', action='store_true',
                     help='also compare the laws in continuous time (offline, ~1 min more)')
+    ap.add_argument('--scenario', choices=('trajectory',),
+                    help='trajectory: a FollowJointTrajectory goal on the ros2_control stand-in '
+                    'with a payload picked up mid-way, per law (arteaga_tang, pd_gravity, '
+                    'computed_torque by default; see adaptive_control.demo_trajectory)')
     args = ap.parse_args(argv)
+    args.laws_given = args.laws is not None
+    if args.scenario == 'trajectory':
+        from . import demo_trajectory
+        return demo_trajectory.main(args, Path(args.out).resolve())
+    if args.laws is None:
+        args.laws = list(LAW_NAMES)
+    elif set(args.laws) - set(LAW_NAMES):
+        ap.error(f"--laws: without --scenario, one of {', '.join(LAW_NAMES)}")
     if args.duration <= 0:
         ap.error('--duration must be > 0')
     out = Path(args.out).resolve()

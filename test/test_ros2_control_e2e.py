@@ -84,9 +84,10 @@ class Graph:
             goal.trajectory.points.append(JointTrajectoryPoint(
                 positions=[float(v) for v in q],
                 time_from_start=Duration(sec=int(sec), nanosec=int(round(frac * 1e9)))))
-        goal.path_tolerance = [JointTolerance(name=n, position=path_tol) for n in names]
+        # the tolerances name the controller's joints (an unknown joint there is refused too)
+        goal.path_tolerance = [JointTolerance(name=n, position=path_tol) for n in JOINTS]
         goal.goal_tolerance = [JointTolerance(name=n, position=goal_tol, velocity=GOAL_VEL_TOL)
-                               for n in names]
+                               for n in JOINTS]
         sec, frac = divmod(GOAL_TIME_TOL, 1.0)
         goal.goal_time_tolerance = Duration(sec=int(sec), nanosec=int(round(frac * 1e9)))
         self.feedback = []
