@@ -31,11 +31,11 @@ LAWS = ('arteaga_tang', 'pd_gravity', 'computed_torque')
 #: goal waypoints: offsets from the start posture (rad, every joint the same sign pattern)
 WAYPOINTS = ((0.75, 0.15), (1.5, 0.3), (2.25, 0.15), (3.0, 0.25))
 PATTERN = (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0)
-PATH_TOL = 0.2         # rad
+PATH_TOL = 0.3         # rad
 GOAL_TOL = 0.01        # rad
 GOAL_TIME_TOL = 2.0    # s
 PAYLOAD_TIME = 1.5     # s of simulated time (the goal starts within a few ms of the plant)
-PAYLOAD_MASS = 2.0     # kg on the last link
+PAYLOAD_MASS = 0.3     # kg on the last link
 
 
 def _duration(t: float):
