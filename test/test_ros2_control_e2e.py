@@ -170,8 +170,8 @@ def test_goal_aborted_when_the_joint_states_stop(launch, ros_node):
     assert handle.accepted
     result = g.result(handle, timeout=60.0)
     assert g.plant.wait(30) == 0, g.plant.output()[-3000:]
-    assert result.error_code == Fjt.Result.INVALID_GOAL, (result.error_code,
-                                                         result.error_string)
+    assert result.error_code == Fjt.Result.INVALID_GOAL, \
+        (result.error_code, result.error_string)
     assert 'joint states stopped' in result.error_string, result.error_string
     g.assert_finite_torques()
     out = g.stop()
