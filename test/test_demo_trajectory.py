@@ -8,9 +8,9 @@ import pytest
 from adaptive_control import demo, demo_trajectory
 
 
-def test_default_demo_refuses_a_baseline_law(capsys):
+def test_default_demo_refuses_a_baseline_law(capsys, tmp_path):
     with pytest.raises(SystemExit) as err:
-        demo.main(['--laws', 'pd_gravity', '--out', 'unused'])
+        demo.main(['--laws', 'pd_gravity', '--out', str(tmp_path)])
     assert err.value.code == 2
     assert 'without --scenario' in capsys.readouterr().err
 
