@@ -26,6 +26,8 @@
        (control_msgs; a pip install builds it into the venv: tools/build_interfaces.sh) -->
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>control_msgs</exec_depend>
+  <!-- the controller is a managed (lifecycle) node: rclpy.lifecycle's services and states -->
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch/bringup.launch.py -->
   <exec_depend>launch</exec_depend>

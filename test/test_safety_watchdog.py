@@ -66,8 +66,17 @@ def _matched(node, timeout=30.0):
                           if p.topic_name == '/joint_states'), timeout, period=0.05)
 
 
+#: the first state after the silence (stamp in ms): 501 ms after the last one before it
+RESUME = 860
+
+
 def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ros_node):
-    """The test node plays a 1 kHz plant, falls silent for 60 ms, then goes on."""
+    """The test node plays a 1 kHz plant, falls silent for 0.5 s, then goes on.
+
+    The silence is long against the 5 ms watchdog, so that a controller descheduled for a
+    while on a loaded machine still sees it before the next state (a 60 ms silence was once
+    answered as one long step); ``input_limits.max_stamp_gap`` admits the 0.5 s jump.
+    """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -86,7 +95,8 @@ def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ro
     pub = ros_node.create_publisher(JointState, '/joint_states', harness.observe_qos())
     ctrl = launch('controller', '--ros-args', '-p', 'skip_stale:=false', '-p',
                   'watchdog.mode:=realtime', '-p', f'safe_torque:={safe}', '-p',
-                  'diagnostics_period:=0.2', name='controller')
+                  'diagnostics_period:=0.2', '-p', 'input_limits.max_stamp_gap:=1.0',
+                  name='controller')
     assert _matched(ros_node), ctrl.output()
     spin_for(ros_node, 0.3)
 
@@ -107,8 +117,8 @@ def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ro
     for k in range(300, 360):                        # 60 states, ~1 kHz
         t_last = send(k)
         spin_for(ros_node, 0.001)
-    spin_for(ros_node, 0.06)                 # silence: 60 ms
-    for k in range(420, 440):                        # stamps 61 ms ahead: states were missed
+    spin_for(ros_node, 0.5)                  # silence: 0.5 s
+    for k in range(RESUME, RESUME + 20):             # stamps 501 ms ahead: states were missed
         send(k)
         spin_for(ros_node, 0.001)
     assert spin_until(ros_node, lambda: len(internals) >= 80, 10), ' '.join(
@@ -145,17 +155,17 @@ def test_silence_trips_watchdog_and_resume_does_not_integrate_the_gap(launch, ro
     # the first answer after the gap: estimate kept, dt = 0, the torque of a fresh law there
     labels = labels_of(internals[0].layout)
     i_stamp, i_dt = labels.index('stamp'), labels.index('dt')
-    j = next(i for i, m in enumerate(internals) if round(m.data[i_stamp] * 1e9) == 420 * MS)
+    j = next(i for i, m in enumerate(internals) if round(m.data[i_stamp] * 1e9) == RESUME * MS)
     assert internals[j].data[i_dt] == 0.0
     assert round(internals[j - 1].data[i_stamp] * 1e9) == 359 * MS
     theta_hat = np.array([m.data for m in theta])
     np.testing.assert_array_equal(theta_hat[j], theta_hat[j - 1])
     assert np.abs(theta_hat[j - 1] - theta_hat[0]).max() > 1e-6   # it had been adapting
-    state = sent[420 * MS]
+    state = sent[RESUME * MS]
     law = make_law('arteaga_tang', p)
     q, q_dot = np.array(state.position), np.array(state.velocity)
     law.reset(q, q_dot, theta_hat=theta_hat[j - 1])
-    t = seconds(420 * MS - 300 * MS)   # the controller's time counts from its first state
+    t = seconds(RESUME * MS - 300 * MS)   # the controller's time counts from its first state
     tau = law.update(t, q, q_dot, traj.evaluate(t), 0.0, tau_applied=np.array(state.effort))
     resumed = [d for tm, d in after if d != safe and tm > safe_times[0]]
     np.testing.assert_allclose(resumed[0], tau, rtol=0, atol=1e-9)

@@ -519,7 +519,9 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError as exc:
-        if len(nodes) < len(factories):
+        if len(nodes) < len(factories) and stop_requested():
+            pass    # a stop request interrupted the start-up inside rcl: a clean stop
+        elif len(nodes) < len(factories):
             # rcl could not create the node (e.g. SROS2 enforced with an RMW built without
             # DDS Security, or a broken keystore): a clear error, not a traceback
             print(f'error: cannot create the node: {exc}', file=sys.stderr)
@@ -534,6 +536,12 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
     except (ValueError, FileNotFoundError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         code = 2
+    except Exception:
+        # a stop request that interrupted the start-up inside an extension module's
+        # initialisation comes out as that module's error (mujoco: "ImportError:
+        # initialization failed"): a clean stop too; anything else is a bug to show
+        if not (stop_requested() and len(nodes) < len(factories)):
+            raise
     finally:
         _STARTING.clear()
         for node in reversed(nodes):
