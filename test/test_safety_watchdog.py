@@ -228,10 +228,13 @@ def test_kill_controller_plant_holds_zero_torque_restart_resumes(launch, ros_nod
     assert spin_until(ros_node, lambda: len(states) > 1200, 60), plant.output()
     ctrl.kill()                                       # SIGKILL mid-run
     t_kill = time.monotonic()
-    spin_for(ros_node, 0.6)
-    # the plant's torque timeout (20 ms): zero torque applied from then on
-    late = [m for t, m in states if t > t_kill + 0.1]
-    assert len(late) > 100, len(late)
+    # the plant's torque timeout (20 ms): zero torque applied from then on (waited for as a
+    # count of states: a loaded plant falls behind the wall clock)
+
+    def after_kill():
+        return [m for t, m in states if t > t_kill + 0.1]
+    assert spin_until(ros_node, lambda: len(after_kill()) > 100, 20), len(after_kill())
+    late = after_kill()
     assert all(list(m.effort) == [0.0, 0.0] for m in late), [list(m.effort) for m in late[:3]]
     assert 'no torque for more than 20 ms: applying zero torque' in plant.output()
     # a new controller process: a fresh law at the current state, tracking resumes
