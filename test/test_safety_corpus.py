@@ -59,8 +59,8 @@ STATES = [
     ('missing-joint', _s(name=['joint1'], position=[0.0], velocity=[0.0], effort=[0.0]), None,
      'names'),
     ('duplicated-name', _s(name=['joint1', 'joint1']), None, 'names'),
-    ('unknown-extra-joint', _s(name=J + ['gripper'], position=[0.0] * 3, velocity=[0.0] * 3,
-                               effort=[0.0] * 3), None, 'names'),
+    # (a state naming an extra joint besides ours is not malformed: it is answered, the extra
+    # joint ignored and counted, as joint_state_broadcaster's gripper; test_nodes_drive.py)
     ('renamed-joint', _s(name=['joint1', 'elbow']), None, 'names'),
     ('empty-name', _s(name=['joint1', '']), None, 'names'),
     ('10000-joints', _s(name=[f'j{i}' for i in range(10000)], position=[0.0] * 10000,
