@@ -177,13 +177,19 @@ def source_of(robot: str) -> RobotSource:
     """
     text = str(robot).strip()
     if not text:
-        raise ValueError('empty robot: give a shipped name '
+        raise ValueError('empty robot name: give a shipped name '
                          f"({', '.join(robots.ROBOT_NAMES)}), a URDF path or URDF text")
     if text in robots.ROBOT_NAMES:
         return RobotSource('robot', text)
     if text.startswith('<'):
         return RobotSource('robot_description', str(robot))
-    return RobotSource('urdf', str(Path(text).expanduser()))
+    path = Path(text).expanduser()
+    if not path.exists() and path.suffix.lower() in ('.urdf', '.xml'):
+        raise ValueError(f'robot {text!r}: no such URDF file ({path.resolve()})')
+    if not path.exists():
+        raise ValueError(f"robot {text!r} names nothing: choose one of "
+                         f"{', '.join(robots.ROBOT_NAMES)} or give the path of a .urdf file")
+    return RobotSource('urdf', str(path))
 
 
 def is_paper_arm(robot) -> bool:
