@@ -199,8 +199,14 @@ def is_paper_arm(robot) -> bool:
     """
     if isinstance(robot, robots.RobotModel):
         return isinstance(robot, ReyesKelly)
-    source = robot if isinstance(robot, RobotSource) else source_of(robot)
-    return source.closed_form
+    if isinstance(robot, RobotSource):
+        return robot.closed_form
+    text = str(robot).strip()      # a string that names nothing is not the paper's arm
+    if text in robots.ROBOT_NAMES:
+        return text == DEFAULT_ROBOT
+    if text.startswith('<'):
+        return _is_paper_arm('robot_description', str(robot))
+    return _is_paper_arm('urdf', str(Path(text).expanduser())) if text else False
 
 
 def robot_model(robot, params: Mapping[str, Any] | None = None):
