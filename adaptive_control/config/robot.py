@@ -163,6 +163,15 @@ def load_model(values: Mapping[str, Any]):
     return _urdf_model(source.kind, source.value, float(values.get('model.v_c', 1e-3)))
 
 
+def _classified(text: str, raw) -> RobotSource:
+    """Return the source a non-empty, stripped robot string ``text`` means (not checked)."""
+    if text in robots.ROBOT_NAMES:
+        return RobotSource('robot', text)
+    if text.startswith('<'):
+        return RobotSource('robot_description', str(raw))
+    return RobotSource('urdf', str(Path(text).expanduser()))
+
+
 def source_of(robot: str) -> RobotSource:
     """Return the source a robot given as one string means (an API or command-line value).
 
@@ -173,40 +182,34 @@ def source_of(robot: str) -> RobotSource:
     Raises
     ------
     ValueError
-        An empty value.
+        An empty value, or a path to nothing.
     """
     text = str(robot).strip()
     if not text:
         raise ValueError('empty robot name: give a shipped name '
                          f"({', '.join(robots.ROBOT_NAMES)}), a URDF path or URDF text")
-    if text in robots.ROBOT_NAMES:
-        return RobotSource('robot', text)
-    if text.startswith('<'):
-        return RobotSource('robot_description', str(robot))
-    path = Path(text).expanduser()
-    if not path.exists() and path.suffix.lower() in ('.urdf', '.xml'):
-        raise ValueError(f'robot {text!r}: no such URDF file ({path.resolve()})')
-    if not path.exists():
+    source = _classified(text, robot)
+    path = Path(source.value)
+    if source.kind == 'urdf' and not path.exists():
+        if path.suffix.lower() in ('.urdf', '.xml'):
+            raise ValueError(f'robot {text!r}: no such URDF file ({path.resolve()})')
         raise ValueError(f"robot {text!r} names nothing: choose one of "
                          f"{', '.join(robots.ROBOT_NAMES)} or give the path of a .urdf file")
-    return RobotSource('urdf', str(path))
+    return source
 
 
 def is_paper_arm(robot) -> bool:
     """Return True if ``robot`` (a model, a :class:`RobotSource` or a string) is the paper's arm.
 
-    The closed-form model, or a source whose :attr:`RobotSource.closed_form` is true.
+    The closed-form model, or a source whose :attr:`RobotSource.closed_form` is true; a string
+    that names nothing is not the paper's arm (no error: :func:`source_of` checks).
     """
     if isinstance(robot, robots.RobotModel):
         return isinstance(robot, ReyesKelly)
     if isinstance(robot, RobotSource):
         return robot.closed_form
-    text = str(robot).strip()      # a string that names nothing is not the paper's arm
-    if text in robots.ROBOT_NAMES:
-        return text == DEFAULT_ROBOT
-    if text.startswith('<'):
-        return _is_paper_arm('robot_description', str(robot))
-    return _is_paper_arm('urdf', str(Path(text).expanduser())) if text else False
+    text = str(robot).strip()
+    return bool(text) and _classified(text, robot).closed_form
 
 
 def robot_model(robot, params: Mapping[str, Any] | None = None):

@@ -85,8 +85,9 @@ def make_executor():
     return EventsExecutor()
 
 
-#: keys of the template ``config/arm.yaml`` that no node has (the params command expands them)
-TEMPLATE_KEYS = frozenset(['bandwidth.K_p', 'bandwidth.Lambda', 'bandwidth.gamma0'])
+#: prefix of the keys of the template ``config/arm.yaml`` that no node has (the params command
+#: expands them, as :func:`adaptive_control.config.robot.expand` drops every ``bandwidth.*``)
+TEMPLATE_PREFIX = 'bandwidth.'
 
 #: the ``schema`` key of a run summary file (see :func:`write_summary`)
 SUMMARY_SCHEMA = 'adaptive_control/run_summary/1'
@@ -597,7 +598,7 @@ def check_overrides(node: Node, schema, args=None) -> None:
                 continue
             close = difflib.get_close_matches(name, schema.names, n=3, cutoff=0.75)
             hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ''
-            if name in TEMPLATE_KEYS:
+            if name.startswith(TEMPLATE_PREFIX):
                 hint = ('; it is a key of the template config/arm.yaml, which is not a params '
                         'file: `adaptive-control params --robot NAME > FILE.yaml` expands it '
                         'into the complete parameters of a robot (its K_p, Lambda and '
