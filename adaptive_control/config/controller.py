@@ -104,13 +104,11 @@ class ControllerConfig:
         Naming the parameter: the schema's checks first, then the cross-field checks.
     """
 
-    #: the parameters that no piece resolves itself, checked here
+    #: the parameters that no piece resolves itself, checked here: all but the laws' own
+    #: gains, the input limits and the safety parameters (their from_params check them)
     OWN = tuple(p.name for p in SCHEMA
-                if p.name in ('law', 'rate', 'diagnostics_period', 'skip_stale', 'reference',
-                              'trajectory.start', 'applied_torque', 'command_joints',
-                              'autostart', 'publish.internals_every',
-                              'publish.theta_hat_every')
-                or p in SHARED or p in trajectory.PARAMETERS or p in laws.COMMON_PARAMETERS)
+                if p in laws.COMMON_PARAMETERS
+                or p not in (*laws.parameters(), *INPUT_LIMITS, *SAFETY))
 
     def __init__(self, p: dict):
         missing = [n for n in SCHEMA.names if n not in p]
