@@ -203,3 +203,27 @@ def test_a_new_goal_preempts_the_running_one(setup):
     assert r1.result.error_code == jt.INVALID_GOAL and 'preempted' in r1.result.error_string
     r2 = result_of(node, second)
     assert r2.status == GoalStatus.STATUS_SUCCEEDED
+
+
+def test_a_goal_that_ends_before_its_execute_callback_keeps_its_result(setup):
+    """A goal ended by the loop between acceptance and its execute callback reports that end.
+
+    The loop's update runs right after acceptance, before rclpy calls execute: the result is
+    the path tolerance violation, not 'preempted' (the race a loaded machine produces).
+    """
+    from action_msgs.msg import GoalStatus
+    node, loop, client, _ = setup
+    loop.offset = np.array([0.0, 0.2, 0.0])
+    server = loop.server
+    accepted = server._on_accepted
+
+    def accept_then_step(handle):
+        accepted(handle)
+        loop.step()  # the control loop ends the goal before execute runs
+        assert not server.goal_active
+
+    server.action_server.register_handle_accepted_callback(accept_then_step)
+    h = send(node, client, goal([(2.0, [0.4, 0.0, 0.0])], path=[('j2', 0.1)]))
+    r = result_of(node, h)
+    assert r.status == GoalStatus.STATUS_ABORTED
+    assert r.result.error_code == jt.PATH_TOLERANCE_VIOLATED, r.result

@@ -106,6 +106,7 @@ class TrajectoryServer:
         self._feedback_period = 1.0 / feedback_rate if feedback_rate > 0 else np.inf
         self._goal: _Goal | None = None
         self._pending: dict[int, tuple] = {}
+        self._accepted: dict[int, _Goal] = {}  # by handle, until its execute callback runs
         self.rejections = 0
         self.subscription = node.create_subscription(TrajectoryMsg, TOPIC, self._on_topic, qos)
         self.action_server = None
@@ -180,6 +181,7 @@ class TrajectoryServer:
         active, tolerances = self._pending.pop(id(handle.request))
         self._finish(INVALID_GOAL, 'preempted by a new goal', hold=False)
         self._goal = _Goal(handle, active, tolerances, Future(executor=self.node.executor))
+        self._accepted[id(handle)] = self._goal
         self._set_active(active)
         handle.execute()
 
@@ -191,11 +193,9 @@ class TrajectoryServer:
         return CancelResponse.ACCEPT
 
     async def _execute(self, handle):
-        g = self._goal
-        if g is None or g.handle is not handle:  # ended before it started
-            result = self._action.Result(error_code=INVALID_GOAL, error_string='preempted')
-            handle.abort()
-            return result
+        # the goal may have ended (a tolerance, a preemption, a cancel) before this callback
+        # ran: its future holds how, and that is its result
+        g = self._accepted.pop(id(handle))
         code, reason = await g.future
         result = self._action.Result(error_code=int(code if code is not None else SUCCESSFUL),
                                      error_string=reason)
