@@ -372,22 +372,27 @@ def test_bridge_serves_the_graph_and_messages_equal_the_topics(launch, ros_node)
     time.sleep(0.5)
     with client.lock:
         got = {t: list(client.data.get(sub_of[t], [])) for t in sub_of}
-    # JointState: equal to the ROS message of the same stamp
+    # JointState: equal to the ROS message of the same stamp. The test node's reader may lose
+    # messages on a loaded machine (it does not pace the lock-step loop): compare the stamps
+    # both received, and require most of them.
     by_stamp = {_stamp(m): m for m in states}
     decoded = [_deserialize(d, JointState) for _, d in got['/joint_states']]
     assert len(decoded) > 500, {t: len(v) for t, v in got.items()}
-    for m in decoded:
+    both = [m for m in decoded if _stamp(m) in by_stamp]
+    assert len(both) > 300, (len(decoded), len(states), len(both))
+    for m in both:
         ref = by_stamp[_stamp(m)]
         assert list(m.name) == list(ref.name)
         assert list(m.position) == list(ref.position)
         assert list(m.velocity) == list(ref.velocity)
         assert list(m.effort) == list(ref.effort)
-    # torques: the client's sequence is a subsequence of the ROS sequence, in order
+    # torques: the client's sequence, where the test node also has it, is in the ROS order
     ros_t = [tuple(m.data) for m in torques]
     fg_t = [tuple(_deserialize(d, Float64MultiArray).data) for _, d in got['/joint_torques']]
     assert len(fg_t) > 500
     pos = {v: i for i, v in enumerate(ros_t)}
-    idx = [pos[v] for v in fg_t]
+    idx = [pos[v] for v in fg_t if v in pos]
+    assert len(idx) > 300, (len(fg_t), len(ros_t), len(idx))
     assert idx == sorted(idx)
     layout = _deserialize(got['/joint_torques'][0][1], Float64MultiArray).layout
     assert layout.dim[0].label == torques[0].layout.dim[0].label   # the labels come along

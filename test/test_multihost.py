@@ -103,8 +103,12 @@ def _answered(ctrl):
     return _run_summary(ctrl, 'adaptive_controller')['samples_published']
 
 
-def _lockstep_bag_equals_simulator(bag, duration):
-    """Assert the lock-step bag holds the simulator's run exactly (as on one host)."""
+def _lockstep_bag_equals_simulator(bag, duration, retries):
+    """Assert the lock-step bag holds the simulator's run exactly (as on one host).
+
+    ``retries``: the states the plant re-published (a torque later than ``lockstep_retry``,
+    e.g. a repair on a lossy link); the bag holds those twice, and the reader drops them.
+    """
     from adaptive_control.compare.from_bag import run_from_bag
     from adaptive_control.simulate import load_setup, simulate
 
@@ -112,7 +116,8 @@ def _lockstep_bag_equals_simulator(bag, duration):
     p_ctrl, p_plant = load_setup()
     sim = simulate('arteaga_tang', p_ctrl, duration, saturate=bool(p_plant['saturate']),
                    plant_params=p_plant)
-    assert run.meta['dropped_samples'] == 0 and run.meta['repeated_states'] == 0, run.meta
+    assert run.meta['dropped_samples'] == 0, run.meta
+    assert run.meta['repeated_states'] <= retries, (run.meta, retries)
     n = run.t.size
     # the recorder is stopped right after the plant's last state; it may miss the tail
     assert n > sim.t.size // 2, (n, sim.t.size, run.meta.get('counts'))
@@ -148,8 +153,9 @@ def _lockstep_run(cluster, where, duration, drop=None):
     states, received, rejected = _summary(plant)
     assert states == int(round(duration * 1000)) + 1 and rejected == 0
     assert received >= states   # one torque per state (a re-published state: answered again)
-    n = _lockstep_bag_equals_simulator(bag, duration)
-    return n, dropped, _run_summary(plant, 'sim_plant')
+    out = _run_summary(plant, 'sim_plant')
+    n = _lockstep_bag_equals_simulator(bag, duration, out['lockstep_retries'])
+    return n, dropped, out
 
 
 def _bag(bag):
