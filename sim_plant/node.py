@@ -497,6 +497,9 @@ class SimPlantNode(Node):
                     self.published -= 1
                     self._publish_state()
                     next_retry = time.monotonic() + retry
+            if self.k == 0:
+                self.get_logger().info(f'lock-step: first torque after '
+                                       f'{(time.monotonic() - self._t_start) * 1e3:.0f} ms')
             self._advance(self.tau_cmd)
             if self._finished():
                 self.done = True

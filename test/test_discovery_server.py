@@ -74,7 +74,7 @@ def test_discovery_server_subcommand_starts_and_connects_two_nodes(launch, ros_e
 def test_stopped_server_loop_goes_on_and_a_new_node_finds_nothing(launch, ros_env_dict):
     """The server is needed for discovery only.
 
-    Stopped at sample 0, the lock-step loop (which needs every torque) runs to its end; a
+    Stopped once the first torque came, the lock-step loop (which needs every torque) runs to its end; a
     node started afterwards finds no controller.
     """
     port = _free_udp_port()
@@ -88,7 +88,9 @@ def test_stopped_server_loop_goes_on_and_a_new_node_finds_nothing(launch, ros_en
                   env=env)
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'duration:=1.5',
                    '-p', 'wait_for_controller:=60.0', name='sim_plant', env=env)
-    assert plant.wait_for_output('controller connected', 60), plant.output()[-3000:]
+    # discovery is over once the loop runs: the plant's view of the graph can be complete
+    # before the controller has matched the plant's writer
+    assert plant.wait_for_output('first torque', 60), plant.output()[-3000:]
     server.stop()
     assert not server.running()
     assert plant.wait(180) == 0, plant.output()[-3000:]
