@@ -57,7 +57,7 @@ PARAMETERS = (
           '1/s^3', validators=(PER_JOINT, gt(0.0)), group='trajectory'),
     Param('trajectory.q0_deg', 'double_array', 'desired trajectory posture q0_i about which it '
           'moves (the paper: 0)', 'deg',
-          default=Derived(lambda d: [0.0] * len(d['joint_names']), 'zero, one per joint'),
+          default=Derived(lambda d: [0.0] * len(d['joints']), 'zero, one per joint'),
           validators=(PER_JOINT,), group='trajectory'),
 )
 

@@ -10,7 +10,7 @@
       theta: [2.351, 0.084, 0.102, 38.465, 1.825, 2.288, 0.175, 7.6095, 1.734]
       # Coulomb sign regularisation sgn_c(v) = tanh(v / v_c); 0 = exact sign.
       v_c: 0.001
-    joint_names: [joint1, joint2]
+    joints: [joint1, joint2]
     # Actuator limits of the real arm (N m), SPEC 2; reconstructions (SPEC 9).
     tau_max: [150.0, 15.0]
 

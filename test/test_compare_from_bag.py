@@ -175,14 +175,14 @@ def test_undecodable_optional_topic_is_reported_not_fatal(params, tmp_path):
     np.testing.assert_array_equal(run.tau, src.tau)          # nothing required was lost
 
 
-def test_joint_names_map_by_name(params, tmp_path):
+def test_joints_map_by_name(params, tmp_path):
     src = synthetic_run(duration=0.02)
     bag = write_bag(src, tmp_path / 'bag')
-    swapped = dict(params, joint_names=['joint2', 'joint1'])
+    swapped = dict(params, joints=['joint2', 'joint1'])
     run = run_from_bag(bag, swapped)
     np.testing.assert_array_equal(run.q, src.q[:, ::-1])
     with pytest.raises(BagError, match='joint names'):
-        run_from_bag(bag, dict(params, joint_names=['shoulder', 'elbow']))
+        run_from_bag(bag, dict(params, joints=['shoulder', 'elbow']))
 
 
 def test_bad_bags_are_clear_errors(params, tmp_path):

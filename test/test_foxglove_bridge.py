@@ -614,7 +614,7 @@ def test_shipped_layout_is_the_generated_one_and_reads_served_topics():
     doc = json.loads(shipped.read_text())
     values = load_params(None, 'adaptive_controller')
     assert doc == json.loads(json.dumps(layout.build(values['model.theta'],
-                                                     len(values['joint_names'])))), \
+                                                     len(values['joints'])))), \
         'regenerate: python -m adaptive_control.foxglove.layout > ' + str(shipped)
     config = doc['configById']
     ids = layout.panel_ids(doc['layout'])

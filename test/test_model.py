@@ -124,8 +124,8 @@ def test_arm_params_validation():
         ReyesKelly.from_params({**p, 'tau_max': [150.0, -1.0]})
     with pytest.raises(ValueError, match='model.v_c'):
         ReyesKelly.from_params({**p, 'model.v_c': float('nan')})
-    with pytest.raises(ValueError, match='joint_names'):
-        ReyesKelly.from_params({**p, 'joint_names': ['a', 'a']})
+    with pytest.raises(ValueError, match='joints'):
+        ReyesKelly.from_params({**p, 'joints': ['a', 'a']})
 
 
 def test_plant_saturation_and_hold(arm):

@@ -67,7 +67,7 @@ def test_urdf_robot_defaults_have_the_model_lengths(panda_ctrl, panda_plant):
     cfg = ControllerConfig(panda_ctrl)
     model = cfg.model
     assert (model.n, model.p) == (7, 57)
-    assert panda_ctrl['joint_names'] == list(model.joint_names)
+    assert panda_ctrl['joints'] == list(model.joint_names)
     for name in ('K_p', 'Lambda', 'tau_max', 'safe_torque', 'trajectory.k1_deg',
                  'trajectory.q0_deg'):
         assert len(panda_ctrl[name]) == 7, name
@@ -90,11 +90,11 @@ def test_wrong_lengths_name_the_expected_length(panda_ctrl, name, length):
         ControllerConfig(p)
 
 
-def test_joint_names_and_theta_must_be_the_urdfs(panda_ctrl, panda_plant):
-    names = list(panda_ctrl['joint_names'])
+def test_joints_and_theta_must_be_the_urdfs(panda_ctrl, panda_plant):
+    names = list(panda_ctrl['joints'])
     with pytest.raises(ValueError, match=r"missing \['panda_joint7'\].*not in the robot "
                                          r"\['wrist'\]"):
-        ControllerConfig(dict(panda_ctrl, joint_names=names[:6] + ['wrist']))
+        ControllerConfig(dict(panda_ctrl, joints=names[:6] + ['wrist']))
     theta = list(panda_ctrl['model.theta'])
     theta[3] *= 1.5
     with pytest.raises(ValueError, match="'model.theta'.*come from its URDF"):

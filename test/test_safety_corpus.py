@@ -229,7 +229,7 @@ PARAM_SETS = [
     ('stamp-gap-below-2-periods', {'input_limits.max_stamp_gap': 0.0005}, False,
      'max_stamp_gap'),
     ('negative-tau_max', {'tau_max': [150.0, -1.0]}, False, 'tau_max'),
-    ('same-joint-twice', {'joint_names': ['a', 'a']}, False, 'joint_names'),
+    ('same-joint-twice', {'joints': ['a', 'a']}, False, 'joints'),
     ('rate-as-integer', {'rate': 1000}, False, 'type'),
     ('bool-as-string', {'skip_stale': 'yes'}, False, 'type'),
     ('undeclared-parameter', {'arteaga_tang.rho_1': 3.0}, False, 'undeclared'),

@@ -104,8 +104,8 @@ def test_docs_are_generated_from_the_schemas():
     ('watchdog.mode', 'maybe', "parameter 'watchdog.mode': expected one of auto, realtime, "
                                "lockstep, got 'maybe'"),
     ('skip_stale', 'yes', "parameter 'skip_stale': expected true or false, got 'yes'"),
-    ('joint_names', ['a', 'a'], "parameter 'joint_names': expected distinct non-empty names"),
-    ('joint_names', ['a', 3], "parameter 'joint_names': expected a string"),
+    ('joints', ['a', 'a'], "parameter 'joints': expected distinct non-empty names"),
+    ('joints', ['a', 3], "parameter 'joints': expected a string"),
     ('safe_torque', [0.0], "parameter 'safe_torque': expected 2 values (one per joint)"),
 ])
 def test_simple_checks_name_the_parameter(name, value, needle):

@@ -396,7 +396,7 @@ def run_from_bag(bag_dir: str | Path, params: Mapping[str, Any] | None = None, *
     params : dict, optional
         Flat plant parameters, ``merged_params(path, 'sim_plant')``: for the two-link arm
         (its shipped URDF as ``/robot_description``, or no description) ``model.theta`` (the
-        true theta), ``tau_max``, ``joint_names``; for any URDF ``model.v_c``. Default: the
+        true theta), ``tau_max``, ``joints``; for any URDF ``model.v_c``. Default: the
         shipped configuration.
     law : str, optional
         Law name; default: found in the bag (see the module docstring).

@@ -11,13 +11,13 @@ the node's own; each piece resolves its table in its ``from_params`` (type, rang
 validators) and adds its cross-field checks, so a value is checked once: every law's
 ``from_params``, not only the selected one's; the input limits; ``SafetyConfig``.
 :class:`ControllerConfig` itself checks the ``/**`` section, the node's own parameters, and the
-robot model and its consistency with ``joint_names`` and ``model.theta``
+robot model and its consistency with ``joints`` and ``model.theta``
 (:mod:`adaptive_control.config.robot`).
 
 Groups (what a run-time change rebuilds, see ``AdaptiveControllerNode._apply``): ``law`` a
 new law object, reset at the next sample with the old ``theta_hat``; ``gains``
 ``law.configure(p)``; ``initial`` nothing until the law is reset; ``trajectory`` a new
-reference; ``input_limits``, ``joints`` (``joint_names``, ``command_joints``), ``safety``,
+reference; ``input_limits``, ``joints`` (the parameters ``joints``, ``command_joints``), ``safety``,
 ``rate``, ``diagnostics``, ``skip_stale``, ``applied_torque``, ``publish`` the matching piece
 of the node; ``reference`` is read-only.
 """
@@ -62,8 +62,9 @@ SCHEMA = Schema(NODE_NAME, [
           validators=(one_of(*APPLIED_TORQUE_MODES, what='applied_torque'),),
           group='applied_torque'),
     Param('command_joints', 'string_array', 'the joints of the published torque, in this order '
-          "(a forward command controller's joints list); the joints of joint_names",
-          default=Derived(lambda d: list(d['joint_names']), 'joint_names'),
+          "(a forward command controller's joints list; JTC's command_joints); the joints of "
+          'joints in any order',
+          default=Derived(lambda d: list(d['joints']), 'joints'),
           validators=(unique(),), group='joints'),
     *laws.parameters(),
     *INPUT_LIMITS,

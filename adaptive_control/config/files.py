@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -20,6 +21,9 @@ import yaml
 PACKAGE = 'adaptive_control'
 DEFAULT_FILE = 'paper.yaml'
 NODES = ('sim_plant', 'adaptive_controller')
+#: deprecated parameter names -> the name that replaced them (users' params files may still
+#: write the old one: it is read as the new one, with one warning)
+DEPRECATED_NAMES = {'joint_names': 'joints'}
 
 
 def config_dir() -> Path:
@@ -80,6 +84,39 @@ def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
             out[name] = value
 
 
+def rename_deprecated(values: dict[str, Any]) -> list[tuple[str, str]]:
+    """Rename the :data:`DEPRECATED_NAMES` of the flat ``values`` in place.
+
+    Returns
+    -------
+    list of (old, new)
+        The names renamed (for the caller's one warning each, :func:`deprecation_message`).
+
+    Raises
+    ------
+    ValueError
+        Both names given, with different values (naming the deprecated one).
+    """
+    renamed = []
+    for old, new in DEPRECATED_NAMES.items():
+        if old not in values:
+            continue
+        value = values.pop(old)
+        if new in values and values[new] != value:
+            raise ValueError(f'parameter {old!r} (a deprecated name of {new!r}) is {value!r} '
+                             f'but {new!r} is {values[new]!r}: give {new!r} only')
+        values[new] = value
+        renamed.append((old, new))
+    return renamed
+
+
+def deprecation_message(old: str, new: str, where: str = '') -> str:
+    """Return the warning for a deprecated parameter name ``old`` read as ``new``."""
+    at = f' ({where})' if where else ''
+    return (f'parameter {old!r}{at} is deprecated: it is read as {new!r} (the name '
+            f'ros2_controllers uses); write {new!r}')
+
+
 def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_controller',
                 required: bool = True) -> dict[str, Any]:
     """Read a ROS 2 parameter file and return ``node``'s parameters as a flat dict.
@@ -87,6 +124,8 @@ def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_con
     The wildcard section ``/**`` is applied first, then the node's own section, so a node
     section overrides shared values, as in ROS 2. With ``required=False`` a file with no
     section for ``node`` gives an empty dict (a file that configures only the other node).
+    A deprecated name (:data:`DEPRECATED_NAMES`) is read as its new one, with a warning
+    (``FutureWarning``); both given with different values is an error.
 
     Raises
     ------
@@ -110,6 +149,13 @@ def load_params(path: str | os.PathLike | None = None, node: str = 'adaptive_con
         found = True
     if not found and required:
         raise ValueError(f'{path}: no parameters for node {node!r} (nor a /** section)')
+    try:
+        renamed = rename_deprecated(out)
+    except ValueError as exc:
+        raise ValueError(f'{path}: {exc}') from None
+    for old, new in renamed:
+        warnings.warn(deprecation_message(old, new, f'params file: {path}'), FutureWarning,
+                      stacklevel=2)
     return out
 
 

@@ -31,7 +31,7 @@ JOINT_ORDERS = ('model', 'reversed')
 #: in ``ros2_control.extra_joints``: stands for the robot's name
 ROBOT_PLACEHOLDER = '<robot>'
 
-_JOINT = size_of('joint_names', 'one per joint')
+_JOINT = size_of('joints', 'one per joint')
 
 SCHEMA = Schema(NODE_NAME, [
     *SHARED,
@@ -111,7 +111,7 @@ SCHEMA = Schema(NODE_NAME, [
     Param('ros2_control.command_joints', 'string_array', 'ros2_control: the joints of the '
           'commands, in their order (the effort controller\'s joints parameter); a model '
           'joint not listed gets zero torque',
-          default=Derived(lambda d: list(d['joint_names']), 'joint_names'),
+          default=Derived(lambda d: list(d['joints']), 'joints'),
           validators=(unique(),)),
 ]).read_only()
 

@@ -154,7 +154,7 @@ def load_model(values: Mapping[str, Any]):
     """Return the robot model of the flat parameters ``values`` (see the module docstring).
 
     The paper's arm is built from ``model.theta``, ``model.v_c``, ``tau_max`` and
-    ``joint_names`` (cheap, rebuilt at every call); a URDF model is loaded once per source and
+    ``joints`` (cheap, rebuilt at every call); a URDF model is loaded once per source and
     ``model.v_c`` (cached: parsing and the base-parameter reduction take seconds).
     """
     source = robot_source(values)
@@ -218,7 +218,7 @@ def robot_model(robot, params: Mapping[str, Any] | None = None):
     ``robot`` is a :class:`~adaptive_control.robots.RobotModel` (returned as it is), a
     :class:`RobotSource`, or a string (:func:`source_of`): a shipped name, a URDF path or URDF
     text. The paper's arm (:attr:`RobotSource.closed_form`) is built in closed form from
-    ``params`` (``model.theta``, ``model.v_c``, ``tau_max``, ``joint_names``); any other robot
+    ``params`` (``model.theta``, ``model.v_c``, ``tau_max``, ``joints``); any other robot
     is its URDF model (cached), with ``model.v_c`` from ``params``.
 
     Raises
@@ -256,7 +256,7 @@ def model_from_description(text: str, params: Mapping[str, Any] | None = None):
 
 
 def check_model_params(values: Mapping[str, Any], model) -> None:
-    """Check ``joint_names`` and ``model.theta`` in ``values`` against a URDF ``model``.
+    """Check ``joints`` and ``model.theta`` in ``values`` against a URDF ``model``.
 
     A URDF robot's joints and parameters are its URDF's: a different value would make the
     node's labels, or the plant, contradict the model. (The paper's arm is built from them.)
@@ -268,11 +268,11 @@ def check_model_params(values: Mapping[str, Any], model) -> None:
     """
     if robot_source(values).closed_form:
         return
-    names = list(values.get('joint_names', model.joint_names))
+    names = list(values.get('joints', model.joint_names))
     if names != list(model.joint_names):
         missing = [j for j in model.joint_names if j not in names]
         extra = [j for j in names if j not in model.joint_names]
-        raise ValueError(f"parameter 'joint_names': robot {model.name!r} has the joints "
+        raise ValueError(f"parameter 'joints': robot {model.name!r} has the joints "
                          f'{list(model.joint_names)}, got {names}'
                          + (f'; missing {missing}' if missing else '')
                          + (f'; not in the robot {extra}' if extra else ''))
@@ -319,9 +319,11 @@ def schema_defaults(schema, values: Mapping[str, Any]) -> dict:
     """Return the defaults of every parameter of a node's ``schema`` for the robot ``values`` names.
 
     The schema's own defaults, deployment data from :func:`complete_params`, and the robot's
-    source parameters as given.
+    source parameters as given. A default derived from another parameter (``command_joints``
+    from ``joints``) is derived from its value in ``values`` when given there.
     """
-    out = schema.defaults(complete_params(values, schema))
+    given = {k: v for k, v in values.items() if k in schema}
+    out = schema.defaults({**complete_params(values, schema), **given})
     out.update({k: values[k] for k in SOURCE_PARAMS if k in values and k in schema})
     return out
 
@@ -333,7 +335,7 @@ def expand(p: Mapping[str, Any], model, schema) -> dict:
     array is repeated.
     """
     out = dict(p)
-    out.setdefault('joint_names', list(model.joint_names))
+    out.setdefault('joints', list(model.joint_names))
     out.setdefault('model.theta', [float(v) for v in model.theta])
     out.setdefault('tau_max', [float(v) for v in model.tau_max])
     traj = Trajectory.default_for(model)
@@ -350,7 +352,7 @@ def expand(p: Mapping[str, Any], model, schema) -> dict:
     if 'q0' in schema:
         out.setdefault('q0', [float(v) for v in traj.evaluate(0.0).q_d])
         out.setdefault('q_dot0', [0.0] * model.n)
-    sizes = {'joint_names': model.n, 'model.theta': model.p}
+    sizes = {'joints': model.n, 'model.theta': model.p}
     for param in schema:
         per = schema.size_source(param.name)
         value = out.get(param.name)

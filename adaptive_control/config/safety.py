@@ -16,7 +16,7 @@ from .schema import SHARED, Derived, Param, gt, one_of, resolve, size_of
 
 WATCHDOG_MODES = ('auto', 'realtime', 'lockstep')
 
-_JOINT = size_of('joint_names', 'one per joint')
+_JOINT = size_of('joints', 'one per joint')
 TAU_MAX = next(p for p in SHARED if p.name == 'tau_max')
 
 #: the ``input_limits.*`` parameters (joint-state validation)
@@ -47,7 +47,7 @@ SAFETY = (
           validators=(one_of(*WATCHDOG_MODES),), group='safety'),
     Param('safe_torque', 'double_array', 'torque published by the watchdog and in FAULT '
           '(|safe_torque_j| <= tau_max_j)', 'N m',
-          default=Derived(lambda d: [0.0] * len(d['joint_names']), 'zero, one per joint'),
+          default=Derived(lambda d: [0.0] * len(d['joints']), 'zero, one per joint'),
           validators=(_JOINT,), group='safety'),
     Param('clip_torque', 'bool', "clip the published torque to [-tau_max, tau_max] (the law's "
           'demand is in the internals tau_cmd_*)', default=False, group='safety'),

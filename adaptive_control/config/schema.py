@@ -445,7 +445,7 @@ def markdown(schemas: Sequence[Schema]) -> str:
 
 
 #: size validators of per-joint and per-parameter arrays
-PER_JOINT = size_of('joint_names', 'one per joint')
+PER_JOINT = size_of('joints', 'one per joint')
 PER_PARAMETER = size_of('model.theta', 'one per model parameter')
 
 
@@ -468,10 +468,11 @@ SHARED = (
     Param('model.v_c', 'double',
           'Coulomb sign regularisation: sgn_c(v) = tanh(v / v_c), 0 = exact sign', 'rad/s',
           range=(0.0, 10.0), group='gains'),
-    Param('joint_names', 'string_array', 'names of the joints, in JointState order',
+    Param('joints', 'string_array', "the robot's joints, in order (ros2_controllers' joints; "
+          "default: the model's); joint_names is a deprecated alias of it",
           validators=(unique(),), group='joints'),
     Param('tau_max', 'double_array', 'actuator torque limits, per joint', 'N m',
-          validators=(size_of('joint_names', 'one per joint'), gt(0.0)), group='safety'),
+          validators=(size_of('joints', 'one per joint'), gt(0.0)), group='safety'),
 )
 
 
@@ -483,7 +484,7 @@ def resolve(table: Iterable[Param], values: Mapping[str, Any],
     limits) reads its parameters: the type, range and validators of each :class:`Param` of
     its table, once. The defaults of a missing value are the table's (deployment data from the
     ``node`` section of the shipped ``config/paper.yaml``); a size validator may refer to a
-    parameter of :data:`SHARED` (``joint_names``, ``model.theta``), which ``values`` or the
+    parameter of :data:`SHARED` (``joints``, ``model.theta``), which ``values`` or the
     defaults give.
     ``defaults=False``: a missing value is an error instead. A number given for an array
     with a size (one per joint, one per parameter) is repeated to that size.

@@ -251,7 +251,7 @@ def main(argv=None) -> int:
     if not all(math.isfinite(v) for v in theta):
         print('error: model.theta has a non-finite value', file=sys.stderr)
         return 2
-    n = len(values['joint_names'])
+    n = len(values['joints'])
     json.dump(build(theta, n), sys.stdout, indent=2)
     sys.stdout.write('\n')
     return 0

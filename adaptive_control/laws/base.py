@@ -69,7 +69,7 @@ def law_values(table, p: dict, common: 'CommonGains') -> dict:
     Sizes (one per joint, one per parameter) are those of ``common`` (the law's model); a
     number given for such an array is repeated; a missing value is an error.
     """
-    sized = {**p, 'joint_names': [f'joint{i}' for i in range(len(common.K_p))],
+    sized = {**p, 'joints': [f'joint{i}' for i in range(len(common.K_p))],
              'model.theta': [0.0] * len(common.gamma0)}
     return resolve(table, sized, defaults=False)
 

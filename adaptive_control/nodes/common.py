@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -26,7 +27,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from .timing import percentiles_us, samples_ns  # noqa: F401 (the nodes import them from here)
-from ..config.files import _flatten, load_params
+from ..config.files import (DEPRECATED_NAMES, _flatten, deprecation_message, load_params,
+                            rename_deprecated)
 
 #: QoS of the 1 kHz control topics (joint states, torques, estimates): reliable, depth 10.
 QOS_CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -292,7 +294,9 @@ def check_params_files(node_name: str, args=None) -> None:
     """
     for path in params_files(args):
         try:
-            load_params(path, node_name)
+            with warnings.catch_warnings():  # a deprecated name: the node warns, once
+                warnings.simplefilter('ignore', FutureWarning)
+                load_params(path, node_name)
         except FileNotFoundError as exc:
             raise ValueError(str(exc)) from None
         except ValueError as exc:
@@ -594,7 +598,7 @@ def check_overrides(node: Node, schema, args=None) -> None:
         if name in ROS_BUILTIN_PARAMETERS or name.startswith(ROS_BUILTIN_PREFIXES):
             continue
         if name not in schema:
-            if sources.only_shared(name):
+            if sources.only_shared(name) or DEPRECATED_NAMES.get(name) in schema:
                 continue
             close = difflib.get_close_matches(name, schema.names, n=3, cutoff=0.75)
             hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ''
@@ -644,9 +648,15 @@ def startup_values(node: Node, schema, defaults, validate: Callable[[dict], obje
             f'{node.get_name()}:{name}:=...')
     try:
         check_overrides(node, schema)
-        overrides = {k: plain(v) for k, v in declared_overrides(node).items() if k in schema}
+        overrides = {k: plain(v) for k, v in declared_overrides(node).items()
+                     if k in schema or DEPRECATED_NAMES.get(k) in schema}
+        renamed = rename_deprecated(overrides)
+        for old, new in renamed:
+            node.get_logger().warn(deprecation_message(old, new, sources.winner(old) or ''))
         if callable(defaults):
             defaults = defaults(overrides)
+        # ROS has no override under the new name: it is declared with the value as default
+        defaults = {**defaults, **{new: overrides[new] for _, new in renamed}}
         values = dict(defaults)
         values.update(overrides)
         return values, validate(values), defaults

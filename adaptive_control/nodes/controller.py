@@ -316,7 +316,7 @@ class AdaptiveControllerNode(LifecycleNode):
         if 'input_limits' in groups:
             s.set_limits(InputLimits.from_params(v))
         if 'joints' in groups:
-            self.joint_names = [str(n) for n in v['joint_names']]
+            self.joint_names = [str(n) for n in v['joints']]
             self.command_joints = [str(n) for n in v['command_joints']]
             self._ref.set_joint_names(self.joint_names)
             s.set_joint_names(self.joint_names)

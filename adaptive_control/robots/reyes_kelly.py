@@ -47,7 +47,7 @@ class ReyesKelly(RobotModel):
         self.v_c = as_scalar('model.v_c', v_c, nonnegative=True)
         names = tuple(str(n) for n in joint_names)
         if len(names) != 2 or len(set(names)) != 2 or not all(names):
-            raise ValueError(f"parameter 'joint_names': expected 2 distinct names, got {names}")
+            raise ValueError(f"parameter 'joints': expected 2 distinct names, got {names}")
         self.joint_names = names
         self.param_names = closed_form.PARAM_NAMES
         self.param_units = closed_form.PARAM_UNITS
@@ -61,12 +61,12 @@ class ReyesKelly(RobotModel):
 
     @classmethod
     def from_params(cls, p: dict) -> 'ReyesKelly':
-        """Build from flat parameters ``model.theta``, ``model.v_c``, ``tau_max``, ``joint_names``.
+        """Build from flat parameters ``model.theta``, ``model.v_c``, ``tau_max``, ``joints``.
 
         These are the ``/**`` section of ``config/paper.yaml``; absent ones take the defaults.
         """
         return cls(p.get('model.theta', THETA), p.get('model.v_c', 1e-3),
-                   p.get('tau_max', TAU_MAX), p.get('joint_names', ('joint1', 'joint2')))
+                   p.get('tau_max', TAU_MAX), p.get('joints', ('joint1', 'joint2')))
 
     @property
     def urdf(self) -> str:
