@@ -102,7 +102,10 @@ class JointTrajectory(NamedTuple):
         The joints the points refer to: a subset of the controller's, in any order.
     points : sequence of TrajectoryPoint
     start_time : float
-        ``header.stamp`` in seconds on the controller's clock; ``0`` means "start on receipt".
+        The start in seconds on the controller's clock; ``0`` means "start on receipt".
+        :meth:`from_msg` takes ``header.stamp`` in seconds as it is; a node whose clock is not
+        ROS time converts it (:class:`adaptive_control.nodes.trajectory_server.TrajectoryServer`:
+        ROS time through the activation's stamp).
     """
 
     joint_names: Sequence[str]

@@ -52,10 +52,28 @@ class Loop:
 
 @pytest.fixture
 def setup(ros_node):
+    yield from _setup(ros_node)
+
+
+@pytest.fixture
+def setup_with(ros_node):
+    """A factory: the setup of a server built with these keyword arguments."""
+    gens = []
+
+    def make(**kw):
+        gens.append(_setup(ros_node, **kw))
+        return next(gens[-1])
+
+    yield make
+    for g in gens:
+        next(g, None)
+
+
+def _setup(ros_node, **kw):
     import rclpy
     from rclpy.action import ActionClient
     from trajectory_msgs.msg import JointTrajectory
-    loop = Loop(ros_node)
+    loop = Loop(ros_node, **kw)
     client_node = rclpy.create_node('trajectory_client', context=ros_node.context)
     ros_node.executor.add_node(client_node)
     client = ActionClient(client_node, FollowJointTrajectory,
@@ -70,11 +88,12 @@ def setup(ros_node):
     client_node.destroy_node()
 
 
-def trajectory(points, names=NAMES):
+def trajectory(points, names=NAMES, stamp_ns=0):
     """Build a trajectory_msgs/JointTrajectory of (time, positions[, velocities]) tuples."""
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     msg = JointTrajectory(joint_names=list(names))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     for p in points:
         t = p[0]
         pt = JointTrajectoryPoint(positions=list(p[1]),
@@ -86,10 +105,10 @@ def trajectory(points, names=NAMES):
     return msg
 
 
-def goal(points, names=NAMES, path=(), goal_tol=(), goal_time=0.0):
+def goal(points, names=NAMES, path=(), goal_tol=(), goal_time=0.0, stamp_ns=0):
     from control_msgs.msg import JointTolerance
     g = FollowJointTrajectory.Goal()
-    g.trajectory = trajectory(points, names)
+    g.trajectory = trajectory(points, names, stamp_ns)
     g.path_tolerance = [JointTolerance(name=n, position=p) for n, p in path]
     g.goal_tolerance = [JointTolerance(name=n, position=p) for n, p in goal_tol]
     g.goal_time_tolerance.sec = int(goal_time)
@@ -227,3 +246,75 @@ def test_a_goal_that_ends_before_its_execute_callback_keeps_its_result(setup):
     r = result_of(node, h)
     assert r.status == GoalStatus.STATUS_ABORTED
     assert r.result.error_code == jt.PATH_TOLERANCE_VIOLATED, r.result
+
+
+# --- when goals are taken; header.stamp -------------------------------------------------------
+
+def test_not_ready_rejects_goals_and_refuses_topic_trajectories(setup_with):
+    """A node that cannot take goals (lifecycle inactive) says why; nothing changes."""
+    why = ['the controller is not active (lifecycle state inactive)']
+    node, loop, client, pub = setup_with(ready=lambda: why[0])
+    before = loop.active
+    h = send(node, client, goal([(0.3, [0.4, 0.0, 0.0])]))
+    assert not h.accepted and loop.server.rejections == 1
+    pub.publish(trajectory([(0.2, [0.3, -0.1, 0.0])]))
+    assert harness.spin_until(node, lambda: loop.server.rejections == 2, 10)
+    assert loop.active is before
+    why[0] = None       # ready again: the same goal is taken
+    h = send(node, client, goal([(0.3, [0.4, 0.0, 0.0])]))
+    assert h.accepted and loop.active is not before
+
+
+def test_abort_ends_the_running_goal_and_holds(setup):
+    from action_msgs.msg import GoalStatus
+    node, loop, client, _ = setup
+    h = send(node, client, goal([(20.0, [1.5, 0.0, 0.0])]))
+    harness.spin_for(node, 0.2)
+    assert loop.server.abort('the controller was deactivated while the goal ran')
+    r = result_of(node, h)
+    assert r.status == GoalStatus.STATUS_ABORTED
+    assert r.result.error_code == jt.INVALID_GOAL and 'deactivated' in r.result.error_string
+    assert loop.active.is_hold and Q0[0] < loop.active.goal[0] < 1.5
+    assert not loop.server.abort('again')        # nothing runs any more
+
+
+#: ROS time (ns) of the controller's time 0 in the stamp tests (its activation)
+ACTIVATION_NS = 1_700_000_000 * 1_000_000_000 + 123_456_789
+
+
+def _ros_stamp(t: float) -> int:
+    """The ROS time (ns) of the controller's time ``t`` (s)."""
+    return ACTIVATION_NS + int(round(t * 1e9))
+
+
+def test_a_stamp_is_ros_time_placed_through_the_activation(setup_with):
+    """A stamp 0.5 s after now in ROS time starts the goal 0.5 s after now (JTC)."""
+    node, loop, client, pub = setup_with(stamp_time=lambda ns: (ns - ACTIVATION_NS) * 1e-9)
+    start = loop.now() + 0.5
+    h = send(node, client, goal([(0.3, [0.4, 0.0, 0.0])], stamp_ns=_ros_stamp(start)))
+    assert h.accepted
+    # the old reference is followed until the start, the new one ends 0.3 s after it
+    assert abs(loop.active.end_time - (start + 0.3)) < 1e-6
+    np.testing.assert_allclose(loop.active.evaluate(start - 0.1).q_d, Q0)
+    # a topic trajectory that started 0.1 s ago in ROS time: 0.1 s into it now
+    t = loop.now()
+    pub.publish(trajectory([(1.0, [0.2, 0.0, 0.0])], stamp_ns=_ros_stamp(t - 0.1)))
+    assert harness.spin_until(node, lambda: np.allclose(loop.active.goal, [0.2, 0.0, 0.0]),
+                              10)
+    assert abs(loop.active.end_time - (t + 0.9)) < 1e-6
+
+
+def test_a_stamp_whose_trajectory_ended_is_refused(setup_with):
+    """The end (stamp + the last time_from_start) before now: OLD_HEADER_TIMESTAMP."""
+    node, loop, client, pub = setup_with(stamp_time=lambda ns: (ns - ACTIVATION_NS) * 1e-9)
+    before = loop.active
+    old = _ros_stamp(loop.now() - 2.0)       # ended 1.7 s ago
+    with pytest.raises(jt.TrajectoryRejected) as exc:
+        loop.server._start(trajectory([(0.3, [0.4, 0.0, 0.0])], stamp_ns=old), loop.now())
+    assert exc.value.code == jt.OLD_HEADER_TIMESTAMP
+    assert 'ROS time' in exc.value.reason and 'header.stamp 1700000' in exc.value.reason
+    h = send(node, client, goal([(0.3, [0.4, 0.0, 0.0])], stamp_ns=old))
+    assert not h.accepted and loop.server.rejections == 1
+    pub.publish(trajectory([(0.3, [0.4, 0.0, 0.0])], stamp_ns=old))
+    assert harness.spin_until(node, lambda: loop.server.rejections == 2, 10)
+    assert loop.active is before

@@ -18,7 +18,10 @@ Topics (all remappable):
   ros2_controllers' joint_trajectory_controller
   (:class:`~adaptive_control.nodes.trajectory_server.TrajectoryServer`); a goal running when
   the joint states stop (a watchdog trip, or the end of the plant's run) is aborted
-  (``INVALID_GOAL``) and its desired position held;
+  (``INVALID_GOAL``) and its desired position held; goals and topic trajectories are taken
+  only while active and after the first state of the activation (else rejected, refused,
+  with a log line saying why); a non-zero ``header.stamp`` is ROS time (the clock of the
+  joint states' stamps), placed on the controller's time through the stamp at activation;
 - publishes ``joint_torques`` (std_msgs/Float64MultiArray, labels ``tau_<joint>``, in the
   order of ``command_joints``: a forward command controller's ``joints``; remap it, e.g.
   ``-r joint_torques:=/effort_controller/commands``), ``~/theta_hat`` (labels: the model's
@@ -50,6 +53,7 @@ model are read and checked when the node is built (as before: a bad start-up set
 there, naming the parameter); ``configure`` checks the values in force again as a whole;
 ``activate``: the next accepted state is the activation (time origin, posture, a new stream
 of stamps, the law reset with ``theta_hat0``, the watchdog re-armed from it); ``deactivate``
+aborts a running trajectory goal (``INVALID_GOAL``, as joint_trajectory_controller does),
 publishes the safe torque once (marked as the watchdog's) and then answers no state (they
 are counted, ``states_inactive`` in the ``safety`` diagnostics); the watchdog sleeps while
 not active. ``autostart`` (default true) configures and activates at start, so that
@@ -119,7 +123,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from ..laws import make_law
-from ..timebase import period_ns, stamp_ns
+from ..timebase import period_ns, seconds, stamp_ns
 from ..config.robot import load_model, torque_labels
 from ..trajectory import Trajectory
 from .common import (QOS_STREAM, ROS_BUILTIN_PARAMETERS, declare_parameters, labelled_layout,
@@ -203,7 +207,8 @@ class AdaptiveControllerNode(LifecycleNode):
             self.goals = TrajectoryServer(
                 self, self.joint_names, limits.lower, limits.upper, now=lambda: s.last_t,
                 get_active=lambda: s.trajectory,
-                set_active=lambda active: setattr(s, 'trajectory', active))
+                set_active=lambda active: setattr(s, 'trajectory', active),
+                ready=self._goals_refused_because, stamp_time=self._controller_time)
         self._tau_msg = Float64MultiArray()
         self._safe_msg = Float64MultiArray()
         self._set_torque_layout()
@@ -242,9 +247,29 @@ class AdaptiveControllerNode(LifecycleNode):
         self.active = True
         return TransitionCallbackReturn.SUCCESS
 
+    def _goals_refused_because(self) -> str | None:
+        """None while trajectory goals are taken (active, a state since activation), else why."""
+        if not self.active:
+            try:
+                state = self._state_machine.current_state[1]
+            except (AttributeError, IndexError, TypeError):  # rclpy without it
+                state = 'not active'
+            return (f'the controller is not active (lifecycle state {state}): goals are taken '
+                    'only while it is active')
+        if self.session.activation_ns is None:
+            return ('the controller has had no joint state since its activation: its time '
+                    '(and the posture a goal starts from) begins at the first one')
+        return None
+
+    def _controller_time(self, stamp_ns: int) -> float:
+        """The controller's time (s) of a ROS time ``stamp_ns``: since the activation's stamp."""
+        return seconds(stamp_ns - self.session.activation_ns)
+
     def on_deactivate(self, state) -> TransitionCallbackReturn:
-        """Publish the safe torque once (marked), then answer no state until activated."""
+        """Abort a running goal; publish the safe torque once (marked); answer no state."""
         self.active = False
+        if self.goals is not None:
+            self.goals.abort('the controller was deactivated while the goal ran')
         self._publish_safe(self.session.safe_torque_now(time.perf_counter_ns()))
         self.get_logger().info(f'deactivated: safe torque {list(self.session.safety.safe_torque)}'
                                ' published; joint states are not answered until activated')

@@ -15,6 +15,18 @@ when that is not reached within ``goal_time_tolerance``. On an abort or a cancel
 holds the desired position of that instant (JTC holds the measured one; holding the desired
 one leaves ``q_d`` continuous).
 
+While the node cannot take goals (``ready`` gives a reason: a lifecycle node that is not
+active, as JTC's ``goal_received_callback`` refuses goals in the inactive state) a goal is
+rejected and a topic trajectory refused, each with a log line saying why (JTC drops such a
+topic message silently); :meth:`abort` ends a running goal (the node's ``on_deactivate``, as
+JTC's: ``INVALID_GOAL``).
+
+``header.stamp`` (JTC): zero = start on receipt; any other stamp is the ROS time of the start,
+converted to the controller's time by ``stamp_time`` (the controller node: through the stamp
+of the state at activation, the instant its time counts from). A trajectory whose end
+(stamp + last ``time_from_start``) is before the controller's time now is refused
+(``OLD_HEADER_TIMESTAMP``), as in JTC; one that started in the past drops its past points.
+
 Without control_msgs (a venv where tools/build_interfaces.sh could not build it) the topic is
 served and the action is not (one log line says so). The server keeps the executor's thread:
 every callback, and :meth:`update`, must run on the node's (single-threaded) executor.
@@ -24,12 +36,15 @@ Wiring into a node (``now`` in the law's time, seconds)::
     self.goals = TrajectoryServer(self, joint_names, limits.lower, limits.upper,
                                   now=lambda: session.last_t,
                                   get_active=lambda: session.trajectory,
-                                  set_active=lambda a: setattr(session, 'trajectory', a))
+                                  set_active=lambda a: setattr(session, 'trajectory', a),
+                                  ready=lambda: None if self.active else 'not active',
+                                  stamp_time=lambda ns: (ns - activation_ns) * 1e-9)
     ...  # each control step, after the reference was sampled:
     self.goals.update(t, ref, q, q_dot)
 """
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence
 
 import numpy as np
@@ -37,6 +52,7 @@ from rclpy.node import Node
 
 from ..joint_trajectory import (INVALID_GOAL, SUCCESSFUL, ActiveTrajectory, JointTrajectory,
                                 Rejection, Tolerances, TrajectoryRejected)
+from ..timebase import NS_PER_S
 from ..trajectory import Reference
 
 TOPIC = '~/joint_trajectory'
@@ -67,7 +83,7 @@ class TrajectoryServer:
     lower, upper : (n,) array_like, optional
         Position limits (rad); goals beyond them are refused.
     now : callable () -> float
-        The controller's time (s): the ``t`` of the law, the clock of ``header.stamp``.
+        The controller's time (s): the ``t`` of the law.
     get_active : callable () -> object
         The reference now followed (an :class:`ActiveTrajectory`, or anything with
         ``evaluate(t) -> Reference``).
@@ -82,6 +98,13 @@ class TrajectoryServer:
         Most feedback messages per second (JTC: ``action_monitor_rate``, 20 Hz).
     qos : int or QoSProfile
         Of the subscription.
+    ready : callable () -> str or None, optional
+        None while goals are taken; else why not (a goal is rejected, a topic trajectory
+        refused, with that reason in the log line). Default: always ready.
+    stamp_time : callable (int) -> float, optional
+        The controller's time (s) of a non-zero ``header.stamp`` given in integer nanoseconds
+        of ROS time; it raises :class:`TrajectoryRejected` when the stamp cannot be placed.
+        Default: the stamp in seconds is the controller's time.
     """
 
     def __init__(self, node: Node, joint_names: Sequence[str], lower=None, upper=None, *,
@@ -89,7 +112,9 @@ class TrajectoryServer:
                  set_active: Callable[[ActiveTrajectory], None],
                  tolerances: Tolerances | None = None, positions_only: str = 'linear',
                  allow_partial_joints: bool = True, allow_nonzero_velocity_at_end: bool = False,
-                 feedback_rate: float = 20.0, qos=10):
+                 feedback_rate: float = 20.0, qos=10,
+                 ready: Callable[[], str | None] | None = None,
+                 stamp_time: Callable[[int], float] | None = None):
         from trajectory_msgs.msg import JointTrajectory as TrajectoryMsg
         self.node = node
         self.joint_names = list(joint_names)
@@ -99,6 +124,8 @@ class TrajectoryServer:
         self._now = now
         self._get_active = get_active
         self._set_active = set_active
+        self._ready = ready or (lambda: None)
+        self._stamp_time = stamp_time or (lambda ns: ns / NS_PER_S)
         self.tolerances = tolerances or Tolerances.default(n)
         self._options = dict(positions_only=positions_only,
                              allow_partial_joints=allow_partial_joints,
@@ -131,10 +158,36 @@ class TrajectoryServer:
 
     # --- building a reference ---------------------------------------------------------------
 
-    def _start(self, traj: JointTrajectory, now: float) -> ActiveTrajectory:
+    def _read(self, msg) -> JointTrajectory:
+        """The message as a :class:`JointTrajectory` whose start time is the controller's."""
+        traj = JointTrajectory.from_msg(msg)
+        stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        if stamp_ns == 0:
+            return traj._replace(start_time=0.0)   # start on receipt
+        start = float(self._stamp_time(stamp_ns))
+        if start == 0.0:
+            # the activation instant itself: 0 would read "on receipt"; the next float is it
+            start = math.nextafter(0.0, 1.0)
+        return traj._replace(start_time=start)
+
+    def _start(self, msg, now: float) -> ActiveTrajectory:
         # from the desired state at now (JTC's interpolate_from_desired_state)
-        return ActiveTrajectory.start(traj, self.joint_names, now, None, self._get_active(),
-                                      lower=self.lower, upper=self.upper, **self._options)
+        traj = self._read(msg)
+        try:
+            return ActiveTrajectory.start(traj, self.joint_names, now, None, self._get_active(),
+                                          lower=self.lower, upper=self.upper, **self._options)
+        except TrajectoryRejected as exc:
+            if traj.start_time == 0.0:
+                raise
+            stamp = msg.header.stamp
+            raise TrajectoryRejected(Rejection(
+                exc.code, f'{exc.reason} (controller time; header.stamp '
+                f'{stamp.sec}.{stamp.nanosec:09d} s of ROS time is {traj.start_time:.6f} s '
+                'there)')) from None
+
+    def _not_ready(self) -> Rejection | None:
+        why = self._ready()
+        return None if why is None else Rejection(INVALID_GOAL, why)
 
     def _refuse(self, where: str, reason: str) -> None:
         self.rejections += 1
@@ -149,7 +202,10 @@ class TrajectoryServer:
     def _on_topic(self, msg) -> None:
         now = self._now()
         try:
-            active = self._start(JointTrajectory.from_msg(msg), now)
+            not_ready = self._not_ready()
+            if not_ready is not None:
+                raise TrajectoryRejected(not_ready)
+            active = self._start(msg, now)
         except TrajectoryRejected as exc:
             self._refuse(f'trajectory on {TOPIC}', exc.reason)
             return
@@ -163,13 +219,16 @@ class TrajectoryServer:
         GoalResponse = self._responses[0]  # noqa: N806 (rclpy's enum)
         now = self._now()
         try:
+            not_ready = self._not_ready()
+            if not_ready is not None:
+                raise TrajectoryRejected(not_ready)
             tolerances = self.tolerances.for_goal(
                 self.joint_names, goal.path_tolerance, goal.goal_tolerance,
                 float(goal.goal_time_tolerance.sec) + 1e-9 * goal.goal_time_tolerance.nanosec)
             if len(goal.multi_dof_trajectory.joint_names):
                 raise TrajectoryRejected(Rejection(INVALID_GOAL, 'multi-DOF trajectories are '
                                                    'not supported'))
-            active = self._start(JointTrajectory.from_msg(goal.trajectory), now)
+            active = self._start(goal.trajectory, now)
         except TrajectoryRejected as exc:
             self._refuse(f'goal on {ACTION}', exc.reason)
             return GoalResponse.REJECT
