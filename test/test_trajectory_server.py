@@ -57,7 +57,7 @@ def setup(ros_node):
 
 @pytest.fixture
 def setup_with(ros_node):
-    """A factory: the setup of a server built with these keyword arguments."""
+    """Return a factory: the setup of a server built with these keyword arguments."""
     gens = []
 
     def make(**kw):
@@ -283,7 +283,7 @@ ACTIVATION_NS = 1_700_000_000 * 1_000_000_000 + 123_456_789
 
 
 def _ros_stamp(t: float) -> int:
-    """The ROS time (ns) of the controller's time ``t`` (s)."""
+    """Return the ROS time (ns) of the controller's time ``t`` (s)."""
     return ACTIVATION_NS + int(round(t * 1e9))
 
 

@@ -262,7 +262,7 @@ class AdaptiveControllerNode(LifecycleNode):
         return None
 
     def _controller_time(self, stamp_ns: int) -> float:
-        """The controller's time (s) of a ROS time ``stamp_ns``: since the activation's stamp."""
+        """Return the controller's time (s) of a ROS time ``stamp_ns``: since the activation."""
         return seconds(stamp_ns - self.session.activation_ns)
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:

@@ -159,7 +159,7 @@ class TrajectoryServer:
     # --- building a reference ---------------------------------------------------------------
 
     def _read(self, msg) -> JointTrajectory:
-        """The message as a :class:`JointTrajectory` whose start time is the controller's."""
+        """Return the message as a :class:`JointTrajectory` whose start time is the controller's."""
         traj = JointTrajectory.from_msg(msg)
         stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
         if stamp_ns == 0:
