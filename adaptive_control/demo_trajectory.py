@@ -13,6 +13,38 @@ is picked up mid-way. The states, references and commands are recorded in
 path error (max |q - q_d| during the goal), the goal error (max |q - q_goal| at the result), the
 time to the goal tolerance (from the goal's start, when every |q - q_goal| < tolerance) and
 the peak torque.
+
+The gains (what the scenario changes, and why). A URDF arm's default gains come from
+``config/arm.yaml``'s bandwidths (``K_p,i = 50 rad/s / (H^-1)_ii``, ``Lambda = 10 rad/s``;
+:mod:`adaptive_control.robots.defaults`). On the Panda's wrist that is ``K_p`` 0.307
+(joint 6) and 0.009 (joint 7): with ``Lambda`` 10, a stiffness ``K_p Lambda`` of about 3 and
+0.1 N m/rad, against which the 0.3 kg payload sags joint 6 by 0.2-0.3 rad. With those gains
+no law reaches the 0.01 rad goal tolerance (measured: ``arteaga_tang`` aborts on the 0.3 rad
+path tolerance at joint 6, 1.6 s after the payload). The scenario runs every law with the
+same stiffer gains, :func:`scenario_gains`: the bandwidths :data:`BANDWIDTH_K_P` (150 rad/s)
+and :data:`BANDWIDTH_LAMBDA` (30 rad/s), three times the defaults, through the same rule and
+the same sampling caps (:func:`adaptive_control.robots.defaults.derive`: the Panda's ``T
+lambda_max(H^-1 K_p)`` is 0.43 there, below the cap of 0.5, so ``K_p`` is exactly three times
+the default; ``T Lambda`` = 0.03); ``gamma0`` and the law's own gains are the defaults. With
+them (measured, lock-step; a second run gave the same errors to 1e-4 rad and the time to
+the tolerance within 3 ms): ``arteaga_tang`` SUCCESSFUL, every
+joint within 0.01 rad 0.15 s after the trajectory's end (path error max 0.040 rad);
+``pd_gravity`` and ``computed_torque`` end GOAL_TOLERANCE_VIOLATED (joint 7 0.195 rad and
+0.075 rad from the goal: the payload is not in their model, they keep its torque over the
+stiffness), which is the point of the scenario.
+
+Caveats, measured for ``arteaga_tang`` (multiples of the default K_p, Lambda, gamma0): the
+success is not robust to the gains. 3x K_p alone ends 0.09 rad off at joint 7; 3x or 5x
+Lambda alone, 2x K_p with 3x or 4x Lambda, 2.5x K_p with 3x Lambda and 4x gamma0, and 3x
+K_p, 3x Lambda with 6x gamma0 break the 0.3 rad path tolerance at joint 6 or 7; 3x, 3x with
+2x gamma0 misses the goal tolerance (0.015 rad, after a command peak of 1325 N m); 3x, 3x
+with 3x or 4x gamma0 succeed. And
+with these gains the law's wrist torque chatters after the payload (joint 6: 0.19 N m rms
+above 50 Hz, the sign of its increment flipping at 34-60 % of the samples; the baselines
+0.02-0.03 N m, 1 %; the default gains before the payload 0.002 N m, 0 %). A lighter payload
+with the default gains is no way out either: at 0.1 kg ``arteaga_tang`` ends 0.012 rad off at
+joints 3 and 6 (joint 6's error stays at 0.0123 rad for the last 1.5 s).
+The paper's arm keeps its explicit gains (``config/paper.yaml``).
 """
 from __future__ import annotations
 
@@ -36,6 +68,31 @@ GOAL_TOL = 0.01        # rad
 GOAL_TIME_TOL = 2.0    # s
 PAYLOAD_TIME = 1.5     # s of simulated time (the goal starts within a few ms of the plant)
 PAYLOAD_MASS = 0.3     # kg on the last link
+#: the scenario's feedback bandwidths (rad/s): three times config/arm.yaml's (module docstring)
+BANDWIDTH_K_P = 150.0
+BANDWIDTH_LAMBDA = 30.0
+
+
+def scenario_gains(robot: str) -> dict:
+    """Return the ``K_p`` and ``Lambda`` every law runs with (module docstring).
+
+    :func:`adaptive_control.robots.defaults.derive` of :data:`BANDWIDTH_K_P` and
+    :data:`BANDWIDTH_LAMBDA` at the controller's rate, with its sampling caps; ``{}`` (the
+    shipped gains) for the paper's arm.
+    """
+    from .config.controller import controller_defaults
+    from .config.robot import is_paper_arm, load_model, robot_arguments
+    from .robots.defaults import derive
+    from .trajectory import Trajectory
+    source = robot_arguments(robot)
+    if is_paper_arm(robot):
+        return {}
+    p = controller_defaults(source)
+    model = load_model(p)
+    d = derive(model, p['rate'], bandwidth_K_p=BANDWIDTH_K_P,
+               bandwidth_Lambda=BANDWIDTH_LAMBDA, gamma0=p['gamma0'],
+               trajectory=Trajectory.default_for(model))
+    return {'K_p': [float(v) for v in d.K_p], 'Lambda': [float(v) for v in d.Lambda]}
 
 
 def _duration(t: float):
@@ -44,12 +101,28 @@ def _duration(t: float):
     return Duration(sec=int(sec), nanosec=int(round(frac * 1e9)))
 
 
+def _overrides(params: dict) -> list[str]:
+    """``-p name:=value`` arguments of ``params`` (arrays as YAML lists of floats)."""
+    out = []
+    for name, value in params.items():
+        if isinstance(value, (list, tuple, np.ndarray)):
+            text = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+        else:
+            text = repr(float(value)) if isinstance(value, float) else str(value)
+        out += ['-p', f'{name}:={text}']
+    return out
+
+
 def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def run_law(law: str, out: Path, robot: str, plant: str, timeout: float = 300.0) -> dict:
-    """Run the scenario for ``law``; save ``out/<law>.npz``; return its metrics."""
+def run_law(law: str, out: Path, robot: str, plant: str, timeout: float = 300.0,
+            gains: dict | None = None) -> dict:
+    """Run the scenario for ``law``; save ``out/<law>.npz``; return its metrics.
+
+    ``gains``: controller parameters (name -> value) given to every law (``-p``).
+    """
     from rclpy.action import ActionClient
     from control_msgs.action import FollowJointTrajectory
     from control_msgs.msg import JointTolerance
@@ -73,7 +146,8 @@ def run_law(law: str, out: Path, robot: str, plant: str, timeout: float = 300.0)
         torques = harness.collect(node, Float64MultiArray, COMMANDS)
         ctrl = harness.RosProcess(
             ['controller', '--ros-args', '-r', f'joint_torques:={COMMANDS}', '-p',
-             f'robot:={robot}', '-p', f'law:={law}', '-p', 'reference:=trajectory'],
+             f'robot:={robot}', '-p', f'law:={law}', '-p', 'reference:=trajectory',
+             *_overrides(gains or {})],
             env=env, log_path=log_dir / 'controller.log', name='controller')
         procs.append(ctrl)
         client = ActionClient(node, FollowJointTrajectory, ACTION)
@@ -155,14 +229,20 @@ def run_law(law: str, out: Path, robot: str, plant: str, timeout: float = 300.0)
     }
 
 
-def write_report(metrics: list[dict], path: Path, robot: str, plant: str) -> None:
-    """Write the markdown table of the runs."""
+def write_report(metrics: list[dict], path: Path, robot: str, plant: str,
+                 gains: dict | None = None) -> None:
+    """Write the markdown table of the runs (``gains``: those every law ran with)."""
     lines = [f'# Trajectory scenario: {robot} on {plant} (ros2_control stand-in, lock-step)', '',
              f'One FollowJointTrajectory goal of {len(WAYPOINTS)} waypoints over '
              f'{WAYPOINTS[-1][0]:g} s (offsets up to {max(w[1] for w in WAYPOINTS):g} rad), '
              f'path tolerance {PATH_TOL:g} rad, goal tolerance {GOAL_TOL:g} rad within '
              f'{GOAL_TIME_TOL:g} s; a payload of {PAYLOAD_MASS:g} kg on the last link at '
              f't = {PAYLOAD_TIME:g} s.', '',
+             *([f'Every law with K_p = {_rounded(gains["K_p"])} and Lambda = '
+                f'{_rounded(gains["Lambda"])} (bandwidths {BANDWIDTH_K_P:g} and '
+                f'{BANDWIDTH_LAMBDA:g} rad/s, three times the defaults: the wrist\'s default '
+                'K_p is too soft for the payload; see adaptive_control/demo_trajectory.py).',
+                ''] if gains else []),
              '| law | result | path error max (rad) | goal error (rad) | '
              'time to goal tolerance (s) | peak torque (N m) | samples | wall (s) |',
              '|---|---|---|---|---|---|---|---|']
@@ -178,6 +258,10 @@ def write_report(metrics: list[dict], path: Path, robot: str, plant: str) -> Non
     path.write_text('\n'.join(lines) + '\n')
 
 
+def _rounded(values) -> str:
+    return '[' + ', '.join(f'{v:.3g}' for v in values) + ']'
+
+
 def main(args, out: Path) -> int:
     """Run the scenario for ``args.laws`` (from :mod:`adaptive_control.demo`)."""
     robot = args.robot or 'panda'
@@ -185,10 +269,11 @@ def main(args, out: Path) -> int:
     laws = args.laws if args.laws_given else list(LAWS)
     dest = out / 'trajectory'
     metrics = []
+    gains = scenario_gains(robot)
     for i, law in enumerate(laws, 1):
         print(f'[demo] ({i}/{len(laws)}) trajectory scenario, {law}', flush=True)
         try:
-            m = run_law(law, dest, robot, plant)
+            m = run_law(law, dest, robot, plant, gains=gains)
         except Exception as exc:   # one law failing must not lose the others
             print(f'[demo] {law}: {exc}', file=sys.stderr, flush=True)
             metrics.append({'law': law, 'failed': str(exc).splitlines()[0]})
@@ -197,6 +282,6 @@ def main(args, out: Path) -> int:
               f"rad, goal error {m['goal_error']:.4f} rad, peak torque {m['peak_torque']:.1f}, "
               f"{m['wall_s']:.1f} s", flush=True)
         metrics.append(m)
-    write_report(metrics, dest / 'report.md', robot, plant)
+    write_report(metrics, dest / 'report.md', robot, plant, gains)
     print(f'[demo] report {dest / "report.md"}', flush=True)
     return 1 if any('failed' in m for m in metrics) else 0

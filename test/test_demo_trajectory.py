@@ -30,3 +30,33 @@ def test_report_table(tmp_path):
                        '9.9 |')
     assert rows[2].startswith('| pd_gravity | -4 (path tolerance violated: joint 5) |')
     assert rows[3].startswith('| computed_torque | run failed: no state |')
+
+
+def test_scenario_gains_are_three_times_the_default_bandwidths():
+    """The Panda's wrist K_p is too soft for the payload: every law runs with 3x K_p, Lambda.
+
+    Through the rule of the defaults and its sampling cap, which does not bind at 1 kHz (so K_p
+    is exactly three times the default); the paper's arm keeps its shipped gains.
+    """
+    import numpy as np
+
+    from adaptive_control.config.controller import controller_defaults
+    p = controller_defaults({'robot': 'panda'})
+    g = demo_trajectory.scenario_gains('panda')
+    assert set(g) == {'K_p', 'Lambda'}
+    np.testing.assert_allclose(g['K_p'], 3.0 * np.array(p['K_p']), rtol=1e-12)
+    np.testing.assert_allclose(g['Lambda'], 3.0 * np.array(p['Lambda']), rtol=1e-12)
+    assert g['K_p'][5] > 0.9          # joint 6: 0.307 by default
+    assert demo_trajectory.scenario_gains('reyes_kelly') == {}
+
+
+def test_gains_reach_the_controller_and_the_report(tmp_path):
+    args = demo_trajectory._overrides({'K_p': [1.5, 2.0], 'Lambda': (30.0, 30.0)})
+    assert args == ['-p', 'K_p:=[1.5, 2.0]', '-p', 'Lambda:=[30.0, 30.0]']
+    path = tmp_path / 'report.md'
+    m = {'law': 'arteaga_tang', 'error_code': 0, 'error_string': '', 'path_error': 0.04,
+         'goal_error': 0.01, 'time_to_tol': 3.15, 'peak_torque': 69.3, 'samples': 5000,
+         'wall_s': 20.0}
+    demo_trajectory.write_report([m], path, 'panda', 'mujoco',
+                                 {'K_p': [1.77, 0.92], 'Lambda': [30.0, 30.0]})
+    assert 'Every law with K_p = [1.77, 0.92] and Lambda = [30, 30]' in path.read_text()
