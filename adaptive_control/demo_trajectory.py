@@ -20,7 +20,8 @@ The gains (what the scenario changes, and why). A URDF arm's default gains come 
 (joint 6) and 0.009 (joint 7): with ``Lambda`` 10, a stiffness ``K_p Lambda`` of about 3 and
 0.1 N m/rad, against which the 0.3 kg payload sags joint 6 by 0.2-0.3 rad. With those gains
 no law reaches the 0.01 rad goal tolerance (measured: ``arteaga_tang`` aborts on the 0.3 rad
-path tolerance at joint 6, 1.6 s after the payload). The scenario runs every law with the
+path tolerance at joint 6, 0.3 s after the payload, ``computed_torque`` likewise at joint 7;
+``pd_gravity`` ends 0.25 rad off at joint 7). The scenario runs every law with the
 same stiffer gains, :func:`scenario_gains`: the bandwidths :data:`BANDWIDTH_K_P` (150 rad/s)
 and :data:`BANDWIDTH_LAMBDA` (30 rad/s), three times the defaults, through the same rule and
 the same sampling caps (:func:`adaptive_control.robots.defaults.derive`: the Panda's ``T
