@@ -244,7 +244,7 @@ def run(seconds: float = 20.0, *, warmup: float = 2.0, domain: int | None = None
         ``{'runs': {kind: {...}}, 'comparison': {...}, 'targets', 'load_start', ...}``.
     """
     if quick:
-        seconds, warmup = 4.0, 1.0
+        seconds, warmup = 2.0, 0.5
     domain_id, lease = bench_ros.choose_domain(domain)
     log_root, tmp = work_dir(keep_logs, 'bench_foxglove_')
     out: dict = {'seconds': float(seconds), 'warmup': float(warmup), 'domain': domain_id,

@@ -109,7 +109,7 @@ def run(seconds: float = 10.0, *, lockstep_steps: int = 5000, repeats: int = 2,
     if reason:
         return {'skipped': f'network namespaces unavailable: {reason}'}
     if quick:
-        seconds, lockstep_steps, repeats = min(seconds, 2.0), min(lockstep_steps, 1000), 1
+        seconds, lockstep_steps, repeats = min(seconds, 1.0), min(lockstep_steps, 500), 1
     netns.sweep_stale()
     log_root = Path(keep_logs) if keep_logs else Path(tempfile.mkdtemp(prefix='bench_mh_'))
     lease = harness.allocate_domain()

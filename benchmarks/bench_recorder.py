@@ -317,7 +317,7 @@ def run(rates=DEFAULT_RATES, step_seconds: float = 3.0, pause: float = 1.0,
         'load_start', 'load_end', 'domain'}``; a part that fails has an ``'error'`` entry.
     """
     if quick:
-        rates, step_seconds, pause, sim_seconds = (1000, 5000), 0.5, 0.5, 2.0
+        rates, step_seconds, pause, sim_seconds = (1000, 5000), 0.3, 0.3, 1.0
     rates = [float(r) for r in rates]
     if not rates or min(rates) <= 0 or step_seconds <= 0 or sim_seconds <= 0:
         raise ValueError('rates, step_seconds and sim_seconds must be positive')

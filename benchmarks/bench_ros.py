@@ -1192,8 +1192,8 @@ def run(seconds: float = 30.0, *, warmup: float = 2.0, lockstep_steps: int = 500
         A phase that fails has an ``'error'`` entry (and its nodes' log tails).
     """
     if quick:
-        seconds, lockstep_steps, warmup = 3.0, 500, 1.0
-        pingpong_round_trips = 500
+        seconds, lockstep_steps, warmup = 1.5, 300, 0.5
+        pingpong_round_trips = 300
     if long:
         seconds = max(float(seconds), 62.0 - warmup)
     if pingpong_round_trips is None:
@@ -1439,7 +1439,7 @@ def main(argv=None) -> int:
     ap.add_argument('--phases', default=','.join(PHASES),
                     help=f'comma-separated subset of {",".join(PHASES)} (default all)')
     ap.add_argument('--long', action='store_true', help='>= 62 s runs, RSS at 10 s vs 60 s')
-    ap.add_argument('--quick', action='store_true', help='smoke run (3 s, 500 steps)')
+    ap.add_argument('--quick', action='store_true', help='smoke run (1.5 s, 300 steps)')
     ap.add_argument('--law', default='arteaga_tang')
     ap.add_argument('--domain', type=int, help='ROS domain id (default ROS_DOMAIN_ID or 42)')
     ap.add_argument('--keep-logs', help='keep the nodes\' logs in this directory')

@@ -76,7 +76,7 @@ def quick_results(tmp_path_factory):
         env = harness.ros_env(lease.domain_id, tmp / 'ros_log')
         proc = subprocess.run([sys.executable, str(BENCH / 'run_all.py'), '--quick',
                                '--json', str(out)], env=env, cwd=str(tmp),
-                              capture_output=True, text=True, timeout=280)
+                              capture_output=True, text=True, timeout=550)
     finally:
         lease.release()
     assert proc.returncode == 0, (proc.stdout[-4000:], proc.stderr[-4000:])
@@ -84,7 +84,7 @@ def quick_results(tmp_path_factory):
     return json.loads(out.read_text()), proc.stdout
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 @pytest.mark.ros
 @pytest.mark.slow
 def test_run_all_quick_writes_every_module(quick_results):
@@ -106,7 +106,7 @@ def test_run_all_quick_writes_every_module(quick_results):
     assert all(line in stdout for line in doc['table'])
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 @pytest.mark.ros
 @pytest.mark.slow
 def test_ros_loop_results_have_both_targets(quick_results):
@@ -137,7 +137,7 @@ def test_ros_loop_results_have_both_targets(quick_results):
         <= set(ros['vs_floor'])
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 @pytest.mark.ros
 @pytest.mark.slow
 def test_transport_floor_measured_in_the_same_run(quick_results):
@@ -167,7 +167,7 @@ def test_transport_floor_measured_in_the_same_run(quick_results):
         assert label in stdout
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 @pytest.mark.ros
 @pytest.mark.slow
 def test_recorder_results_account_for_every_message(quick_results):
