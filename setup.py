@@ -29,12 +29,12 @@ setup(
     entry_points={
         'console_scripts': [
             'adaptive-control = adaptive_control.cli:main',
-            'controller = adaptive_control.nodes.controller:main',
-            'sim_plant = sim_plant.node:main',
-            'composed = adaptive_control.nodes.composed:main',
-            'recorder = adaptive_control.nodes.recorder:main',
-            'replay = adaptive_control.nodes.replay:main',
-            'foxglove_bridge = adaptive_control.nodes.foxglove_bridge:main',
+            'controller = adaptive_control.entry:controller',
+            'sim_plant = adaptive_control.entry:sim_plant',
+            'composed = adaptive_control.entry:composed',
+            'recorder = adaptive_control.entry:recorder',
+            'replay = adaptive_control.entry:replay',
+            'foxglove_bridge = adaptive_control.entry:foxglove_bridge',
         ],
     },
 )

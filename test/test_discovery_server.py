@@ -74,8 +74,8 @@ def test_discovery_server_subcommand_starts_and_connects_two_nodes(launch, ros_e
 def test_stopped_server_loop_goes_on_and_a_new_node_finds_nothing(launch, ros_env_dict):
     """The server is needed for discovery only.
 
-    Stopped once the first torque came, the lock-step loop (which needs every torque) runs to its end; a
-    node started afterwards finds no controller.
+    Stopped once the first torque came, the lock-step loop (which needs every torque) runs to
+    its end; a node started afterwards finds no controller.
     """
     port = _free_udp_port()
     server = launch(harness.executable('adaptive-control'), 'discovery-server', '-i', '0', '-l',

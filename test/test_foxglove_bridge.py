@@ -466,7 +466,7 @@ def test_parameters_services_and_malformed_frames(launch, ros_node):
     assert '/adaptive_controller.arteaga_tang.rho1' in names, sorted(names)[:20]
     rho = names['/adaptive_controller.arteaga_tang.rho1']
     assert rho['type'] == 'float64' and isinstance(rho['value'], float)
-    assert names['/adaptive_controller.joint_names']['value'] == ['joint1', 'joint2']
+    assert names['/adaptive_controller.joints']['value'] == ['joint1', 'joint2']
 
     # set: accepted (the law swaps), as ROS sees it
     client.send('setParameters', parameters=[{'name': '/adaptive_controller.law',

@@ -3,9 +3,10 @@
 Start-up takes seconds on a loaded machine (importing numpy, SciPy, Pinocchio and rclpy,
 loading the URDF model, loading the compiled kernels, declaring the parameters). A SIGINT in
 that time must not wait for the start-up to finish: the node stops building itself, destroys
-what it built and exits, within 2 s. Before its signal handlers are installed (while Python
-imports modules) the interpreter's own SIGINT handling ends the process; once they are
-installed the exit code is 0.
+what it built and exits, within 2 s. A SIGINT while the entry point imports the node's module
+is a clean stop too (:mod:`adaptive_control.entry`: exit 0, even where numpy turned the
+interrupt into an ``ImportError``); only in the interpreter's own first milliseconds does
+Python's SIGINT handling end the process (-SIGINT).
 """
 from __future__ import annotations
 
@@ -38,3 +39,21 @@ def test_sigint_during_start_up_stops_the_node_within_2_s(launch, node, delay):
     assert 'Traceback' not in proc.output() or code == -signal.SIGINT, proc.output()
     assert waited < 2.0, (f'{node} took {waited:.2f} s to stop after SIGINT at '
                           f'{delay} s into its start-up', proc.output())
+
+
+def test_an_interrupted_import_is_a_clean_exit_and_other_import_errors_are_not(tmp_path,
+                                                                               monkeypatch):
+    """numpy turns a KeyboardInterrupt in its import into an ImportError: the entry exits 0."""
+    from adaptive_control import entry
+    (tmp_path / 'interrupted_mod.py').write_text(
+        'try:\n    raise KeyboardInterrupt\n'
+        'except KeyboardInterrupt as exc:\n    raise ImportError("C-extensions failed") from exc\n')
+    (tmp_path / 'broken_mod.py').write_text('raise ImportError("no such library")\n')
+    (tmp_path / 'fine_mod.py').write_text('def main():\n    return 7\n')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(SystemExit) as stop:
+        entry.run('interrupted_mod')
+    assert stop.value.code == 0
+    with pytest.raises(ImportError, match='no such library'):
+        entry.run('broken_mod')
+    assert entry.run('fine_mod') == 7

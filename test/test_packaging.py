@@ -144,8 +144,8 @@ def test_launch_file_is_a_shell_over_bringup_processes():
 
 def test_setup_declares_the_executables():
     text = (ROOT / 'setup.py').read_text()
-    for entry in ('controller = adaptive_control.nodes.controller:main',
-                  'sim_plant = sim_plant.node:main'):
+    for entry in ('controller = adaptive_control.entry:controller',
+                  'sim_plant = adaptive_control.entry:sim_plant'):
         assert entry in text
     cfg = (ROOT / 'setup.cfg').read_text()
     assert 'install_scripts=$base/lib/adaptive_control' in cfg

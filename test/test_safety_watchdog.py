@@ -229,13 +229,22 @@ def test_kill_controller_plant_holds_zero_torque_restart_resumes(launch, ros_nod
     ctrl.kill()                                       # SIGKILL mid-run
     t_kill = time.monotonic()
     # the plant's torque timeout (20 ms): zero torque applied from then on (waited for as a
-    # count of states: a loaded plant falls behind the wall clock)
+    # count of states: a loaded plant falls behind the wall clock, and this process may take
+    # states published before the timeout a while after the kill)
+
+    def zero(m):
+        return list(m.effort) == [0.0, 0.0]
 
     def after_kill():
         return [m for t, m in states if t > t_kill + 0.1]
-    assert spin_until(ros_node, lambda: len(after_kill()) > 100, 20), len(after_kill())
+    assert spin_until(ros_node, lambda: sum(map(zero, after_kill())) > 100, 20), \
+        len(after_kill())
     late = after_kill()
-    assert all(list(m.effort) == [0.0, 0.0] for m in late), [list(m.effort) for m in late[:3]]
+    first_zero = next(i for i, m in enumerate(late) if zero(m))
+    # once zero, zero for good (no controller answers); before it only a short backlog
+    assert all(zero(m) for m in late[first_zero:]), [list(m.effort) for m in late[first_zero:]
+                                                    if not zero(m)][:3]
+    assert first_zero < 100, [list(m.effort) for m in late[:3]]
     assert 'no torque for more than 20 ms: applying zero torque' in plant.output()
     # a new controller process: a fresh law at the current state, tracking resumes
     n_refs = len(refs)

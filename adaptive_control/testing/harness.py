@@ -390,18 +390,35 @@ def collect(node, msg_type, topic: str, qos=None) -> list:
     return received
 
 
-def call_service(node, srv_type, name: str, request, timeout: float = 10.0):
-    """Call service ``name`` from ``node`` and return the response (``TimeoutError`` if none)."""
-    client = node.create_client(srv_type, name)
-    try:
-        if not spin_until(node, client.service_is_ready, timeout, period=0.05):
-            raise TimeoutError(f'service {name} not available after {timeout} s')
-        future = client.call_async(request)
-        if not spin_until(node, future.done, timeout):
-            raise TimeoutError(f'service {name} did not answer within {timeout} s')
-        return future.result()
-    finally:
-        node.destroy_client(client)
+def call_service(node, srv_type, name: str, request, timeout: float = 10.0,
+                 resend: float | None = None):
+    """Call service ``name`` from ``node`` and return the response (``TimeoutError`` if none).
+
+    A new client's request can reach the server before the server's reply writer has matched
+    the client's reply reader (DDS discovery is not symmetric; rmw_fastrtps waits only briefly
+    for it), and then the answer is lost. So the client is kept per node and service for the
+    next calls, and an idempotent request is sent again every ``resend`` s until one answer
+    comes. ``resend`` defaults to 2 s for the parameter services (``rcl_interfaces``: get,
+    set, list, describe; setting a value a second time is a no-op) and to none otherwise (a
+    ``~/reset`` or a lifecycle transition must not be sent twice).
+    """
+    if resend is None and srv_type.__module__.startswith('rcl_interfaces.'):
+        resend = 2.0
+    clients = node.__dict__.setdefault('_harness_clients', {})
+    client = clients.get((srv_type, name))
+    if client is None:
+        client = clients[(srv_type, name)] = node.create_client(srv_type, name)
+    if not spin_until(node, client.service_is_ready, timeout, period=0.05):
+        raise TimeoutError(f'service {name} not available after {timeout} s')
+    end = time.monotonic() + timeout
+    futures = []
+    while time.monotonic() < end:
+        futures.append(client.call_async(request))
+        wait = end - time.monotonic() if resend is None else min(resend, end - time.monotonic())
+        if spin_until(node, lambda: any(f.done() for f in futures), max(wait, 0.0)):
+            return next(f for f in futures if f.done()).result()
+    raise TimeoutError(f'service {name} did not answer within {timeout} s'
+                       + (f' ({len(futures)} requests)' if len(futures) > 1 else ''))
 
 
 def assert_params_file_rejected(launch, exe: str, path, needles) -> None:

@@ -1,0 +1,67 @@
+"""The executables' entry points: a stop request while Python imports the node is a clean stop.
+
+A node's start-up begins with seconds of imports on a loaded machine (numpy, SciPy, Pinocchio,
+MuJoCo, rclpy) before its own signal handlers are installed
+(:func:`adaptive_control.nodes.common.run_node_with_loop`). A SIGINT in that time raises
+``KeyboardInterrupt`` inside whatever module is loading, and some turn it into another error
+(numpy's ``ImportError`` "importing the numpy C-extensions failed"), which would end the
+process with a traceback and exit code 1. Each entry point here imports its node's module
+and, when that import was interrupted, exits 0 without a traceback; this module itself
+imports nothing heavy.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+
+
+def interrupted(exc: BaseException | None) -> bool:
+    """Return whether ``exc`` is, or was caused by, a ``KeyboardInterrupt``."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def run(module: str, function: str = 'main'):
+    """Import ``module`` and return ``module.function()``; exit 0 if a stop interrupted the import."""
+    try:
+        main = getattr(importlib.import_module(module), function)
+    except BaseException as exc:
+        if interrupted(exc):
+            sys.exit(0)
+        raise
+    return main()
+
+
+def controller():
+    """``controller``: :mod:`adaptive_control.nodes.controller`."""
+    return run('adaptive_control.nodes.controller')
+
+
+def sim_plant():
+    """``sim_plant``: :mod:`sim_plant.node`."""
+    return run('sim_plant.node')
+
+
+def composed():
+    """``composed``: :mod:`adaptive_control.nodes.composed`."""
+    return run('adaptive_control.nodes.composed')
+
+
+def recorder():
+    """``recorder``: :mod:`adaptive_control.nodes.recorder`."""
+    return run('adaptive_control.nodes.recorder')
+
+
+def replay():
+    """``replay``: :mod:`adaptive_control.nodes.replay`."""
+    return run('adaptive_control.nodes.replay')
+
+
+def foxglove_bridge():
+    """``foxglove_bridge``: :mod:`adaptive_control.nodes.foxglove_bridge`."""
+    return run('adaptive_control.nodes.foxglove_bridge')
