@@ -42,6 +42,8 @@ from bench_ros import (Proc, _attempt, _clean, _plant_cmd, _target_cmd,  # noqa:
 
 from common import fmt, work_dir  # noqa: E402
 
+from adaptive_control.testing.harness import summaries  # noqa: E402
+
 
 TOPIC = '/bench/joint_states'
 PERIOD_NS = 1_000_000
@@ -278,18 +280,21 @@ def bag_size(sim_seconds: float, domain: int, work: Path, law: str = 'arteaga_ta
         res['messages_per_sim_second'] = (meta['message_count'] / sim_seconds
                                           if meta.get('message_count') is not None else None)
         res['topics'] = meta.get('topics', {})
-        cd = meta.get('custom_data', {})
-        res['dropped_stamp_gaps'] = _int(cd.get('dropped_stamp_gaps'))
-        lost = cd.get('dropped_message_lost_events')
+        # the recorder's losses from its run summary (none if it did not close its bag)
+        done = recorder_summary(work / 'ros_log')
+        if done is None:
+            res['error'] = res.get('error', 'the recorder wrote no run summary')
+            return res
+        res['recorder_end'] = done['end']
+        res['dropped_stamp_gaps'] = done['dropped_stamp_gaps']
         # an integer, or 'not counted' (the recorder's count_lost_events is off by default)
-        res['dropped_message_lost_events'] = lost if _int(lost) is None else _int(lost)
+        lost = done['dropped_message_lost_events']
+        res['dropped_message_lost_events'] = 'not counted' if lost is None else lost
         # per JointState stream: only /joint_states is complete by design (the controller's
         # ~/reference skips the states the controller skipped or lost)
-        res['stamp_gaps'] = {k[len('stamp_gaps'):]: v for k, v in cd.items()
-                             if k.startswith('stamp_gaps/')}
-        js = res['stamp_gaps'].get('/joint_states', '')
-        res['joint_states_missing'] = _int(js.split('missing=')[1].split()[0]) \
-            if 'missing=' in js else None
+        res['stamp_gaps'] = {t: e['stamp_gaps'] for t, e in done['topics'].items()
+                             if 'stamp_gaps' in e}
+        res['joint_states_missing'] = res['stamp_gaps'].get('/joint_states', {}).get('missing')
         return res
     finally:
         for p in procs:
@@ -297,11 +302,10 @@ def bag_size(sim_seconds: float, domain: int, work: Path, law: str = 'arteaga_ta
                 p.kill()
 
 
-def _int(v):
-    try:
-        return int(v)
-    except (TypeError, ValueError):
-        return None
+def recorder_summary(ros_log_dir: Path) -> dict | None:
+    """Return the newest run summary of the recorder under ``ros_log_dir`` (None if none)."""
+    found = summaries(ros_log_dir, 'recorder')
+    return found[-1] if found else None
 
 
 def run(rates=DEFAULT_RATES, step_seconds: float = 3.0, pause: float = 1.0,

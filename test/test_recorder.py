@@ -16,7 +16,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from adaptive_control.bag.metadata import read_metadata
 from adaptive_control.bag.reader import BagReader, check_metadata
-from adaptive_control.testing.harness import spin_until
+from adaptive_control.testing.harness import spin_until, summary as run_summary
 
 from test_bag_support import (Tmpfs, can_mount_tmpfs, control_publishers, joint_state,
                               publish_at, run_cli, torque, wait_recorder_subscribed)
@@ -71,7 +71,17 @@ def test_round_trip_at_1khz_and_a_late_topic(launch, ros_node, tmp_path):
     js = summary.topics['/joint_states']
     assert js.offered_qos_profiles[0]['reliability'] == 'reliable'
     assert js.type_description_hash.startswith('RIHS01_')
-    assert 'received 3000, written 3000' in rec.output()
+    done = run_summary(rec.ros_log_dir, 'recorder')
+    assert done['end'] == 'stopped' and done['write_error'] is None, done
+    assert done['messages'] == 2 * n + 5 == meta.message_count
+    assert {t: (e['received'], e['written']) for t, e in done['topics'].items()} == {
+        '/joint_states': (n, n), '/joint_torques': (n, n), '/late': (5, 5)}, done
+    assert done['topics']['/joint_states']['stamp_gaps']['missing'] == 0
+    assert done['dropped_stamp_gaps'] == 0 and done['dropped_message_lost_events'] is None
+    # the files and bytes of the bag directory as they are on disk
+    assert done['files'] == {f.name: f.stat().st_size for f in bag.iterdir()}
+    assert set(done['files']) == {'metadata.yaml', *meta.relative_file_paths}
+    assert done['bytes'] == sum(done['files'].values())
     print(f'\n1 kHz round trip: {n} samples x 2 topics in {stats["seconds"]:.3f} s '
           f'({stats["late"]} sent late), 0 lost; bag {sum(f.stat().st_size for f in summary.files)}'
           f' bytes')
@@ -108,13 +118,19 @@ def test_lost_messages_are_counted(launch, ros_node, tmp_path, lost_events):
     assert lost > 0, 'the freeze lost nothing: the test did not test anything'
     meta = read_metadata(bag)
     assert meta.custom_data['dropped_stamp_gaps'] == str(lost)
-    assert f'stamp gaps missing {lost}' in rec.output()
+    done = run_summary(rec.ros_log_dir, 'recorder')
+    assert done['dropped_stamp_gaps'] == lost
+    assert done['topics']['/joint_states']['stamp_gaps']['missing'] == lost, done
     events = meta.custom_data['dropped_message_lost_events']
     if lost_events:
         assert events.isdigit(), events
+        assert done['dropped_message_lost_events'] == int(events)
+        assert done['dropped_message_lost_events'] == sum(
+            e['message_lost'] for e in done['topics'].values())
     else:
         assert events == 'not counted'
-        assert 'message-lost not counted' in rec.output()
+        assert done['dropped_message_lost_events'] is None
+        assert all(e['message_lost'] is None for e in done['topics'].values()), done
     print(f'\nrecorder frozen 1.5 s at 1 kHz: {lost} states lost, all {lost} counted by stamp '
           f"gaps; message-lost events: {meta.custom_data['dropped_message_lost_events']}")
 
@@ -233,6 +249,10 @@ def test_disk_full_stops_cleanly_and_keeps_the_data(launch, ros_node, ros_env_di
         assert [p.kind for p in summary.problems] == ['truncated']
         assert check_metadata(summary, reader.metadata) == []
         assert 'write_error' in reader.metadata.custom_data
+        done = run_summary(rec.ros_log_dir, 'recorder')
+        assert done['end'] == 'write_error', done
+        assert done['write_error'] == reader.metadata.custom_data['write_error']
+        assert done['messages'] == summary.message_count
         got = _decoded(bag, '/joint_states', JointState)
         assert got == [joint_state(k) for k in range(len(got))]
     finally:
@@ -289,3 +309,6 @@ def test_only_gap_topics_count_as_drops(launch, ros_node, tmp_path):
     meta = read_metadata(bag)
     assert meta.custom_data['dropped_stamp_gaps'] == '0', meta.custom_data
     assert f'missing={skipped}' in meta.custom_data['stamp_gaps/reference']
+    done = run_summary(rec.ros_log_dir, 'recorder')
+    assert done['dropped_stamp_gaps'] == 0
+    assert done['topics']['/reference']['stamp_gaps']['missing'] == skipped, done

@@ -18,7 +18,7 @@ from adaptive_control.bag import robot as robot_mod
 from adaptive_control.bag.metadata import read_metadata
 from adaptive_control.bag.reader import BagReader
 from adaptive_control.compare.from_bag import run_from_bag
-from adaptive_control.testing.harness import spin_until
+from adaptive_control.testing.harness import spin_until, summary as run_summary
 
 from test_bag_support import control_publishers, publish_at, wait_recorder_subscribed
 
@@ -57,6 +57,10 @@ def test_recorder_gets_the_description_published_before_it_started(launch, ros_n
     assert custom[robot_mod.NAME_KEY] == 'panda'
     assert custom[robot_mod.SHA_KEY] == robot_mod.sha256(text)
     assert custom[robot_mod.BYTES_KEY] == str(len(text.encode('utf-8')))
+    done = run_summary(rec.ros_log_dir, 'recorder')
+    assert (done['robot_name'], done['robot_description_sha256']) == (
+        'panda', robot_mod.sha256(text))
+    assert done['robot_description_changed'] is False
 
 
 def test_recorder_without_a_description_names_no_robot(launch, ros_node, tmp_path):
@@ -70,6 +74,8 @@ def test_recorder_without_a_description_names_no_robot(launch, ros_node, tmp_pat
     custom = read_metadata(bag).custom_data
     assert robot_mod.SHA_KEY not in custom and robot_mod.NAME_KEY not in custom
     assert robot_mod.TOPIC not in BagReader(bag).scan().counts()
+    done = run_summary(rec.ros_log_dir, 'recorder')
+    assert done['robot_name'] is None and done['robot_description_sha256'] is None
 
 
 def test_a_recorded_two_link_description_rebuilds_the_closed_form(launch, ros_node, tmp_path):

@@ -43,6 +43,12 @@ Parameters: ``output`` (bag directory, required; refused if it exists unless ``o
 ``topics`` (string list), ``overwrite`` (bool), ``chunk_duration`` (s, <= 1),
 ``compression`` (none | lz4 | zstd), ``queue_depth``, ``poll_period``, ``count_lost_events``.
 
+At the end (the bag closed, or closing it failed) the node logs what it recorded and writes
+its run summary, ``<ROS_LOG_DIR>/summaries/<node>.<pid>.json`` (:func:`.common.write_summary`;
+the keys are in docs/architecture.md, *Run summaries*): messages per topic, the drops, the
+bag's files and bytes, and ``end`` (``stopped`` or ``write_error``). Tests and benchmarks read
+that file, not the log text.
+
 Exit codes: 0 after SIGINT/SIGTERM with the bag closed; 2 bad parameters or the bag cannot be
 created (the message names the path); 1 the bag could not be written (e.g. disk full: the file
 is cut at its last complete chunk and ``metadata.yaml`` describes what it holds).
@@ -65,7 +71,7 @@ from ..bag.definitions import type_hash
 from ..bag.drops import StampGaps
 from ..bag.reader import message_class
 from ..bag.writer import BagError, BagWriteError, BagWriter
-from .common import run_node_with_loop
+from .common import run_node_with_loop, write_summary
 
 NODE_NAME = 'recorder'
 DEFAULT_TOPICS = ['/joint_states', '/joint_torques', '/adaptive_controller/theta_hat',
@@ -73,6 +79,9 @@ DEFAULT_TOPICS = ['/joint_states', '/joint_torques', '/adaptive_controller/theta
                   '/diagnostics', '/parameter_events', '/clock', robot_mod.TOPIC]
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 EXIT_WRITE_FAILED = 1
+#: ``end`` of the run summary: stopped by SIGINT/SIGTERM, or by a failure to write the bag
+END_STOPPED = 'stopped'
+END_WRITE_ERROR = 'write_error'
 #: at shutdown, take queued messages for at most this long (s)
 CLOSE_SWEEP_SECONDS = 1.0
 
@@ -110,6 +119,7 @@ class RecorderNode(Node):
 
     def __init__(self):
         super().__init__(NODE_NAME)
+        self.name = self.get_name()   # for the run summary, written when the node may be gone
         p = self._declare()
         if not p['output']:
             raise ValueError("parameter 'output' is required: the bag directory to create "
@@ -361,6 +371,44 @@ class RecorderNode(Node):
             data['write_error'] = str(self.bag.failure)
         return data
 
+    def summary_values(self, meta, custom: dict, close_error: str | None = None) -> dict:
+        """Return the run summary's values (docs/architecture.md, *Run summaries*).
+
+        ``meta`` is the bag's metadata as closed, ``custom`` its ``custom_data``;
+        ``close_error`` the message of a failure to close the bag.
+        """
+        counted = self.count_lost_events
+        topics = {}
+        for name, e in self.drop_report().items():
+            entry = {'type': self.topics[name].type_name, 'received': e['received'],
+                     'written': e['written'], 'swept': e['swept'],
+                     'message_lost': e['message_lost'] if counted else None}
+            if 'stamp_gaps' in e:
+                entry['stamp_gaps'] = e['stamp_gaps']
+            topics[name] = entry
+        files = {}
+        for f in sorted(self.bag.bag_dir.iterdir()) if self.bag.bag_dir.is_dir() else ():
+            if f.is_file():
+                files[f.name] = f.stat().st_size
+        error = close_error or (str(self.bag.failure) if self.bag.failure is not None else None)
+        robot = robot_mod.custom_data(self.robot_text) if self.robot_text is not None else {}
+        return {
+            'end': END_WRITE_ERROR if error is not None else END_STOPPED,
+            'bag': str(self.bag.bag_dir), 'messages': meta.message_count,
+            'duration_s': meta.duration_ns * 1e-9, 'bytes': sum(files.values()),
+            'mcap_bytes': self.bag.committed_bytes, 'files': files,
+            'recorded_for_s': float(custom['recorded_for_s']),
+            'dropped_stamp_gaps': int(custom['dropped_stamp_gaps']),
+            'dropped_message_lost_events': (int(custom['dropped_message_lost_events'])
+                                            if counted else None),
+            'swept_messages': int(custom['swept_messages']),
+            'topics': topics,
+            'robot_name': robot.get(robot_mod.NAME_KEY),
+            'robot_description_sha256': robot.get(robot_mod.SHA_KEY),
+            'robot_description_changed': self.robot_changed,
+            'write_error': error,
+        }
+
     def _log(self, level: str, text: str) -> None:
         """Log through the node while ROS is up, else to stderr (no rosout after shutdown)."""
         if self.context.ok():
@@ -384,7 +432,10 @@ class RecorderNode(Node):
         except BagError as exc:
             self._log('error', str(exc))
             self.exit_code = EXIT_WRITE_FAILED
+            write_summary(self.name, self.summary_values(self.bag.metadata(custom), custom,
+                                                         str(exc)))
             return self.exit_code
+        write_summary(self.name, self.summary_values(meta, custom))
         lines = [f'bag {self.bag.bag_dir} closed: {meta.message_count} messages, '
                  f'{meta.duration_ns * 1e-9:.3f} s, {self.bag.committed_bytes} bytes; '
                  f"lost: {custom['dropped_stamp_gaps']} by stamp gaps, "
