@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import time
 
 import numpy as np
@@ -389,10 +388,8 @@ def test_random_loss_realtime_loses_no_answered_torque(hosts, nft_ok, percent):
     assert answered > 0
     streams = _bag(bag)
     states = streams['/joint_states']
-    meta = (bag / 'metadata.yaml').read_text()
-    gaps = re.search(r'stamp_gaps/joint_states: first_ns=(\d+) missing=(\d+)', meta)
-    assert gaps, meta
-    first, missing = int(gaps[1]), int(gaps[2])
+    gaps = _run_summary(rec, 'recorder')['topics']['/joint_states']['stamp_gaps']
+    first, missing = gaps['first_ns'], gaps['missing']
     stamps = sorted({_stamp(m) for _, m in states})
     assert first == stamps[0]
     # what the bag lacks between its first and last state is what it counted
@@ -512,8 +509,7 @@ def test_link_outage_safe_torque_then_resume(hosts):
     assert t_ok is not None, f'not back within 1 deg (worst {worst:.1f} deg)'
     resume_ms = (t_ok - end) / MS
     published, received, _ = _summary(plant)
-    meta = (bag / 'metadata.yaml').read_text()
-    missing = re.search(r'stamp_gaps/joint_states: first_ns=\d+ missing=(\d+)', meta)[1]
+    missing = _run_summary(rec, 'recorder')['topics']['/joint_states']['stamp_gaps']['missing']
     print(f'\n0.5 s outage of the controller link: controller safe torque {t_safe_ms:.1f} ms '
           f'after the cut (its watchdog: {reaction_ms:.1f} ms after its last state); plant: '
           f'zero torque {fallback_ms:.0f} ms after its last torque, for {zero_ms:.0f} ms, i.e. '
