@@ -205,6 +205,21 @@ def test_existing_bag_is_refused_without_overwrite(launch, tmp_path):
     assert read_metadata(bag).message_count == 0
 
 
+def test_sigint_as_start_up_ends_closes_the_bag(launch, tmp_path):
+    """SIGINT right after 'recording to' (the node's last start-up steps) still closes the bag.
+
+    The signal often lands before the node reaches its loop; without the close in the
+    constructor the process exited 0 with no ``metadata.yaml`` (1 of 12 starts here).
+    """
+    for i in range(10):
+        bag = tmp_path / f'bag{i}'
+        rec = _recorder(launch, bag, topics=('/a', '/b'))
+        assert rec.wait_for_output('recording to', 20), rec.output()
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
+        meta = read_metadata(bag)
+        assert meta is not None and meta.message_count == 0, (i, rec.output())
+
+
 def test_missing_output_parameter(launch):
     rec = launch('recorder')
     assert rec.finish(20) == 2

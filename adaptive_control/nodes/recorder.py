@@ -149,10 +149,18 @@ class RecorderNode(Node):
         self.failed = False
         self._closed = False
         self._t_start = time.monotonic()
-        self.poll_timer = self.create_timer(float(p['poll_period']), self._poll)
-        self.flush_timer = self.create_timer(self.bag.chunk_duration / 4.0, self._flush_tick)
-        self.get_logger().info(f'recording to {self.bag.bag_dir}: ' + ', '.join(self.wanted))
-        self._poll()
+        self.poll_timer = self.flush_timer = None
+        try:
+            self.poll_timer = self.create_timer(float(p['poll_period']), self._poll)
+            self.flush_timer = self.create_timer(self.bag.chunk_duration / 4.0,
+                                                 self._flush_tick)
+            self.get_logger().info(f'recording to {self.bag.bag_dir}: ' + ', '.join(self.wanted))
+            self._poll()
+        except BaseException:
+            # SIGINT at the end of start-up (KeyboardInterrupt): the node never reaches its
+            # loop nor the caller's close(), so the bag is closed here (a valid bag, 0 exit)
+            self.close()
+            raise
 
     def _declare(self) -> dict:
         string_array = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY,
@@ -422,7 +430,8 @@ class RecorderNode(Node):
             return self.exit_code
         self._closed = True
         for timer in (self.poll_timer, self.flush_timer):
-            timer.cancel()
+            if timer is not None:
+                timer.cancel()
         deadline = time.monotonic() + CLOSE_SWEEP_SECONDS
         while not self.failed and self._sweep() and time.monotonic() < deadline:
             pass
