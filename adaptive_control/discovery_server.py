@@ -18,10 +18,11 @@ See ``docs/multi-host.md``.
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 import sysconfig
 from pathlib import Path
+
+from .programs import executable, venv_prefix
 
 PROGRAM = 'fast-discovery-server'
 #: the server's arguments when none are given: server id 0, every interface, the default port
@@ -38,15 +39,8 @@ def program() -> str:
     FileNotFoundError
         If it is nowhere (the Fast DDS wheel is not installed).
     """
-    candidate = Path(sys.prefix) / 'bin' / PROGRAM
-    if candidate.is_file() and os.access(candidate, os.X_OK):
-        return str(candidate)
-    found = shutil.which(PROGRAM)
-    if found:
-        return found
-    raise FileNotFoundError(f'{PROGRAM} is not installed in {candidate.parent} nor on PATH: '
-                            'install the pinned requirements (bash run.sh ...), or on a ROS '
-                            'install run `fastdds discovery -i 0 ...`')
+    return executable(PROGRAM, hint='install the pinned requirements (bash run.sh ...), or on '
+                      'a ROS install run `fastdds discovery -i 0 ...`')
 
 
 def library_dirs() -> list[str]:
@@ -56,7 +50,7 @@ def library_dirs() -> list[str]:
     ``*.libs`` directories in ``site-packages`` (tinyxml2, OpenSSL).
     """
     dirs = []
-    lib = Path(sys.prefix) / 'lib'
+    lib = venv_prefix() / 'lib'
     if any((lib / name).exists() for name in LIBRARIES):
         dirs.append(str(lib))
     site = Path(sysconfig.get_paths()['purelib'])

@@ -100,7 +100,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pingpong  # noqa: E402
 from common import fmt, load_average, work_dir  # noqa: E402
 
+from adaptive_control import programs  # noqa: E402
 from adaptive_control.launch_config import bringup_processes  # noqa: E402
+from adaptive_control.programs import venv_prefix  # noqa: E402
 from adaptive_control.testing.harness import RosProcess, ros_env  # noqa: E402,F401
 
 HERE = Path(__file__).resolve().parent
@@ -123,11 +125,6 @@ TARGETS = {
 
 
 # --- environment and processes (also used by bench_recorder.py) ---------------------------
-
-def venv_prefix() -> Path:
-    """Prefix of the running interpreter's environment (where the package is installed)."""
-    return Path(sys.prefix)
-
 
 def share_dir() -> Path:
     """``<prefix>/share/adaptive_control`` of the installed package."""
@@ -170,30 +167,19 @@ def params_file() -> str:
     return str(path)
 
 
-def executable(name: str, wait: float = 20.0) -> str:
-    """Path of the installed console script ``name``.
+def executable(name: str) -> str:
+    """Path of the installed console script ``name`` (:func:`adaptive_control.programs.executable`).
 
-    The venv is shared and ``pip install --force-reinstall`` removes the scripts for a moment,
-    so a missing script is waited for up to ``wait`` seconds.
+    Waited for up to :data:`~adaptive_control.programs.REINSTALL_WAIT` s (another ``run.sh``
+    may be reinstalling the shared venv).
 
     Raises
     ------
     FileNotFoundError
-        If it is still missing after ``wait`` seconds.
+        If it is still missing then.
     """
-    candidate = venv_prefix() / 'bin' / name
-    end = time.monotonic() + wait
-    while True:
-        if candidate.is_file() and os.access(candidate, os.X_OK):
-            return str(candidate)
-        found = shutil.which(name)
-        if found:
-            return found
-        if time.monotonic() > end:
-            raise FileNotFoundError(f'executable {name!r} is not installed in {candidate.parent}'
-                                    ' nor on PATH (install the package first: bash run.sh bench'
-                                    ' does)')
-        time.sleep(0.5)
+    return programs.executable(name, wait=programs.REINSTALL_WAIT,
+                               hint='install the package first (bash run.sh bench does)')
 
 
 def choose_domain(domain: int | None = None) -> tuple[int, object | None]:

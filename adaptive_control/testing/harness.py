@@ -14,7 +14,7 @@ Stable API (used by every process-level test and by ``benchmarks/bench_ros.py``)
 - :func:`ros_env` -- environment of an isolated ROS graph;
 - :class:`RosProcess` -- one child process, own process group, output to a log file;
 - :func:`spin_until`, :func:`wait_for_topic` -- spin a test node until something holds;
-- :func:`executable` -- path of an installed console script;
+- :func:`executable` -- path of an installed console script (:mod:`adaptive_control.programs`);
 - :func:`allocate_domain` -- a domain id no other pytest process on this machine holds.
 """
 from __future__ import annotations
@@ -22,7 +22,6 @@ from __future__ import annotations
 import fcntl
 import itertools
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -30,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Sequence
+
+from ..programs import REINSTALL_WAIT, executable, venv_prefix
 
 PACKAGE = 'adaptive_control'
 #: ROS_DOMAIN_IDs people use by hand (run.sh's default 42; the engineers' manual ranges):
@@ -42,29 +43,6 @@ MANUAL_DOMAIN_IDS = frozenset([42, *range(10, 60)])
 DOMAIN_IDS = tuple(d for d in range(1, 201) if d not in MANUAL_DOMAIN_IDS)
 _counter = itertools.count()
 _LOCK_DIR = Path(tempfile.gettempdir()) / 'adaptive_control_test_domains'
-
-
-def venv_prefix() -> Path:
-    """Prefix of the running interpreter's environment (the venv the package is installed in)."""
-    return Path(sys.prefix)
-
-
-def executable(name: str) -> str:
-    """Path of the installed console script ``name`` (the venv's ``bin/``, else ``PATH``).
-
-    Raises
-    ------
-    FileNotFoundError
-        If no such script is installed.
-    """
-    candidate = venv_prefix() / 'bin' / name
-    if candidate.is_file() and os.access(candidate, os.X_OK):
-        return str(candidate)
-    found = shutil.which(name)
-    if found:
-        return found
-    raise FileNotFoundError(f'executable {name!r} is not installed in {candidate.parent} '
-                            'nor on PATH (reinstall the package: bash run.sh test)')
 
 
 def fastdds_profile() -> str:
@@ -174,17 +152,13 @@ class RosProcess:
                                       start_new_session=True)
 
     @staticmethod
-    def _resolve(name: str, patience: float = 20.0) -> str:
+    def _resolve(name: str) -> str:
         # Another session's `run.sh` may be reinstalling the package this very moment (its
         # scripts vanish for a few seconds): wait for them rather than fail.
-        deadline = time.monotonic() + patience
-        while True:
-            try:
-                return executable(name)
-            except FileNotFoundError:
-                if time.monotonic() > deadline:
-                    return name  # Popen reports it
-                time.sleep(0.5)
+        try:
+            return executable(name, wait=REINSTALL_WAIT)
+        except FileNotFoundError:
+            return name  # Popen reports it
 
     @property
     def pid(self) -> int:
