@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, Mapping, NamedTuple
 import numpy as np
 
 from .config.files import as_vector
-from .config.schema import PER_JOINT, Derived, Param, gt
+from .config.schema import PER_JOINT, Derived, Param, gt, resolve
 
 if TYPE_CHECKING:  # pragma: no cover
     from .robots.base import RobotModel
@@ -171,29 +171,31 @@ class Trajectory:
         Raises
         ------
         ValueError
-            A parameter is missing, not a list of finite numbers, or not of length ``n``
-            (the message names the parameter).
+            A parameter is missing, not a list of finite numbers, not one per joint (``n``),
+            or a start-up rate ``<= 0``: the message of its entry of :data:`PARAMETERS` (the
+            one the controller's schema gives), naming the parameter.
         """
-        def get(key):
-            if key not in p:
-                raise ValueError(f'parameter {key!r} is missing (one value per joint)')
-            return p[key]
-
-        k1 = as_vector('trajectory.k1_deg', get('trajectory.k1_deg'), n)
-        if not k1:
-            raise ValueError("parameter 'trajectory.k1_deg': expected one value per joint, "
-                             'got none')
-        n = len(k1)
-        k2 = as_vector('trajectory.k2_deg', get('trajectory.k2_deg'), n)
-        w = as_vector('trajectory.w', get('trajectory.w'), n)
-        k_e = as_vector('trajectory.k_e', get('trajectory.k_e'), n, positive=True)
+        k1 = p.get('trajectory.k1_deg')
+        if callable(getattr(k1, 'tolist', None)):
+            k1 = k1.tolist()
+        if n is None:   # as many joints as k1 has values
+            n = len(k1) if isinstance(k1, (list, tuple)) else 1
+            if n == 0:
+                raise ValueError("parameter 'trajectory.k1_deg': expected one value per joint, "
+                                 'got none')
         q0_deg = p.get('trajectory.q0_deg')
-        if q0_deg is None or (not isinstance(q0_deg, (int, float)) and len(q0_deg) == 0):
-            q0 = None
-        else:
-            q0 = tuple(math.radians(v) for v in as_vector('trajectory.q0_deg', q0_deg, n))
-        return cls(k1=tuple(math.radians(v) for v in k1), k2=tuple(math.radians(v) for v in k2),
-                   w=w, k_e=k_e, q0=q0)
+        no_q0 = q0_deg is None or (hasattr(q0_deg, '__len__') and not isinstance(q0_deg, str)
+                                   and len(q0_deg) == 0)
+        table = [q for q in PARAMETERS if not (no_q0 and q.name == 'trajectory.q0_deg')]
+        v = resolve(table, {**p, 'joints': [f'joint{i + 1}' for i in range(n)]},
+                    defaults=False)
+
+        def radians(name):
+            return tuple(math.radians(x) for x in v[name])
+        return cls(k1=radians('trajectory.k1_deg'), k2=radians('trajectory.k2_deg'),
+                   w=tuple(float(x) for x in v['trajectory.w']),
+                   k_e=tuple(float(x) for x in v['trajectory.k_e']),
+                   q0=None if no_q0 else radians('trajectory.q0_deg'))
 
     def to_params(self) -> dict:
         """Return the flat parameters :meth:`from_params` reads (degrees), e.g. for a file."""

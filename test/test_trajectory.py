@@ -191,12 +191,22 @@ def test_from_params_any_n_and_q0():
     assert paper.n == 2 and paper.q0 == (0.0, 0.0)
 
 
+# the messages of the parameters' table (trajectory.PARAMETERS): the ones the controller's
+# schema gives for the same values (test_schema.py), whether a node or an offline tool reads them
 @pytest.mark.parametrize('key, value, n, message', [
-    ('trajectory.k2_deg', [5.0, 5.0], None, "'trajectory.k2_deg': expected 3 values, got 2"),
-    ('trajectory.q0_deg', [1.0], None, "'trajectory.q0_deg': expected 3 values, got 1"),
-    ('trajectory.k_e', [1.0, 0.0, 1.0], None, "'trajectory.k_e': must be > 0"),
-    ('trajectory.w', [1.0, float('nan'), 1.0], None, "'trajectory.w': value nan"),
-    ('trajectory.k1_deg', [1.0, 2.0, 3.0], 7, "'trajectory.k1_deg': expected 7 values, got 3"),
+    ('trajectory.k2_deg', [5.0, 5.0], None,
+     "parameter 'trajectory.k2_deg': expected 3 values (one per joint), got 2"),
+    ('trajectory.q0_deg', [1.0], None,
+     "parameter 'trajectory.q0_deg': expected 3 values (one per joint), got 1"),
+    ('trajectory.k_e', [1.0, 0.0, 1.0], None, "parameter 'trajectory.k_e': must be > 0, got 0.0"),
+    ('trajectory.w', [1.0, float('nan'), 1.0], None,
+     "parameter 'trajectory.w': value nan is not finite"),
+    ('trajectory.w', [1.0, True, 1.0], None,
+     "parameter 'trajectory.w': expected a list of numbers, got [1.0, True, 1.0]"),
+    ('trajectory.k2_deg', 'x', None,
+     "parameter 'trajectory.k2_deg': expected a list of numbers, got 'x'"),
+    ('trajectory.k1_deg', [1.0, 2.0, 3.0], 7,
+     "parameter 'trajectory.k1_deg': expected 7 values (one per joint), got 3"),
     ('trajectory.k1_deg', [], None, "'trajectory.k1_deg': expected one value per joint"),
 ])
 def test_from_params_errors_name_the_parameter(key, value, n, message):
@@ -206,10 +216,24 @@ def test_from_params_errors_name_the_parameter(key, value, n, message):
         Trajectory.from_params({**p, key: value}, n=n)
 
 
+def test_from_params_messages_are_the_schemas():
+    """The controller's schema check and the offline reader say the same about a value."""
+    from adaptive_control.config.controller import SCHEMA
+    p = dict(merged_params())
+    for key, value in (('trajectory.k_e', [2.0, -1.0]), ('trajectory.k2_deg', [1.0]),
+                       ('trajectory.q0_deg', [0.0, float('inf')])):
+        bad = {**p, key: value}
+        with pytest.raises(ValueError) as node:
+            SCHEMA.check(bad, [key])
+        with pytest.raises(ValueError) as offline:
+            Trajectory.from_params(bad, n=2)
+        assert str(offline.value) == str(node.value)
+
+
 def test_missing_parameter_is_named():
     p = dict(merged_params())
     del p['trajectory.w']
-    with pytest.raises(ValueError, match="'trajectory.w' is missing"):
+    with pytest.raises(ValueError, match=re.escape("parameter 'trajectory.w': missing")):
         Trajectory.from_params(p)
 
 

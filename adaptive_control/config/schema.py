@@ -487,7 +487,8 @@ def resolve(table: Iterable[Param], values: Mapping[str, Any],
     parameter of :data:`SHARED` (``joints``, ``model.theta``), which ``values`` or the
     defaults give.
     ``defaults=False``: a missing value is an error instead. A number given for an array
-    with a size (one per joint, one per parameter) is repeated to that size.
+    with a size (one per joint, one per parameter) is repeated to that size; a numpy array (or
+    number) is taken as its plain Python values.
 
     Raises
     ------
@@ -501,12 +502,16 @@ def resolve(table: Iterable[Param], values: Mapping[str, Any],
         for name in names:
             if name not in full:
                 raise ValueError(f'parameter {name!r}: missing')
-    if any(n not in full for n in names + [p.name for p in SHARED]):
+    # the defaults: for missing values, and for the arrays a size validator refers to
+    sizes = [v.per for p in table for v in p.validators if v.per is not None]
+    if any(n not in full for n in names + sizes):
         schema = Schema(node, [*SHARED, *(p for p in table if p.name not in SHARED_NAMES)])
         for name, value in schema.defaults().items():
             full.setdefault(name, value)
     for p in table:
         value = full[p.name]
+        if callable(getattr(value, 'tolist', None)):   # a numpy array or number: plain values
+            value = full[p.name] = value.tolist()
         per = next((v.per for v in p.validators if v.per is not None), None)
         if (p.is_array and per is not None and isinstance(value, (int, float))
                 and not isinstance(value, bool) and isinstance(full.get(per), (list, tuple))):

@@ -63,14 +63,18 @@ def vector(p: dict, name: str, length: int, default=None, **checks) -> np.ndarra
     return np.array(as_vector(name, value, length, **checks))
 
 
-def law_values(table, p: dict, common: 'CommonGains') -> dict:
+def law_values(table, p: dict, common: 'CommonGains | None' = None, *, n: int | None = None,
+               n_p: int | None = None) -> dict:
     """Return the values of a law's parameter ``table`` in ``p``, checked once by the table.
 
-    Sizes (one per joint, one per parameter) are those of ``common`` (the law's model); a
-    number given for such an array is repeated; a missing value is an error.
+    Sizes (one per joint, one per parameter) are those of ``common`` (the law's model), or
+    ``n`` joints and ``n_p`` parameters; a number given for such an array is repeated; a
+    missing value is an error.
     """
-    sized = {**p, 'joints': [f'joint{i}' for i in range(len(common.K_p))],
-             'model.theta': [0.0] * len(common.gamma0)}
+    if common is not None:
+        n, n_p = len(common.K_p), len(common.gamma0)
+    sized = {**p, 'joints': [f'joint{i}' for i in range(n)],
+             'model.theta': [0.0] * n_p}
     return resolve(table, sized, defaults=False)
 
 
@@ -138,18 +142,27 @@ class CommonGains:
         period ``1 / rate``; ``K_p`` and ``Lambda`` from the bandwidths are capped for it too
         (:func:`adaptive_control.robots.defaults.derive`, on the params' trajectory or the
         model's default one).
+
+        Raises
+        ------
+        ValueError
+            Naming the parameter: a value given is checked by its entry of
+            :data:`COMMON_PARAMETERS` (the message the controller's schema gives: a list of
+            finite numbers, one per joint or per model parameter, gains > 0), then
+            ``bounds.m <= bounds.M``; a gain neither given nor derivable from ``bandwidth.*``.
         """
         model = default_model(p) if model is None else model
         n, n_p = model.n, model.p
-        m = vector(p, 'bounds.m', n_p, np.asarray(model.m, dtype=float))
-        M = vector(p, 'bounds.M', n_p, np.asarray(model.M, dtype=float))
         for name in ('K_p', 'Lambda', 'gamma0'):
             if name not in p and f'bandwidth.{name}' not in p:
                 raise ValueError(f'parameter {name!r}: missing (neither {name} nor '
                                  f'bandwidth.{name} is set)')
-        K_p = vector(p, 'K_p', n, positive=True) if 'K_p' in p else None
-        Lambda = vector(p, 'Lambda', n, positive=True) if 'Lambda' in p else None
-        gamma0 = vector(p, 'gamma0', n_p, positive=True) if 'gamma0' in p else None
+        # the values given, checked once by their table (COMMON_PARAMETERS) for this model
+        v = {k: np.array(x, dtype=float) for k, x in law_values(
+            [q for q in COMMON_PARAMETERS if q.name in p], p, n=n, n_p=n_p).items()}
+        m = v.get('bounds.m', np.asarray(model.m, dtype=float))
+        M = v.get('bounds.M', np.asarray(model.M, dtype=float))
+        K_p, Lambda, gamma0 = v.get('K_p'), v.get('Lambda'), v.get('gamma0')
         if K_p is None or Lambda is None or gamma0 is None:
             traj = (Trajectory.from_params(p, n) if 'trajectory.k1_deg' in p
                     else Trajectory.default_for(model))
@@ -167,7 +180,7 @@ class CommonGains:
             K_p=K_p,
             Lambda=Lambda,
             gamma0=gamma0,
-            theta_hat0=vector(p, 'theta_hat0', n_p, np.clip(np.zeros(n_p), m, np.maximum(m, M))),
+            theta_hat0=v.get('theta_hat0', np.clip(np.zeros(n_p), m, np.maximum(m, M))),
             m=m, M=M,
         )
         bad = np.nonzero(out.m > out.M)[0]
