@@ -253,7 +253,7 @@ def test_model_from_description_rule():
 
 def test_metric_constants_from_an_any_arm_params_file():
     # config/arm.yaml gives gamma_d as one number for every parameter, and gamma0 only as
-    # bandwidth.gamma0 (the arm's gamma0 is derived from it: robots.defaults)
+    # bandwidth.gamma0 (the arm's gamma0 is derived from it: laws.defaults)
     from adaptive_control.config.files import merged_params
     p = merged_params(None, 'adaptive_controller', 'arm.yaml')
     assert isinstance(p['bandwidth.gamma0'], float) and 'gamma0' not in p

@@ -1,4 +1,4 @@
-"""Default gains of a new arm (adaptive_control.robots.defaults) and the verdict of its runs.
+"""Default gains of a new arm (adaptive_control.laws.defaults) and the verdict of its runs.
 
 A small 6-joint hobby arm (test/data/small_arm.urdf, 0.03 - 0.2 kg links) chattered with the
 defaults of config/arm.yaml (the paper's gamma = 0.1 on a 1e4 times smaller inertia) while
@@ -17,7 +17,8 @@ from adaptive_control import simulate as sim
 from adaptive_control.laws.base import CommonGains
 from adaptive_control.config.files import merged_params
 from adaptive_control.config.nodes import node_params
-from adaptive_control.robots import defaults, load
+from adaptive_control.laws import defaults
+from adaptive_control.robots import load
 from adaptive_control.verdict import CHATTER_FRACTION
 
 SMALL_ARM = str(Path(__file__).resolve().parent / 'data' / 'small_arm.urdf')

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..config.files import as_scalar, as_vector, require
 from ..config.schema import PER_JOINT, PER_PARAMETER, Param, gt, resolve
-from ..robots.defaults import derive
+from .defaults import derive
 from ..trajectory import Reference, Trajectory
 from ..robots.reyes_kelly import ReyesKelly
 
@@ -140,7 +140,7 @@ class CommonGains:
         every joint; the ``bandwidth.*`` parameters are then required. Without ``gamma0``,
         ``bandwidth.gamma0`` raised where the adaptive loop would be too fast for the sample
         period ``1 / rate``; ``K_p`` and ``Lambda`` from the bandwidths are capped for it too
-        (:func:`adaptive_control.robots.defaults.derive`, on the params' trajectory or the
+        (:func:`adaptive_control.laws.defaults.derive`, on the params' trajectory or the
         model's default one).
 
         Raises
