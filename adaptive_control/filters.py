@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .robots.closed_form import hold_weights
-from .config.files import as_scalar
+from .checks import as_scalar
 
 
 class FilteredRegressor:

@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .config.files import as_vector, merged_params
+from .checks import as_vector
+from .config.files import merged_params
 from .config.robot import is_paper_arm, robot_model
 from .laws import LAW_NAMES, AdaptiveLaw, make_law
 from .plants import PLANT_KINDS, PLANT_STEP_S, make_plant, plant_substeps  # noqa: F401

@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Mapping, NamedTuple
 
 import numpy as np
 
-from .config.files import as_vector
+from .checks import as_vector
 from .config.schema import PER_JOINT, Derived, Param, gt, resolve
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -28,7 +28,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from ..config.files import as_scalar, as_vector, require
+from ..checks import as_scalar, as_vector, require
 from ..config.schema import PER_JOINT, PER_PARAMETER, Param, gt, resolve
 from .defaults import derive
 from ..trajectory import Reference, Trajectory

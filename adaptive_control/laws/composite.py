@@ -58,7 +58,7 @@ import numpy as np
 from numpy.linalg import LinAlgError
 
 from ..filters import FilteredOutputs, FilteredRegressor
-from ..config.files import as_scalar
+from ..checks import as_scalar
 from ..trajectory import Reference
 from ..config.schema import Param, ge, gt
 from .base import AdaptiveLaw, CommonGains, default_model, law_values, per_joint, sliding_variable

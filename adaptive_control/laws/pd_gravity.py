@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..config.files import as_scalar
+from ..checks import as_scalar
 from ..trajectory import Reference
 from ..config.schema import Param, ge, resolve
 from .base import AdaptiveLaw, CommonGains, default_model, per_joint, sliding_variable

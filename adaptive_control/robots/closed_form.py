@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ..config.files import as_scalar
+from ..checks import as_scalar
 
 
 N_JOINTS = 2

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import closed_form
-from ..config.files import as_scalar, as_vector
+from ..checks import as_scalar, as_vector
 from .base import JointLimits, RobotModel
 from pathlib import Path
 
