@@ -119,7 +119,7 @@ class RecorderNode(Node):
 
     def __init__(self):
         super().__init__(NODE_NAME)
-        self.name = self.get_name()   # for the run summary, written when the node may be gone
+        self._summary_name = self.get_name()   # the summary is written when the node may be gone
         p = self._declare()
         if not p['output']:
             raise ValueError("parameter 'output' is required: the bag directory to create "
@@ -441,10 +441,10 @@ class RecorderNode(Node):
         except BagError as exc:
             self._log('error', str(exc))
             self.exit_code = EXIT_WRITE_FAILED
-            write_summary(self.name, self.summary_values(self.bag.metadata(custom), custom,
-                                                         str(exc)))
+            write_summary(self._summary_name,
+                          self.summary_values(self.bag.metadata(custom), custom, str(exc)))
             return self.exit_code
-        write_summary(self.name, self.summary_values(meta, custom))
+        write_summary(self._summary_name, self.summary_values(meta, custom))
         lines = [f'bag {self.bag.bag_dir} closed: {meta.message_count} messages, '
                  f'{meta.duration_ns * 1e-9:.3f} s, {self.bag.committed_bytes} bytes; '
                  f"lost: {custom['dropped_stamp_gaps']} by stamp gaps, "
