@@ -16,7 +16,7 @@ the peak torque.
 
 The gains (what the scenario changes, and why). A URDF arm's default gains come from
 ``config/arm.yaml``'s bandwidths (``K_p,i = 50 rad/s / (H^-1)_ii``, ``Lambda = 10 rad/s``;
-:mod:`adaptive_control.robots.defaults`). On the Panda's wrist that is ``K_p`` 0.307
+:mod:`adaptive_control.laws.defaults`). On the Panda's wrist that is ``K_p`` 0.307
 (joint 6) and 0.009 (joint 7): with ``Lambda`` 10, a stiffness ``K_p Lambda`` of about 3 and
 0.1 N m/rad, against which the 0.3 kg payload sags joint 6 by 0.2-0.3 rad. With those gains
 no law reaches the 0.01 rad goal tolerance (measured: ``arteaga_tang`` aborts on the 0.3 rad
@@ -24,7 +24,7 @@ path tolerance at joint 6, 0.3 s after the payload, ``computed_torque`` likewise
 ``pd_gravity`` ends 0.25 rad off at joint 7). The scenario runs every law with the
 same stiffer gains, :func:`scenario_gains`: the bandwidths :data:`BANDWIDTH_K_P` (150 rad/s)
 and :data:`BANDWIDTH_LAMBDA` (30 rad/s), three times the defaults, through the same rule and
-the same sampling caps (:func:`adaptive_control.robots.defaults.derive`: the Panda's ``T
+the same sampling caps (:func:`adaptive_control.laws.defaults.derive`: the Panda's ``T
 lambda_max(H^-1 K_p)`` is 0.43 there, below the cap of 0.5, so ``K_p`` is exactly three times
 the default; ``T Lambda`` = 0.03); ``gamma0`` and the law's own gains are the defaults. With
 them (measured, lock-step; a second run gave the same errors to 1e-4 rad and the time to
@@ -77,13 +77,13 @@ BANDWIDTH_LAMBDA = 30.0
 def scenario_gains(robot: str) -> dict:
     """Return the ``K_p`` and ``Lambda`` every law runs with (module docstring).
 
-    :func:`adaptive_control.robots.defaults.derive` of :data:`BANDWIDTH_K_P` and
+    :func:`adaptive_control.laws.defaults.derive` of :data:`BANDWIDTH_K_P` and
     :data:`BANDWIDTH_LAMBDA` at the controller's rate, with its sampling caps; ``{}`` (the
     shipped gains) for the paper's arm.
     """
     from .config.controller import controller_defaults
     from .config.robot import is_paper_arm, load_model, robot_arguments
-    from .robots.defaults import derive
+    from .laws.defaults import derive
     from .trajectory import Trajectory
     source = robot_arguments(robot)
     if is_paper_arm(robot):
