@@ -45,6 +45,9 @@ fi
 # control_msgs (FollowJointTrajectory) is not on PyPI: built into the venv once (cached, fails soft).
 bash "$here/tools/build_interfaces.sh" "$venv"
 # A regular (non-editable) install: it also installs share/ (config, ament index marker).
+# setuptools builds through build/, which it never cleans: a module moved or deleted in the
+# tree would stay installed, so build/ is removed first.
+rm -rf "$here/build"
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
   --force-reinstall . >/dev/null
 # Compile the numba kernels into their on-disk cache now (a few seconds after each install),

@@ -27,7 +27,7 @@ def interrupted(exc: BaseException | None) -> bool:
 
 
 def run(module: str, function: str = 'main'):
-    """Import ``module`` and return ``module.function()``; exit 0 if a stop interrupted the import."""
+    """Import ``module`` and return ``module.function()``; exit 0 if a stop interrupted it."""
     try:
         main = getattr(importlib.import_module(module), function)
     except BaseException as exc:
@@ -38,30 +38,30 @@ def run(module: str, function: str = 'main'):
 
 
 def controller():
-    """``controller``: :mod:`adaptive_control.nodes.controller`."""
+    """Run the ``controller`` executable (:mod:`adaptive_control.nodes.controller`)."""
     return run('adaptive_control.nodes.controller')
 
 
 def sim_plant():
-    """``sim_plant``: :mod:`sim_plant.node`."""
+    """Run the ``sim_plant`` executable (:mod:`sim_plant.node`)."""
     return run('sim_plant.node')
 
 
 def composed():
-    """``composed``: :mod:`adaptive_control.nodes.composed`."""
+    """Run the ``composed`` executable (:mod:`adaptive_control.nodes.composed`)."""
     return run('adaptive_control.nodes.composed')
 
 
 def recorder():
-    """``recorder``: :mod:`adaptive_control.nodes.recorder`."""
+    """Run the ``recorder`` executable (:mod:`adaptive_control.nodes.recorder`)."""
     return run('adaptive_control.nodes.recorder')
 
 
 def replay():
-    """``replay``: :mod:`adaptive_control.nodes.replay`."""
+    """Run the ``replay`` executable (:mod:`adaptive_control.nodes.replay`)."""
     return run('adaptive_control.nodes.replay')
 
 
 def foxglove_bridge():
-    """``foxglove_bridge``: :mod:`adaptive_control.nodes.foxglove_bridge`."""
+    """Run the ``foxglove_bridge`` executable (:mod:`adaptive_control.nodes.foxglove_bridge`)."""
     return run('adaptive_control.nodes.foxglove_bridge')

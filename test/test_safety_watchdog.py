@@ -242,8 +242,8 @@ def test_kill_controller_plant_holds_zero_torque_restart_resumes(launch, ros_nod
     late = after_kill()
     first_zero = next(i for i, m in enumerate(late) if zero(m))
     # once zero, zero for good (no controller answers); before it only a short backlog
-    assert all(zero(m) for m in late[first_zero:]), [list(m.effort) for m in late[first_zero:]
-                                                    if not zero(m)][:3]
+    torqued = [list(m.effort) for m in late[first_zero:] if not zero(m)]
+    assert not torqued, torqued[:3]
     assert first_zero < 100, [list(m.effort) for m in late[:3]]
     assert 'no torque for more than 20 ms: applying zero torque' in plant.output()
     # a new controller process: a fresh law at the current state, tracking resumes
