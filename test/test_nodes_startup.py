@@ -43,7 +43,7 @@ def test_sigint_during_start_up_stops_the_node_within_2_s(launch, node, delay):
 
 def test_an_interrupted_import_is_a_clean_exit_and_other_import_errors_are_not(tmp_path,
                                                                                monkeypatch):
-    """numpy turns a KeyboardInterrupt in its import into an ImportError: the entry exits 0."""
+    """A KeyboardInterrupt that numpy turned into an ImportError: the entry exits 0."""
     from adaptive_control import entry
     (tmp_path / 'interrupted_mod.py').write_text(
         'try:\n    raise KeyboardInterrupt\n'
