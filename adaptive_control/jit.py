@@ -74,11 +74,12 @@ def njit(fn):
     return numba.njit(cache=True, nogil=True)(fn)
 
 
-def _capsule_address(name: str) -> int:
-    """Address of LAPACK routine ``name`` in ``scipy.linalg.cython_lapack``."""
-    from scipy.linalg import cython_lapack
+def _capsule_address(name: str, library: str = 'lapack') -> int:
+    """Address of routine ``name`` in ``scipy.linalg.cython_<library>`` (lapack or blas)."""
+    from scipy.linalg import cython_blas, cython_lapack
 
-    capsule = cython_lapack.__pyx_capi__[name]
+    module = cython_lapack if library == 'lapack' else cython_blas
+    capsule = module.__pyx_capi__[name]
     get_name = ctypes.pythonapi.PyCapsule_GetName
     get_name.restype = ctypes.c_char_p
     get_name.argtypes = [ctypes.py_object]
@@ -96,11 +97,23 @@ def lapack_symbol(name: str, n_args: int):
     compiled caller can be cached on disk. Every argument is a pointer (the Fortran
     convention: characters as ``char *``, integers as ``int *``): pass ``pointer(array, i)``.
     """
+    return _external(name, n_args, 'lapack')
+
+
+def blas_symbol(name: str, n_args: int):
+    """BLAS routine ``name`` of scipy (``scipy.linalg.cython_blas``), as :func:`lapack_symbol`.
+
+    The routine behind ``scipy.linalg.blas.<name>``; every argument a pointer.
+    """
+    return _external(name, n_args, 'blas')
+
+
+def _external(name: str, n_args: int, library: str):
     import llvmlite.binding as llvm
     from numba import types
 
-    symbol = f'adaptive_control_lapack_{name}'
-    llvm.add_symbol(symbol, _capsule_address(name))
+    symbol = f'adaptive_control_{library}_{name}'
+    llvm.add_symbol(symbol, _capsule_address(name, library))
     return types.ExternalFunction(symbol, types.void(*([types.voidptr] * n_args)))
 
 

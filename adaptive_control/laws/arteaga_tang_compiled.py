@@ -143,8 +143,9 @@ class ArteagaTangCompiledStep(ArteagaTang):
         self._lay = np.array(kernel.float_layout(p, lwork)[:-1], dtype=np.int64)
         self._fw = np.zeros(kernel.float_layout(p, lwork)[-1])
         self._fw[kernel.FW_VU] = 1.0           # dsyevr: vl = 0, vu = 1, abstol = 0
+        self._fw[kernel.FW_ONE] = 1.0          # dsyrk: alpha = 1, beta = 0
         self._iw = np.zeros(kernel.int_length(liwork), dtype=np.int32)
-        self._iw[:11] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p)
+        self._iw[:12] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p, n)
         self._chars = np.frombuffer(b'NVILU', dtype=np.uint8).copy()
         self._cached = (None, None)
         self._period = None
@@ -321,9 +322,9 @@ def _compile_now() -> None:
         lwork, liwork = _evr_work(p)
         lay = np.array(kernel.float_layout(p, lwork)[:-1], dtype=np.int64)
         fw = np.zeros(kernel.float_layout(p, lwork)[-1])
-        fw[kernel.FW_VU] = 1.0
+        fw[kernel.FW_VU] = fw[kernel.FW_ONE] = 1.0
         iw = np.zeros(kernel.int_length(liwork), dtype=np.int32)
-        iw[:11] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p)
+        iw[:12] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p, n)
         scal = np.ones(kernel.N_SCAL)
         scal[kernel.SC_TRACK] = track
         scal[kernel.SC_ITER] = 2.0

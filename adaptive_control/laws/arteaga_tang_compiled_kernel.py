@@ -10,9 +10,10 @@ model's own code) and passed in.
 Every step is the canonical form's arithmetic, in the same order, with the same LAPACK
 routines called with the same arguments (``dsyevr`` for ``lambda_min(P)`` and the tracker's
 fallback, ``dpotrf``/``dpotrs`` for the tracker's inverse iteration and certificate,
-``dposv`` for the implicit step). The products the canonical form leaves to BLAS (``Y_a^T s``,
-``Y_f^T Y_f``, ``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so
-the two forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
+``dposv`` for the implicit step; BLAS ``dsyrk`` for ``Y_f^T Y_f``, the routine numpy's
+``Y_f.T @ Y_f`` calls). The other products the canonical form leaves to BLAS (``Y_a^T s``,
+``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so the two
+forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
 sample; ``theta_hat`` as closely as the canonical form agrees with itself under a one-ulp
 change of ``q`` where the implicit step is ill-conditioned). ``lambda_min(P)`` is either
 ``dsyevr`` (``SC_TRACK = 0``, what the canonical form does for at most
@@ -47,7 +48,7 @@ from __future__ import annotations
 
 import math
 
-from ..jit import lapack_symbol, njit, pointer
+from ..jit import blas_symbol, lapack_symbol, njit, pointer
 # the scalar helpers of the two-link kernel, compiled once for both kernels
 from .arteaga_tang_kernel import clip01 as _clip01
 from .arteaga_tang_kernel import outward_root
@@ -70,13 +71,15 @@ N_XS = 7
 F_W1, F_W2, F_Y1, F_Y2, F_YF = range(5)
 # chars
 CH_N, CH_V, CH_I, CH_L, CH_U = range(5)
-# iw: n, lda, il, iu, m, ldz, lwork, liwork, info, nrhs, ldb | isuppz (2) | iwork
-IW_N, IW_LDA, IW_IL, IW_IU, IW_M, IW_LDZ, IW_LWORK, IW_LIWORK, IW_INFO, IW_NRHS, IW_LDB = \
-    range(11)
-IW_ISUPPZ = 11
-IW_IWORK = 13
-# fw scalars
-FW_VL, FW_VU, FW_ABSTOL = 0, 1, 2
+# iw: n (= p), lda, il, iu, m, ldz, lwork, liwork, info, nrhs, ldb, k (= n, dsyrk's inner
+# dimension) | isuppz (2) | iwork
+IW_N, IW_LDA, IW_IL, IW_IU, IW_M, IW_LDZ, IW_LWORK, IW_LIWORK, IW_INFO, IW_NRHS, IW_LDB, IW_K = \
+    range(12)
+IW_ISUPPZ = 12
+IW_IWORK = 14
+# fw scalars: dsyevr's vl, vu, abstol; dsyrk's alpha (1) and beta (0)
+FW_VL, FW_VU, FW_ABSTOL, FW_ONE, FW_ZERO = 0, 1, 2, 3, 4
+N_FW_SCALARS = 5
 
 #: return codes of :func:`step`
 OK, DSYEVR_FAILED, DPOSV_FAILED, BAD_STATE = 0, 1, 2, 3
@@ -90,7 +93,7 @@ def float_layout(p: int, lwork: int) -> tuple[int, ...]:
     ``Y_a^T s``; ``gam``: ``gamma(t)``; ``P``, ``E`` (a copy LAPACK overwrites), ``A``: p x p.
     """
     sizes = (1, p, p, p, p, p, p, p * p, p * p, p * p, lwork)
-    out, start = [], 3
+    out, start = [], N_FW_SCALARS
     for size in sizes:
         out.append(start)
         start += size
@@ -108,6 +111,7 @@ _dsyevr = lapack_symbol('dsyevr', 21)
 _dposv = lapack_symbol('dposv', 8)
 _dpotrf = lapack_symbol('dpotrf', 5)
 _dpotrs = lapack_symbol('dpotrs', 8)
+_dsyrk = blas_symbol('dsyrk', 10)
 
 
 @njit
@@ -259,22 +263,21 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
             fil[F_Y2, j, i] = y2
             fil[F_YF, j, i] = lf * (y1 - w1) + w2
         tau_f[j] = ef * tau_f[j] + (1.0 - ef) * tau_h[j]
-    # Y_f^T Y_f into slot k: the upper triangle row by row of Y_f (contiguous inner loops),
-    # then mirrored (exactly symmetric); Y_f^T tau_f into R[k]
-    for i in range(p):
-        a = fil[F_YF, 0, i]
-        for j in range(i, p):
-            S[k, i, j] = a * fil[F_YF, 0, j]
-        R[k, i] = a * tau_f[0]
-    for m in range(1, n):
-        for i in range(p):
-            a = fil[F_YF, m, i]
-            for j in range(i, p):
-                S[k, i, j] += a * fil[F_YF, m, j]
-            R[k, i] += a * tau_f[m]
+    # Y_f^T Y_f into slot k: BLAS dsyrk, as numpy's Y_f.T @ Y_f (the row-major n x p Y_f is
+    # the column-major p x n Y_f^T: C = X X^T, its column-major lower triangle = the row-major
+    # upper one), then mirrored (exactly symmetric); Y_f^T tau_f into R[k]
+    o_s = k * p * p
+    _dsyrk(pointer(chars, CH_L), pointer(chars, CH_N), pointer(iw, IW_N), pointer(iw, IW_K),
+           pointer(fw, FW_ONE), pointer(fil, F_YF * n * p), pointer(iw, IW_LDA),
+           pointer(fw, FW_ZERO), pointer(S, o_s), pointer(iw, IW_LDA))
     for i in range(p):
         for j in range(i + 1, p):
             S[k, j, i] = S[k, i, j]
+    for i in range(p):
+        R[k, i] = fil[F_YF, 0, i] * tau_f[0]
+    for m in range(1, n):
+        for i in range(p):
+            R[k, i] += fil[F_YF, m, i] * tau_f[m]
     # 2. Z <- e Z + (l2 w0) YtY_prev + (l2 w1) YtY; r <- e r + l2 (w0 Ytt_prev + w1 Ytt)
     e, c0, c1 = scal[SC_E], scal[SC_C0], scal[SC_C1]
     l2, w0, w1 = scal[SC_L2], scal[SC_W0], scal[SC_W1]
