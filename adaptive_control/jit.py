@@ -138,11 +138,49 @@ def _make_pointer():
     return pointer
 
 
+def _make_call_address():
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def call_address(typingctx, address, args):
+        """Call the C function ``void f(void *, ...)`` at ``address`` with the tuple ``args``.
+
+        ``address`` an integer (e.g. an element of an int64 array), ``args`` a tuple of
+        ``void *`` (:func:`pointer`). The address is data, not a constant of the compiled
+        code, so a kernel that calls it can be cached on disk and called with another
+        library's functions. Compiled code only; nothing is checked: the function must have
+        exactly that many pointer arguments and no result.
+        """
+        if not isinstance(address, types.Integer) or not isinstance(args, types.BaseTuple):
+            return None
+        if not all(a == types.voidptr for a in args):
+            return None
+        count = len(args)
+
+        def codegen(context, builder, signature, llargs):
+            fnty = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t] * count)
+            fn = builder.inttoptr(llargs[0], fnty.as_pointer())
+            builder.call(fn, [builder.extract_value(llargs[1], i) for i in range(count)])
+            return context.get_dummy_value()
+
+        return types.none(address, args), codegen
+
+    return call_address
+
+
+_BUILDERS = {'pointer': _make_pointer, 'call_address': _make_call_address}
+
+
 def __getattr__(name):
-    # ``pointer`` is built on first use, so that importing this module never imports numba
-    if name == 'pointer':
-        _state.setdefault('pointer', _make_pointer())
-        return _state['pointer']
+    # ``pointer`` and ``call_address`` are built on first use, so that importing this module
+    # never imports numba
+    if name in _BUILDERS:
+        if name not in _state:
+            _state[name] = _BUILDERS[name]()
+        return _state[name]
     raise AttributeError(name)
 
 

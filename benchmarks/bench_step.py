@@ -21,7 +21,10 @@ Each variant is timed twice: ``incl``: the whole ``update``, the model's regress
 inline); ``excl``: the regressors precomputed, so the law's own work only (the canonical form
 and the generic step get a model stand-in that returns this sample's precomputed arrays; the
 compiled step is also timed through :meth:`step_arrays` directly, ``kernel``). The model's
-regressor cost alone is timed too (``regressors``). Besides the wall clock, the CPU time of
+regressor cost alone is timed too (``regressors``). When the model has compiled regressors
+(a URDF arm whose C library is built), the compiled step's ``incl`` calls them inside its
+kernel (one Python call: sliding variable, regressors, law); ``incl_py`` is the same step with
+the regressors through the model's methods (``kernel_regressors = False``). Besides the wall clock, the CPU time of
 each call (``time.thread_time_ns``) is recorded: on a machine loaded above its core count the
 wall clock also counts the time the process waited for a core. The load average is recorded
 before and after.
@@ -100,6 +103,9 @@ def record(p, pp, model, traj, kind, n: int, rate: float) -> list[tuple]:
 
 class _Precomputed:
     """Stand-in for a model: this sample's ``Y_a``, ``Y_1``, ``Y_2``, computed beforehand."""
+
+    #: no C functions for the compiled step to call: it takes these methods' arrays
+    regressor_functions = None
 
     def __init__(self, model, regressors):
         self._model, self._regs, self.k = model, regressors, 0
@@ -242,6 +248,13 @@ def run(steps: int = 3000, warmup: int = 300, arms=('panda', 'reyes_kelly'),
         res['regressors'] = {'incl': time_regressors(ref_law, samples, warmup)}
         for name, cls in variants.items():
             res[name] = {'incl': time_law(cls.from_params(p, model), samples, rate, warmup)}
+            if name == 'compiled':
+                law = cls.from_params(p, model)
+                res['regressor_path'] = law.regressor_path
+                if law.regressor_path == 'kernel':
+                    # the same step with the regressors through the model's methods
+                    law.kernel_regressors = False
+                    res[name]['incl_py'] = time_law(law, samples, rate, warmup)
             if name in ('canonical', 'compiled'):
                 law = cls.from_params(p, model)
                 res[name]['excl'] = time_law(law, samples, rate, warmup,
@@ -274,12 +287,15 @@ def format_table(res: dict) -> str:
              f"{'max':>8} {'cpu p50':>8} {'cpu p99':>8}"]
     for arm, r in res['arms'].items():
         for name, by in r.items():
-            if name.startswith('agreement'):
+            if name.startswith('agreement') or name == 'regressor_path':
                 continue
             for mode, s in by.items():
                 lines.append(f"{arm:<12} {name:<16} {mode:<10} {fmt(s['p50_us']):>7} "
                              f"{fmt(s['p99_us']):>7} {fmt(s['max_us']):>8} "
                              f"{fmt(s['cpu_p50_us']):>8} {fmt(s['cpu_p99_us']):>8}")
+        lines.append(f"{arm:<12} compiled: regressors computed in the {r['regressor_path']} "
+                     "(incl: kernel = the C regressors called inside the kernel; incl_py: "
+                     "through the model's methods)")
         a = r['agreement_compiled_vs_canonical']
         lines.append(f"{arm:<12} compiled vs canonical, largest relative difference: tau "
                      f"{a['tau']:.2e}, theta_hat {a['theta_hat']:.2e}")

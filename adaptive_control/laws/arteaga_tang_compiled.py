@@ -8,8 +8,15 @@
 :class:`~adaptive_control.laws.arteaga_tang.LambdaMinTracker` for more than
 :data:`~adaptive_control.laws.arteaga_tang.TRACK_MIN_P` parameters), ``rho`` (9), ``Gamma(t)``
 (10), the implicit Cholesky step, the bounded step with ``f_b`` (11)-(12), the torque (3) and
-the signals. The model computes the sliding variable and the regressors ``Y_a``, ``Y_1``,
-``Y_2`` (its own code, as in the canonical form); the kernel takes them as arrays.
+the signals. When the model has compiled regressors
+(:attr:`~adaptive_control.robots.urdf.UrdfModel.regressor_functions`: a URDF arm whose C
+library is built), the sliding variable and ``Y_a``, ``Y_1``, ``Y_2`` are computed in the same
+compiled call (:func:`~adaptive_control.laws.arteaga_tang_compiled_kernel.step_model` calls the
+model's C functions by address), so one Python call does the whole sample: the same numbers,
+bit for bit, as the model's methods give. Otherwise (the Pinocchio path, an aligned model, any
+other model; or ``kernel_regressors = False``) the model's methods compute them, as in the
+canonical form, and the kernel takes them as arrays (:meth:`~ArteagaTangCompiledStep.
+step_arrays`).
 
 The canonical form is the reference: the two agree to round-off at every sample (the kernel's
 sums replace BLAS products; ``test/test_laws_compiled.py`` checks 1e-9 on the Panda and on the
@@ -147,6 +154,15 @@ class ArteagaTangCompiledStep(ArteagaTang):
         self._iw = np.zeros(kernel.int_length(liwork), dtype=np.int32)
         self._iw[:12] = (p, p, 1, 1, 0, p, lwork, liwork, 0, 1, p, n)
         self._chars = np.frombuffer(b'NVILU', dtype=np.uint8).copy()
+        # the sliding variable and the regressors computed in the kernel (step_model): Lambda,
+        # the C functions' addresses (of the model's compiled regressors _fn_of), q_r_dot |
+        # q_r_ddot | s, Y_a | Y_1 | Y_2, the held torque
+        self._Lam = np.zeros(n)
+        self._fn, self._fn_of = np.zeros(3, dtype=np.int64), None
+        self._u = np.zeros((3, n))
+        self._Y = np.zeros((3, n, p))
+        self._held = np.zeros(n)
+        self._shape_n = (n,)
         self._cached = (None, None)
         self._period = None
         super().__init__(common, gains, model)
@@ -204,6 +220,7 @@ class ArteagaTangCompiledStep(ArteagaTang):
         self._gp[:] = [c.gamma0 - g.gamma_d, g.gamma_d, g.a, g.L, g.l, g.u, g.U, g.kappa,
                        g.l - g.L, g.U - g.u]
         self._K_p[:] = c.K_p
+        self._Lam[:] = c.Lambda
         self._period = None
         self._cached = (g, c)
 
@@ -231,9 +248,37 @@ class ArteagaTangCompiledStep(ArteagaTang):
         self._xs[self._kernel.XS_SLOT] = 1.0
         super()._reset_states(q, q_dot)
 
+    #: compute the regressors inside the kernel when the model has compiled ones
+    #: (:attr:`~adaptive_control.robots.urdf.UrdfModel.regressor_functions`); False: always
+    #: through the model's methods (the same numbers, bit for bit; slower)
+    kernel_regressors = True
+
+    def _functions(self):
+        """The int64 addresses of the model's compiled Y_a, Y_1, Y_2, or None (see above)."""
+        if not self.kernel_regressors:
+            return None
+        c = getattr(self.model, 'regressor_functions', None)
+        if c is None:
+            return None
+        if c is not self._fn_of:
+            if (c.n, c.p) != (self.n, self.p):
+                return None
+            self._fn[:] = [c.addresses[name] for name in ('Y_a', 'Y_1', 'Y_2')]
+            self._fn_of = c
+        return self._fn
+
+    @property
+    def regressor_path(self) -> str:
+        """``'kernel'``: the next sampled step computes the regressors in the kernel (the
+        model's C functions); ``'model'``: through the model's methods."""
+        return 'model' if self._functions() is None else 'kernel'
+
     def update(self, t, q, q_dot, ref: Reference, dt, tau_applied=None) -> np.ndarray:
         if not dt > 0.0:               # the first sample: the canonical code, on the same arrays
             return super().update(t, q, q_dot, ref, dt, tau_applied)
+        fn = self._functions()
+        if fn is not None:
+            return self._update_in_kernel(fn, q, q_dot, ref, dt, tau_applied)
         n = self.n
         q = np.asarray(q, dtype=float)
         q_dot = np.asarray(q_dot, dtype=float)
@@ -279,15 +324,63 @@ class ArteagaTangCompiledStep(ArteagaTang):
                            self._xs, self._vec, self._tau_buf, self._signals,
                            self._chars, self._iw, self._fw, self._lay)
         if code:
-            info = int(self._iw[kernel.IW_INFO])
-            if code == kernel.DSYEVR_FAILED:
-                raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
-            if code == kernel.DPOSV_FAILED:
-                raise LinAlgError(f'{info}-th leading minor of Gamma + T rho P is not '
-                                  'positive definite' if info > 0 else
-                                  f'dposv: illegal argument {-info}')
-            raise RuntimeError(f'Arteaga-Tang kernel: inconsistent state (code {code})')
+            self._raise(code)
         return self._tau_buf.copy()
+
+    def _update_in_kernel(self, fn, q, q_dot, ref: Reference, dt, tau_applied) -> np.ndarray:
+        """:meth:`update` (``dt > 0``) with the sliding variable and regressors in the kernel."""
+        if tau_applied is None:
+            np.copyto(self._held, self._tau_buf)   # the kernel overwrites tau
+            tau_applied = self._held
+        args = (q, q_dot, ref.q_d, ref.q_d_dot, ref.q_d_ddot, tau_applied)
+        shape = self._shape_n
+        for x in args:
+            # carray: C-contiguous, aligned, writeable (the compiled signature)
+            if (x.__class__ is not np.ndarray or x.dtype is not _F64 or x.shape != shape
+                    or not x.flags.carray):
+                args = self._vectors(args)      # (rare) convert, or refuse before any change
+                break
+        if self._cached[0] is not self.gains or self._cached[1] is not self.common:
+            self._cache_gains()
+        period = self._period
+        if period is None or period[0] != dt or period[1] != self.filt.lambda_f:
+            self._set_period(dt)
+        filt = self.filt
+        code = self._kernel.step_model(*args, self._Lam, fn, self._u, self._Y, self._K_p,
+                                       self._scal, self._gp, self._th, self._S, self._R,
+                                       filt.fil, filt.tf, self._xs, self._vec, self._tau_buf,
+                                       self._signals, self._chars, self._iw, self._fw,
+                                       self._lay)
+        if code:
+            self._raise(code)
+        return self._tau_buf.copy()
+
+    _NAMES = ('q', 'q_dot', 'ref.q_d', 'ref.q_d_dot', 'ref.q_d_ddot', 'tau_applied')
+
+    def _vectors(self, args) -> tuple:
+        """``args`` as contiguous float64 n-vectors; a ValueError (naming one) if one is not."""
+        out = []
+        for name, x in zip(self._NAMES, args):
+            try:
+                x = np.array(x, dtype=float)   # a copy: writeable, contiguous
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f'{name}: expected {self.n} numbers ({exc})') from None
+            if x.shape != self._shape_n:
+                raise ValueError(f'{name}: expected {self.n} values, got shape {x.shape}')
+            out.append(x)
+        return tuple(out)
+
+    def _raise(self, code: int) -> None:
+        """Raise the error of the kernel's non-zero return ``code``."""
+        kernel = self._kernel
+        info = int(self._iw[kernel.IW_INFO])
+        if code == kernel.DSYEVR_FAILED:
+            raise LinAlgError(f'dsyevr failed (info = {info}) for lambda_min(P)')
+        if code == kernel.DPOSV_FAILED:
+            raise LinAlgError(f'{info}-th leading minor of Gamma + T rho P is not '
+                              'positive definite' if info > 0 else
+                              f'dposv: illegal argument {-info}')
+        raise RuntimeError(f'Arteaga-Tang kernel: inconsistent state (code {code})')
 
 
 def _contiguous(x: np.ndarray) -> np.ndarray:
@@ -334,7 +427,15 @@ def _compile_now() -> None:
         gp[kernel.GP_L], gp[kernel.GP_LO] = -2.0, -1.0
         gp[kernel.GP_UP], gp[kernel.GP_U] = 1.0, 2.0
         ya = np.ones((n, p))
-        kernel.step(np.ones(n), ya, ya, ya, np.ones(n), np.ones(n), scal, gp, np.zeros(p),
-                    np.zeros((3, p, p)), np.zeros((3, p)), np.zeros((5, n, p)), np.zeros(n),
-                    xs, np.zeros(p), np.zeros(n), np.zeros(n + 7 + p),
-                    np.frombuffer(b'NVILU', dtype=np.uint8).copy(), iw, fw, lay)
+        rest = (scal, gp, np.zeros(p), np.zeros((3, p, p)), np.zeros((3, p)),
+                np.zeros((5, n, p)), np.zeros(n), xs, np.zeros(p), np.zeros(n),
+                np.zeros(n + 7 + p), np.frombuffer(b'NVILU', dtype=np.uint8).copy(), iw, fw, lay)
+        kernel.step(np.ones(n), ya, ya, ya, np.ones(n), np.ones(n), *rest)
+    # step_model calls C functions at run-time addresses: compiled for its argument types
+    # (or loaded from the cache) without a call
+    import numba
+
+    vec = np.zeros(n)
+    args = (vec,) * 7 + (np.zeros(3, dtype=np.int64), np.zeros((3, n)), np.zeros((3, n, p)),
+                         vec) + rest
+    kernel.step_model.compile(tuple(numba.typeof(a) for a in args))

@@ -3,9 +3,10 @@
 This is :meth:`adaptive_control.laws.arteaga_tang.ArteagaTang.update` after the regressors
 (items 1-4 of that module's docstring, then the torque (3) and the signals) written as explicit
 loops over preallocated arrays, generic in the number of joints ``n`` and of parameters ``p``,
-so that numba compiles it to machine code (:mod:`adaptive_control.jit`). The regressors
-``Y_a``, ``Y_1``, ``Y_2`` and the sliding variable ``s`` are computed by the caller (the
-model's own code) and passed in.
+so that numba compiles it to machine code (:mod:`adaptive_control.jit`). :func:`step` takes
+the regressors ``Y_a``, ``Y_1``, ``Y_2`` and the sliding variable ``s`` computed by the caller
+(the model's own code); :func:`step_model` computes them first, the regressors by the model's
+compiled C functions (:mod:`adaptive_control.robots.compiled`) called at their addresses.
 
 Every step is the canonical form's arithmetic, in the same order, with the same LAPACK
 routines called with the same arguments (``dsyevr`` for ``lambda_min(P)`` and the tracker's
@@ -48,7 +49,7 @@ from __future__ import annotations
 
 import math
 
-from ..jit import blas_symbol, lapack_symbol, njit, pointer
+from ..jit import blas_symbol, call_address, lapack_symbol, njit, pointer
 # the scalar helpers of the two-link kernel, compiled once for both kernels
 from .arteaga_tang_kernel import clip01 as _clip01
 from .arteaga_tang_kernel import outward_root
@@ -390,3 +391,30 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     sig[n + 5] = gamma_min
     sig[n + 6] = xs[XS_CLIPS]
     return OK
+
+
+@njit
+def step_model(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, Lam, fn, u, Y, K_p, scal, gp, th, S, R,
+               fil, tau_f, xs, v, tau, sig, chars, iw, fw, lay):
+    """:func:`step` from the measurement: sliding variable and regressors computed here.
+
+    ``q_r_dot``, ``q_r_ddot`` and ``s`` as :func:`adaptive_control.laws.base.sliding_variable`
+    computes them (the same operations: bit for bit) into ``u`` (3 x n), with ``Lam`` the
+    diagonal of ``Lambda``; then ``Y_a``, ``Y_1``, ``Y_2`` into ``Y`` (3 x n x p) by the C
+    functions at the addresses ``fn`` (int64: :attr:`~adaptive_control.robots.compiled.
+    CompiledRegressors.addresses` of ``Y_a``, ``Y_1``, ``Y_2``, the model's own regressors);
+    then :func:`step` on them. Returns :func:`step`'s code.
+    """
+    n = q.shape[0]
+    p = Y.shape[2]
+    for j in range(n):
+        q_r_dot = q_d_dot[j] - Lam[j] * (q[j] - q_d[j])
+        u[0, j] = q_r_dot
+        u[1, j] = q_d_ddot[j] - Lam[j] * (q_dot[j] - q_d_dot[j])
+        u[2, j] = q_dot[j] - q_r_dot
+    call_address(fn[0], (pointer(q, 0), pointer(q_dot, 0), pointer(u, 0), pointer(u, n),
+                         pointer(Y, 0)))
+    call_address(fn[1], (pointer(q, 0), pointer(q_dot, 0), pointer(Y, n * p)))
+    call_address(fn[2], (pointer(q, 0), pointer(q_dot, 0), pointer(Y, 2 * n * p)))
+    return step(u[2], Y[0], Y[1], Y[2], tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, tau,
+                sig, chars, iw, fw, lay)

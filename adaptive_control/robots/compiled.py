@@ -50,15 +50,22 @@ Calling them from numba
 -----------------------
 :attr:`CompiledRegressors.addresses` holds the three function addresses and
 :attr:`CompiledRegressors.ctypes_functions` ctypes function objects of them (every argument
-``c_void_p``). numba's nopython mode calls a ctypes function object directly; pass the data
-pointers of contiguous float64 arrays, e.g. with :func:`adaptive_control.jit.pointer`::
+``c_void_p``). A kernel cached on disk cannot hold a ctypes function (its address is a
+constant of the compiled code, another in the next process): pass the address as data and call
+it with :func:`adaptive_control.jit.call_address`, the arguments the data pointers of
+contiguous float64 arrays (:func:`adaptive_control.jit.pointer`), as
+:func:`adaptive_control.laws.arteaga_tang_compiled_kernel.step_model` does::
 
-    from adaptive_control.jit import njit, pointer
-    y_a = model.compiled.ctypes_functions['Y_a']     # a global of the kernel, or a closure
+    from adaptive_control.jit import call_address, njit, pointer
+    fn = np.array([model.compiled.addresses['Y_a']], dtype=np.int64)
 
     @njit
-    def kernel(q, v, w, a, out):                       # out: (n, p) C-contiguous float64
-        y_a(pointer(q, 0), pointer(v, 0), pointer(w, 0), pointer(a, 0), pointer(out, 0))
+    def kernel(fn, q, v, w, a, out):                   # out: (n, p) C-contiguous float64
+        call_address(fn[0], (pointer(q, 0), pointer(v, 0), pointer(w, 0), pointer(a, 0),
+                             pointer(out, 0)))
+
+(an aligned model's ``T^-1`` is applied by the model after the call:
+:attr:`~.urdf.UrdfModel.regressor_functions` is None for it).
 
 Building and the cache
 ----------------------

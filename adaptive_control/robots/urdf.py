@@ -665,6 +665,17 @@ class UrdfModel(RobotModel):
         """The :class:`~.compiled.CompiledRegressors` in use, or None (Pinocchio)."""
         return self._compiled
 
+    @property
+    def regressor_functions(self):
+        """The compiled regressors when they alone give :meth:`Y_a`, :meth:`Y_1`, :meth:`Y_2`.
+
+        The :class:`~.compiled.CompiledRegressors` whose C functions (``addresses``) write
+        exactly this model's regressors, so that compiled code may call them instead of these
+        methods; None on the Pinocchio path and for an aligned model (whose ``T^-1`` is
+        applied here, after the call).
+        """
+        return self._compiled if self._T_inv is None else None
+
     # --- construction ---------------------------------------------------------------------
     @classmethod
     def from_file(cls, path, **options) -> 'UrdfModel':
