@@ -24,10 +24,10 @@ compiled step is also timed through :meth:`step_arrays` directly, ``kernel``). T
 regressor cost alone is timed too (``regressors``). When the model has compiled regressors
 (a URDF arm whose C library is built), the compiled step's ``incl`` calls them inside its
 kernel (one Python call: sliding variable, regressors, law); ``incl_py`` is the same step with
-the regressors through the model's methods (``kernel_regressors = False``). Besides the wall clock, the CPU time of
-each call (``time.thread_time_ns``) is recorded: on a machine loaded above its core count the
-wall clock also counts the time the process waited for a core. The load average is recorded
-before and after.
+the regressors through the model's methods (``kernel_regressors = False``). Besides the wall
+clock, the CPU time of each call (``time.thread_time_ns``) is recorded: on a machine loaded
+above its core count the wall clock also counts the time the process waited for a core. The
+load average is recorded before and after.
 
 Usage::
 

@@ -344,3 +344,88 @@ def test_compiled_tracker_follows_the_canonical_one_through_a_jump(panda):
         assert law._lambda_min.calls == canonical.calls == k + 1
         assert value == pytest.approx(np.linalg.eigvalsh(M)[0], abs=1e-11), k
     assert canonical.fallbacks == 3
+
+
+def _kernel_path(model):
+    if model.regressor_functions is None:
+        pytest.skip(f'{model.name}: no compiled regressors on this machine (no C compiler)')
+
+
+def test_regressors_in_the_kernel_equal_the_model_methods_bit_for_bit(panda):
+    """The kernel's own sliding variable and C regressors: the model path's numbers exactly.
+
+    One law computes them inside the kernel (the model's compiled C functions called by
+    address), the other through the model's methods (``kernel_regressors = False``); the same
+    samples, with the held torque given and not (the law's own last torque), a change of
+    ``Lambda`` and ``K_p`` mid-run; every output identical at every sample.
+    """
+    p, pp, model = panda
+    _kernel_path(model)
+    inside = _compiled().from_params(p, model)
+    outside = _compiled().from_params(p, model)
+    outside.kernel_regressors = False
+    assert (inside.regressor_path, outside.regressor_path) == ('kernel', 'model')
+    traj = Trajectory.default_for(model)
+    plant = make_plant('pinocchio', model, traj.evaluate(0.0).q_d, np.zeros(model.n),
+                       substeps=int(pp.get('substeps', 10)), saturate=True)
+    for law in (inside, outside):
+        law.reset(plant.q, plant.q_dot)
+    for k in range(401):
+        if k == 200:
+            for law in (inside, outside):
+                law.configure({**p, 'Lambda': 3.0, 'K_p': 20.0})
+        t = k * 1e-3
+        ref = traj.evaluate(t)
+        q, q_dot = plant.q.copy(), plant.q_dot.copy()
+        held = plant.tau_applied.copy() if k % 3 else None
+        dt = 1e-3 if k else 0.0
+        tau = inside.update(t, q, q_dot, ref, dt, held)
+        np.testing.assert_array_equal(tau, outside.update(t, q, q_dot, ref, dt, held))
+        for a, b in zip(_state(inside), _state(outside)):
+            np.testing.assert_array_equal(a, b, err_msg=f'sample {k}')
+        plant.step(tau, 1e-3)
+    assert inside._lambda_min.calls == outside._lambda_min.calls == 401
+
+
+def test_a_pinocchio_model_keeps_the_model_path_and_the_canonical_numbers():
+    """Without compiled regressors the kernel takes the model's arrays (the fallback)."""
+    from adaptive_control.robots import load
+
+    model = load('panda', regressors='pinocchio')
+    assert model.regressor_functions is None
+    p = node_params({'robot': 'panda'}, 'adaptive_controller')
+    pp = node_params({'robot': 'panda'}, 'sim_plant')
+    assert _compiled().from_params(p, model).regressor_path == 'model'
+    _lockstep(_hard(p, model), pp, model, 'pinocchio', 0.3)
+
+
+@pytest.mark.parametrize('bad', ['q_d', 'q_d_dot', 'q_d_ddot'])
+def test_bad_reference_is_refused_and_loses_nothing(panda, bad):
+    p, _, model = panda
+    _kernel_path(model)
+    law, traj = _started(p, model)
+    before = _state(law)
+    ref = traj.evaluate(2e-3)._replace(**{bad: np.zeros(model.n + 1)})
+    with pytest.raises(ValueError, match=f'ref.{bad}: expected {model.n} values'):
+        law.update(2e-3, model.home, np.zeros(model.n), ref, 1e-3)
+    for a, b in zip(before, _state(law)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_lists_and_read_only_arrays_give_the_same_step(panda):
+    """Inputs that are not writeable contiguous float64 arrays are converted, not refused."""
+    p, _, model = panda
+    _kernel_path(model)
+    (a, traj), (b, _) = _started(p, model), _started(p, model)
+    q = model.home + 0.01
+    q_dot = np.full(model.n, 0.1)
+    frozen = q_dot.copy()
+    frozen.flags.writeable = False
+    strided = np.repeat(q, 2)[::2]
+    for t, given in ((2e-3, lambda ref: (strided, frozen, ref)),
+                     (3e-3, lambda ref: (q, q_dot, ref._replace(q_d=ref.q_d.tolist())))):
+        ref = traj.evaluate(t)
+        tau = a.update(t, q, q_dot, ref, 1e-3)
+        np.testing.assert_array_equal(tau, b.update(t, *given(ref), 1e-3))
+        for x, y in zip(_state(a), _state(b)):
+            np.testing.assert_array_equal(x, y)

@@ -114,6 +114,10 @@ def test_an_aligned_model_keeps_the_compiled_regressors(cache):
     aligned = model.aligned_to(target)
     assert aligned.regressors == 'compiled' and aligned.compiled is not model.compiled
     assert max_rel_error(aligned, target, count=20) <= 1e-8
+    # compiled code may call the C functions in place of the model's methods only where they
+    # alone give them: not for the aligned model (T^-1 applied after the call)
+    assert model.regressor_functions is model.compiled
+    assert aligned.regressor_functions is None
 
 
 def test_results_are_fresh_arrays_and_copies_have_their_own_buffers(cache):

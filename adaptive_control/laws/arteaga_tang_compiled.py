@@ -254,7 +254,7 @@ class ArteagaTangCompiledStep(ArteagaTang):
     kernel_regressors = True
 
     def _functions(self):
-        """The int64 addresses of the model's compiled Y_a, Y_1, Y_2, or None (see above)."""
+        """Return the int64 addresses of the model's compiled Y_a, Y_1, Y_2, or None."""
         if not self.kernel_regressors:
             return None
         c = getattr(self.model, 'regressor_functions', None)
@@ -269,8 +269,11 @@ class ArteagaTangCompiledStep(ArteagaTang):
 
     @property
     def regressor_path(self) -> str:
-        """``'kernel'``: the next sampled step computes the regressors in the kernel (the
-        model's C functions); ``'model'``: through the model's methods."""
+        """Where the next sampled step computes the regressors: ``'kernel'`` or ``'model'``.
+
+        ``'kernel'``: the model's C functions, called inside the kernel; ``'model'``: the
+        model's methods.
+        """
         return 'model' if self._functions() is None else 'kernel'
 
     def update(self, t, q, q_dot, ref: Reference, dt, tau_applied=None) -> np.ndarray:

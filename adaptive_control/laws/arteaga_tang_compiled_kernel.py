@@ -394,23 +394,23 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
 
 
 @njit
-def step_model(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, Lam, fn, u, Y, K_p, scal, gp, th, S, R,
+def step_model(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, lam, fn, u, Y, K_p, scal, gp, th, S, R,
                fil, tau_f, xs, v, tau, sig, chars, iw, fw, lay):
     """:func:`step` from the measurement: sliding variable and regressors computed here.
 
     ``q_r_dot``, ``q_r_ddot`` and ``s`` as :func:`adaptive_control.laws.base.sliding_variable`
-    computes them (the same operations: bit for bit) into ``u`` (3 x n), with ``Lam`` the
-    diagonal of ``Lambda``; then ``Y_a``, ``Y_1``, ``Y_2`` into ``Y`` (3 x n x p) by the C
-    functions at the addresses ``fn`` (int64: :attr:`~adaptive_control.robots.compiled.
-    CompiledRegressors.addresses` of ``Y_a``, ``Y_1``, ``Y_2``, the model's own regressors);
-    then :func:`step` on them. Returns :func:`step`'s code.
+    computes them (the same operations: bit for bit) into ``u`` (3 x n), ``lam`` the diagonal
+    of ``Lambda``; then ``Y_a``, ``Y_1``, ``Y_2`` into ``Y`` (3 x n x p) by the C functions at
+    the addresses ``fn`` (int64: :attr:`~adaptive_control.robots.compiled.CompiledRegressors.
+    addresses` of ``Y_a``, ``Y_1``, ``Y_2``, the model's own regressors); then :func:`step`
+    on them. Returns :func:`step`'s code.
     """
     n = q.shape[0]
     p = Y.shape[2]
     for j in range(n):
-        q_r_dot = q_d_dot[j] - Lam[j] * (q[j] - q_d[j])
+        q_r_dot = q_d_dot[j] - lam[j] * (q[j] - q_d[j])
         u[0, j] = q_r_dot
-        u[1, j] = q_d_ddot[j] - Lam[j] * (q_dot[j] - q_d_dot[j])
+        u[1, j] = q_d_ddot[j] - lam[j] * (q_dot[j] - q_d_dot[j])
         u[2, j] = q_dot[j] - q_r_dot
     call_address(fn[0], (pointer(q, 0), pointer(q_dot, 0), pointer(u, 0), pointer(u, n),
                          pointer(Y, 0)))
