@@ -145,7 +145,9 @@ def measure(robot: str, every: int, samples: int, warmup: int, readers: bool) ->
            'answered': int(node.stats.samples), 'state': node.session.state,
            'callback': _percentiles(cb_ns), 'law_step': _percentiles(law_ns),
            'node': _percentiles(cb_ns - law_ns), 'state_to_torque': _percentiles(compute),
-           'node_cpu': _percentiles(cb_cpu - law_cpu), 'law_step_cpu': _percentiles(law_cpu)}
+           'node_cpu': _percentiles(cb_cpu - law_cpu), 'law_step_cpu': _percentiles(law_cpu),
+           # the compiled Arteaga-Tang step: regressors in its kernel or through the model
+           'regressor_path': getattr(law, 'regressor_path', None)}
     node.destroy_node()
     if reader is not None:
         reader.destroy_node()
@@ -168,7 +170,8 @@ def table_rows(results: list) -> list[str]:
         rows.append(f"{r['robot']:<6} {r['joints']:>2} {r['parameters']:>3} {r['every']:>5} "
                     f"{str(r['readers']):>7}  {pp('node'):>14}  {pp('law_step'):>14}  "
                     f"{pp('callback'):>16}  {pp('state_to_torque'):>21}  {pp('node_cpu'):>16}  "
-                    f"{r['state']}")
+                    f"{r['state']}" + (f"  regressors: {r['regressor_path']}"
+                                       if r.get('regressor_path') else ''))
     return rows
 
 

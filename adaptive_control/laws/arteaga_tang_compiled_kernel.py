@@ -87,13 +87,14 @@ OK, DSYEVR_FAILED, DPOSV_FAILED, BAD_STATE = 0, 1, 2, 3
 
 
 def float_layout(p: int, lwork: int) -> tuple[int, ...]:
-    """Offsets in ``fw`` of ``(w, z, rhs, y, yas, gam, nom, P, E, A, work)`` and its length.
+    """Offsets in ``fw`` of ``(w, z, rhs, y, yas, gam, nom, P, E, work)`` and its length.
 
     ``w``: dsyevr's eigenvalue; ``z``: its eigenvector (p); ``rhs``: right-hand side and
     solution of step 3; ``y``, ``nom``: the tracker's iterate and unit vector; ``yas``:
-    ``Y_a^T s``; ``gam``: ``gamma(t)``; ``P``, ``E`` (a copy LAPACK overwrites), ``A``: p x p.
+    ``Y_a^T s``; ``gam``: ``gamma(t)``; ``P``, ``E`` (p x p): ``E`` the copy LAPACK overwrites
+    for ``lambda_min(P)``, then step 3's ``Gamma + T rho P`` (one p x p less to keep in cache).
     """
-    sizes = (1, p, p, p, p, p, p, p * p, p * p, p * p, lwork)
+    sizes = (1, p, p, p, p, p, p, p * p, p * p, lwork)
     out, start = [], N_FW_SCALARS
     for size in sizes:
         out.append(start)
@@ -156,7 +157,7 @@ def _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw):
     Returns ``(lambda_min, info)``; ``info`` is dsyevr's when the fallback failed, else 0.
     """
     o_w, o_z, o_y, o_nom = lay[0], lay[1], lay[3], lay[6]
-    o_p, o_e, o_work = lay[7], lay[8], lay[10]
+    o_p, o_e, o_work = lay[7], lay[8], lay[9]
     w_v, z_v, y_v, nom_v = fw[o_w:o_w + 1], fw[o_z:o_z + p], fw[o_y:o_y + p], fw[o_nom:o_nom + p]
     p_v, e_v = fw[o_p:o_p + p * p], fw[o_e:o_e + p * p]
     p_m = p_v.reshape((p, p))
@@ -229,8 +230,9 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     n, p = Y_a.shape
     dt = scal[SC_DT]
     o_rhs, o_yas, o_gam = lay[2], lay[4], lay[5]
-    o_p, o_e, o_a = lay[7], lay[8], lay[9]
-    o_w, o_z, o_work = lay[0], lay[1], lay[10]
+    o_p, o_e = lay[7], lay[8]
+    o_a = o_e                      # Gamma + T rho P: in E, free once lambda_min(P) is known
+    o_w, o_z, o_work = lay[0], lay[1], lay[9]
     # views of the work array (loops over them compile to vector code; LAPACK gets pointers)
     rhs_v, yas_v, gam_v = fw[o_rhs:o_rhs + p], fw[o_yas:o_yas + p], fw[o_gam:o_gam + p]
     p_v, e_v, a_v = fw[o_p:o_p + p * p], fw[o_e:o_e + p * p], fw[o_a:o_a + p * p]
