@@ -429,3 +429,35 @@ def test_lists_and_read_only_arrays_give_the_same_step(panda):
         np.testing.assert_array_equal(tau, b.update(t, *given(ref), 1e-3))
         for x, y in zip(_state(a), _state(b)):
             np.testing.assert_array_equal(x, y)
+
+
+_SIGNATURES = '''
+import numpy as np
+from adaptive_control.laws import arteaga_tang_compiled_kernel as kernel
+from adaptive_control.laws.arteaga_tang_compiled import compiled_class
+from adaptive_control.robots import load
+from adaptive_control.trajectory import Trajectory
+from adaptive_control.config.nodes import node_params
+cls = compiled_class()
+before = [str(s) for s in kernel.step_model.signatures]
+model = load('panda')
+law = cls.from_params(node_params({'robot': 'panda'}, 'adaptive_controller'), model)
+traj = Trajectory.default_for(model)
+law.reset(model.home, np.zeros(model.n))
+for k in range(3):
+    law.update(k * 1e-3, model.home, np.zeros(model.n), traj.evaluate(k * 1e-3), 1e-3 if k else 0.0)
+print(law.regressor_path, len(before), before == [str(s) for s in kernel.step_model.signatures])
+'''
+
+
+def test_the_warm_up_compiles_the_signature_the_step_calls(panda):
+    """A node's first sample compiles nothing: ``compiled_class`` built what update calls.
+
+    ``step_model`` is compiled for explicit argument types (it is never called there); a
+    call with other types (an int32 address array, a read-only buffer) would compile again,
+    for seconds, at the first sample of a node.
+    """
+    _kernel_path(panda[2])
+    out = subprocess.run([sys.executable, '-c', _SIGNATURES], capture_output=True, text=True,
+                         timeout=300, check=True).stdout.split()
+    assert out == ['kernel', '1', 'True']
