@@ -338,9 +338,10 @@ class ArteagaTangCompiledStep(ArteagaTang):
         args = (q, q_dot, ref.q_d, ref.q_d_dot, ref.q_d_ddot, tau_applied)
         shape = self._shape_n
         for x in args:
-            # carray: C-contiguous, aligned, writeable (the compiled signature)
-            if (x.__class__ is not np.ndarray or x.dtype is not _F64 or x.shape != shape
-                    or not x.flags.carray):
+            # carray: C-contiguous, aligned, writeable (the compiled signature); a float64
+            # dtype is not always numpy's own object (Pinocchio's arrays): then compared
+            if (x.__class__ is not np.ndarray or x.shape != shape or not x.flags.carray
+                    or (x.dtype is not _F64 and x.dtype != _F64)):
                 args = self._vectors(args)      # (rare) convert, or refuse before any change
                 break
         if self._cached[0] is not self.gains or self._cached[1] is not self.common:
@@ -388,7 +389,8 @@ class ArteagaTangCompiledStep(ArteagaTang):
 
 def _contiguous(x: np.ndarray) -> np.ndarray:
     """``x`` as a C-contiguous float64 array (``x`` itself when it is one)."""
-    if x.__class__ is np.ndarray and x.dtype is _F64 and x.flags.c_contiguous:
+    if (x.__class__ is np.ndarray and (x.dtype is _F64 or x.dtype == _F64)
+            and x.flags.c_contiguous):
         return x
     return np.ascontiguousarray(x, dtype=float)
 
