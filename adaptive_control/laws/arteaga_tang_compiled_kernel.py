@@ -8,11 +8,15 @@ the regressors ``Y_a``, ``Y_1``, ``Y_2`` and the sliding variable ``s`` computed
 (the model's own code); :func:`step_model` computes them first, the regressors by the model's
 compiled C functions (:mod:`adaptive_control.robots.compiled`) called at their addresses.
 
-Every step is the canonical form's arithmetic, in the same order, with the same LAPACK
-routines called with the same arguments (``dsyevr`` for ``lambda_min(P)`` and the tracker's
-fallback, ``dpotrf``/``dpotrs`` for the tracker's inverse iteration and certificate,
-``dposv`` for the implicit step; BLAS ``dsyrk`` for ``Y_f^T Y_f``, the routine numpy's
-``Y_f.T @ Y_f`` calls). The other products the canonical form leaves to BLAS (``Y_a^T s``,
+Every step is the canonical form's arithmetic, in the same order, with the LAPACK routines
+of scipy the canonical form calls (``dsyevr`` for ``lambda_min(P)`` and the tracker's
+fallback, ``dpotrs`` for the tracker's inverse iteration and the implicit step; BLAS
+``dsyrk`` for ``Y_f^T Y_f``, the routine numpy's ``Y_f.T @ Y_f`` calls), with one exception:
+the Cholesky factors (the tracker's shifted ``P`` and its certificate, and ``Gamma + T rho P``
+of the implicit step, where the canonical form calls ``dpotrf`` and ``dposv``) are LAPACK's
+unblocked ``dpotf2``, about 1.4 us faster each for p = 57 and the same test (a factor exists,
+or ``info`` names the first leading minor that is not positive definite), rounded
+differently. The other products the canonical form leaves to BLAS (``Y_a^T s``,
 ``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so the two
 forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
 sample; ``theta_hat`` as closely as the canonical form agrees with itself under a one-ulp
@@ -110,8 +114,10 @@ def int_length(liwork: int) -> int:
 #: LAPACK routines of scipy (the ones ``scipy.linalg.lapack`` wraps), as named external symbols
 #: (so that the compiled kernel can be cached on disk)
 _dsyevr = lapack_symbol('dsyevr', 21)
-_dposv = lapack_symbol('dposv', 8)
-_dpotrf = lapack_symbol('dpotrf', 5)
+# the unblocked Cholesky factorisation: for p ~ 60 faster than the blocked dpotrf (one
+# triangle, no GEMM kernels to set up), the same guarantee (a factor exists or the leading
+# minor ``info`` is not positive definite)
+_dpotf2 = lapack_symbol('dpotf2', 5)
 _dpotrs = lapack_symbol('dpotrs', 8)
 _dsyrk = blas_symbol('dsyrk', 10)
 
@@ -145,7 +151,7 @@ def _shifted_factor(p, fw, o_p, o_e, shift, chars, iw):
         e_v[i] = p_v[i]
     for i in range(p):
         e_v[(p + 1) * i] -= shift
-    _dpotrf(pointer(chars, CH_L), pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA),
+    _dpotf2(pointer(chars, CH_L), pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA),
             pointer(iw, IW_INFO))
     return iw[IW_INFO] == 0
 
@@ -320,8 +326,13 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     for i in range(p):
         a_v[(p + 1) * i] += gam_v[i]
         rhs_v[i] = gam_v[i] * th[i] - dt * (yas_v[i] - rho * (R[0, i] + R[k, i]))
-    _dposv(pointer(chars, CH_U), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, o_a),
-           pointer(iw, IW_LDA), pointer(fw, o_rhs), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
+    # dposv: the factor (dpotf2, see above), then the two triangular solves
+    _dpotf2(pointer(chars, CH_U), pointer(iw, IW_N), pointer(fw, o_a), pointer(iw, IW_LDA),
+            pointer(iw, IW_INFO))
+    if iw[IW_INFO] != 0:
+        return DPOSV_FAILED
+    _dpotrs(pointer(chars, CH_U), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, o_a),
+            pointer(iw, IW_LDA), pointer(fw, o_rhs), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
     if iw[IW_INFO] != 0:
         return DPOSV_FAILED
     # 4. the bounding term f_b (11)-(12), per component (bounded_step), and sigma (12)
