@@ -293,9 +293,12 @@ def format_table(res: dict) -> str:
                 lines.append(f"{arm:<12} {name:<16} {mode:<10} {fmt(s['p50_us']):>7} "
                              f"{fmt(s['p99_us']):>7} {fmt(s['max_us']):>8} "
                              f"{fmt(s['cpu_p50_us']):>8} {fmt(s['cpu_p99_us']):>8}")
-        lines.append(f"{arm:<12} compiled: regressors computed in the {r['regressor_path']} "
-                     "(incl: kernel = the C regressors called inside the kernel; incl_py: "
-                     "through the model's methods)")
+        if r['regressor_path'] == 'kernel':
+            lines.append(f"{arm:<12} compiled incl: the C regressors called inside the kernel; "
+                         "incl_py: through the model's methods")
+        else:
+            lines.append(f"{arm:<12} compiled: the regressors through the model's methods (no "
+                         "compiled regressors to call from the kernel)")
         a = r['agreement_compiled_vs_canonical']
         lines.append(f"{arm:<12} compiled vs canonical, largest relative difference: tau "
                      f"{a['tau']:.2e}, theta_hat {a['theta_hat']:.2e}")
