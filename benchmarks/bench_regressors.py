@@ -6,7 +6,9 @@ Per call, p50/p99 us, at random states:
   ``regressors='compiled'`` and with ``regressors='pinocchio'`` (``y2='fd'``, the default, and
   ``y2='exact'``, the form the compiled ``Y_2`` equals);
 - the compiled functions' own cost: the ctypes call of the one-pointer entry point (no input
-  copy, no result copy) and the C code alone (a loop in C, :meth:`CompiledRegressors.c_seconds`);
+  copy, no result copy), the C code alone (a loop in C, :meth:`CompiledRegressors.c_seconds`)
+  and the call by address from numba-compiled code, as the compiled Arteaga-Tang step makes it
+  (a loop in compiled code, :func:`from_compiled_code`);
 - the floor of the Pinocchio path: one ``pinocchio.computeJointTorqueRegressor`` call;
 - the largest relative difference ``max|Y - Y_pin| / max|Y_pin|`` at 200 states;
 - generation and compile time of a new URDF (the Panda with a payload, a fresh cache
@@ -112,6 +114,45 @@ def new_urdf_build(name: str) -> dict:
             'flags': ' '.join(compiled.OPT_FLAGS)}
 
 
+def from_compiled_code(c, state, batches: int, reps: int = 20) -> dict | None:
+    """Median us per call of each regressor called by address from numba-compiled code.
+
+    How the compiled Arteaga-Tang step calls them (:func:`adaptive_control.jit.call_address`):
+    ``batches`` loops in compiled code of ``reps`` calls each, the median batch. None
+    without numba.
+    """
+    from adaptive_control import jit
+
+    if not jit.enabled():
+        return None
+    import numba
+    from adaptive_control.jit import call_address, pointer
+
+    @numba.njit(nogil=True)
+    def repeat(which, reps, fn, q, v, w, a, out):
+        for _ in range(reps):
+            if which == 0:
+                call_address(fn[0], (pointer(q, 0), pointer(v, 0), pointer(w, 0),
+                                     pointer(a, 0), pointer(out, 0)))
+            else:
+                call_address(fn[which], (pointer(q, 0), pointer(v, 0), pointer(out, 0)))
+
+    fn = np.array([c.addresses[nm] for nm in compiled.NAMES], dtype=np.int64)
+    q, v, w, a = (np.ascontiguousarray(x, dtype=float) for x in state)
+    out = np.zeros((c.n, c.p))
+    clock = time.perf_counter_ns
+    result = {}
+    for which, nm in enumerate(compiled.NAMES):
+        repeat(which, 1, fn, q, v, w, a, out)            # compile
+        times = []
+        for _ in range(batches):
+            t0 = clock()
+            repeat(which, reps, fn, q, v, w, a, out)
+            times.append(clock() - t0)
+        result[nm] = {'p50_us': round(float(np.median(times)) * 1e-3 / reps, 2)}
+    return result
+
+
 def run(quick: bool = False, verbose: bool = True) -> dict:
     """Measure; return the numbers (and print a table when ``verbose``)."""
     import pinocchio as pin
@@ -140,6 +181,10 @@ def run(quick: bool = False, verbose: bool = True) -> dict:
     result['per_call']['compiled, C alone'] = {
         nm: {'p50_us': round(c.c_seconds(nm, batches=100 if quick else 500) * 1e6, 2)}
         for nm in compiled.NAMES}
+    # the inputs c_seconds ran on (the cost of the C code depends a little on the state)
+    by_address = from_compiled_code(c, (c._q, c._v, c._w, c._a), batches=100 if quick else 500)
+    if by_address is not None:
+        result['per_call']['compiled, from numba code'] = by_address
     data = slow.pin_model.createData()
     floor = [(slow.pin_model, data, s[0], s[1], s[3]) for s in states]
     result['floor_us'] = _stats(_time(pin.computeJointTorqueRegressor, floor, repeat))
