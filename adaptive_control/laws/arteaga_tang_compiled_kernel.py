@@ -315,7 +315,10 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     t = xs[XS_ELAPSED]
     gamma_min = 0.0
     for i in range(p):
-        g = gp[GP_GD0, i] * math.exp(-gp[GP_A, i] * t) + gp[GP_GD, i]
+        a_i = gp[GP_A, i]
+        # a = 0 (a constant gain, the shipped default): exp(-0 t) = 1 exactly, so no exp
+        g = (gp[GP_GD0, i] * math.exp(-a_i * t) if a_i != 0.0 else gp[GP_GD0, i]) \
+            + gp[GP_GD, i]
         gam_v[i] = g
         if i == 0 or g < gamma_min:
             gamma_min = g
