@@ -120,6 +120,24 @@ def test_an_aligned_model_keeps_the_compiled_regressors(cache):
     assert aligned.regressor_functions is None
 
 
+def test_a_subclass_with_its_own_regressor_has_no_regressor_functions(cache):
+    """Compiled code must not call the C functions in place of an overridden method.
+
+    (An override that changes the numbers already loses the compiled regressors: the load's
+    self-check compares them with the model's methods. This one only counts its calls.)
+    """
+    class Counted(UrdfModel):
+        calls = 0
+
+        def Y_1(self, q, q_dot):  # noqa: N802 (the paper's Y_1)
+            Counted.calls += 1
+            return super().Y_1(q, q_dot)
+
+    model = Counted.from_string(SMALL, regressors='compiled')
+    assert model.compiled is not None and model.regressor_functions is None
+    assert UrdfModel.from_string(SMALL, regressors='compiled').regressor_functions is not None
+
+
 def test_results_are_fresh_arrays_and_copies_have_their_own_buffers(cache):
     model = UrdfModel.from_string(SMALL)          # auto: cached here
     assert model.regressors == 'compiled'

@@ -671,10 +671,16 @@ class UrdfModel(RobotModel):
 
         The :class:`~.compiled.CompiledRegressors` whose C functions (``addresses``) write
         exactly this model's regressors, so that compiled code may call them instead of these
-        methods; None on the Pinocchio path and for an aligned model (whose ``T^-1`` is
-        applied here, after the call).
+        methods; None on the Pinocchio path, for an aligned model (whose ``T^-1`` is applied
+        here, after the call) and for a subclass that overrides one of the three methods.
         """
-        return self._compiled if self._T_inv is None else None
+        if self._compiled is None or self._T_inv is not None:
+            return None
+        cls = type(self)
+        if cls is not UrdfModel and any(getattr(cls, nm) is not getattr(UrdfModel, nm)
+                                        for nm in ('Y_a', 'Y_1', 'Y_2')):
+            return None
+        return self._compiled
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
