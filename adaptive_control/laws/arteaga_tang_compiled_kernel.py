@@ -3,16 +3,22 @@
 This is :meth:`adaptive_control.laws.arteaga_tang.ArteagaTang.update` after the regressors
 (items 1-4 of that module's docstring, then the torque (3) and the signals) written as explicit
 loops over preallocated arrays, generic in the number of joints ``n`` and of parameters ``p``,
-so that numba compiles it to machine code (:mod:`adaptive_control.jit`). The regressors
-``Y_a``, ``Y_1``, ``Y_2`` and the sliding variable ``s`` are computed by the caller (the
-model's own code) and passed in.
+so that numba compiles it to machine code (:mod:`adaptive_control.jit`). :func:`step` takes
+the regressors ``Y_a``, ``Y_1``, ``Y_2`` and the sliding variable ``s`` computed by the caller
+(the model's own code); :func:`step_model` computes them first, the regressors by the model's
+compiled C functions (:mod:`adaptive_control.robots.compiled`) called at their addresses.
 
-Every step is the canonical form's arithmetic, in the same order, with the same LAPACK
-routines called with the same arguments (``dsyevr`` for ``lambda_min(P)`` and the tracker's
-fallback, ``dpotrf``/``dpotrs`` for the tracker's inverse iteration and certificate,
-``dposv`` for the implicit step). The products the canonical form leaves to BLAS (``Y_a^T s``,
-``Y_f^T Y_f``, ``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so
-the two forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
+Every step is the canonical form's arithmetic, in the same order, with the LAPACK routines
+of scipy the canonical form calls (``dsyevr`` for ``lambda_min(P)`` and the tracker's
+fallback, ``dpotrs`` for the tracker's inverse iteration and the implicit step; BLAS
+``dsyrk`` for ``Y_f^T Y_f``, the routine numpy's ``Y_f.T @ Y_f`` calls), with one exception:
+the Cholesky factors (the tracker's shifted ``P`` and its certificate, and ``Gamma + T rho P``
+of the implicit step, where the canonical form calls ``dpotrf`` and ``dposv``) are LAPACK's
+unblocked ``dpotf2``, about 1.4 us faster each for p = 57 and the same test (a factor exists,
+or ``info`` names the first leading minor that is not positive definite), rounded
+differently. The other products the canonical form leaves to BLAS (``Y_a^T s``,
+``Y_f^T tau_f``, ``Z theta_hat``, the norms) are plain left-to-right sums here, so the two
+forms agree to round-off, not bit for bit (``test/test_laws_compiled.py``: 1e-9 at every
 sample; ``theta_hat`` as closely as the canonical form agrees with itself under a one-ulp
 change of ``q`` where the implicit step is ill-conditioned). ``lambda_min(P)`` is either
 ``dsyevr`` (``SC_TRACK = 0``, what the canonical form does for at most
@@ -47,7 +53,7 @@ from __future__ import annotations
 
 import math
 
-from ..jit import lapack_symbol, njit, pointer
+from ..jit import blas_symbol, call_address, lapack_symbol, njit, pointer
 # the scalar helpers of the two-link kernel, compiled once for both kernels
 from .arteaga_tang_kernel import clip01 as _clip01
 from .arteaga_tang_kernel import outward_root
@@ -70,27 +76,30 @@ N_XS = 7
 F_W1, F_W2, F_Y1, F_Y2, F_YF = range(5)
 # chars
 CH_N, CH_V, CH_I, CH_L, CH_U = range(5)
-# iw: n, lda, il, iu, m, ldz, lwork, liwork, info, nrhs, ldb | isuppz (2) | iwork
-IW_N, IW_LDA, IW_IL, IW_IU, IW_M, IW_LDZ, IW_LWORK, IW_LIWORK, IW_INFO, IW_NRHS, IW_LDB = \
-    range(11)
-IW_ISUPPZ = 11
-IW_IWORK = 13
-# fw scalars
-FW_VL, FW_VU, FW_ABSTOL = 0, 1, 2
+# iw: n (= p), lda, il, iu, m, ldz, lwork, liwork, info, nrhs, ldb, k (= n, dsyrk's inner
+# dimension) | isuppz (2) | iwork
+IW_N, IW_LDA, IW_IL, IW_IU, IW_M, IW_LDZ, IW_LWORK, IW_LIWORK, IW_INFO, IW_NRHS, IW_LDB, IW_K = \
+    range(12)
+IW_ISUPPZ = 12
+IW_IWORK = 14
+# fw scalars: dsyevr's vl, vu, abstol; dsyrk's alpha (1) and beta (0)
+FW_VL, FW_VU, FW_ABSTOL, FW_ONE, FW_ZERO = 0, 1, 2, 3, 4
+N_FW_SCALARS = 5
 
 #: return codes of :func:`step`
 OK, DSYEVR_FAILED, DPOSV_FAILED, BAD_STATE = 0, 1, 2, 3
 
 
 def float_layout(p: int, lwork: int) -> tuple[int, ...]:
-    """Offsets in ``fw`` of ``(w, z, rhs, y, yas, gam, nom, P, E, A, work)`` and its length.
+    """Offsets in ``fw`` of ``(w, z, rhs, y, yas, gam, nom, P, E, work)`` and its length.
 
     ``w``: dsyevr's eigenvalue; ``z``: its eigenvector (p); ``rhs``: right-hand side and
     solution of step 3; ``y``, ``nom``: the tracker's iterate and unit vector; ``yas``:
-    ``Y_a^T s``; ``gam``: ``gamma(t)``; ``P``, ``E`` (a copy LAPACK overwrites), ``A``: p x p.
+    ``Y_a^T s``; ``gam``: ``gamma(t)``; ``P``, ``E`` (p x p): ``E`` the copy LAPACK overwrites
+    for ``lambda_min(P)``, then step 3's ``Gamma + T rho P`` (one p x p less to keep in cache).
     """
-    sizes = (1, p, p, p, p, p, p, p * p, p * p, p * p, lwork)
-    out, start = [], 3
+    sizes = (1, p, p, p, p, p, p, p * p, p * p, lwork)
+    out, start = [], N_FW_SCALARS
     for size in sizes:
         out.append(start)
         start += size
@@ -105,9 +114,12 @@ def int_length(liwork: int) -> int:
 #: LAPACK routines of scipy (the ones ``scipy.linalg.lapack`` wraps), as named external symbols
 #: (so that the compiled kernel can be cached on disk)
 _dsyevr = lapack_symbol('dsyevr', 21)
-_dposv = lapack_symbol('dposv', 8)
-_dpotrf = lapack_symbol('dpotrf', 5)
+# the unblocked Cholesky factorisation: for p ~ 60 faster than the blocked dpotrf (one
+# triangle, no GEMM kernels to set up), the same guarantee (a factor exists or the leading
+# minor ``info`` is not positive definite)
+_dpotf2 = lapack_symbol('dpotf2', 5)
 _dpotrs = lapack_symbol('dpotrs', 8)
+_dsyrk = blas_symbol('dsyrk', 10)
 
 
 @njit
@@ -139,7 +151,7 @@ def _shifted_factor(p, fw, o_p, o_e, shift, chars, iw):
         e_v[i] = p_v[i]
     for i in range(p):
         e_v[(p + 1) * i] -= shift
-    _dpotrf(pointer(chars, CH_L), pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA),
+    _dpotf2(pointer(chars, CH_L), pointer(iw, IW_N), pointer(fw, o_e), pointer(iw, IW_LDA),
             pointer(iw, IW_INFO))
     return iw[IW_INFO] == 0
 
@@ -151,7 +163,7 @@ def _tracked_lambda_min(p, scal, xs, v, fw, lay, chars, iw):
     Returns ``(lambda_min, info)``; ``info`` is dsyevr's when the fallback failed, else 0.
     """
     o_w, o_z, o_y, o_nom = lay[0], lay[1], lay[3], lay[6]
-    o_p, o_e, o_work = lay[7], lay[8], lay[10]
+    o_p, o_e, o_work = lay[7], lay[8], lay[9]
     w_v, z_v, y_v, nom_v = fw[o_w:o_w + 1], fw[o_z:o_z + p], fw[o_y:o_y + p], fw[o_nom:o_nom + p]
     p_v, e_v = fw[o_p:o_p + p * p], fw[o_e:o_e + p * p]
     p_m = p_v.reshape((p, p))
@@ -224,8 +236,9 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     n, p = Y_a.shape
     dt = scal[SC_DT]
     o_rhs, o_yas, o_gam = lay[2], lay[4], lay[5]
-    o_p, o_e, o_a = lay[7], lay[8], lay[9]
-    o_w, o_z, o_work = lay[0], lay[1], lay[10]
+    o_p, o_e = lay[7], lay[8]
+    o_a = o_e                      # Gamma + T rho P: in E, free once lambda_min(P) is known
+    o_w, o_z, o_work = lay[0], lay[1], lay[9]
     # views of the work array (loops over them compile to vector code; LAPACK gets pointers)
     rhs_v, yas_v, gam_v = fw[o_rhs:o_rhs + p], fw[o_yas:o_yas + p], fw[o_gam:o_gam + p]
     p_v, e_v, a_v = fw[o_p:o_p + p * p], fw[o_e:o_e + p * p], fw[o_a:o_a + p * p]
@@ -259,22 +272,21 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
             fil[F_Y2, j, i] = y2
             fil[F_YF, j, i] = lf * (y1 - w1) + w2
         tau_f[j] = ef * tau_f[j] + (1.0 - ef) * tau_h[j]
-    # Y_f^T Y_f into slot k: the upper triangle row by row of Y_f (contiguous inner loops),
-    # then mirrored (exactly symmetric); Y_f^T tau_f into R[k]
-    for i in range(p):
-        a = fil[F_YF, 0, i]
-        for j in range(i, p):
-            S[k, i, j] = a * fil[F_YF, 0, j]
-        R[k, i] = a * tau_f[0]
-    for m in range(1, n):
-        for i in range(p):
-            a = fil[F_YF, m, i]
-            for j in range(i, p):
-                S[k, i, j] += a * fil[F_YF, m, j]
-            R[k, i] += a * tau_f[m]
+    # Y_f^T Y_f into slot k: BLAS dsyrk, as numpy's Y_f.T @ Y_f (the row-major n x p Y_f is
+    # the column-major p x n Y_f^T: C = X X^T, its column-major lower triangle = the row-major
+    # upper one), then mirrored (exactly symmetric); Y_f^T tau_f into R[k]
+    o_s = k * p * p
+    _dsyrk(pointer(chars, CH_L), pointer(chars, CH_N), pointer(iw, IW_N), pointer(iw, IW_K),
+           pointer(fw, FW_ONE), pointer(fil, F_YF * n * p), pointer(iw, IW_LDA),
+           pointer(fw, FW_ZERO), pointer(S, o_s), pointer(iw, IW_LDA))
     for i in range(p):
         for j in range(i + 1, p):
             S[k, j, i] = S[k, i, j]
+    for i in range(p):
+        R[k, i] = fil[F_YF, 0, i] * tau_f[0]
+    for m in range(1, n):
+        for i in range(p):
+            R[k, i] += fil[F_YF, m, i] * tau_f[m]
     # 2. Z <- e Z + (l2 w0) YtY_prev + (l2 w1) YtY; r <- e r + l2 (w0 Ytt_prev + w1 Ytt)
     e, c0, c1 = scal[SC_E], scal[SC_C0], scal[SC_C1]
     l2, w0, w1 = scal[SC_L2], scal[SC_W0], scal[SC_W1]
@@ -303,7 +315,10 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     t = xs[XS_ELAPSED]
     gamma_min = 0.0
     for i in range(p):
-        g = gp[GP_GD0, i] * math.exp(-gp[GP_A, i] * t) + gp[GP_GD, i]
+        a_i = gp[GP_A, i]
+        # a = 0 (a constant gain, the shipped default): exp(-0 t) = 1 exactly, so no exp
+        g = (gp[GP_GD0, i] * math.exp(-a_i * t) if a_i != 0.0 else gp[GP_GD0, i]) \
+            + gp[GP_GD, i]
         gam_v[i] = g
         if i == 0 or g < gamma_min:
             gamma_min = g
@@ -314,8 +329,13 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     for i in range(p):
         a_v[(p + 1) * i] += gam_v[i]
         rhs_v[i] = gam_v[i] * th[i] - dt * (yas_v[i] - rho * (R[0, i] + R[k, i]))
-    _dposv(pointer(chars, CH_U), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, o_a),
-           pointer(iw, IW_LDA), pointer(fw, o_rhs), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
+    # dposv: the factor (dpotf2, see above), then the two triangular solves
+    _dpotf2(pointer(chars, CH_U), pointer(iw, IW_N), pointer(fw, o_a), pointer(iw, IW_LDA),
+            pointer(iw, IW_INFO))
+    if iw[IW_INFO] != 0:
+        return DPOSV_FAILED
+    _dpotrs(pointer(chars, CH_U), pointer(iw, IW_N), pointer(iw, IW_NRHS), pointer(fw, o_a),
+            pointer(iw, IW_LDA), pointer(fw, o_rhs), pointer(iw, IW_LDB), pointer(iw, IW_INFO))
     if iw[IW_INFO] != 0:
         return DPOSV_FAILED
     # 4. the bounding term f_b (11)-(12), per component (bounded_step), and sigma (12)
@@ -387,3 +407,30 @@ def step(s, Y_a, Y_1, Y_2, tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, ta
     sig[n + 5] = gamma_min
     sig[n + 6] = xs[XS_CLIPS]
     return OK
+
+
+@njit
+def step_model(q, q_dot, q_d, q_d_dot, q_d_ddot, tau_h, lam, fn, u, Y, K_p, scal, gp, th, S, R,
+               fil, tau_f, xs, v, tau, sig, chars, iw, fw, lay):
+    """:func:`step` from the measurement: sliding variable and regressors computed here.
+
+    ``q_r_dot``, ``q_r_ddot`` and ``s`` as :func:`adaptive_control.laws.base.sliding_variable`
+    computes them (the same operations: bit for bit) into ``u`` (3 x n), ``lam`` the diagonal
+    of ``Lambda``; then ``Y_a``, ``Y_1``, ``Y_2`` into ``Y`` (3 x n x p) by the C functions at
+    the addresses ``fn`` (int64: :attr:`~adaptive_control.robots.compiled.CompiledRegressors.
+    addresses` of ``Y_a``, ``Y_1``, ``Y_2``, the model's own regressors); then :func:`step`
+    on them. Returns :func:`step`'s code.
+    """
+    n = q.shape[0]
+    p = Y.shape[2]
+    for j in range(n):
+        q_r_dot = q_d_dot[j] - lam[j] * (q[j] - q_d[j])
+        u[0, j] = q_r_dot
+        u[1, j] = q_d_ddot[j] - lam[j] * (q_dot[j] - q_d_dot[j])
+        u[2, j] = q_dot[j] - q_r_dot
+    call_address(fn[0], (pointer(q, 0), pointer(q_dot, 0), pointer(u, 0), pointer(u, n),
+                         pointer(Y, 0)))
+    call_address(fn[1], (pointer(q, 0), pointer(q_dot, 0), pointer(Y, n * p)))
+    call_address(fn[2], (pointer(q, 0), pointer(q_dot, 0), pointer(Y, 2 * n * p)))
+    return step(u[2], Y[0], Y[1], Y[2], tau_h, K_p, scal, gp, th, S, R, fil, tau_f, xs, v, tau,
+                sig, chars, iw, fw, lay)

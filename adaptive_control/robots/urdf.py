@@ -665,6 +665,23 @@ class UrdfModel(RobotModel):
         """The :class:`~.compiled.CompiledRegressors` in use, or None (Pinocchio)."""
         return self._compiled
 
+    @property
+    def regressor_functions(self):
+        """The compiled regressors when they alone give :meth:`Y_a`, :meth:`Y_1`, :meth:`Y_2`.
+
+        The :class:`~.compiled.CompiledRegressors` whose C functions (``addresses``) write
+        exactly this model's regressors, so that compiled code may call them instead of these
+        methods; None on the Pinocchio path, for an aligned model (whose ``T^-1`` is applied
+        here, after the call) and for a subclass that overrides one of the three methods.
+        """
+        if self._compiled is None or self._T_inv is not None:
+            return None
+        cls = type(self)
+        if cls is not UrdfModel and any(getattr(cls, nm) is not getattr(UrdfModel, nm)
+                                        for nm in ('Y_a', 'Y_1', 'Y_2')):
+            return None
+        return self._compiled
+
     # --- construction ---------------------------------------------------------------------
     @classmethod
     def from_file(cls, path, **options) -> 'UrdfModel':
