@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -51,6 +50,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from . import programs
 from .laws import LAW_NAMES
 from .config.files import config_dir, load_params
 from .plants import PLANT_KINDS
@@ -77,22 +77,19 @@ def executable(name: str) -> list[str]:
     """Command prefix running the installed executable ``name`` of this package.
 
     Looked up in this interpreter's ``bin/``, ``lib/adaptive_control`` of the ament prefix
-    (colcon install), ``PATH``; else ``python -m <module>``.
+    (colcon install), ``PATH`` (:func:`adaptive_control.programs.executable`); else
+    ``python -m <module>``.
     """
-    candidates = [Path(sys.prefix) / 'bin' / name]
+    also = []
     try:
         from ament_index_python.packages import get_package_prefix
-        candidates.append(Path(get_package_prefix('adaptive_control')) / 'lib' /
-                          'adaptive_control' / name)
+        also.append(Path(get_package_prefix('adaptive_control')) / 'lib' / 'adaptive_control')
     except Exception:  # not on an ament prefix path
         pass
-    for c in candidates:
-        if c.is_file() and os.access(c, os.X_OK):
-            return [str(c)]
-    found = shutil.which(name)
-    if found:
-        return [found]
-    return [sys.executable, '-m', MODULES[name]]
+    try:
+        return [programs.executable(name, also=also)]
+    except FileNotFoundError:
+        return [sys.executable, '-m', MODULES[name]]
 
 
 def graph_env(domain_id: int, log_dir: Path, base: dict | None = None,

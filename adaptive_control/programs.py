@@ -14,6 +14,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Sequence
 
 #: how long a missing program is waited for by the harness and the benchmarks (s): another
 #: ``run.sh`` on the same venv may be reinstalling the package (``pip --force-reinstall``
@@ -33,7 +34,7 @@ def _runnable(path: Path) -> bool:
 
 
 def executable(name: str, *, wait: float = 0.0, hint: str = INSTALL_HINT,
-               prefix: Path | None = None) -> str:
+               prefix: Path | None = None, also: Sequence[Path] = ()) -> str:
     """Return the path of program ``name``: ``<prefix>/bin/<name>``, else ``name`` on ``PATH``.
 
     Parameters
@@ -47,6 +48,9 @@ def executable(name: str, *, wait: float = 0.0, hint: str = INSTALL_HINT,
         What to do about a missing program: the end of the error message.
     prefix : Path, optional
         The environment to look in first (default :func:`venv_prefix`).
+    also : sequence of Path
+        Folders to look in after ``<prefix>/bin`` and before ``PATH`` (a colcon install's
+        ``lib/<package>``, where ``ros2 run`` finds the executables).
 
     Raises
     ------
@@ -55,10 +59,12 @@ def executable(name: str, *, wait: float = 0.0, hint: str = INSTALL_HINT,
         and ends with ``hint``.
     """
     candidate = Path(venv_prefix() if prefix is None else prefix) / 'bin' / name
+    candidates = [candidate, *(Path(d) / name for d in also)]
     deadline = time.monotonic() + max(0.0, float(wait))
     while True:
-        if _runnable(candidate):
-            return str(candidate)
+        for c in candidates:
+            if _runnable(c):
+                return str(c)
         found = shutil.which(name)
         if found:
             return found

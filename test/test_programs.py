@@ -29,6 +29,26 @@ def test_the_environment_bin_comes_before_path(tmp_path, monkeypatch):
     assert programs.executable('tool', prefix=tmp_path / 'empty') == str(other)
 
 
+def test_also_folders_come_after_bin_and_before_path(tmp_path, monkeypatch):
+    """A colcon install's lib/<package> is searched after bin/ and before PATH."""
+    lib = _script(tmp_path / 'install' / 'lib' / 'pkg' / 'tool')
+    other = _script(tmp_path / 'elsewhere' / 'tool')
+    monkeypatch.setenv('PATH', str(other.parent))
+    assert programs.executable('tool', prefix=tmp_path / 'empty', also=[lib.parent]) == str(lib)
+    own = _script(tmp_path / 'venv' / 'bin' / 'tool')
+    assert programs.executable('tool', prefix=tmp_path / 'venv', also=[lib.parent]) == str(own)
+
+
+def test_bringup_runs_a_missing_executable_as_a_module(monkeypatch, tmp_path):
+    """Not in bin/, the ament prefix nor PATH: ``python -m`` of the node's module."""
+    from adaptive_control import bringup
+    monkeypatch.setattr(sys, 'prefix', str(tmp_path / 'none'))
+    monkeypatch.setenv('PATH', str(tmp_path / 'empty'))
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path / 'no_prefix'))
+    assert bringup.executable('controller') == [sys.executable, '-m',
+                                                bringup.MODULES['controller']]
+
+
 def test_the_default_prefix_is_the_running_interpreter():
     assert programs.venv_prefix() == harness.venv_prefix()
     assert str(programs.venv_prefix()) == sys.prefix
