@@ -105,11 +105,12 @@ class ControllerConfig:
         Naming the parameter: the schema's checks first, then the cross-field checks.
     """
 
-    #: the parameters that no piece resolves itself, checked here: all but the laws' own
-    #: gains, the input limits and the safety parameters (their from_params check them)
+    #: the parameters that no piece resolves itself, checked here: all but the laws' gains
+    #: (common and own), the trajectory, the input limits and the safety parameters (their
+    #: from_params check them)
     OWN = tuple(p.name for p in SCHEMA
-                if p in laws.COMMON_PARAMETERS
-                or p not in (*laws.parameters(), *INPUT_LIMITS, *SAFETY))
+                if p not in (*laws.parameters(), *laws.COMMON_PARAMETERS,
+                             *trajectory.PARAMETERS, *INPUT_LIMITS, *SAFETY))
 
     def __init__(self, p: dict):
         missing = [n for n in SCHEMA.names if n not in p]
