@@ -33,13 +33,17 @@ def as_vector(name: str, value: Any, length: int | None = None, *, positive: boo
     if length is not None and len(vec) != length:
         raise ValueError(f'parameter {name!r}: expected {length} values, got {len(vec)}')
     for v in vec:
-        if not math.isfinite(v):
-            raise ValueError(f'parameter {name!r}: value {v} is not finite')
-        if positive and v <= 0.0:
-            raise ValueError(f'parameter {name!r}: must be > 0, got {v}')
-        if nonnegative and v < 0.0:
-            raise ValueError(f'parameter {name!r}: must be >= 0, got {v}')
+        _check_sign(name, v, positive, nonnegative)
     return vec
+
+
+def _check_sign(name: str, v: float, positive: bool, nonnegative: bool) -> None:
+    if not math.isfinite(v):
+        raise ValueError(f'parameter {name!r}: value {v} is not finite')
+    if positive and v <= 0.0:
+        raise ValueError(f'parameter {name!r}: must be > 0, got {v}')
+    if nonnegative and v < 0.0:
+        raise ValueError(f'parameter {name!r}: must be >= 0, got {v}')
 
 
 def as_scalar(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
@@ -48,12 +52,7 @@ def as_scalar(name: str, value: Any, *, positive: bool = False, nonnegative: boo
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f'parameter {name!r}: expected a number, got {value!r}')
     v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f'parameter {name!r}: value {v} is not finite')
-    if positive and v <= 0.0:
-        raise ValueError(f'parameter {name!r}: must be > 0, got {v}')
-    if nonnegative and v < 0.0:
-        raise ValueError(f'parameter {name!r}: must be >= 0, got {v}')
+    _check_sign(name, v, positive, nonnegative)
     if greater_than is not None and v <= greater_than:
         raise ValueError(f'parameter {name!r}: must be > {greater_than}, got {v}')
     return v
