@@ -6,6 +6,7 @@ kind, same message, same sample.
 from __future__ import annotations
 
 import math
+from array import array
 
 import numpy as np
 import pytest
@@ -33,8 +34,11 @@ def _plain(names, pos, vel, eff, lim):
     return None, (q, q_dot, e)
 
 
+@pytest.mark.parametrize('container', [list, lambda v: array('d', v)],
+                         ids=['list', 'array_d'])
 @pytest.mark.parametrize('limits', [dict(position=5.0, velocity=5.0, effort=5.0), {}])
-def test_fast_paths_decide_as_the_plain_checks(limits):
+def test_fast_paths_decide_as_the_plain_checks(limits, container):
+    """Lists, and ``array('d')`` (what a ROS message's float64[] fields hold), in both orders."""
     rng = np.random.default_rng(3)
     lim = InputLimits(**limits)
     v = JointStateValidator(J, lim)
@@ -47,12 +51,13 @@ def test_fast_paths_decide_as_the_plain_checks(limits):
             eff = []
         kind, want = _plain(names, pos, vel, eff, lim)
         try:
-            s = v.check(names, pos, vel, eff, k + 1)
+            s = v.check(names, container(pos), container(vel), container(eff), k + 1)
         except InvalidSample as exc:
             assert (exc.kind, str(exc)) == (kind, want), (names, pos, vel, eff)
             continue
         assert kind is None, (names, pos, vel, eff, kind, want)
         q, q_dot, e = want
+        assert s.q.dtype == s.q_dot.dtype == np.float64
         np.testing.assert_array_equal(s.q, q)
         np.testing.assert_array_equal(s.q_dot, q_dot)
         assert (s.effort is None) == (e is None)
@@ -60,8 +65,11 @@ def test_fast_paths_decide_as_the_plain_checks(limits):
             np.testing.assert_array_equal(s.effort, e)
 
 
-def test_overflowing_sum_of_finite_values_accepted():
+@pytest.mark.parametrize('container', [list, lambda v: array('d', v)],
+                         ids=['list', 'array_d'])
+def test_overflowing_sum_of_finite_values_accepted(container):
     """1e308 + 1e308 overflows to inf: finite values, no limit, so accepted (slow path)."""
     v = JointStateValidator(J, InputLimits())
-    s = v.check(list(J), [1e308, 1e308, 1e308], [0.0] * 3, [], 1)
+    s = v.check(list(J), container([1e308, 1e308, 1e308]), container([0.0] * 3), container([]),
+                1)
     assert list(s.q) == [1e308] * 3

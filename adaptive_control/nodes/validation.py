@@ -34,12 +34,28 @@ It works on plain sequences (``msg.name``, ``msg.position``, ...) so it is teste
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
 from ..config.safety import InputLimits
+
+_array = array
+_np_array = np.array
+_isfinite = math.isfinite
+
+
+def _in_bounds(vals, bound: float) -> bool:
+    """Whether the numbers ``vals`` (not empty) are all finite and within ``[-bound, bound]``.
+
+    The fast check: a finite sum has finite terms, and finite terms within the bounds have
+    their min and max there. False does not mean a problem: a sum of finite numbers may
+    overflow to inf; the element-by-element checks decide then.
+    """
+    return _isfinite(sum(vals)) and -bound <= min(vals) and max(vals) <= bound
+
 
 REJECT_KINDS = ('names', 'length', 'non_finite', 'limits', 'duplicate', 'stamp_order')
 
@@ -127,32 +143,33 @@ class JointStateValidator:
             raise InvalidSample('length', f'{n} names but {len(position)} positions, '
                                           f'{len(velocity)} velocities, {len(effort)} efforts')
         index = self._order(names)
-        # plain floats: for two joints this is several times faster than numpy calls
-        if self._identity:
-            q = list(map(float, position))
-            q_dot = list(map(float, velocity))
-            e = list(map(float, effort)) if len(effort) else None
-        else:
-            q = [float(position[i]) for i in index]
-            q_dot = [float(velocity[i]) for i in index]
-            e = [float(effort[i]) for i in index] if len(effort) else None
         lim = self.limits
-        for label, vals, bound in (('position', q, lim.position),
-                                   ('velocity', q_dot, lim.velocity),
-                                   ('effort', e, lim.effort)):
-            if vals is None:
-                continue
-            # fast path: a finite sum has finite terms (an overflow to inf is looked at below),
-            # and finite terms within [-bound, bound] have their min and max there
-            if math.isfinite(sum(vals)) and -bound <= min(vals) and max(vals) <= bound:
-                continue
-            for v in vals:
-                if not math.isfinite(v):
-                    raise InvalidSample('non_finite', f'non-finite {label} {vals}')
-            for v in vals:
-                if abs(v) > bound:
-                    raise InvalidSample('limits', f'{label} {vals} beyond the limit {bound:g} '
-                                                  f'(input_limits.{label})')
+        if self._identity and position.__class__ is _array and velocity.__class__ is _array \
+                and effort.__class__ is _array and position.typecode == velocity.typecode \
+                == effort.typecode == 'd':
+            # the ROS message's own order and type (float64[] fields are array('d')): checked
+            # on those arrays, copied once into the sample's (the numbers are the same floats)
+            if not (_in_bounds(position, lim.position) and _in_bounds(velocity, lim.velocity)
+                    and (not len(effort) or _in_bounds(effort, lim.effort))):
+                self._limit_problem(position.tolist(), velocity.tolist(),
+                                    effort.tolist() if len(effort) else None, lim)
+            q, q_dot = _np_array(position), _np_array(velocity)
+            e = _np_array(effort) if len(effort) else None
+        else:
+            # plain floats: for two joints this is several times faster than numpy calls
+            if self._identity:
+                q = list(map(float, position))
+                q_dot = list(map(float, velocity))
+                e = list(map(float, effort)) if len(effort) else None
+            else:
+                q = [float(position[i]) for i in index]
+                q_dot = [float(velocity[i]) for i in index]
+                e = [float(effort[i]) for i in index] if len(effort) else None
+            if not (_in_bounds(q, lim.position) and _in_bounds(q_dot, lim.velocity)
+                    and (e is None or _in_bounds(e, lim.effort))):
+                self._limit_problem(q, q_dot, e, lim)
+            q, q_dot = _np_array(q), _np_array(q_dot)
+            e = None if e is None else _np_array(e)
         if ns < 0 or (nanosec is not None and not 0 <= nanosec < 1_000_000_000):
             raise InvalidSample('limits', f'stamp {ns} ns (nanosec {nanosec}) out of range: '
                                           'stamps are >= 0 with nanosec < 1e9')
@@ -180,8 +197,28 @@ class JointStateValidator:
                 else:
                     self._candidate_ns = ns if allow_restart else None
                     raise InvalidSample('stamp_order', problem)
-        return Sample(ns=ns, q=np.array(q), q_dot=np.array(q_dot),
-                      effort=None if e is None else np.array(e), restarted=restarted)
+        return Sample(ns, q, q_dot, e, restarted)
+
+    @staticmethod
+    def _limit_problem(q, q_dot, e, lim: InputLimits) -> None:
+        """Raise the :class:`InvalidSample` of the first group not finite or beyond its bound.
+
+        Called when a fast check (:func:`_in_bounds`) failed; the groups in order position,
+        velocity, effort, each first for non-finite values, then for the bound. Returns
+        without raising only when nothing is wrong (a finite sum that overflowed).
+        """
+        for label, vals, bound in (('position', q, lim.position),
+                                   ('velocity', q_dot, lim.velocity),
+                                   ('effort', e, lim.effort)):
+            if vals is None:
+                continue
+            for v in vals:
+                if not math.isfinite(v):
+                    raise InvalidSample('non_finite', f'non-finite {label} {vals}')
+            for v in vals:
+                if abs(v) > bound:
+                    raise InvalidSample('limits', f'{label} {vals} beyond the limit {bound:g} '
+                                                  f'(input_limits.{label})')
 
     def check(self, names, position, velocity, effort, ns: int, nanosec: int | None = None,
               allow_restart: bool = False, extra_gap_ns: int = 0,
