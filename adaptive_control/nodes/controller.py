@@ -149,6 +149,19 @@ def changed_parameters(params, current: dict) -> list:
     return [p for p in params if p.name not in current or plain(p.value) != current[p.name]]
 
 
+def publish_raw_or_message(publisher, handle, msg) -> None:
+    """``publisher.publish(msg)``; serialised bytes go straight to the handle's ``publish_raw``.
+
+    What ``Publisher.publish`` does with bytes (under the handle's lock), without its per-call
+    type dispatch; ``handle`` is ``publisher.handle``, looked up once.
+    """
+    if msg.__class__ is bytes:
+        with handle:
+            handle.publish_raw(msg)
+    else:
+        publisher.publish(msg)
+
+
 def labels(prefix: str, n: int) -> tuple[str, ...]:
     """``prefix_1 .. prefix_n`` (labels of the law's demand in the internals)."""
     return tuple(f'{prefix}_{i + 1}' for i in range(n))
@@ -194,6 +207,11 @@ class AdaptiveControllerNode(LifecycleNode):
         self.internals_pub = self.create_publisher(Float64MultiArray, '~/internals',
                                                    QOS_STREAM)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        # the per-sample publishes: (publisher, its handle), looked up once
+        self._torque_out = (self.torque_pub, self.torque_pub.handle)
+        self._theta_out = (self.theta_pub, self.theta_pub.handle)
+        self._ref_out = (self.ref_pub, self.ref_pub.handle)
+        self._internals_out = (self.internals_pub, self.internals_pub.handle)
         self.state_sub = self.create_subscription(JointState, 'joint_states', self._on_state,
                                                   QOS_STREAM)
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
@@ -389,9 +407,11 @@ class AdaptiveControllerNode(LifecycleNode):
             return msg
         sub = self.state_sub
         try:
+            handle = sub.handle
+            take, msg_type, raw = handle.take_message, sub.msg_type, sub.raw
             while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                with handle:
+                    taken = take(msg_type, raw)
                 if taken is None:
                     return msg
                 msg = taken[0]
@@ -425,7 +445,7 @@ class AdaptiveControllerNode(LifecycleNode):
 
     def _publish_tau(self, tau) -> None:
         # Messages are built once and refilled: construction costs as much as a publish.
-        self.torque_pub.publish(self._tau.fill(self._in_command_order(tau)))
+        publish_raw_or_message(*self._torque_out, self._tau.fill(self._in_command_order(tau)))
         self.torques_published += 1
 
     def _publish_safe(self, tau) -> None:
@@ -470,11 +490,12 @@ class AdaptiveControllerNode(LifecycleNode):
         if a.law_swapped:
             self._set_internals_layout()
         if self._theta_due.due():
-            self.theta_pub.publish(self._theta.fill(a.theta_hat))
+            publish_raw_or_message(*self._theta_out, self._theta.fill(a.theta_hat))
         ref = a.ref
-        self.ref_pub.publish(self._ref.fill(stamp, ref.q_d, ref.q_d_dot, ref.q_d_ddot))
+        publish_raw_or_message(*self._ref_out,
+                               self._ref.fill(stamp, ref.q_d, ref.q_d_dot, ref.q_d_ddot))
         if self._internals_due.due():
-            self.internals_pub.publish(self._internals.fill_sample(
+            publish_raw_or_message(*self._internals_out, self._internals.fill_sample(
                 a.signals, a.stamp, a.dt, compute * 1e-9, a.tau_cmd, s.guard.latched))
         if self.goals is not None:   # feedback, tolerances and the end of a running goal
             self.goals.update(a.t, a.ref, sample.q, sample.q_dot)

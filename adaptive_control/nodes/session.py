@@ -83,6 +83,8 @@ from .validation import InputLimits, InvalidSample, JointStateValidator, Sample
 #: period of the rate-limited messages (per kind of rejected input, watchdog, resume, restart)
 MESSAGE_PERIOD_NS = 1_000_000_000
 
+_F64 = np.dtype(np.float64)
+
 
 class Hold:
     """A constant reference: ``q_d = q``, ``q_d_dot = q_d_ddot = 0`` at every ``t``.
@@ -448,8 +450,11 @@ class ControlSession:
         tau_cmd = [math.nan] * self.n_joints
         if not guard.latched:
             try:
-                tau_cmd = [float(v) for v in law.update(t, q, q_dot, ref, dt,
-                                                        tau_applied=tau_applied)]
+                tau = law.update(t, q, q_dot, ref, dt, tau_applied=tau_applied)
+                # plain floats: a float64 vector's tolist gives the same numbers as a float()
+                # per entry, in one call
+                tau_cmd = (tau.tolist() if tau.__class__ is np.ndarray and tau.dtype is _F64
+                           and tau.ndim == 1 else [float(v) for v in tau])
                 theta = law.theta_hat.tolist()
                 signals = law.signals().tolist()
                 fault = guard.check(tau_cmd, theta, law.signal_names, signals, t)
