@@ -41,7 +41,7 @@ def test_labelled_array_bytes_equal_the_message_built_as_before():
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray
     from adaptive_control.nodes.common import labelled_array, labels_of
-    from adaptive_control.nodes.messages import LabelledArray
+    from adaptive_control.nodes.messages import LabelledArray, _same_message
 
     labels = [f'theta_{i + 1}' for i in range(57)]
     out = LabelledArray(labels)
@@ -50,7 +50,9 @@ def test_labelled_array_bytes_equal_the_message_built_as_before():
     for values in (rng.normal(size=57), rng.normal(size=57).tolist(), [0.0] * 57,
                    [np.inf, -np.inf, np.nan] + [1e308] * 54):
         raw, got = _as_sent(out.fill(values), Float64MultiArray)
-        assert raw == serialize_message(labelled_array(labels, values))   # byte for byte
+        # byte for byte but for the padding the serialiser leaves as it finds it
+        assert _same_message(raw, serialize_message(labelled_array(labels, values)),
+                             Float64MultiArray)
         assert labels_of(got.layout) == labels
         np.testing.assert_array_equal(np.asarray(got.data), np.asarray(values, dtype=float))
     with pytest.raises(ValueError, match=r"56 values for the 57 labels \['theta_1' .. "
@@ -63,6 +65,29 @@ def test_labelled_array_bytes_equal_the_message_built_as_before():
     _, got = _as_sent(marked.fill([3.0]), Float64MultiArray)
     assert [d.label for d in got.layout.dim] == ['x', 'watchdog_safe_torque']
     assert list(got.data) == [3.0]
+
+
+def test_fast_path_taken_whatever_the_padding_bytes():
+    """The serialiser leaves alignment padding as it finds it: the check reads the message back.
+
+    Two serialisations of one message may differ in the padding after a label; the builder
+    must still take the fast path (every label set here), and a changed number is no match.
+    """
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+    from adaptive_control.nodes.common import labelled_array
+    from adaptive_control.nodes.messages import InternalsMessage, LabelledArray, _same_message
+
+    for n in range(1, 120):
+        assert LabelledArray([f'x_{i}' for i in range(n)]).raw, n
+    assert InternalsMessage([f's_{i + 1}' for i in range(7)] + ['rho'] * 60, 7).raw
+    ref = serialize_message(labelled_array(['abcd', 'f'], [1.0, 2.0]))
+    end = ref.index(b'abcd,f') + 7            # the label 'abcd,f' and its NUL, 1 byte of padding
+    padded = ref[:end] + bytes([ref[end] ^ 0xff]) + ref[end + 1:]
+    assert padded != ref and _same_message(padded, ref, Float64MultiArray)
+    changed = ref[:-1] + bytes([ref[-1] ^ 1])      # the last byte of the last number
+    assert not _same_message(changed, ref, Float64MultiArray)
+    assert not _same_message(ref + b'\0' * 4, ref, Float64MultiArray)
 
 
 def test_labelled_array_message_path_when_bytes_unverified():
@@ -101,7 +126,7 @@ def test_reference_message_bytes_equal_the_message_built_as_before():
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from adaptive_control.nodes.messages import ReferenceMessage
+    from adaptive_control.nodes.messages import ReferenceMessage, _same_message
 
     names = [f'panda_joint{i + 1}' for i in range(7)]
     ref = ReferenceMessage(names)
@@ -115,7 +140,7 @@ def test_reference_message_bytes_equal_the_message_built_as_before():
         before.position = buf[:7].tolist()
         before.velocity = buf[7:14].tolist()
         before.effort = buf[14:].tolist()
-        assert raw == serialize_message(before)
+        assert _same_message(raw, serialize_message(before), JointState)
         assert list(got.name) == names and (got.header.stamp.sec, got.header.stamp.nanosec) \
             == (sec, nanosec)
         assert list(got.effort) == buf[14:].tolist()

@@ -8,7 +8,9 @@ layout (labels and dimensions) or its joint names, and serialised once (CDR, as 
 per sample only the bytes of the numbers are put between the constant bytes around them, and
 the result is published as a serialised message (``Publisher.publish(bytes)``). The bytes are
 checked against ``rclpy.serialization.serialize_message`` of a message with the same contents
-when the builder is made (two sets of values); if they differ (another middleware's
+when the builder is made (two sets of values): the same bytes, or (the serialiser leaves
+alignment padding as it finds it in its buffer, so two serialisations of one message may
+differ there) the same length and the same message read back. If not (another middleware's
 encoding), the builder publishes the message object instead, refilled from an ``array('d')``
 (a ``float64[]`` setter stores ``array.array('d', value)`` whatever it is given; with
 ``ROS_PYTHON_CHECK_FIELDS=1`` it checks a list element by element, an ``array('d')`` not).
@@ -30,7 +32,7 @@ from array import array
 from typing import Sequence
 
 import numpy as np
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -50,6 +52,19 @@ def float64s(values) -> array:
             return array('d', values.tobytes())
         return array('d', values.astype(np.float64).tobytes())
     return array('d', values)
+
+
+def _same_message(ser: bytes, reference: bytes, msg_type) -> bool:
+    """Whether the serialised ``ser`` is ``reference`` (``serialize_message``'s) but for padding.
+
+    The CDR serialiser leaves the alignment padding (after a string, before the next 4- or
+    8-byte field) as it finds it in a fresh buffer: two serialisations of one message may
+    differ there, in bytes no reader looks at. So: as long, and the same message read back.
+    """
+    if ser == reference:
+        return True
+    return (len(ser) == len(reference)
+            and deserialize_message(ser, msg_type) == deserialize_message(reference, msg_type))
 
 
 def _markers(n: int, k: int) -> list[float]:
@@ -94,8 +109,10 @@ class LabelledArray:
         if not ser.endswith(data):
             return False
         self._prefix = ser[:-len(data)]
+        probe = Float64MultiArray(layout=self.msg.layout)   # a new message, a new buffer
         probe.data = array('d', _markers(n, 1))
-        if self._prefix + probe.data.tobytes() != serialize_message(probe):
+        if not _same_message(self._prefix + probe.data.tobytes(), serialize_message(probe),
+                             Float64MultiArray):
             self._prefix = None
             return False
         return True
@@ -209,11 +226,13 @@ class ReferenceMessage:
             return False
         self._parts = (ser[:at[0]], ser[ends[0]:at[1]], ser[ends[1]:at[2]],
                        ser[ends[2]:at[3]])
+        probe = JointState(name=self.joint_names)        # a new message, a new buffer
         probe.header.stamp.sec, probe.header.stamp.nanosec = 7, 999_999_999
         probe.position, probe.velocity, probe.effort = (
             array('d', _markers(n, k)) for k in (3, 4, 5))
-        if self._serialize(7, 999_999_999, probe.position, probe.velocity,
-                           probe.effort) != serialize_message(probe):
+        if not _same_message(self._serialize(7, 999_999_999, probe.position, probe.velocity,
+                                             probe.effort), serialize_message(probe),
+                             JointState):
             self._parts = None
             return False
         return True
