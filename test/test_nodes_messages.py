@@ -156,6 +156,38 @@ def test_reference_message_bytes_equal_the_message_built_as_before():
     assert msg is ref.msg and msg.header.stamp.sec == 5 and list(msg.position) == [1.0, 2.0]
 
 
+def test_reference_message_same_from_any_sequence_of_numbers():
+    """float64 vectors (bytes as they are), strided, float32, lists: the same message."""
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from adaptive_control.nodes.messages import ReferenceMessage, _same_message
+
+    names = ['a', 'bb', 'ccc']
+    ref = ReferenceMessage(names)
+    assert ref.raw
+    buf = np.array([0.5, -1.25, 3.0, 1e-300, -0.0, 7.75, 2.5, np.pi, -4.0])
+    before = JointState(name=names)
+    before.header.stamp = Time(sec=12, nanosec=345)
+    before.position, before.velocity, before.effort = (buf[:3].tolist(), buf[3:6].tolist(),
+                                                       buf[6:].tolist())
+    want = serialize_message(before)
+    strided = np.repeat(buf, 2)[::2]
+    for q_d, q_d_dot, q_d_ddot in ((buf[:3], buf[3:6], buf[6:]),
+                                   (strided[:3], strided[3:6], strided[6:]),
+                                   (buf[:3].tolist(), buf[3:6].tolist(), buf[6:].tolist()),
+                                   (buf[:3], buf[3:6].tolist(), tuple(buf[6:]))):
+        raw = ref.fill(Time(sec=12, nanosec=345), q_d, q_d_dot, q_d_ddot)
+        assert _same_message(raw, want, JointState)
+    small = np.float32([1.5, 2.5, -3.5])
+    raw = ref.fill(Time(sec=1), small, small, small)
+    from rclpy.serialization import deserialize_message
+    assert list(deserialize_message(raw, JointState).velocity) == [1.5, 2.5, -3.5]
+    for wrong in (buf[:2], buf[:4], buf[:6].reshape(2, 3)):
+        with pytest.raises(ValueError, match='values for the 3 joints'):
+            ref.fill(Time(sec=1), buf[:3], wrong, buf[:3])
+
+
 def test_decimator_first_then_every_nth():
     from adaptive_control.nodes.messages import Decimator
 

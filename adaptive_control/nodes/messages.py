@@ -39,6 +39,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from .common import labelled_layout
 
 _STAMP = struct.Struct('<iI')
+_ndarray = np.ndarray
+_F64 = np.dtype(np.float64)
 
 
 def float64s(values) -> array:
@@ -246,6 +248,11 @@ class ReferenceMessage:
             If an array's length differs from the number of joints (nothing is changed).
         """
         n = len(self.joint_names)
+        if self.raw and q_d.__class__ is q_d_dot.__class__ is q_d_ddot.__class__ is _ndarray \
+                and q_d.dtype is q_d_dot.dtype is q_d_ddot.dtype is _F64 \
+                and q_d.shape == q_d_dot.shape == q_d_ddot.shape == (n,):
+            # float64 vectors (the trajectories' references): their bytes as they are
+            return self._serialize(stamp.sec, stamp.nanosec, q_d, q_d_dot, q_d_ddot)
         pos, vel, acc = float64s(q_d), float64s(q_d_dot), float64s(q_d_ddot)
         if not len(pos) == len(vel) == len(acc) == n:
             raise ValueError(f'reference of {len(pos)}, {len(vel)}, {len(acc)} values for the '
