@@ -341,11 +341,11 @@ class ControlSession:
 
         ``skipped``: states the node skipped before it, their stamps are allowed in the gap.
         """
-        wd = self.watchdog
-        return self.validator.check(
-            names, position, velocity, effort, ns, nanosec=nanosec,
-            allow_restart=wd.state != OK, extra_gap_ns=skipped * self.period_ns,
-            restart_immediately=self.lockstep and wd.state == STALE)
+        state = self.watchdog.state
+        # positional: allow_restart, extra_gap_ns, restart_immediately
+        return self.validator.check(names, position, velocity, effort, ns, nanosec,
+                                    state != OK, skipped * self.period_ns,
+                                    self.lockstep and state == STALE)
 
     def rejected(self, exc: InvalidSample, now_ns: int) -> list | None:
         """Handle a sample :meth:`check` rejected.

@@ -39,13 +39,21 @@ class TimingStats:
         self.deadline_misses = 0
         self.window_misses = 0
         self.samples = 0
+        # per sample: the four records' append, looked up once (the records are only ever
+        # changed in place)
+        w, r = self.window, self.run
+        self._append = (w['compute'].append, r['compute'].append, w['period'].append,
+                        r['period'].append)
 
     def add(self, compute_ns: int, period_ns_: int | None, deadline_ns: int) -> None:
+        """Record one sample: its compute time, the input period (None: none) and deadline."""
         self.samples += 1
-        for store in (self.window, self.run):
-            store['compute'].append(compute_ns)
-            if period_ns_ is not None:
-                store['period'].append(period_ns_)
+        window_compute, run_compute, window_period, run_period = self._append
+        window_compute(compute_ns)
+        run_compute(compute_ns)
+        if period_ns_ is not None:
+            window_period(period_ns_)
+            run_period(period_ns_)
         if compute_ns > deadline_ns:
             self.deadline_misses += 1
             self.window_misses += 1
