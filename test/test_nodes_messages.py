@@ -41,7 +41,7 @@ def test_labelled_array_bytes_equal_the_message_built_as_before():
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray
     from adaptive_control.nodes.common import labelled_array, labels_of
-    from adaptive_control.nodes.messages import LabelledArray
+    from adaptive_control.nodes.messages import LabelledArray, _same_message
 
     labels = [f'theta_{i + 1}' for i in range(57)]
     out = LabelledArray(labels)
@@ -50,7 +50,9 @@ def test_labelled_array_bytes_equal_the_message_built_as_before():
     for values in (rng.normal(size=57), rng.normal(size=57).tolist(), [0.0] * 57,
                    [np.inf, -np.inf, np.nan] + [1e308] * 54):
         raw, got = _as_sent(out.fill(values), Float64MultiArray)
-        assert raw == serialize_message(labelled_array(labels, values))   # byte for byte
+        # byte for byte but for the padding the serialiser leaves as it finds it
+        assert _same_message(raw, serialize_message(labelled_array(labels, values)),
+                             Float64MultiArray)
         assert labels_of(got.layout) == labels
         np.testing.assert_array_equal(np.asarray(got.data), np.asarray(values, dtype=float))
     with pytest.raises(ValueError, match=r"56 values for the 57 labels \['theta_1' .. "
@@ -63,6 +65,29 @@ def test_labelled_array_bytes_equal_the_message_built_as_before():
     _, got = _as_sent(marked.fill([3.0]), Float64MultiArray)
     assert [d.label for d in got.layout.dim] == ['x', 'watchdog_safe_torque']
     assert list(got.data) == [3.0]
+
+
+def test_fast_path_taken_whatever_the_padding_bytes():
+    """The serialiser leaves alignment padding as it finds it: the check reads the message back.
+
+    Two serialisations of one message may differ in the padding after a label; the builder
+    must still take the fast path (every label set here), and a changed number is no match.
+    """
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+    from adaptive_control.nodes.common import labelled_array
+    from adaptive_control.nodes.messages import InternalsMessage, LabelledArray, _same_message
+
+    for n in range(1, 120):
+        assert LabelledArray([f'x_{i}' for i in range(n)]).raw, n
+    assert InternalsMessage([f's_{i + 1}' for i in range(7)] + ['rho'] * 60, 7).raw
+    ref = serialize_message(labelled_array(['abcd', 'f'], [1.0, 2.0]))
+    end = ref.index(b'abcd,f') + 7            # the label 'abcd,f' and its NUL, 1 byte of padding
+    padded = ref[:end] + bytes([ref[end] ^ 0xff]) + ref[end + 1:]
+    assert padded != ref and _same_message(padded, ref, Float64MultiArray)
+    changed = ref[:-1] + bytes([ref[-1] ^ 1])      # the last byte of the last number
+    assert not _same_message(changed, ref, Float64MultiArray)
+    assert not _same_message(ref + b'\0' * 4, ref, Float64MultiArray)
 
 
 def test_labelled_array_message_path_when_bytes_unverified():
@@ -101,7 +126,7 @@ def test_reference_message_bytes_equal_the_message_built_as_before():
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from adaptive_control.nodes.messages import ReferenceMessage
+    from adaptive_control.nodes.messages import ReferenceMessage, _same_message
 
     names = [f'panda_joint{i + 1}' for i in range(7)]
     ref = ReferenceMessage(names)
@@ -115,7 +140,7 @@ def test_reference_message_bytes_equal_the_message_built_as_before():
         before.position = buf[:7].tolist()
         before.velocity = buf[7:14].tolist()
         before.effort = buf[14:].tolist()
-        assert raw == serialize_message(before)
+        assert _same_message(raw, serialize_message(before), JointState)
         assert list(got.name) == names and (got.header.stamp.sec, got.header.stamp.nanosec) \
             == (sec, nanosec)
         assert list(got.effort) == buf[14:].tolist()
@@ -129,6 +154,38 @@ def test_reference_message_bytes_equal_the_message_built_as_before():
     ref.raw = False                           # the message path
     msg = ref.fill(Time(sec=5), [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
     assert msg is ref.msg and msg.header.stamp.sec == 5 and list(msg.position) == [1.0, 2.0]
+
+
+def test_reference_message_same_from_any_sequence_of_numbers():
+    """float64 vectors (bytes as they are), strided, float32, lists: the same message."""
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from adaptive_control.nodes.messages import ReferenceMessage, _same_message
+
+    names = ['a', 'bb', 'ccc']
+    ref = ReferenceMessage(names)
+    assert ref.raw
+    buf = np.array([0.5, -1.25, 3.0, 1e-300, -0.0, 7.75, 2.5, np.pi, -4.0])
+    before = JointState(name=names)
+    before.header.stamp = Time(sec=12, nanosec=345)
+    before.position, before.velocity, before.effort = (buf[:3].tolist(), buf[3:6].tolist(),
+                                                       buf[6:].tolist())
+    want = serialize_message(before)
+    strided = np.repeat(buf, 2)[::2]
+    for q_d, q_d_dot, q_d_ddot in ((buf[:3], buf[3:6], buf[6:]),
+                                   (strided[:3], strided[3:6], strided[6:]),
+                                   (buf[:3].tolist(), buf[3:6].tolist(), buf[6:].tolist()),
+                                   (buf[:3], buf[3:6].tolist(), tuple(buf[6:]))):
+        raw = ref.fill(Time(sec=12, nanosec=345), q_d, q_d_dot, q_d_ddot)
+        assert _same_message(raw, want, JointState)
+    small = np.float32([1.5, 2.5, -3.5])
+    raw = ref.fill(Time(sec=1), small, small, small)
+    from rclpy.serialization import deserialize_message
+    assert list(deserialize_message(raw, JointState).velocity) == [1.5, 2.5, -3.5]
+    for wrong in (buf[:2], buf[:4], buf[:6].reshape(2, 3)):
+        with pytest.raises(ValueError, match='values for the 3 joints'):
+            ref.fill(Time(sec=1), buf[:3], wrong, buf[:3])
 
 
 def test_decimator_first_then_every_nth():
