@@ -78,7 +78,10 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
     assert values['fault_signal'] in ('s_1', 's_2'), values
     assert abs(float(values['fault_value'])) > 1e-9 and 'guard.s_max' in message
     n = len(internals)
-    assert _spin_until(ros_node, lambda: len(internals) > n + 200, 10)
+    # the torques and estimates of those samples too (they may reach this node after the
+    # internals of the same samples)
+    assert _spin_until(ros_node, lambda: min(len(internals), len(theta), len(torques)) > n + 200,
+                       10), (len(internals), len(theta), len(torques))
     labels = labels_of(internals[0].layout)
     i_fault, i_stamp, i_dt = labels.index('fault'), labels.index('stamp'), labels.index('dt')
     f0 = next(i for i, m in enumerate(internals) if m.data[i_fault] == 1.0)
@@ -100,6 +103,8 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
                        internals[-1].data[i_fault] == 0.0, 10)
     assert plant.stop(signal.SIGINT) == 0, plant.output()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+    assert _spin_until(ros_node, lambda: min(len(theta), len(torques)) >= len(internals), 10), \
+        (len(internals), len(theta), len(torques))
     out = ctrl.output()
     assert 'FAULT: s_' in out and 'Traceback' not in out
     j = max(i for i, m in enumerate(internals) if m.data[i_fault] == 1.0) + 1
