@@ -11,5 +11,13 @@ The maths is ROS-free and importable from a notebook:
 - :mod:`adaptive_control.simulate` -- the reference closed-loop simulator.
 
 ROS 2 nodes live in :mod:`adaptive_control.nodes` and :mod:`sim_plant`.
+
+Importing the package sets one BLAS thread per process (:mod:`adaptive_control.blas`: the
+numbers of a run then do not depend on the machine's cores), unless ``OPENBLAS_NUM_THREADS``
+is set.
 """
+from .blas import single_threaded
+
 __version__ = '0.1.0'
+
+single_threaded()
