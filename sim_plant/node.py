@@ -31,6 +31,9 @@ waits (every 5 s) and when it gives up it says what is missing, naming the nodes
 shows on both topics (a controller that is there while the recorder is not is named).
 In lock-step, a state whose torque has not come within ``lockstep_retry`` seconds is
 published again (the controller answers a repeated stamp with the torque it already computed).
+When the first copy's answer was only late, that state gets two answers: the second is dropped
+(equal to the first, bit for bit, and before the next state's answer), not applied to the next
+state.
 
 Topics (remappable): publishes ``joint_states`` (sensor_msgs/JointState), ``clock``
 (rosgraph_msgs/Clock, lock-step only), ``diagnostics``; subscribes ``joint_torques``
@@ -154,6 +157,11 @@ class SimPlantNode(Node):
         self.late = 0                      # real time: extra torques in one tick
         self.timeouts = 0                  # real time: ticks with zero torque (torque_timeout)
         self.retries = 0                   # lock-step: states published again
+        # lock-step: answers of the state answered last that may still come (one per copy of
+        # it published again), and the data of its answer; see _late_copy
+        self._copies_due = 0
+        self._answer_data = None
+        self.late_answers = 0              # lock-step: such second answers, dropped
         self.published = 0
         self._seq_at_tick = 0
         self._last_tick_ns = None
@@ -208,7 +216,31 @@ class SimPlantNode(Node):
             f'{self.state_pub.topic_name}, torques from {self.torque_sub.topic_name}')
 
     # --- torque input ------------------------------------------------------------------------
+    def _late_copy(self, data) -> bool:
+        """Lock-step: whether ``data`` is a second answer to the state answered last.
+
+        A state published again (no torque within ``lockstep_retry``) can be answered twice:
+        the first copy's answer was only late. The controller answers a repeated stamp with
+        the torque it already sent, and a writer's messages arrive in order, so the next
+        messages equal to that answer, as many as there were copies, are those answers:
+        dropped, or each would be applied to the next state, one sample late from then on.
+        A message that differs ends the wait (the second answer was lost). A real answer to
+        the next state equal to the last one bit for bit is dropped too; the retry recovers
+        it, a ``lockstep_retry`` later.
+        """
+        if not self._copies_due:
+            return False
+        if data == self._answer_data:
+            self._copies_due -= 1
+            self.late_answers += 1
+            return True
+        self._copies_due = 0
+        return False
+
     def _on_torque(self, msg: Float64MultiArray) -> None:
+        if self._late_copy(msg.data):
+            return
+        self._answer_data = msg.data
         now_ns = time.monotonic_ns()
         self.torque_seq += 1
         self.last_torque_time = now_ns * 1e-9
@@ -247,6 +279,9 @@ class SimPlantNode(Node):
         applied before is held -- in real time until ``torque_timeout`` after the last
         applied command. In lock-step any command answers the state.
         """
+        if self._late_copy(msg.data):
+            return
+        self._answer_data = msg.data
         now_ns = time.monotonic_ns()
         self.torque_seq += 1
         if self._unanswered is not None:
@@ -480,6 +515,7 @@ class SimPlantNode(Node):
         while ok():
             seq0 = self.torque_seq
             self._publish_state()
+            copies = 0
             next_retry = time.monotonic() + retry
             while self.torque_seq == seq0:
                 executor.spin_once(timeout_sec=0.005)
@@ -491,12 +527,15 @@ class SimPlantNode(Node):
                         hook()
                 if self.torque_seq == seq0 and time.monotonic() > next_retry:
                     self.retries += 1
+                    copies += 1
                     self.get_logger().warn(f'lock-step: no torque for sample {self.k} after '
                                            f'{retry:g} s; publishing it again',
                                            throttle_duration_sec=5.0)
                     self.published -= 1
                     self._publish_state()
                     next_retry = time.monotonic() + retry
+            # second answers of this state still to come (a sweep may have taken some)
+            self._copies_due = max(0, copies - (self.torque_seq - seq0 - 1))
             if self.k == 0:
                 self.get_logger().info(f'lock-step: first torque after '
                                        f'{(time.monotonic() - self._t_start) * 1e3:.0f} ms')
@@ -577,6 +616,7 @@ class SimPlantNode(Node):
                         'real_time_factor_warnings': self.rtf_warnings})
         else:
             out['lockstep_retries'] = self.retries
+            out['lockstep_late_answers'] = self.late_answers
         return out
 
     def summary(self, v: dict | None = None) -> str:
@@ -600,7 +640,8 @@ class SimPlantNode(Node):
                      f"real-time factor below {RTF_WARN:g} in "
                      f"{v['real_time_factor_warnings']} periods")
         else:
-            text += f"; re-published states {v['lockstep_retries']}"
+            text += (f"; re-published states {v['lockstep_retries']} (second answers "
+                     f"dropped {v['lockstep_late_answers']})")
         return text
 
     def _summarise(self, end: str) -> str:

@@ -149,3 +149,49 @@ def test_realtime_torque_timeout_applies_zero_torque(launch, ros_node):
     out = plant.output()
     assert 'no torque for more than 20 ms: applying zero torque' in out
     assert 'torque timeouts 0' not in out
+
+
+def test_a_state_published_again_and_answered_twice_keeps_the_pairing(launch, ros_node):
+    """Lock-step: a late answer, the state published again, both copies answered.
+
+    The test node answers state ``k`` with ``(k, -k) / 10`` (below tau_max), but holds its answer to state 3
+    until the plant has published it again, then answers both copies (as the controller
+    does: the same torque for a repeated stamp). Each state's effort is the torque applied
+    over the period before it, so state ``k + 1`` must carry state ``k``'s answer for every ``k``: the
+    second answer to state 3 is not the answer to state 4.
+    """
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from adaptive_control.nodes.common import labelled_array
+    pub = ros_node.create_publisher(Float64MultiArray, '/joint_torques', harness.observe_qos())
+    states: list = []
+    held: list = []
+
+    def answer(msg):
+        k = round(_stamp_ns(msg) / 1e6)
+        pub.publish(labelled_array(['tau_joint1', 'tau_joint2'], [k / 10, -k / 10]))
+
+    def on_state(msg):
+        states.append(msg)
+        if round(_stamp_ns(msg) / 1e6) == 3 and len(held) < 2:
+            held.append(msg)              # the first copy waits for the second
+            if len(held) == 2:
+                for m in held:
+                    answer(m)
+            return
+        answer(msg)
+    ros_node.create_subscription(JointState, '/joint_states', on_state, harness.observe_qos())
+    plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'duration:=0.02',
+                   '-p', 'lockstep_retry:=0.05', name='sim_plant')
+    assert harness.spin_until(ros_node, lambda: plant.returncode is not None, 60), \
+        plant.output()
+    assert plant.returncode == 0, plant.output()
+    stamps = [round(_stamp_ns(m) / 1e6) for m in states]
+    assert stamps == [0, 1, 2, 3, 3] + list(range(4, 21)), stamps
+    efforts = {k: list(m.effort) for k, m in zip(stamps, states)}
+    for k in range(20):
+        assert efforts[k + 1] == [k / 10, -k / 10], (k, efforts)
+    done = harness.summary(plant.ros_log_dir, 'sim_plant')
+    assert done['lockstep_retries'] == 1 and done['lockstep_late_answers'] == 1, done
+    assert done['torques_received'] == 21, done
