@@ -12,7 +12,11 @@ imports nothing heavy.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+
+#: set by the first SIGINT after :func:`run` began (see :func:`requested`)
+_requested = []
 
 
 def interrupted(exc: BaseException | None) -> bool:
@@ -26,15 +30,43 @@ def interrupted(exc: BaseException | None) -> bool:
     return False
 
 
+def requested() -> bool:
+    """Return whether a SIGINT came since :func:`run` began.
+
+    Also when the ``KeyboardInterrupt`` it raised was swallowed on the way: a library that
+    turns it into an ``ImportError`` and a caller that takes that for an optional dependency
+    that is absent would otherwise lose the stop request, and the node would run on.
+    """
+    return bool(_requested)
+
+
+def _interrupt(signum, _frame):
+    """SIGINT until the node installs its own handlers: remember it, then interrupt."""
+    _requested.append(signum)
+    raise KeyboardInterrupt
+
+
 def run(module: str, function: str = 'main'):
-    """Import ``module`` and return ``module.function()``; exit 0 if a stop interrupted it."""
+    """Import ``module`` and return ``module.function()``; exit 0 if a stop interrupted it.
+
+    A SIGINT before the node's own handlers are installed stops the process with exit code 0,
+    also when the interrupt was swallowed by an import (:func:`requested`).
+    """
+    signal.signal(signal.SIGINT, _interrupt)
     try:
         main = getattr(importlib.import_module(module), function)
     except BaseException as exc:
-        if interrupted(exc):
+        if requested() or interrupted(exc):
             sys.exit(0)
         raise
-    return main()
+    if requested():
+        sys.exit(0)
+    try:
+        return main()
+    except KeyboardInterrupt:
+        if requested():
+            sys.exit(0)
+        raise
 
 
 def controller():

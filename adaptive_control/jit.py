@@ -24,6 +24,8 @@ import os
 import warnings
 from typing import Callable
 
+from .entry import interrupted
+
 #: environment variable that selects the compiled kernels (``auto`` | ``1`` | ``0``)
 JIT_ENV = 'ADAPTIVE_CONTROL_JIT'
 
@@ -42,7 +44,9 @@ def _numba():
         if choice != '0':
             try:
                 import numba as module
-            except ImportError:
+            except ImportError as exc:
+                if interrupted(exc):    # a stop request (SIGINT) during the import, not absence
+                    raise
                 if choice == '1':
                     warnings.warn(f'{JIT_ENV}=1 but numba is not installed: the Python code '
                                   'runs (same results, slower)', RuntimeWarning, stacklevel=3)

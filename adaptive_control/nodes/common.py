@@ -27,6 +27,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from .timing import percentiles_us, samples_ns  # noqa: F401 (the nodes import them from here)
+from .. import entry
 from ..config.files import (DEPRECATED_NAMES, _flatten, deprecation_message, load_params,
                             rename_deprecated)
 
@@ -506,6 +507,8 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
     nodes: list = []
     code = 0
     try:
+        if entry.requested():   # a SIGINT during the imports that some import swallowed
+            raise KeyboardInterrupt
         for make in factories:
             nodes.append(make())
         drivers = [n for n in nodes if callable(getattr(n, 'run', None))]
@@ -524,8 +527,10 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError as exc:
-        if len(nodes) < len(factories) and stop_requested():
-            pass    # a stop request interrupted the start-up inside rcl: a clean stop
+        if len(nodes) < len(factories) and (stop_requested() or not rclpy.ok()):
+            # a stop request interrupted the start-up inside rcl (with rclpy's own handlers
+            # the context is shut down: "rcl node's context is invalid"): a clean stop
+            pass
         elif len(nodes) < len(factories):
             # rcl could not create the node (e.g. SROS2 enforced with an RMW built without
             # DDS Security, or a broken keystore): a clear error, not a traceback
