@@ -57,10 +57,13 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
     from adaptive_control.trajectory import Trajectory
 
     safe = [1.0, 0.2]
-    torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques')
-    theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat')
-    internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals')
-    states = harness.collect(ros_node, JointState, '/joint_states')
+    # the samples are matched by their index on four topics, over some 20 000 lock-step
+    # steps: a reader's queue deep enough for seconds of a test process that does not spin
+    deep = harness.observe_qos(depth=50000)
+    torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques', qos=deep)
+    theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat', qos=deep)
+    internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals', qos=deep)
+    states = harness.collect(ros_node, JointState, '/joint_states', qos=deep)
     diags = harness.collect(ros_node, DiagnosticArray, '/diagnostics', qos=100)
     ctrl = launch('controller', '--ros-args', '-p', f'safe_torque:={safe}', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',

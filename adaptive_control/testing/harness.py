@@ -346,9 +346,15 @@ def wait_for_node(node, name: str, timeout: float) -> bool:
 
 
 #: QoS for observing the 1 kHz topics (reliable, depth 1000: nothing lost if briefly slow)
-def observe_qos():
+def observe_qos(depth: int = 1000):
+    """Reliable, volatile, KEEP_LAST ``depth``: the QoS of a test's readers and writers.
+
+    A reader keeps ``depth`` messages that the test has not taken yet: at 1 kHz, one second of
+    a test process that does not spin (a loaded machine). A test that must not lose one
+    message of a long lock-step run (which goes faster than 1 kHz) gives a larger depth.
+    """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
