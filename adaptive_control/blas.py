@@ -4,10 +4,11 @@ numpy's and SciPy's OpenBLAS split a matrix product over as many threads as ther
 and the split changes the rounding: on the Panda (p = 57) the same closed-loop run with one
 thread and with two differs by 5e-8 N m after 0.2 s (the saturated loop grows any difference).
 A lock-step run through ROS equals the offline run bit for bit only if both processes use the
-same count, whatever else ran in them before (a Dask ``LocalCluster`` sets
-``OMP_NUM_THREADS=1`` in its process, for example). The law's and the plants' matrices are
-small (at most p x p, once per sample), where threads only cost: worker threads that wake
-and spin beside a 1 kHz loop on a machine the plant shares.
+same count, whatever else ran before: a Dask ``LocalCluster`` sets ``OMP_NUM_THREADS=1`` and
+``OPENBLAS_NUM_THREADS=1`` in its process's environment, so the nodes that process starts
+afterwards run one thread while its own OpenBLAS, loaded before, keeps one per core. The
+law's and the plants' matrices are small (at most p x p, once per sample), where threads only
+cost: worker threads that wake and spin beside a 1 kHz loop on a machine the plant shares.
 
 :func:`single_threaded` runs when :mod:`adaptive_control` is imported. It sets
 ``OPENBLAS_NUM_THREADS=1`` (read by an OpenBLAS loaded later, and inherited by the nodes and
