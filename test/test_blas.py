@@ -66,7 +66,7 @@ for path in b.loaded_openblas():
 
 
 def test_every_loaded_openblas_runs_one_thread():
-    """numpy's and SciPy's OpenBLAS (two libraries), loaded before the package."""
+    """Every OpenBLAS loaded before the package (numpy's and SciPy's) runs one thread."""
     env = {k: v for k, v in os.environ.items() if k not in (blas.ENV, 'OMP_NUM_THREADS')}
     out = subprocess.run([sys.executable, '-c', GET], env=env, capture_output=True,
                          text=True, check=True, timeout=60).stdout.split()

@@ -154,11 +154,11 @@ def test_realtime_torque_timeout_applies_zero_torque(launch, ros_node):
 def test_a_state_published_again_and_answered_twice_keeps_the_pairing(launch, ros_node):
     """Lock-step: a late answer, the state published again, both copies answered.
 
-    The test node answers state ``k`` with ``(k, -k) / 10`` (below tau_max), but holds its answer to state 3
-    until the plant has published it again, then answers both copies (as the controller
-    does: the same torque for a repeated stamp). Each state's effort is the torque applied
-    over the period before it, so state ``k + 1`` must carry state ``k``'s answer for every ``k``: the
-    second answer to state 3 is not the answer to state 4.
+    The test node answers state ``k`` with ``(k, -k) / 10`` (below tau_max), but holds its
+    answer to state 3 until the plant has published it again, then answers both copies (as
+    the controller does: the same torque for a repeated stamp). Each state's effort is the
+    torque applied over the period before it, so state ``k + 1`` must carry state ``k``'s
+    answer for every ``k``: the second answer to state 3 is not the answer to state 4.
     """
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray

@@ -26,7 +26,10 @@ def test_realtime_1khz_without_lost_torques(launch, ros_node, ros_log_dir):
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
 
-    states = harness.collect(ros_node, JointState, '/joint_states')
+    # a reader queue for the whole run: every state must reach this process, also when it
+    # does not spin for a second or more (a loaded machine: 549 in a row lost at depth 1000)
+    states = harness.collect(ros_node, JointState, '/joint_states',
+                             qos=harness.observe_qos(depth=5000))
     diags = harness.collect(ros_node, DiagnosticArray, '/diagnostics', qos=100)
     ctrl = launch('controller', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=3.0',

@@ -46,6 +46,7 @@ def _reset(node):
 
 @pytest.mark.slow
 def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
+    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -64,16 +65,19 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
     theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat', qos=deep)
     internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals', qos=deep)
     states = harness.collect(ros_node, JointState, '/joint_states', qos=deep)
+    # the service calls from a node of their own: the test node's executor takes events in
+    # order, and an answer behind thousands of queued samples missed the 10 s timeout
+    services = rclpy.create_node('guard_services', context=ros_node.context)
     diags = harness.collect(ros_node, DiagnosticArray, '/diagnostics', qos=100)
     ctrl = launch('controller', '--ros-args', '-p', f'safe_torque:={safe}', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',
                    name='sim_plant')
     assert _spin_until(ros_node, lambda: len(internals) > 300, 60), plant.output()
-    res = _reset(ros_node)
+    res = _reset(services)
     assert res.success and 'nothing to reset' in res.message
 
     # a runaway s (a limit below |s|): FAULT, safe torque, the lock-step plant keeps stepping
-    _set(ros_node, {'guard.s_max': 1e-9})
+    _set(services, {'guard.s_max': 1e-9})
     assert _spin_until(ros_node, lambda: any(m.startswith('FAULT') for _, m, _ in
                                              _safety(diags)), 10), ctrl.output()
     level, message, values = next(x for x in _safety(diags) if x[1].startswith('FAULT'))
@@ -92,20 +96,22 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
     np.testing.assert_array_equal(theta[f0].data, theta[n + 199].data)   # frozen
 
     # reset while the limit still holds: cleared, restarted, latched again at once
-    res = _reset(ros_node)
+    res = _reset(services)
     assert res.success and 'FAULT cleared' in res.message, res.message
     assert _spin_until(ros_node, lambda: (_safety(diags) or [(0, '', {})])[-1][2].get(
         'faults') == '2', 10), _safety(diags)[-1]
 
     # the limit back, reset: the law restarts at the next state with theta_hat kept
-    _set(ros_node, {'guard.s_max': 1000.0})
-    res = _reset(ros_node)
+    _set(services, {'guard.s_max': 1000.0})
+    res = _reset(services)
     assert res.success and 'theta_hat kept' in res.message, res.message
     n = len(internals)
     assert _spin_until(ros_node, lambda: len(internals) > n + 100 and
                        internals[-1].data[i_fault] == 0.0, 10)
     assert plant.stop(signal.SIGINT) == 0, plant.output()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
+    services.executor.remove_node(services)
+    services.destroy_node()
     assert _spin_until(ros_node, lambda: min(len(theta), len(torques)) >= len(internals), 10), \
         (len(internals), len(theta), len(torques))
     out = ctrl.output()
