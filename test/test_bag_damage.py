@@ -267,3 +267,44 @@ def test_full_tmpfs_while_writing(tmp_path):
         assert 'No space left on device' in out.stdout
         _check_disk_full_bag(bag, out)
         shutil.rmtree(bag)
+
+
+def test_a_disk_filled_to_the_last_byte_still_gets_the_metadata(tmp_path):
+    """Nothing left when the bag is closed: the room kept for ``metadata.yaml`` is used.
+
+    Another file takes every free byte after 100 samples are committed; the next chunk
+    fails, the ``.mcap`` is cut back to its last complete chunk (which frees nothing here), and
+    ``metadata.yaml`` is still written, describing what the file holds.
+    """
+    from rclpy.serialization import serialize_message
+
+    from adaptive_control.bag.writer import RESERVE_NAME, BagWriter, BagWriteError
+    from test_bag_support import joint_state
+    if not can_mount_tmpfs(tmp_path / 'probe'):
+        pytest.skip('cannot mount a tmpfs here (not root)')
+    with Tmpfs(tmp_path / 'small', '256k') as root:
+        w = BagWriter(root / 'b', chunk_duration=0.5)
+        w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        for k in range(100):
+            w.write('/joint_states', serialize_message(joint_state(k)), 10**18 + k * 10**6)
+        w.flush()
+        assert (root / 'b' / RESERVE_NAME).is_file()
+        fd = os.open(root / 'filler', os.O_WRONLY | os.O_CREAT)
+        for size in (65536, 4096, 1):                # every byte that is left
+            try:
+                while True:
+                    os.write(fd, bytes(size))
+            except OSError:
+                pass
+        os.close(fd)
+        with pytest.raises(BagWriteError, match='write failed at offset'):
+            for k in range(100, 10_000):
+                w.write('/joint_states', serialize_message(joint_state(k)), 10**18 + k * 10**6)
+                if k % 50 == 0:
+                    w.flush()
+        w.close()
+        reader = BagReader(root / 'b')
+        summary = reader.scan()
+        assert summary.message_count >= 100     # a small chunk may fit in the file's last page
+        assert check_metadata(summary, reader.metadata) == []
+        assert sorted(p.name for p in (root / 'b').iterdir()) == ['b_0.mcap', 'metadata.yaml']

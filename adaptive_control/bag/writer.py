@@ -19,7 +19,9 @@ A bag is a directory ``<bag>/`` holding ``<bag>_0.mcap`` and ``metadata.yaml``, 
   turns into a fresh ``metadata.yaml``.
 - **Write errors** (disk full, file size limit, I/O error): the file is cut back to the end of
   the last complete chunk, so it stays readable, and :class:`BagWriteError` says so; the
-  counts of what was kept go to ``metadata.yaml`` at :meth:`BagWriter.close`.
+  counts of what was kept go to ``metadata.yaml`` at :meth:`BagWriter.close`. A full disk
+  still has room for it: ``metadata.yaml.reserve`` (64 KiB of zeros, written when the bag is
+  created) is removed right before ``metadata.yaml`` is written.
 """
 from __future__ import annotations
 
@@ -124,6 +126,26 @@ def _is_bag_content(path: Path) -> bool:
                                or path.name.startswith('metadata.yaml'))
 
 
+#: a file of zeros in the bag directory while it is written, removed right before
+#: ``metadata.yaml`` is written: a recording that filled the disk still has room for it (the
+#: ``.mcap`` is cut back to its last complete chunk, which may free less than one block)
+RESERVE_NAME = 'metadata.yaml.reserve'
+RESERVE_BYTES = 64 * 1024
+
+
+def _reserve_space(path: Path, size: int) -> Path | None:
+    """Write ``size`` zero bytes to ``path``; return it, or None if there is no room."""
+    try:
+        with open(path, 'wb') as f:
+            f.write(bytes(size))
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError:
+        path.unlink(missing_ok=True)
+        return None
+    return path
+
+
 def prepare_bag_dir(path, overwrite: bool = False) -> Path:
     """Create the (empty) bag directory ``path``, parents included.
 
@@ -201,6 +223,7 @@ class BagWriter:
                                  'installed') from None
         self.bag_dir = prepare_bag_dir(path, overwrite)
         self.mcap_path = self.bag_dir / f'{self.bag_dir.name}_0.mcap'
+        self._reserve = _reserve_space(self.bag_dir / RESERVE_NAME, RESERVE_BYTES)
         self.chunk_duration = float(chunk_duration)
         self.ros_distro = ros_distro or os.environ.get('ROS_DISTRO') or 'jazzy'
         self.compression = compression
@@ -430,6 +453,9 @@ class BagWriter:
         self._sink.close()
         meta = self.metadata(custom_data)
         what = 'the summary'
+        if self._reserve is not None:   # the room kept for metadata.yaml on a full disk
+            self._reserve.unlink(missing_ok=True)
+            self._reserve = None
         try:
             write_metadata(self.bag_dir, meta)
         except OSError as exc:
