@@ -61,10 +61,14 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
     from adaptive_control.timebase import seconds
     from adaptive_control.trajectory import Trajectory
 
-    theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat')
-    internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals')
-    torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques')
-    states = harness.collect(ros_node, JointState, '/joint_states')
+    # samples matched by index over a lock-step run: readers that lose none while the test
+    # process does not spin, and the service calls from a node of their own
+    deep = harness.observe_qos(depth=50000)
+    theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat', qos=deep)
+    internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals', qos=deep)
+    torques = harness.collect(ros_node, Float64MultiArray, '/joint_torques', qos=deep)
+    states = harness.collect(ros_node, JointState, '/joint_states', qos=deep)
+    services = harness.service_node(ros_node)
     ctrl = launch('controller', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',
                    name='sim_plant')
@@ -83,18 +87,18 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
         ({'tomei.k_s': float('nan')}, 'k_s'),
     ]
     for values, needle in bad:
-        (res,) = set_params(ros_node, values)
+        (res,) = set_params(services, values)
         assert not res.successful, values
         assert needle in res.reason, (values, res.reason)
     # atomic: one bad value rejects the whole set
-    (res,) = set_params(ros_node, {'K_p': [100.0, 40.0], 'Lambda': [0.0, 1.0]}, atomically=True)
+    (res,) = set_params(services, {'K_p': [100.0, 40.0], 'Lambda': [0.0, 1.0]}, atomically=True)
     assert not res.successful and 'Lambda' in res.reason
-    assert get_params(ros_node, ['law', 'K_p']) == ['arteaga_tang', [150.0, 50.0]]
+    assert get_params(services, ['law', 'K_p']) == ['arteaga_tang', [150.0, 50.0]]
 
     # --- the swap -----------------------------------------------------------------------------
-    (res,) = set_params(ros_node, {'law': 'tomei'})
+    (res,) = set_params(services, {'law': 'tomei'})
     assert res.successful, res.reason
-    assert get_params(ros_node, ['law']) == ['tomei']
+    assert get_params(services, ['law']) == ['tomei']
     p = merged_params(None, 'adaptive_controller')
     tomei_labels = list(make_law('tomei', p).signal_names)
     n_before = len(internals)
@@ -103,9 +107,9 @@ def test_runtime_law_swap_and_rejected_values(launch, ros_node):
                               for m in internals[n_before:]) and len(theta) > len(internals) - 5
         and len(internals) > n_before + 50, 30), plant.output()
     # a gain of the new law, changed atomically with a common gain
-    (res,) = set_params(ros_node, {'tomei.k_s': 10.0, 'K_p': [140.0, 45.0]}, atomically=True)
+    (res,) = set_params(services, {'tomei.k_s': 10.0, 'K_p': [140.0, 45.0]}, atomically=True)
     assert res.successful, res.reason
-    assert get_params(ros_node, ['tomei.k_s', 'K_p']) == [10.0, [140.0, 45.0]]
+    assert get_params(services, ['tomei.k_s', 'K_p']) == [10.0, [140.0, 45.0]]
     harness.spin_for(ros_node, 0.3)
     assert plant.stop(signal.SIGINT) == 0, plant.output()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()

@@ -46,7 +46,6 @@ def _reset(node):
 
 @pytest.mark.slow
 def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -65,9 +64,7 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
     theta = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/theta_hat', qos=deep)
     internals = harness.collect(ros_node, Float64MultiArray, f'{CTRL}/internals', qos=deep)
     states = harness.collect(ros_node, JointState, '/joint_states', qos=deep)
-    # the service calls from a node of their own: the test node's executor takes events in
-    # order, and an answer behind thousands of queued samples missed the 10 s timeout
-    services = rclpy.create_node('guard_services', context=ros_node.context)
+    services = harness.service_node(ros_node)     # answers not queued behind the samples
     diags = harness.collect(ros_node, DiagnosticArray, '/diagnostics', qos=100)
     ctrl = launch('controller', '--ros-args', '-p', f'safe_torque:={safe}', name='controller')
     plant = launch('sim_plant', '--ros-args', '-p', 'mode:=lockstep', '-p', 'min_subscribers:=2',
@@ -110,8 +107,6 @@ def test_runaway_latches_fault_reset_restarts_the_law(launch, ros_node):
                        internals[-1].data[i_fault] == 0.0, 10)
     assert plant.stop(signal.SIGINT) == 0, plant.output()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.output()
-    services.executor.remove_node(services)
-    services.destroy_node()
     assert _spin_until(ros_node, lambda: min(len(theta), len(torques)) >= len(internals), 10), \
         (len(internals), len(theta), len(torques))
     out = ctrl.output()

@@ -287,8 +287,29 @@ def make_test_node(name: str, domain_id: int):
     return node
 
 
+def service_node(node):
+    """Return a second node on ``node``'s context, for service calls (made once per node).
+
+    A test node that reads a fast stream into deep queues has thousands of samples queued
+    on its executor, which takes events in order: a service answer waits behind them (a 10 s
+    timeout missed at load 8). The second node has an executor of its own, and the stream
+    waits in the first node's queues meanwhile.
+    """
+    other = node.__dict__.get('_harness_service_node')
+    if other is None:
+        import rclpy
+        other = rclpy.create_node(f'{node.get_name()}_services', context=node.context)
+        node._harness_service_node = other
+    return other
+
+
 def destroy_test_node(node) -> None:
     """Destroy a node made by :func:`make_test_node` and shut its context down."""
+    other = node.__dict__.pop('_harness_service_node', None)
+    if other is not None:
+        if other.executor is not None:
+            other.executor.remove_node(other)
+        other.destroy_node()
     context = node.context
     executor = node.executor
     if executor is not None:
