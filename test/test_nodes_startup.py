@@ -57,3 +57,33 @@ def test_an_interrupted_import_is_a_clean_exit_and_other_import_errors_are_not(t
     with pytest.raises(ImportError, match='no such library'):
         entry.run('broken_mod')
     assert entry.run('fine_mod') == 7
+
+
+def test_a_node_whose_constructor_is_interrupted_is_destroyed(ros_domain):
+    """The half-built node is destroyed before the interrupt goes on (not left to the GC)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from adaptive_control.nodes.common import _build
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    built = []
+
+    class Interrupted(Node):
+        def __init__(self):
+            super().__init__('interrupted', context=context)
+            built.append(self)
+            self.create_timer(1.0, lambda: None)
+            raise KeyboardInterrupt
+
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _build(Interrupted)
+        (node,) = built
+        assert list(node.timers) == []         # destroy_node() destroyed what it had built
+        with pytest.raises(Exception):
+            with node.handle:
+                pass
+    finally:
+        context.try_shutdown()

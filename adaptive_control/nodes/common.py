@@ -464,6 +464,30 @@ def startup_error(exc: Exception, node_name: str = '', args=None,
     return ValueError(f'invalid parameter ({sources.where(exc)}): {exc}')
 
 
+def _build(make):
+    """Return ``make()``; if it raises, destroy the node it had begun to build first.
+
+    A stop request during start-up interrupts a node's constructor (``KeyboardInterrupt``),
+    and so can a bad parameter. The half-built node is not the caller's to close, and left
+    to the garbage collector its handles go in any order, after the context is shut down (a
+    recorder stopped that way died of a segmentation fault, once in about 50 such starts).
+    """
+    try:
+        return make()
+    except BaseException as exc:
+        tb, seen = exc.__traceback__, set()
+        while tb is not None:
+            node = tb.tb_frame.f_locals.get('self')
+            if isinstance(node, Node) and id(node) not in seen:
+                seen.add(id(node))
+                try:
+                    node.destroy_node()
+                except Exception:    # already destroyed, or its context is gone
+                    pass
+            tb = tb.tb_next
+        raise
+
+
 def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = False) -> int:
     """Like :func:`run_node`, for nodes that may drive their own loop.
 
@@ -510,7 +534,7 @@ def run_node_with_loop(factory, args=None, node_name=None, graceful: bool = Fals
         if entry.requested():   # a SIGINT during the imports that some import swallowed
             raise KeyboardInterrupt
         for make in factories:
-            nodes.append(make())
+            nodes.append(_build(make))
         drivers = [n for n in nodes if callable(getattr(n, 'run', None))]
         if drivers:
             executor = make_executor()
