@@ -26,25 +26,24 @@ same stiffer gains, :func:`scenario_gains`: the bandwidths :data:`BANDWIDTH_K_P`
 and :data:`BANDWIDTH_LAMBDA` (30 rad/s), three times the defaults, through the same rule and
 the same sampling caps (:func:`adaptive_control.laws.defaults.derive`: the Panda's ``T
 lambda_max(H^-1 K_p)`` is 0.43 there, below the cap of 0.5, so ``K_p`` is exactly three times
-the default; ``T Lambda`` = 0.03); ``gamma0`` and the law's own gains are the defaults. With
-them (measured, lock-step; a second run gave the same errors to 1e-4 rad and the time to
-the tolerance within 3 ms): ``arteaga_tang`` SUCCESSFUL, every
-joint within 0.01 rad 0.15 s after the trajectory's end (path error max 0.040 rad);
-``pd_gravity`` and ``computed_torque`` end GOAL_TOLERANCE_VIOLATED (joint 7 0.195 rad and
-0.075 rad from the goal: the payload is not in their model, they keep its torque over the
-stiffness), which is the point of the scenario.
+the default; ``T Lambda`` = 0.03); ``gamma0`` and the law's own gains are the defaults.
 
-Caveats, measured for ``arteaga_tang`` (multiples of the default K_p, Lambda, gamma0): the
-success is not robust to the gains. 3x K_p alone ends 0.09 rad off at joint 7; 3x or 5x
-Lambda alone, 2x K_p with 3x or 4x Lambda, 2.5x K_p with 3x Lambda and 4x gamma0, and 3x
-K_p, 3x Lambda with 6x gamma0 break the 0.3 rad path tolerance at joint 6 or 7; 3x, 3x with
-2x gamma0 misses the goal tolerance (0.015 rad, after a command peak of 1325 N m); 3x, 3x
-with 3x or 4x gamma0 succeed. And
-with these gains the law's wrist torque chatters after the payload (joint 6: 0.19 N m rms
-above 50 Hz, the sign of its increment flipping at 34-60 % of the samples; the baselines
-0.02-0.03 N m, 1 %; the default gains before the payload 0.002 N m, 0 %). A lighter payload
-with the default gains is no way out either: at 0.1 kg ``arteaga_tang`` ends 0.012 rad off at
-joints 3 and 6 (joint 6's error stays at 0.0123 rad for the last 1.5 s).
+Measured on the final code (lock-step, so a run repeats to the last digit on one machine):
+``arteaga_tang`` ends PATH_TOLERANCE_VIOLATED, its wrist (joint 7) 0.30 rad off after the
+payload; ``pd_gravity`` and ``computed_torque`` end GOAL_TOLERANCE_VIOLATED (joint 7 0.195
+rad and 0.075 rad from the goal: the payload is not in their model). **The scenario is not
+robust for the adaptive law**: the saturated 57-parameter loop grows a difference in the last
+bit, so the same gains gave SUCCESSFUL (path error 0.040 rad) on a commit of the previous
+session (the step's rounding has changed since), and with two BLAS threads instead of one
+the path error is 0.31 rad instead of 0.75. With the same feedback gains and 4x ``gamma0`` it ends
+SUCCESSFUL (path error 0.14 rad); with 3x ``gamma0`` it fails again. Earlier measurements
+of the neighbourhood (multiples of the default K_p, Lambda, gamma0) agree: 3x K_p alone ends
+0.09 rad off at joint 7; 3x or 5x Lambda alone, 2x K_p with 3x or 4x Lambda, and 3x K_p, 3x
+Lambda with 6x gamma0 break the path tolerance at joint 6 or 7; 3x, 3x with 2x gamma0
+misses the goal tolerance after a command peak of 1325 N m. With these gains the law's
+wrist torque chatters after the payload (joint 6: 0.19 N m rms above 50 Hz; the baselines
+0.02-0.03 N m). A lighter payload with the default gains is no way out either: at 0.1 kg
+``arteaga_tang`` ends 0.012 rad off at joints 3 and 6.
 The paper's arm keeps its explicit gains (``config/paper.yaml``).
 """
 from __future__ import annotations
