@@ -266,8 +266,12 @@ def test_kill_controller_plant_holds_zero_torque_restart_resumes(launch, ros_nod
     fall = float(np.degrees(np.abs(q_restart - q_kill)).max())
     assert fall > 5.0, f'the arm had fallen away from its posture at the kill ({fall:.1f} deg)'
     assert final < 1.0, f'tracking resumed: |q - q_d| {first:.1f} -> {final:.3f} deg'
-    efforts = [m for t, m in states if t > t_end - 0.3]
-    assert any(abs(m.effort[0]) > 1.0 for m in efforts)
+    # torque applied again: the states of the last 0.3 s of the run by their stamps (not by
+    # when this process took them: at load 8 it may take a backlog of old states late)
+    last = err[-1][1]
+    efforts = [m for ns, m in by_stamp.items() if last - 300_000_000 < ns <= last]
+    assert len(efforts) > 100 and any(abs(m.effort[0]) > 1.0 for m in efforts), \
+        [list(m.effort) for m in efforts[-3:]]
     print(f'\ncontroller SIGKILLed: zero torque from the plant after its 20 ms timeout; '
           f'restarted controller: max |q - q_d| {first:.1f} deg at restart -> {final:.3f} deg '
           f'{err[-1][0] - err[0][0]:.1f} s later')
