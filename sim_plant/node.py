@@ -226,21 +226,20 @@ class SimPlantNode(Node):
         dropped, or each would be applied to the next state, one sample late from then on.
         A message that differs ends the wait (the second answer was lost). A real answer to
         the next state equal to the last one bit for bit is dropped too; the retry recovers
-        it, a ``lockstep_retry`` later.
+        it, a ``lockstep_retry`` later. Any other message is the answer now: its data is kept.
         """
-        if not self._copies_due:
-            return False
-        if data == self._answer_data:
-            self._copies_due -= 1
-            self.late_answers += 1
-            return True
-        self._copies_due = 0
+        if self._copies_due:
+            if data == self._answer_data:
+                self._copies_due -= 1
+                self.late_answers += 1
+                return True
+            self._copies_due = 0
+        self._answer_data = data
         return False
 
     def _on_torque(self, msg: Float64MultiArray) -> None:
         if self._late_copy(msg.data):
             return
-        self._answer_data = msg.data
         now_ns = time.monotonic_ns()
         self.torque_seq += 1
         self.last_torque_time = now_ns * 1e-9
@@ -281,7 +280,6 @@ class SimPlantNode(Node):
         """
         if self._late_copy(msg.data):
             return
-        self._answer_data = msg.data
         now_ns = time.monotonic_ns()
         self.torque_seq += 1
         if self._unanswered is not None:
