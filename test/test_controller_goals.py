@@ -137,3 +137,35 @@ def test_a_goal_stamp_is_ros_time_from_the_activation(launch, ros_node):
     np.testing.assert_allclose(list(ls.refs[609].position), [0.3, 0.1], atol=1e-12)
     out = ls.stop()
     assert out.count('ends at') == 2 and 'of ROS time is' in out, out
+
+
+def test_goals_are_refused_while_the_states_have_stopped_or_ended(launch, ros_node):
+    """No goal is taken while no state comes: the watchdog STALE, or the stream ended.
+
+    A goal accepted then would never be followed, nor ended (no state drives it). Lock-step
+    (``watchdog.lockstep_timeout`` 0.3 s): the states stop -> the goal is refused; they resume
+    -> a goal is taken; the state publisher leaves the graph (the plant's end of run) -> that
+    goal is aborted, and the next one refused.
+    """
+    from action_msgs.msg import GoalStatus
+    cfg = _config(reference='trajectory')
+    ls = LockStep(ros_node, launch, 'reference:=trajectory', 'watchdog.lockstep_timeout:=0.3')
+    client = Client(ros_node)
+    ns0 = EPOCH_S * NS_PER_S
+    _hold(ls, cfg, ns0, 0, 50)
+    assert ls.proc.wait_for_output('watchdog: no valid joint state', 20), ls.proc.output()
+    assert not client.send(_goal([0.3, 0.1], 0.5)).accepted
+    assert ls.proc.wait_for_output('refused: the joint states stopped (watchdog STALE)', 10), \
+        ls.proc.output()
+    _hold(ls, cfg, ns0, 50, 60)                      # they resume: taken again
+    h = client.send(_goal([0.3, 0.1], 5.0))
+    assert h.accepted, ls.proc.output()
+    _hold(ls, cfg, ns0, 60, 70)
+    ros_node.destroy_publisher(ls.pub)               # the end of the run
+    r = client.result(h, timeout=30)
+    assert r.status == GoalStatus.STATUS_ABORTED
+    assert 'joint states stopped' in r.result.error_string, r.result.error_string
+    assert ls.proc.wait_for_output('joint states ended', 10), ls.proc.output()
+    assert not client.send(_goal([0.3, 0.1], 0.5)).accepted
+    assert ls.proc.wait_for_output('refused: the joint states ended', 10), ls.proc.output()
+    ls.stop()

@@ -65,6 +65,12 @@ class Graph:
             name='sim_plant')
         assert harness.spin_until(ros_node, lambda: len(self.states) > 0, 60), \
             self.plant.output()[-3000:]
+        # and the controller has answered one: it takes goals from its first state on. The
+        # plant starts once one reader of its states is matched, which may be this test's
+        # while the controller's endpoint is still being matched (it then gets the state
+        # again after lockstep_retry): a goal sent before that is refused, as it should be
+        assert harness.spin_until(ros_node, lambda: len(self.torques) > 0, 60), \
+            self.controller.output()[-3000:]
 
     def q(self, msg=None) -> np.ndarray:
         """Return the positions of the 7 arm joints (model order) of a JointState."""
@@ -167,7 +173,7 @@ def test_goal_aborted_when_the_joint_states_stop(launch, ros_node):
     from control_msgs.action import FollowJointTrajectory as Fjt
     g = Graph(launch, ros_node, duration=0.5)
     handle = g.send(JOINTS, _goal_points(g.q()))
-    assert handle.accepted
+    assert handle.accepted, g.controller.output()[-3000:]
     result = g.result(handle, timeout=60.0)
     assert g.plant.wait(30) == 0, g.plant.output()[-3000:]
     assert result.error_code == Fjt.Result.INVALID_GOAL, \

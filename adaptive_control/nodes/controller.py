@@ -266,7 +266,12 @@ class AdaptiveControllerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _goals_refused_because(self) -> str | None:
-        """None while trajectory goals are taken (active, a state since activation), else why."""
+        """None while trajectory goals are taken, else why.
+
+        Taken while active, from the first state after the activation on, while the states
+        come: not in FAULT, not while the watchdog is STALE, not after the lock-step stream
+        ended (until a new one begins).
+        """
         if not self.active:
             try:
                 state = self._state_machine.current_state[1]
@@ -274,9 +279,20 @@ class AdaptiveControllerNode(LifecycleNode):
                 state = 'not active'
             return (f'the controller is not active (lifecycle state {state}): goals are taken '
                     'only while it is active')
-        if self.session.activation_ns is None:
+        s = self.session
+        if s.activation_ns is None:
             return ('the controller has had no joint state since its activation: its time '
                     '(and the posture a goal starts from) begins at the first one')
+        state = s.state
+        if state == FAULT:
+            return (f'the controller is in FAULT ({s.fault.describe()}), publishing the safe '
+                    f'torque: call {self.reset_srv.srv_name} first')
+        if state == STALE:
+            return ('the joint states stopped (watchdog STALE): no goal can be followed until '
+                    'they resume')
+        if s.stream_ended:
+            return ('the joint states ended (no node publishes them any more: the plant '
+                    'finished its run): no goal can be followed until a new stream begins')
         return None
 
     def _controller_time(self, stamp_ns: int) -> float:

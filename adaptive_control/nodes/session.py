@@ -233,6 +233,7 @@ class ControlSession:
         self.repeated_answers = 0         # duplicate states answered again (lock-step retry)
         self.watchdog_torques = 0         # safe torques published by the watchdog
         self.streams_ended = 0            # lock-step: the state source left the graph
+        self.stream_ended = False         # ... and no state has come since
         self.callback_errors = 0
 
     # --- configuration ------------------------------------------------------------------
@@ -384,6 +385,7 @@ class ControlSession:
         if wd.state != OK and self.safety.mode == 'auto' and clock_published is not None:
             self.lockstep = clock_published()
         resumed = wd.feed(now_ns, self.watchdog_limit_ns())
+        self.stream_ended = False
         period_in = None if (self._last_arrival_ns is None or resumed) \
             else now_ns - self._last_arrival_ns
         self._last_arrival_ns = now_ns
@@ -572,6 +574,7 @@ class ControlSession:
             silence = wd.age_ns(now) or 0
             wd.disarm()
             self.streams_ended += 1
+            self.stream_ended = True
             self._messages.append((
                 'info', f'joint states ended {silence * 1e-6:.0f} ms ago and no node publishes '
                 'them any more: the plant finished its run (or was stopped); waiting for a '
