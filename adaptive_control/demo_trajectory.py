@@ -161,6 +161,10 @@ def run_law(law: str, out: Path, robot: str, plant: str, timeout: float = 300.0,
         procs.append(sim)
         if not harness.spin_until(node, lambda: len(states) > 0, 60):
             raise RuntimeError(f'{law}: no joint state: {sim.output()[-2000:]}')
+        # the controller takes goals from its first state on, which may come after ours (the
+        # plant starts once one reader is matched): its first torque says it has one
+        if not harness.spin_until(node, lambda: len(torques) > 0, 60):
+            raise RuntimeError(f'{law}: no torque from the controller: {ctrl.output()[-2000:]}')
         pos = dict(zip(states[-1].name, states[-1].position))
         q0 = np.array([pos[j] for j in joints])
         pattern = np.resize(np.array(PATTERN), len(joints))
