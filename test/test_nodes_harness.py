@@ -70,6 +70,7 @@ def test_ros_env(tmp_path):
     assert os.path.isfile(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
     assert env['AMENT_PREFIX_PATH'].split(os.pathsep)[0] == sys.prefix
     assert env['PYTHONUNBUFFERED'] == '1'
+    assert env['PYTHONFAULTHANDLER'] == '1'
     assert (tmp_path / 'log').is_dir()
 
 
@@ -119,3 +120,23 @@ def test_kill_takes_the_whole_group(launch):
         time.sleep(0.02)
     with pytest.raises(ProcessLookupError):
         os.killpg(proc.pid, 0)
+
+
+HANGS = r'''
+import signal, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+def stuck_in_here():
+    print('hanging', flush=True)
+    time.sleep(600)
+stuck_in_here()
+'''
+
+
+def test_a_process_that_does_not_stop_prints_where_it_hangs(launch):
+    """``finish`` aborts a hung process first: its output then says where it was (-6)."""
+    proc = launch(sys.executable, '-c', HANGS, name='hangs')
+    assert proc.wait_for_output('hanging', 20), proc.output()
+    assert proc.stop(signal.SIGINT, timeout=0.5) == -signal.SIGABRT
+    out = proc.output()
+    assert 'Fatal Python error: Aborted' in out, out
+    assert 'in stuck_in_here' in out, out

@@ -22,6 +22,7 @@ from __future__ import annotations
 import fcntl
 import itertools
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -33,6 +34,8 @@ from typing import Callable, Sequence
 from ..programs import REINSTALL_WAIT, executable, venv_prefix
 
 PACKAGE = 'adaptive_control'
+#: seconds a process that would not stop has, after its SIGABRT, to print its stacks
+ABORT_WAIT = 3.0
 #: ROS_DOMAIN_IDs people use by hand (run.sh's default 42; the engineers' manual ranges):
 #: a test on one of these could see a stray node (seen: a foreign subscriber let the plant
 #: start before the test's own reader had matched)
@@ -61,7 +64,8 @@ def ros_env(domain_id: int, log_dir) -> dict:
 
     Sets ``ROS_DOMAIN_ID``, ``ROS_LOG_DIR`` (created), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``,
     ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the installed profile), ``AMENT_PREFIX_PATH`` (the
-    venv first) and ``PYTHONUNBUFFERED=1``.
+    venv first), ``PYTHONUNBUFFERED=1`` and ``PYTHONFAULTHANDLER=1`` (a process that
+    :meth:`RosProcess.finish` has to kill first prints its threads' Python stacks).
     """
     log_dir = Path(log_dir)
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -77,6 +81,7 @@ def ros_env(domain_id: int, log_dir) -> dict:
         'FASTRTPS_DEFAULT_PROFILES_FILE': fastdds_profile(),
         'AMENT_PREFIX_PATH': os.pathsep.join(ament),
         'PYTHONUNBUFFERED': '1',
+        'PYTHONFAULTHANDLER': '1',
     })
     env.pop('ROS_STATIC_PEERS', None)
     env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; the range above replaces it
@@ -150,6 +155,10 @@ class RosProcess:
         self.popen = subprocess.Popen(cmd, env=env, cwd=cwd, stdin=subprocess.DEVNULL,
                                       stdout=self._log, stderr=subprocess.STDOUT,
                                       start_new_session=True)
+        try:   # no core file from the SIGABRT of finish()
+            resource.prlimit(self.popen.pid, resource.RLIMIT_CORE, (0, 0))
+        except (OSError, ValueError, AttributeError):
+            pass
 
     @staticmethod
     def _resolve(name: str) -> str:
@@ -189,14 +198,23 @@ class RosProcess:
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
         """Send ``sig`` to the process and wait; SIGKILL the group after ``timeout``.
 
-        Returns the exit code (``-9`` if it had to be killed).
+        Returns the exit code (negative if it had to be killed, see :meth:`finish`).
         """
         self.send_signal(sig)
         return self.finish(timeout)
 
     def finish(self, timeout: float = 10.0) -> int:
-        """Wait up to ``timeout`` s for exit, then SIGKILL the group; return the exit code."""
+        """Wait up to ``timeout`` s for exit, then kill; return the exit code.
+
+        A process still running after ``timeout`` gets SIGABRT first: with
+        ``PYTHONFAULTHANDLER=1`` (:func:`ros_env`) it prints the Python stack of every thread
+        into its output (where it hung) and dies (-6); after :data:`ABORT_WAIT` s more, the
+        group is killed (-9).
+        """
         code = self.wait(timeout)
+        if code is None:
+            self.send_signal(signal.SIGABRT)
+            code = self.wait(ABORT_WAIT)
         if code is None:
             self.kill()
             code = self.popen.wait()
