@@ -49,6 +49,14 @@ the keys are in docs/architecture.md, *Run summaries*): messages per topic, the 
 bag's files and bytes, and ``end`` (``stopped`` or ``write_error``). Tests and benchmarks read
 that file, not the log text.
 
+SIGINT/SIGTERM as for the other nodes (``run_node_with_loop(graceful=True)``): during
+start-up they interrupt it (the bag, once created, is closed); once the loop runs they only
+stop it, so the bag is closed while the context is still valid (the close takes what the
+subscriptions still hold). With rclpy's own handlers (before) the context was shut down from
+rclpy's signal thread while the node could still be using it; the recorder once died of a
+segmentation fault there (about 1 in 50 starts at load 7) and once hung after a SIGINT at the
+end of its start-up (cause not found).
+
 Exit codes: 0 after SIGINT/SIGTERM with the bag closed; 2 bad parameters or the bag cannot be
 created (the message names the path); 1 the bag could not be written (e.g. disk full: the file
 is cut at its last complete chunk and ``metadata.yaml`` describes what it holds).
@@ -58,7 +66,6 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
@@ -71,7 +78,7 @@ from ..bag.definitions import type_hash
 from ..bag.drops import StampGaps
 from ..bag.reader import message_class
 from ..bag.writer import BagError, BagWriteError, BagWriter
-from .common import run_node_with_loop, write_summary
+from .common import ok, run_node_with_loop, write_summary
 
 NODE_NAME = 'recorder'
 DEFAULT_TOPICS = ['/joint_states', '/joint_torques', '/adaptive_controller/theta_hat',
@@ -463,7 +470,7 @@ class RecorderNode(Node):
         """Spin until SIGINT/SIGTERM or a write failure, then close the bag; the exit code."""
         executor.add_node(self)
         try:
-            while rclpy.ok() and not self.failed:
+            while ok() and not self.failed:
                 executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
@@ -474,7 +481,7 @@ class RecorderNode(Node):
 
 def main(args=None) -> int:
     """Entry point of the ``recorder`` executable."""
-    return run_node_with_loop(RecorderNode, args, node_name=NODE_NAME)
+    return run_node_with_loop(RecorderNode, args, node_name=NODE_NAME, graceful=True)
 
 
 if __name__ == '__main__':
