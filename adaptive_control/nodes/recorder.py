@@ -51,11 +51,12 @@ that file, not the log text.
 
 SIGINT/SIGTERM as for the other nodes (``run_node_with_loop(graceful=True)``): during
 start-up they interrupt it (the bag, once created, is closed); once the loop runs they only
-stop it, so the bag is closed while the context is still valid (the close takes what the
-subscriptions still hold). With rclpy's own handlers (before) the context was shut down from
-rclpy's signal thread while the node could still be using it; the recorder once died of a
-segmentation fault there (about 1 in 50 starts at load 7) and once hung after a SIGINT at the
-end of its start-up (cause not found).
+stop it, so the bag is closed while the context is still valid: the close takes what the
+subscriptions hold and what still arrives, until none came for ``CLOSE_QUIET_SECONDS``
+(0.1 s; at most ``CLOSE_SWEEP_SECONDS``, 1 s, while publishers go on). With rclpy's own
+handlers (before) the context was shut down from rclpy's signal thread while the node could
+still be using it; the recorder once died of a segmentation fault there (about 1 in 50 starts
+at load 7) and once hung after a SIGINT at the end of its start-up (cause not found).
 
 Exit codes: 0 after SIGINT/SIGTERM with the bag closed; 2 bad parameters or the bag cannot be
 created (the message names the path); 1 the bag could not be written (e.g. disk full: the file
@@ -91,6 +92,8 @@ END_STOPPED = 'stopped'
 END_WRITE_ERROR = 'write_error'
 #: at shutdown, take queued messages for at most this long (s)
 CLOSE_SWEEP_SECONDS = 1.0
+#: ... and until none came for this long (s): the messages still in flight when the stop came
+CLOSE_QUIET_SECONDS = 0.1
 
 
 def request_qos(offers: list, depth: int) -> QoSProfile:
@@ -439,9 +442,18 @@ class RecorderNode(Node):
         for timer in (self.poll_timer, self.flush_timer):
             if timer is not None:
                 timer.cancel()
-        deadline = time.monotonic() + CLOSE_SWEEP_SECONDS
-        while not self.failed and self._sweep() and time.monotonic() < deadline:
-            pass
+        # what the subscriptions hold, and what is still on its way: until none came for
+        # CLOSE_QUIET_SECONDS (a loaded machine delivers late), at most CLOSE_SWEEP_SECONDS
+        now = time.monotonic()
+        deadline, quiet_until = now + CLOSE_SWEEP_SECONDS, now + CLOSE_QUIET_SECONDS
+        while not self.failed and now < deadline:
+            if self._sweep():
+                quiet_until = time.monotonic() + CLOSE_QUIET_SECONDS
+            elif now >= quiet_until:
+                break
+            else:
+                time.sleep(0.002)
+            now = time.monotonic()
         custom = self.custom_data()
         try:
             meta = self.bag.close(custom)
