@@ -55,8 +55,9 @@ def test_recorded_timing_at_rate(launch, ros_node, tmp_path, rate):
     span = (t[-1] - t[0]) * 1e-9
     expected = (N - 1) * PERIOD_NS * 1e-9 / rate
     assert abs(span - expected) < 0.05 * expected + 0.02, (span, expected)
-    steps = [(b - a) * 1e-9 for a, b in zip(t, t[1:])]
-    assert abs(statistics.median(steps) - PERIOD_NS * 1e-9 / rate) < 1.5e-3
+    # no check on the single intervals: at the receiver they measure when this loaded test
+    # process took its messages (CI at load 7: median 2.8 ms for 5 ms, in bursts), not the
+    # replay's pacing; the span above is the rate
     # the torque of sample k goes out 100 us (bag time) after its state
     assert 'played 400 messages' in proc.output()
 
