@@ -28,14 +28,16 @@ the same sampling caps (:func:`adaptive_control.laws.defaults.derive`: the Panda
 lambda_max(H^-1 K_p)`` is 0.43 there, below the cap of 0.5, so ``K_p`` is exactly three times
 the default; ``T Lambda`` = 0.03); ``gamma0`` and the law's own gains are the defaults.
 
-Measured on the final code (lock-step, so a run repeats to the last digit on one machine):
-``arteaga_tang`` ends PATH_TOLERANCE_VIOLATED, its wrist (joint 7) 0.30 rad off after the
-payload; ``pd_gravity`` and ``computed_torque`` end GOAL_TOLERANCE_VIOLATED (joint 7 0.195
-rad and 0.075 rad from the goal: the payload is not in their model). **The scenario is not
-robust for the adaptive law**: the saturated 57-parameter loop grows a difference in the last
-bit, so the same gains gave SUCCESSFUL (path error 0.040 rad) on a commit of the previous
-session (the step's rounding has changed since), and with two BLAS threads instead of one
-the path error is 0.31 rad instead of 0.75. With the same feedback gains and 4x ``gamma0`` it ends
+Measured: ``arteaga_tang`` ends PATH_TOLERANCE_VIOLATED, its wrist (joint 7) 0.30 rad off
+after the payload; ``pd_gravity`` and ``computed_torque`` end GOAL_TOLERANCE_VIOLATED (joint 7
+0.195 rad and 0.075 rad from the goal: the payload is not in their model). A run does not
+repeat to the last digit, although the loop is lock-step: the goal starts at the sample it
+arrives at, which depends on wall-clock timing. **The scenario is not robust for the adaptive
+law**: the saturated 57-parameter loop grows a difference in the last bit, so the same gains
+gave SUCCESSFUL (path error 0.040 rad) on a commit of an earlier session (the step's rounding
+has changed since), and its path error was 0.75 rad in one run and 0.31 rad in others (two
+BLAS threads; one thread, after the wait for the controller's first torque was added). With
+the same feedback gains and 4x ``gamma0`` it ends
 SUCCESSFUL (path error 0.14 rad); with 3x ``gamma0`` it fails again. Earlier measurements
 of the neighbourhood (multiples of the default K_p, Lambda, gamma0) agree: 3x K_p alone ends
 0.09 rad off at joint 7; 3x or 5x Lambda alone, 2x K_p with 3x or 4x Lambda, and 3x K_p, 3x
